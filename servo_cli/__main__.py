@@ -1,0 +1,5 @@
+"""Allow ``python -m servo_cli``."""
+
+from servo_cli.cli import main
+
+main()

@@ -1,0 +1,164 @@
+"""The ``servo`` command: parses, calls the runner and the report writer, displays.
+
+Domain errors (``ServoError``) become one line on stderr and exit code 2; a ``servo check`` that
+finds a reported number outside its tolerance without a documented reason exits with 1.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from servo_cli import runner
+from servo_cli.errors import ServoError
+from servo_cli.spec import EXPERIMENTS_DIR, ExperimentSpec, load, spec_path
+
+app = typer.Typer(
+    help="Reproduce two papers on DC servo-motor control on a simulated rig.",
+    no_args_is_help=True,
+    add_completion=False,
+)
+console = Console()
+err_console = Console(stderr=True)
+
+RESULTS_DIR = EXPERIMENTS_DIR.parent / "results"
+STATUS_STYLE = {"reproduced": "green", "deviation": "yellow", "fail": "bold red"}
+
+SetOption = Annotated[
+    list[str] | None,
+    typer.Option("--set", help="Override a spec field: key.path=value (runs by name)."),
+]
+SeedOption = Annotated[int | None, typer.Option("--seed", help="Replace the spec's seed.")]
+
+
+def _ids(ids: list[str] | None, all_: bool) -> list[str]:
+    if all_ or not ids:
+        return sorted(p.stem for p in EXPERIMENTS_DIR.glob("*.toml"))
+    return ids
+
+
+def _load(exp_id: str, overrides: list[str] | None, seed: int | None) -> ExperimentSpec:
+    return load(spec_path(exp_id), overrides, seed)
+
+
+def _fmt(value: float) -> str:
+    return "nan" if not math.isfinite(value) else f"{value:.5g}"
+
+
+def _comparison_table(result: runner.Result) -> Table:
+    spec = result.spec
+    table = Table(title=f"{spec.id}: {spec.title}  (paper {spec.paper}, {spec.source})")
+    table.caption = f"full notes and reasons: {RESULTS_DIR.name}/{spec.id}/comparison.csv"
+    for col in ("quantity", "unit", "paper", "reproduced", "deviation", "status"):
+        table.add_column(col, no_wrap=True)
+    wide = console.width >= 110
+    if wide:
+        table.add_column("note", no_wrap=True, overflow="ellipsis", max_width=console.width - 90)
+    for row in result.comparison.itertuples(index=False):
+        dev = f"{row.abs_dev:+.3g} ({100 * row.rel_dev:+.2g} %)"
+        style = STATUS_STYLE[row.status]
+        cells = [row.quantity, row.unit, _fmt(row.paper), _fmt(row.reproduced), dev,
+                 f"[{style}]{row.status}[/{style}]"]  # fmt: skip
+        table.add_row(*cells, *([" ".join(row.note.split())] if wide else []))
+    return table
+
+
+def _fail(exc: ServoError) -> None:
+    err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+    raise typer.Exit(code=2)
+
+
+@app.command("list")
+def list_() -> None:
+    """List every experiment with its id, title and the paper section it reproduces."""
+    table = Table(title="experiments")
+    for col in ("id", "paper", "source", "title"):
+        table.add_column(col)
+    for path in sorted(EXPERIMENTS_DIR.glob("*.toml")):
+        data = tomllib.loads(path.read_text())
+        table.add_row(path.stem, data.get("paper", "?"), data.get("source", ""), data.get("title", ""))
+    console.print(table)
+
+
+@app.command()
+def show(
+    exp_id: Annotated[str, typer.Argument(metavar="EXP")],
+    set_: SetOption = None,
+    seed: SeedOption = None,
+) -> None:
+    """Print the fully resolved spec of an experiment (defaults filled in) as JSON."""
+    try:
+        spec = _load(exp_id, set_, seed)
+    except ServoError as exc:
+        _fail(exc)
+    console.print_json(json.dumps(spec.model_dump(mode="json")))
+
+
+def _run_one(exp_id: str, set_: list[str] | None, seed: int | None, out: Path | None) -> runner.Result:
+    from servo_cli import report  # matplotlib is imported only by commands that draw
+
+    spec = _load(exp_id, set_, seed)
+    started = datetime.now(UTC)
+    result = runner.run(spec)
+    report.write(result, out or RESULTS_DIR / spec.id, started)
+    return result
+
+
+@app.command()
+def run(
+    exp_ids: Annotated[list[str] | None, typer.Argument(metavar="EXP...")] = None,
+    all_: Annotated[bool, typer.Option("--all", help="Run every experiment.")] = False,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Output folder (one experiment only).")
+    ] = None,
+    set_: SetOption = None,
+    seed: SeedOption = None,
+) -> None:
+    """Run experiments, write results/EXP/, print the paper-versus-reproduced table."""
+    ids = _ids(exp_ids, all_)
+    if out is not None and len(ids) > 1:
+        _fail(ServoError("--out takes one experiment; got " + ", ".join(ids)))
+    try:
+        for exp_id in ids:
+            result = _run_one(exp_id, set_, seed, out)
+            console.print(_comparison_table(result))
+    except ServoError as exc:
+        _fail(exc)
+
+
+@app.command()
+def check(
+    exp_ids: Annotated[list[str] | None, typer.Argument(metavar="EXP...")] = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Folder for the results (default results/).")
+    ] = None,
+    set_: SetOption = None,
+    seed: SeedOption = None,
+) -> None:
+    """Run experiments; exit 1 if a reported number is outside tolerance with no reason."""
+    failed: list[str] = []
+    try:
+        for exp_id in _ids(exp_ids, False):
+            result = _run_one(exp_id, set_, seed, out / exp_id if out else None)
+            console.print(_comparison_table(result))
+            bad = result.comparison[result.comparison.status == "fail"]
+            failed += [f"{exp_id}.{q}" for q in bad.quantity]
+    except ServoError as exc:
+        _fail(exc)
+    if failed:
+        err_console.print(f"[bold red]check failed:[/] {', '.join(failed)}")
+        raise typer.Exit(code=1)
+    console.print("[green]check passed: every reported number is reproduced or explained[/]")
+
+
+def main() -> None:
+    """Entry point for ``python -m servo_cli``."""
+    app()

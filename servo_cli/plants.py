@@ -1,0 +1,99 @@
+"""Right-hand sides of paper A's servo models (Sec. 2).
+
+Each plant is a small frozen dataclass with ``rhs(x, u)``: ``x`` has shape ``(N, nx)`` (one row
+per run, column 0 the angle x1 [rad], column 1 the velocity x2 [rad/s]) and ``u`` shape ``(N,)``;
+it returns dx/dt of shape ``(N, nx)``. The same code serves one run and a batch of runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+Array = NDArray[np.float64]
+
+
+class Plant(Protocol):
+    """A servo model: state rows ``x`` (x1 angle, x2 velocity, ...), one control per run."""
+
+    nx: int
+
+    def rhs(self, x: Array, u: Array) -> Array:
+        """Return dx/dt for states ``x`` of shape (N, nx) and controls ``u`` of shape (N,)."""
+        ...
+
+
+def g_static(x2: ArrayLike, a_minus: tuple[float, ...], a_plus: tuple[float, ...]) -> Array:
+    """Inverted steady-state characteristic u = g(x2), Eqs. (6)-(8), paper A.
+
+    Parameters
+    ----------
+    x2 : array_like
+        Output-shaft velocity [rad/s].
+    a_minus, a_plus : tuple of float
+        The 12 coefficients a_i^- (Eq. 6) and the 11 coefficients a_i^+ (Eq. 8) of Table 1.
+
+    Returns
+    -------
+    numpy.ndarray
+        g(x2), with g(0) = 0 (Eq. 7) and the dry-friction jump at zero.
+    """
+    x = np.asarray(x2, dtype=float)
+    am, ap = a_minus, a_plus
+    xn = np.minimum(x, 0.0)  # evaluate each branch only where it applies (no overflow)
+    xp = np.maximum(x, 0.0)
+    g_neg = (
+        am[0] * xn
+        + (am[1] + xn * (am[2] + xn * (am[3] + xn * (am[4] + xn * am[5])))) * np.exp(am[6] * xn)
+        + (am[7] + xn * (am[8] + xn * (am[9] + xn * am[10]))) * np.exp(am[11] * xn)
+    )
+    g_pos = (
+        ap[0] * xp
+        + (ap[1] + xp * (ap[2] + xp * (ap[3] + xp * ap[4]))) * np.exp(ap[5] * xp)
+        + (ap[6] + xp * (ap[7] + xp * (ap[8] + xp * ap[9]))) * np.exp(ap[10] * xp)
+    )
+    return np.where(x > 0.0, g_pos, np.where(x < 0.0, g_neg, 0.0))
+
+
+@dataclass(frozen=True)
+class LinearServo:
+    """Linear model, Eqs. (2)-(3), paper A: dx1 = x2, dx2 = a x2 + b u."""
+
+    a: float
+    b: float
+    nx: int = 2
+
+    def rhs(self, x: Array, u: Array) -> Array:
+        """Return ``(x2, a x2 + b u)`` row by row."""
+        x2 = x[:, 1]
+        return np.column_stack((x2, self.a * x2 + self.b * u))
+
+
+@dataclass(frozen=True)
+class NonlinearServo:
+    """Nonlinear model with arctan-smoothed friction, Eqs. (15)-(16), paper A.
+
+    dx1 = x2, dx2 = c (u - (2 / pi) g(x2) |arctan(alpha x2)|). The factor ``friction_scale``
+    multiplies g; it is 1 for the paper's model and a calibrated rig property otherwise.
+    """
+
+    c: float
+    alpha: float
+    a_minus: tuple[float, ...]
+    a_plus: tuple[float, ...]
+    friction_scale: float = 1.0
+    nx: int = 2
+
+    def g(self, x2: ArrayLike) -> Array:
+        """Return the smoothed characteristic (2 / pi) g(x2) |arctan(alpha x2)| of Eq. (16)."""
+        x2 = np.asarray(x2, dtype=float)
+        g = g_static(x2, self.a_minus, self.a_plus)
+        return self.friction_scale * (2.0 / np.pi) * g * np.abs(np.arctan(self.alpha * x2))
+
+    def rhs(self, x: Array, u: Array) -> Array:
+        """Return ``(x2, c (u - g_smoothed(x2)))`` row by row."""
+        x2 = x[:, 1]
+        return np.column_stack((x2, self.c * (u - self.g(x2))))

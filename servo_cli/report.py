@@ -1,0 +1,224 @@
+"""Files from numbers: CSV tables, PNG figures and the manifest of one experiment.
+
+Every file is written atomically (a temporary file in the same folder, then ``os.replace``), and
+``manifest.json`` is written last: a folder whose manifest is missing or older than its CSV
+files is an interrupted run. Nothing here computes physics.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import subprocess
+import tempfile
+from collections.abc import Callable
+from datetime import UTC, datetime
+from importlib import metadata
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from servo_cli import __version__  # noqa: E402
+from servo_cli.params import A_MINUS, A_PLUS, A_PLUS_PRINTED  # noqa: E402
+from servo_cli.plants import g_static  # noqa: E402
+from servo_cli.runner import Result, linear_model  # noqa: E402
+from servo_cli.spec import PlotSpec, spec_hash  # noqa: E402
+from servo_cli.timeoptimal import switching_curve  # noqa: E402
+
+FLOAT_FORMAT = "%.10g"
+STYLE = {
+    "figure.figsize": (7.0, 4.2),
+    "figure.dpi": 110,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "font.size": 9,
+    "legend.fontsize": 8,
+    "lines.linewidth": 1.4,
+}
+PACKAGES = ("numpy", "scipy", "pandas", "matplotlib", "pydantic", "typer", "rich")
+
+
+def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
+    """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it to ``path``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_csv(frame: pd.DataFrame, path: Path) -> None:
+    """Write ``frame`` as CSV atomically, floats with ten significant digits."""
+    atomic_write(path, lambda p: frame.to_csv(p, index=False, float_format=FLOAT_FORMAT))
+
+
+def git_state() -> dict[str, object]:
+    """Return the git commit of the working tree and whether it has uncommitted changes."""
+    root = Path(__file__).resolve().parent.parent
+
+    def git(*args: str) -> str:
+        return subprocess.run(
+            ["git", *args], cwd=root, capture_output=True, text=True, check=False
+        ).stdout.strip()
+
+    return {"commit": git("rev-parse", "HEAD") or None, "dirty": bool(git("status", "--porcelain"))}
+
+
+def manifest(result: Result, started: datetime, ended: datetime) -> dict[str, object]:
+    """Return the provenance of a run: spec, hash, seed, versions, git state, times."""
+    versions = {}
+    for name in PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    return {
+        "experiment": result.spec.id,
+        "spec_hash": spec_hash(result.spec),
+        "seed": result.spec.seed,
+        "spec": result.spec.model_dump(mode="json"),
+        "servo_version": __version__,
+        "git": git_state(),
+        "python": platform.python_version(),
+        "packages": versions,
+        "started": started.isoformat(),
+        "ended": ended.isoformat(),
+        "wall_time_s": (ended - started).total_seconds(),
+    }
+
+
+def _save(fig: plt.Figure, path: Path) -> None:
+    fig.tight_layout()
+    atomic_write(path, lambda p: fig.savefig(p, format="png"))
+    plt.close(fig)
+
+
+def _labels(result: Result) -> dict[str, str]:
+    return {r.name: r.label for r in result.spec.runs}
+
+
+def plot_states(result: Result, plot: PlotSpec) -> plt.Figure:
+    """Angle, velocity and control of the chosen runs against time (Figs. 4, 6, 7 of paper A)."""
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7.0, 6.5))
+    labels = _labels(result)
+    x1f = result.spec.param("x1f")
+    for name in plot.runs:
+        tr = result.trajectories[name]
+        keep = tr.t >= plot.t_from
+        axes[0].plot(tr.t[keep], tr.y[0, keep, 0], label=labels[name])
+        axes[1].plot(tr.t[keep], tr.y[0, keep, 1], label=labels[name])
+        axes[2].step(tr.t[keep], tr.u[0, keep], where="post", label=labels[name])
+    axes[0].axhline(x1f, color="k", lw=0.8, ls=":", label="target x1f = 10π/9 rad")
+    axes[0].set_ylabel("x1 [rad]")
+    axes[1].set_ylabel("x2 [rad/s]")
+    axes[2].set_ylabel("u [-] (applied)")
+    axes[2].set_xlabel("t [s]")
+    axes[0].legend(loc="best")
+    axes[0].set_title(plot.title)
+    return fig
+
+
+def plot_phase_plane(result: Result, plot: PlotSpec) -> plt.Figure:
+    """Switching curve (bold) and optimal trajectories in the z-plane (Fig. 3 of paper A)."""
+    fig, ax = plt.subplots(figsize=(7.0, 5.0))
+    lin = linear_model(result.spec)
+    x1f = result.spec.param("x1f")
+    v = 0.999 * lin.b / -lin.a
+    z2 = np.linspace(-v, v, 801)
+    ax.plot(switching_curve(z2, lin.a, lin.b), z2, "k", lw=3.0, label="switching curve z1 = φ(z2)")
+    for name in plot.runs:
+        tr = result.trajectories[name]
+        ax.plot(tr.x[0, :, 0] - x1f, tr.x[0, :, 1], label=_labels(result)[name])
+    ax.plot([0.0], [0.0], "ko", ms=4)
+    ax.set_xlabel("z1 = x1 - x1f [rad]")
+    ax.set_ylabel("z2 = x2 [rad/s]")
+    ax.set_ylim(-v, v)
+    ax.legend(loc="lower left")
+    ax.set_title(plot.title)
+    return fig
+
+
+def plot_errors(result: Result, plot: PlotSpec) -> plt.Figure:
+    """eps1 and eps2, nominal simulation minus rig, for t >= t_from (Fig. 5 of paper A)."""
+    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7.0, 5.0))
+    errors = result.tables["errors"]
+    for pair, grp in errors.groupby("pair", sort=False):
+        keep = grp["t [s]"] >= plot.t_from
+        axes[0].plot(grp["t [s]"][keep], grp["eps1 [rad]"][keep], label=pair)
+        axes[1].plot(grp["t [s]"][keep], grp["eps2 [rad/s]"][keep], label=pair)
+    axes[0].set_ylabel("ε1 [rad]")
+    axes[1].set_ylabel("ε2 [rad/s]")
+    axes[1].set_xlabel("t [s]")
+    axes[0].legend(loc="best")
+    axes[0].set_title(plot.title)
+    return fig
+
+
+def plot_g(result: Result, plot: PlotSpec) -> plt.Figure:
+    """The inverted static characteristic u = g(x2) of Eqs. (6)-(8), printed and corrected."""
+    fig, ax = plt.subplots()
+    x2 = np.linspace(-4.5, 4.5, 1801)
+    x2 = x2[x2 != 0.0]
+    neg, pos = x2[x2 < 0], x2[x2 > 0]
+    corrected = g_static(x2, A_MINUS, A_PLUS)
+    ax.plot(neg, corrected[x2 < 0], "C0", label="g(x2), Table 1 (a7+ sign corrected)")
+    ax.plot(pos, corrected[x2 > 0], "C0")
+    printed = g_static(pos, A_MINUS, A_PLUS_PRINTED)
+    ax.plot(pos, printed, "C3--", label="g(x2), a+ column as printed")
+    ax.axhline(1.0, color="k", lw=0.8, ls=":")
+    ax.axhline(-1.0, color="k", lw=0.8, ls=":", label="|u| = 1: top speed where g crosses it")
+    ax.set_ylim(-1.3, 1.3)
+    ax.set_xlabel("x2 [rad/s]")
+    ax.set_ylabel("u = g(x2) [-]")
+    ax.legend(loc="upper left")
+    ax.set_title(plot.title)
+    return fig
+
+
+PLOTTERS: dict[str, Callable[[Result, PlotSpec], plt.Figure]] = {
+    "states": plot_states,
+    "phase_plane": plot_phase_plane,
+    "errors": plot_errors,
+    "g_characteristic": plot_g,
+}
+
+
+def metrics_frame(metrics: dict[str, float]) -> pd.DataFrame:
+    """Return the metrics as a two-column table, sorted by name."""
+    return pd.DataFrame(sorted(metrics.items()), columns=["metric", "value"])
+
+
+def write(result: Result, out: Path, started: datetime) -> list[Path]:
+    """Write all files of one experiment into ``out`` and return their paths."""
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    tables = {
+        "trajectories": result.trajectory_frame(),
+        "metrics": metrics_frame(result.metrics),
+        "comparison": result.comparison,
+        **result.tables,
+    }
+    for name, frame in tables.items():
+        path = out / f"{name}.csv"
+        write_csv(frame, path)
+        written.append(path)
+    with plt.rc_context(STYLE):
+        for plot in result.spec.plots:
+            path = out / f"{plot.name}.png"
+            _save(PLOTTERS[plot.kind](result, plot), path)
+            written.append(path)
+    path = out / "manifest.json"
+    text = json.dumps(manifest(result, started, datetime.now(UTC)), indent=2)
+    atomic_write(path, lambda p: p.write_text(text + "\n"))
+    written.append(path)
+    return written

@@ -1,0 +1,271 @@
+"""From a validated spec to results: the only place where names in a spec become objects.
+
+``run(spec)`` simulates every run, computes the metrics and analyses and compares them with the
+paper; it does no I/O (``servo_cli.report`` writes the files).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import brentq
+
+from servo_cli.controllers import Controller, OpenLoopBangBang, SwitchingCurveRegulator
+from servo_cli.effects import Rig
+from servo_cli.errors import SolverError
+from servo_cli.metrics import compare, run_metrics
+from servo_cli.params import A_MINUS, A_PLUS, linear_coefficients
+from servo_cli.plants import LinearServo, NonlinearServo, Plant
+from servo_cli.simulate import Trajectory, simulate
+from servo_cli.spec import (
+    BangBangSpec,
+    Calibration,
+    ExperimentSpec,
+    ModelError,
+    RunSpec,
+    SwitchingTimeSearch,
+    TimeOptimalAnalysis,
+)
+from servo_cli.timeoptimal import BangBang, linear_time_optimal, nonlinear_time_optimal
+
+
+@dataclass
+class Result:
+    """Everything an experiment produced, ready for ``servo_cli.report``.
+
+    Attributes
+    ----------
+    spec : ExperimentSpec
+        The resolved spec.
+    trajectories : dict of str to Trajectory
+        One single-run trajectory per run name.
+    metrics : dict of str to float
+        ``run.metric`` and ``analysis.metric`` values.
+    comparison : pandas.DataFrame
+        Paper versus reproduced (``servo_cli.metrics.COMPARISON_COLUMNS``).
+    tables : dict of str to pandas.DataFrame
+        Further tables written as CSV (e.g. ``errors`` for Fig. 5).
+    """
+
+    spec: ExperimentSpec
+    trajectories: dict[str, Trajectory] = field(default_factory=dict)
+    metrics: dict[str, float] = field(default_factory=dict)
+    comparison: pd.DataFrame | None = None
+    tables: dict[str, pd.DataFrame] = field(default_factory=dict)
+
+    def trajectory_frame(self) -> pd.DataFrame:
+        """Return all runs' trajectories in one long-format table."""
+        frames = [tr.to_frame([name]) for name, tr in self.trajectories.items()]
+        return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+def linear_model(spec: ExperimentSpec) -> LinearServo:
+    """Return the linear model (Eqs. 2-3, paper A) with the spec's parameters."""
+    a, b = linear_coefficients(spec.param("Ts"), spec.param("n"), spec.param("Ks"), spec.param("vmax"))
+    return LinearServo(a=a, b=b)
+
+
+def nonlinear_model(spec: ExperimentSpec) -> NonlinearServo:
+    """Return the nonlinear model (Eqs. 15-16, corrected Table 1) with the spec's parameters."""
+    return NonlinearServo(c=spec.param("c"), alpha=spec.param("alpha"), a_minus=A_MINUS, a_plus=A_PLUS)
+
+
+def build_rig(spec: ExperimentSpec) -> Rig:
+    """Return the rig effects of the spec's ``[rig]`` section."""
+    r = spec.rig
+    step = 2.0 * math.pi / r.encoder_counts if r.encoder_counts else 0.0
+    return Rig(
+        u_bound=r.u_bound,
+        dead_zone=r.dead_zone,
+        encoder_step=step,
+        tach_noise_std=r.tach_noise * r.tach_full_scale,
+    )
+
+
+def build_plant(spec: ExperimentSpec, run: RunSpec) -> tuple[Plant, Rig]:
+    """Return the plant and the effects of one run: the rig, or a nominal model with ideal I/O."""
+    if run.plant == "linear":
+        return linear_model(spec), Rig(u_bound=spec.rig.u_bound)
+    plant = nonlinear_model(spec)
+    return plant, build_rig(spec) if run.plant == "rig" else Rig(u_bound=spec.rig.u_bound)
+
+
+def build_controller(spec: ExperimentSpec, run: RunSpec) -> Controller:
+    """Return the controller of one run."""
+    c = run.controller
+    if isinstance(c, BangBangSpec):
+        return OpenLoopBangBang(t1=c.t1, T=c.T)
+    lin = linear_model(spec)
+    return SwitchingCurveRegulator(
+        a=lin.a, b=lin.b, x1f=spec.param("x1f"), x2f=spec.param("x2f"), M=c.M, decay=c.decay
+    )
+
+
+def seeds(spec: ExperimentSpec) -> list[np.random.Generator]:
+    """Return one generator per run, spawned from the spec's seed in run order."""
+    children = np.random.SeedSequence(spec.seed).spawn(len(spec.runs))
+    return [np.random.default_rng(s) for s in children]
+
+
+def simulate_run(spec: ExperimentSpec, run: RunSpec, rng: np.random.Generator) -> Trajectory:
+    """Simulate one run of the spec."""
+    plant, rig = build_plant(spec, run)
+    return simulate(
+        plant,
+        build_controller(spec, run),
+        rig,
+        np.asarray(run.x0),
+        spec.ts,
+        run.t_final or spec.t_final,
+        [rng],
+        spec.substeps,
+    )
+
+
+def metrics_of(spec: ExperimentSpec, run: RunSpec, tr: Trajectory) -> dict[str, float]:
+    """Return the per-run metrics (``servo_cli.metrics.run_metrics``) of one trajectory."""
+    m = spec.metrics
+    T = run.controller.T if isinstance(run.controller, BangBangSpec) else None
+    return run_metrics(
+        tr.t, tr.y[0], tr.u_cmd[0], spec.param("x1f"), spec.param("x2f"),
+        m.u_off, m.band_x1, m.band_x2, T,
+    )  # fmt: skip
+
+
+def time_optimal(spec: ExperimentSpec, model: str) -> BangBang:
+    """Return the time-optimal rest-to-rest solution of the linear or nonlinear model."""
+    x1f = spec.param("x1f")
+    if model == "linear":
+        lin = linear_model(spec)
+        return linear_time_optimal(lin.a, lin.b, x1f)
+    nl = nonlinear_model(spec)
+
+    def accel(x2: float, u: float) -> float:
+        return float(nl.rhs(np.array([[0.0, x2]]), np.array([u]))[0, 1])
+
+    top = brentq(lambda v: accel(v, 1.0), 1e-3, 20.0)
+    try:
+        return nonlinear_time_optimal(accel, x1f, top * (1 - 1e-12))
+    except ValueError as exc:
+        raise SolverError(f"nonlinear time-optimal quadrature found no solution: {exc}") from None
+
+
+def _bang_bang_metric(
+    spec: ExperimentSpec, run: RunSpec, rng_seed: int, metric: str, **changes: float
+) -> float:
+    """Run a variant of ``run`` (controller or rig fields changed) and return one metric."""
+    ctrl_changes = {k: v for k, v in changes.items() if k in ("t1", "T")}
+    rig_changes = {k: v for k, v in changes.items() if k not in ctrl_changes}
+    variant_spec = spec.model_copy(update={"rig": spec.rig.model_copy(update=rig_changes)})
+    variant = run.model_copy(update={"controller": run.controller.model_copy(update=ctrl_changes)})
+    tr = simulate_run(variant_spec, variant, np.random.default_rng(rng_seed))
+    return metrics_of(variant_spec, variant, tr)[metric]
+
+
+def _root(f, bracket: tuple[float, float], what: str) -> float:
+    lo, hi = bracket
+    f_lo, f_hi = f(lo), f(hi)
+    if not (math.isfinite(f_lo) and math.isfinite(f_hi)) or f_lo * f_hi > 0:
+        raise SolverError(
+            f"{what}: no sign change on [{lo}, {hi}] (values {f_lo:.4g}, {f_hi:.4g})"
+        )
+    return brentq(f, lo, hi, xtol=1e-6)
+
+
+def analyse(spec: ExperimentSpec, result: Result) -> None:
+    """Run the spec's analyses, adding their metrics and tables to ``result``."""
+    runs = {r.name: r for r in spec.runs}
+    for i, a in enumerate(spec.analyses):
+        if isinstance(a, TimeOptimalAnalysis):
+            sol = time_optimal(spec, a.model)
+            result.metrics |= {f"{a.model}.t1": sol.t1, f"{a.model}.T": sol.T,
+                               f"{a.model}.x2_peak": sol.x2_peak}  # fmt: skip
+        elif isinstance(a, SwitchingTimeSearch):
+            result.metrics |= switching_time_search(spec, runs[a.run], a.bracket)
+        elif isinstance(a, Calibration):
+            run = runs[a.run]
+            exact = replace_encoder(spec)
+            value = _root(
+                lambda v: _bang_bang_metric(exact, run, spec.seed, a.metric, **{a.param: v})
+                - a.target,
+                a.bracket,
+                f"calibration of rig.{a.param} on run {a.run!r}",
+            )
+            result.metrics[f"calibration.{a.param}"] = value
+        elif isinstance(a, ModelError):
+            result.tables["errors"] = model_errors(result, a)
+
+
+def switching_time_search(
+    spec: ExperimentSpec, run: RunSpec, bracket: tuple[float, float]
+) -> dict[str, float]:
+    """Find the switching time that zeroes the rig's angle error at T (after Sec. 3.3).
+
+    The rig switches at a sample, so t1 lives on the grid k ts: every grid value in
+    ``bracket`` is simulated (true angle, no sensor effects, so the error varies smoothly
+    with t1) and the one with the smallest |error| is returned, with the zero of the error
+    interpolated between grid values (the t1 a faster sampler would use) and the measured
+    error at the grid t1.
+    """
+    exact = replace_encoder(spec)
+    grid = np.arange(math.ceil(bracket[0] / spec.ts), math.floor(bracket[1] / spec.ts) + 1)
+    t1s = grid * spec.ts
+    errs = np.array([_bang_bang_metric(exact, run, 0, "rel_err_T", t1=t1) for t1 in t1s])
+    sign_change = np.flatnonzero(np.sign(errs[:-1]) != np.sign(errs[1:]))
+    if sign_change.size == 0:
+        raise SolverError(
+            f"switching-time search on run {run.name!r}: the error at T does not change sign "
+            f"for t1 in [{t1s[0]:.2f}, {t1s[-1]:.2f}] s (from {errs[0]:.3g} % to {errs[-1]:.3g} %)"
+        )
+    j = sign_change[0]
+    t1_zero = t1s[j] - errs[j] * (t1s[j + 1] - t1s[j]) / (errs[j + 1] - errs[j])
+    best = float(t1s[np.argmin(np.abs(errs))])
+    seed = spec.seed
+    return {
+        f"search.{run.name}.t1": best,
+        f"search.{run.name}.t1_interpolated": float(t1_zero),
+        f"search.{run.name}.rel_err_T": _bang_bang_metric(spec, run, seed, "rel_err_T", t1=best),
+    }
+
+
+def replace_encoder(spec: ExperimentSpec) -> ExperimentSpec:
+    """Return the spec with an ideal encoder and no tachogenerator noise (smooth metrics)."""
+    return spec.model_copy(
+        update={"rig": spec.rig.model_copy(update={"encoder_counts": 0, "tach_noise": 0.0})}
+    )
+
+
+def model_errors(result: Result, a: ModelError) -> pd.DataFrame:
+    """Return eps1, eps2 = nominal simulation minus rig for each pair (Fig. 5, paper A)."""
+    frames = []
+    for nominal, rig in a.pairs:
+        tn, tr = result.trajectories[nominal], result.trajectories[rig]
+        keep = tn.t >= a.t_from - 1e-9
+        frames.append(
+            pd.DataFrame(
+                {
+                    "pair": f"{nominal} - {rig}",
+                    "t [s]": tn.t[keep],
+                    "eps1 [rad]": (tn.y[0, :, 0] - tr.y[0, :, 0])[keep],
+                    "eps2 [rad/s]": (tn.y[0, :, 1] - tr.y[0, :, 1])[keep],
+                }
+            )
+        )
+    return pd.concat(frames, ignore_index=True)
+
+
+def run(spec: ExperimentSpec) -> Result:
+    """Execute an experiment: simulate its runs, compute metrics and analyses, compare."""
+    result = Result(spec=spec)
+    for run_spec, rng in zip(spec.runs, seeds(spec), strict=True):
+        tr = simulate_run(spec, run_spec, rng)
+        result.trajectories[run_spec.name] = tr
+        for key, value in metrics_of(spec, run_spec, tr).items():
+            result.metrics[f"{run_spec.name}.{key}"] = value
+    analyse(spec, result)
+    result.comparison = compare(result.metrics, spec.reported)
+    return result
+

@@ -1,0 +1,125 @@
+"""The one simulator: a continuous plant between samples, a discrete controller at the samples.
+
+At each sample t_k = k ts the rig measures the state, the controller computes a command, the rig
+saturates it and applies its dead zone, and the control is held constant (zero-order hold) while
+the plant is integrated to t_{k+1} by the classical fourth-order Runge-Kutta method with
+``substeps`` steps per sample. All runs of a batch advance together (arrays over runs), so one
+call simulates one run or thousands.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from servo_cli.controllers import Controller
+from servo_cli.effects import Rig
+from servo_cli.plants import Plant
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Sampled trajectories of N runs.
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        Sample times, shape (K + 1,) [s].
+    x : numpy.ndarray
+        True plant states at the samples, shape (N, K + 1, nx).
+    y : numpy.ndarray
+        Measured outputs (encoder angle, tachogenerator velocity), shape (N, K + 1, 2).
+    u_cmd : numpy.ndarray
+        Commanded control at each sample, shape (N, K + 1).
+    u : numpy.ndarray
+        Control applied to the plant on [t_k, t_{k+1}) after saturation and dead zone.
+    """
+
+    t: Array
+    x: Array
+    y: Array
+    u_cmd: Array
+    u: Array
+
+    def to_frame(self, run_names: list[str]) -> pd.DataFrame:
+        """Return a long-format table, one row per sample and run, units in the headers."""
+        n_runs, n_t = self.u.shape
+        return pd.DataFrame(
+            {
+                "run": np.repeat(run_names, n_t),
+                "t [s]": np.tile(self.t, n_runs),
+                "x1 [rad]": self.x[:, :, 0].ravel(),
+                "x2 [rad/s]": self.x[:, :, 1].ravel(),
+                "y1 [rad]": self.y[:, :, 0].ravel(),
+                "y2 [rad/s]": self.y[:, :, 1].ravel(),
+                "u_cmd [-]": self.u_cmd.ravel(),
+                "u [-]": self.u.ravel(),
+            }
+        )
+
+
+def rk4_step(plant: Plant, x: Array, u: Array, h: float) -> Array:
+    """Advance ``x`` by one classical Runge-Kutta step of length ``h`` with ``u`` held."""
+    k1 = plant.rhs(x, u)
+    k2 = plant.rhs(x + 0.5 * h * k1, u)
+    k3 = plant.rhs(x + 0.5 * h * k2, u)
+    k4 = plant.rhs(x + h * k3, u)
+    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def simulate(
+    plant: Plant,
+    controller: Controller,
+    rig: Rig,
+    x0: Array,
+    ts: float,
+    t_final: float,
+    rngs: list[np.random.Generator],
+    substeps: int = 10,
+) -> Trajectory:
+    """Simulate ``len(rngs)`` runs of a sampled control loop.
+
+    Parameters
+    ----------
+    plant : Plant
+        Continuous model, integrated between samples.
+    controller : Controller
+        Discrete controller, called once per sample with the measured outputs.
+    rig : Rig
+        Actuator and sensor effects.
+    x0 : numpy.ndarray
+        Initial state, shape (nx,) for all runs or (N, nx).
+    ts : float
+        Sample period [s].
+    t_final : float
+        Length of the run [s]; the last sample is at round(t_final / ts) ts.
+    rngs : list of numpy.random.Generator
+        One generator per run (its sensor noise).
+    substeps : int
+        Runge-Kutta steps per sample period.
+    """
+    n_runs = len(rngs)
+    n_steps = round(t_final / ts)
+    t = np.arange(n_steps + 1) * ts
+    x = np.broadcast_to(np.asarray(x0, dtype=float), (n_runs, plant.nx)).copy()
+    xs = np.empty((n_runs, n_steps + 1, plant.nx))
+    ys = np.empty((n_runs, n_steps + 1, 2))
+    u_cmds = np.empty((n_runs, n_steps + 1))
+    us = np.empty((n_runs, n_steps + 1))
+    e = rig.noise_draws(rngs, n_steps + 1)
+    h = ts / substeps
+    controller.reset(n_runs)
+    for k in range(n_steps + 1):
+        y = rig.measure(x, e[:, k])
+        u_cmd = controller(float(t[k]), y)
+        u = rig.actuate(u_cmd)
+        xs[:, k], ys[:, k], u_cmds[:, k], us[:, k] = x, y, u_cmd, u
+        if k < n_steps:
+            for _ in range(substeps):
+                x = rk4_step(plant, x, u, h)
+    return Trajectory(t=t, x=xs, y=ys, u_cmd=u_cmds, u=us)

@@ -1,0 +1,270 @@
+"""The experiment spec: schema, TOML loading and ``--set`` overrides.
+
+A spec is validated when it is loaded: unknown keys, wrong types and impossible values are
+rejected with the file, the key and what was expected (``SpecError``). Overrides go through the
+same validation. The resolved spec is frozen; ``spec_hash`` identifies it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from servo_cli.errors import SpecError
+from servo_cli.params import PAPER_A
+
+EXPERIMENTS_DIR = Path(__file__).resolve().parent.parent / "experiments"
+
+PositiveFloat = Annotated[float, Field(gt=0)]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class RigSpec(_Model):
+    """The rig's imperfections (``[rig]``); each switched off by 0 (``servo_cli.effects``)."""
+
+    u_bound: PositiveFloat = 1.0
+    dead_zone: Annotated[float, Field(ge=0, lt=1)] = 0.0
+    encoder_counts: Annotated[int, Field(ge=0)] = 0
+    tach_noise: Annotated[float, Field(ge=0, le=0.5)] = 0.0
+    tach_full_scale: PositiveFloat = 4.0
+    calibrated: dict[str, str] = Field(default_factory=dict)
+
+
+class BangBangSpec(_Model):
+    """Open-loop schedule +1 on [0, t1), -1 on [t1, T), 0 afterwards."""
+
+    kind: Literal["bang_bang"]
+    t1: PositiveFloat
+    T: PositiveFloat
+
+    @model_validator(mode="after")
+    def _order(self) -> BangBangSpec:
+        if self.T <= self.t1:
+            raise ValueError(f"T must exceed t1 (got t1 = {self.t1}, T = {self.T})")
+        return self
+
+
+class SwitchingCurveSpec(_Model):
+    """The regulator of Eq. (14); with ``M`` the time-suboptimal variant of Sec. 3.1."""
+
+    kind: Literal["switching_curve"]
+    M: PositiveFloat | None = None
+    decay: Literal["compound", "proportional"] = "compound"
+
+
+ControllerSpec = Annotated[BangBangSpec | SwitchingCurveSpec, Field(discriminator="kind")]
+
+
+class RunSpec(_Model):
+    """One simulated run (``[[runs]]``)."""
+
+    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")]
+    label: str
+    plant: Literal["rig", "nonlinear", "linear"]
+    controller: ControllerSpec
+    x0: tuple[float, float] = (0.0, 0.0)
+    t_final: PositiveFloat | None = None
+
+
+class TimeOptimalAnalysis(_Model):
+    """The time-optimal t1 and T of a model: closed form (linear) or quadrature (nonlinear)."""
+
+    kind: Literal["time_optimal"]
+    model: Literal["linear", "nonlinear"]
+
+
+class SwitchingTimeSearch(_Model):
+    """Search the switching time t1 of a bang-bang run that zeroes its angle error at T."""
+
+    kind: Literal["switching_time_search"]
+    run: str
+    bracket: tuple[PositiveFloat, PositiveFloat] = (1.5, 1.75)
+
+
+class Calibration(_Model):
+    """Recompute a calibrated rig constant: the value making a run's metric hit a target."""
+
+    kind: Literal["calibration"]
+    param: Literal["dead_zone"]
+    run: str
+    metric: str
+    target: float
+    bracket: tuple[float, float]
+
+
+class ModelError(_Model):
+    """Errors eps = nominal-model simulation minus rig (Fig. 5 of paper A)."""
+
+    kind: Literal["model_error"]
+    pairs: list[tuple[str, str]]
+    t_from: float = 0.0
+
+
+AnalysisSpec = Annotated[
+    TimeOptimalAnalysis | SwitchingTimeSearch | Calibration | ModelError,
+    Field(discriminator="kind"),
+]
+
+
+class PlotSpec(_Model):
+    """One figure (``[[plots]]``)."""
+
+    kind: Literal["phase_plane", "states", "errors", "g_characteristic"]
+    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")]
+    title: str
+    runs: list[str] = Field(default_factory=list)
+    t_from: float = 0.0
+
+
+class MetricsSpec(_Model):
+    """Definitions behind the per-run metrics (``servo_cli.metrics``)."""
+
+    u_off: PositiveFloat = 0.01
+    band_x1: PositiveFloat = 0.01
+    band_x2: PositiveFloat = 0.05
+
+
+class Reported(_Model):
+    """A number the paper reports, and how it is compared (``[reported.NAME]``)."""
+
+    paper: float
+    unit: str
+    source: str
+    metric: str
+    tolerance: Annotated[float, Field(ge=0)]
+    relative: bool = False
+    reason: str | None = None
+    note: str | None = None
+
+
+class ExperimentSpec(_Model):
+    """A whole experiment, as written in ``experiments/EXP.toml``."""
+
+    id: Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")]
+    title: str
+    paper: Literal["A", "B"]
+    source: str
+    description: str = ""
+    seed: Annotated[int, Field(ge=0)]
+    ts: PositiveFloat = 0.01
+    t_final: PositiveFloat
+    substeps: Annotated[int, Field(ge=1, le=1000)] = 10
+    params: dict[str, float] = Field(default_factory=dict)
+    rig: RigSpec = RigSpec()
+    metrics: MetricsSpec = MetricsSpec()
+    runs: list[RunSpec] = Field(default_factory=list)
+    analyses: list[AnalysisSpec] = Field(default_factory=list)
+    plots: list[PlotSpec] = Field(default_factory=list)
+    reported: dict[str, Reported] = Field(default_factory=dict)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> ExperimentSpec:
+        unknown = sorted(set(self.params) - set(PAPER_A))
+        if unknown:
+            raise ValueError(f"unknown parameter {unknown[0]!r}; known: {', '.join(PAPER_A)}")
+        names = [r.name for r in self.runs]
+        if len(set(names)) != len(names):
+            raise ValueError("run names must be unique")
+        for a in self.analyses:
+            refs = [a.run] if hasattr(a, "run") else [n for p in getattr(a, "pairs", []) for n in p]
+            for ref in refs:
+                if ref not in names:
+                    raise ValueError(f"analysis {a.kind!r} names unknown run {ref!r}")
+        for p in self.plots:
+            for ref in p.runs:
+                if ref not in names:
+                    raise ValueError(f"plot {p.name!r} names unknown run {ref!r}")
+        return self
+
+    def param(self, name: str) -> float:
+        """Return parameter ``name`` of the paper's table, with this spec's override if any."""
+        return self.params.get(name, PAPER_A[name].value)
+
+
+def _format_error(source: str, err: ValidationError) -> str:
+    first = err.errors()[0]
+    loc = ".".join(str(p) for p in first["loc"]) or "(top level)"
+    msg = first["msg"]
+    if first["type"] == "extra_forbidden":
+        msg = "unknown key (a typo?)"
+    extra = f" (and {err.error_count() - 1} more)" if err.error_count() > 1 else ""
+    return f"{source}: {loc}: {msg}{extra}"
+
+
+def parse_override(item: str) -> tuple[list[str], Any]:
+    """Split ``key.path=value`` into its path and a TOML-typed value (string as fallback)."""
+    if "=" not in item:
+        raise SpecError(f"--set {item!r}: expected key.path=value")
+    key, raw = item.split("=", 1)
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key.strip().split("."), value
+
+
+def _apply(data: dict[str, Any], path: list[str], value: Any, item: str) -> None:
+    node: Any = data
+    for i, part in enumerate(path[:-1]):
+        if isinstance(node, list):
+            matches = [r for r in node if isinstance(r, dict) and r.get("name") == part]
+            if not matches:
+                raise SpecError(f"--set {item}: no entry named {part!r} in {'.'.join(path[:i])}")
+            node = matches[0]
+        else:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict | list):
+                raise SpecError(f"--set {item}: {'.'.join(path[: i + 1])} is not a section")
+    node[path[-1]] = value
+
+
+def spec_path(exp_id: str, directory: Path = EXPERIMENTS_DIR) -> Path:
+    """Return the spec file of experiment ``exp_id`` or raise ``SpecError``."""
+    path = directory / f"{exp_id}.toml"
+    if not path.is_file():
+        known = ", ".join(sorted(p.stem for p in directory.glob("*.toml")))
+        raise SpecError(f"unknown experiment {exp_id!r} (known: {known})")
+    return path
+
+
+def load(
+    path: Path, overrides: list[str] | None = None, seed: int | None = None
+) -> ExperimentSpec:
+    """Load, override and validate a spec file.
+
+    Parameters
+    ----------
+    path : Path
+        The TOML file.
+    overrides : list of str
+        ``key.path=value`` items; a run is addressed by name (``runs.opt.controller.t1=1.6``).
+    seed : int, optional
+        Replaces the spec's seed.
+    """
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(f"{path}: not valid TOML: {exc}") from None
+    for item in overrides or []:
+        key_path, value = parse_override(item)
+        _apply(data, key_path, value, item)
+    if seed is not None:
+        data["seed"] = seed
+    try:
+        return ExperimentSpec.model_validate(data)
+    except ValidationError as exc:
+        raise SpecError(_format_error(str(path), exc)) from None
+
+
+def spec_hash(spec: ExperimentSpec) -> str:
+    """Return the SHA-256 of the resolved spec's canonical JSON."""
+    canon = json.dumps(spec.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(canon.encode()).hexdigest()
