@@ -84,7 +84,9 @@ def list_() -> None:
         table.add_column(col)
     for path in sorted(EXPERIMENTS_DIR.glob("*.toml")):
         data = tomllib.loads(path.read_text())
-        table.add_row(path.stem, data.get("paper", "?"), data.get("source", ""), data.get("title", ""))
+        table.add_row(
+            path.stem, data.get("paper", "?"), data.get("source", ""), data.get("title", "")
+        )
     console.print(table)
 
 
@@ -102,7 +104,9 @@ def show(
     console.print_json(json.dumps(spec.model_dump(mode="json")))
 
 
-def _run_one(exp_id: str, set_: list[str] | None, seed: int | None, out: Path | None) -> runner.Result:
+def _run_one(
+    exp_id: str, set_: list[str] | None, seed: int | None, out: Path | None
+) -> runner.Result:
     from servo_cli import report  # matplotlib is imported only by commands that draw
 
     spec = _load(exp_id, set_, seed)

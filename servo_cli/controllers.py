@@ -39,10 +39,11 @@ class OpenLoopBangBang:
     """Open-loop bang-bang schedule of Sec. 3.3, paper A.
 
     u = +1 on [0, t1), u = -1 on [t1, T), u = 0 from T on (the control is switched off).
+    ``t1`` and ``T`` are scalars, or arrays with one schedule per run.
     """
 
-    t1: float
-    T: float
+    t1: float | Array
+    T: float | Array
     _n: int = field(default=1, init=False, repr=False)
 
     def reset(self, n_runs: int) -> None:
@@ -51,13 +52,9 @@ class OpenLoopBangBang:
 
     def __call__(self, t: float, y: Array) -> Array:
         """Return the scheduled control for all runs."""
-        if t + _GRID_EPS < self.t1:
-            u = 1.0
-        elif t + _GRID_EPS < self.T:
-            u = -1.0
-        else:
-            u = 0.0
-        return np.full(self._n, u)
+        t = t + _GRID_EPS
+        u = np.where(t < self.t1, 1.0, np.where(t < self.T, -1.0, 0.0))
+        return np.broadcast_to(u, (self._n,)).astype(float)
 
 
 @dataclass

@@ -7,8 +7,9 @@ Arrays in, plain values out. The definitions (also in the README):
 * ``x2_T`` [rad/s]: measured velocity at T.
 * ``steady_err`` [%]: steady-state error of x1, 100 |y1(t_final) - x1f| / x1f, the measured angle
   at the end of the run (long enough for the motor to have come to rest).
-* ``control_time`` [s]: the first sample time from which the commanded control stays within
-  |u| <= u_off until the end of the run (for a bang-bang schedule this is T).
+* ``control_time`` [s]: the first sample time from which the control applied to the motor
+  (after saturation and dead zone) stays within |u| <= u_off until the end of the run; for a
+  bang-bang schedule this is T. NaN if the control never dies out.
 * ``arrival_time`` [s]: the first sample time with |y1 - x1f| <= band_x1 and |y2 - x2f| <= band_x2.
 * ``settled`` [-]: 1 if |y2| <= band_x2 over the last tenth of the run (the motor is at rest, so
   ``steady_err`` is a steady state), else 0.
@@ -48,7 +49,7 @@ def first_time_from_which(t: Array, ok: NDArray[np.bool_]) -> float:
 def run_metrics(
     t: Array,
     y: Array,
-    u_cmd: Array,
+    u: Array,
     x1f: float,
     x2f: float,
     u_off: float,
@@ -64,8 +65,8 @@ def run_metrics(
         Sample times (K + 1,).
     y : numpy.ndarray
         Measured outputs (K + 1, 2).
-    u_cmd : numpy.ndarray
-        Commanded control (K + 1,).
+    u : numpy.ndarray
+        Applied control (K + 1,).
     x1f, x2f : float
         Target state.
     u_off, band_x1, band_x2 : float
@@ -80,7 +81,7 @@ def run_metrics(
         "settled": float(np.all(np.abs(y[tail, 1]) <= band_x2)),
         "x1_final": float(y[-1, 0]),
         "steady_err": float(100.0 * abs(y[-1, 0] - x1f) / x1f),
-        "control_time": first_time_from_which(t, np.abs(u_cmd) <= u_off),
+        "control_time": first_time_from_which(t, np.abs(u) <= u_off),
         "arrival_time": float(t[hits[0]]) if hits.size else math.nan,
     }
     if T is not None:

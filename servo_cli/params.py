@@ -57,14 +57,16 @@ A_MINUS: tuple[float, ...] = (
 #   is 5.49 s), against the paper's T = 2.2713 s and the linear model's 2.30 s. The dry-friction
 #   jump g(0+) = a2+ + a7+ would be 0.393, six times the printed g(0-) = -0.068.
 # * With a_7^+ negated: g is increasing on (0, 3.8], g(0+) = 0.102 (against |g(0-)| = 0.068), the
-#   top speed is 3.877 rad/s (against 4.05 rad/s for x2 < 0 and b / |a| = 3.84 rad/s in the
+#   top speed is 3.877 rad/s (against 3.85 rad/s for x2 < 0 and b / |a| = 3.84 rad/s in the
 #   linear model), and the time-optimal solution of Section 3.2 becomes t1 = 1.607 s,
 #   T = 2.2916 s with c = 2.99.
 # * Of the 143 single edits of the a+ column tried (a sign flip, a power of ten from 1e-3 to
 #   1e3, or both, on each coefficient), this one comes closest to the paper's
-#   (t1, T) = (1.596, 2.2713) s; the next-best is 16 times further away in |dt1| + |dT|. With c = 3.05 instead of 2.99 it reproduces both
-#   printed values to their last digit (t1 = 1.5966 s, T = 2.2713 s), which a one-parameter
-#   change could not do if the shape of g were wrong.
+#   (t1, T) = (1.596, 2.2713) s; the next-best is 16 times further away in |dt1| + |dT|.
+# * With c = 3.05 instead of the printed 2.99, this g reproduces both printed values of Sec. 3.2
+#   to their last digit (t1 = 1.5966 s, T = 2.2713 s): one parameter matching two numbers at
+#   once is evidence that the shape of g is the authors'. (c itself is kept at 2.99; exp2
+#   reports the difference.)
 A_PLUS_PRINTED: tuple[float, ...] = (
     5.354005768873343e-1,
     2.478875435258108e-1,

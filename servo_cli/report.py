@@ -20,16 +20,16 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
 
-from servo_cli import __version__  # noqa: E402
-from servo_cli.params import A_MINUS, A_PLUS, A_PLUS_PRINTED  # noqa: E402
-from servo_cli.plants import g_static  # noqa: E402
-from servo_cli.runner import Result, linear_model  # noqa: E402
-from servo_cli.spec import PlotSpec, spec_hash  # noqa: E402
-from servo_cli.timeoptimal import switching_curve  # noqa: E402
+from servo_cli import __version__
+from servo_cli.params import A_MINUS, A_PLUS, A_PLUS_PRINTED
+from servo_cli.plants import g_static
+from servo_cli.runner import Result, linear_model
+from servo_cli.spec import PlotSpec, spec_hash
+from servo_cli.timeoptimal import switching_curve
 
 FLOAT_FORMAT = "%.10g"
 STYLE = {

@@ -64,13 +64,17 @@ class Result:
 
 def linear_model(spec: ExperimentSpec) -> LinearServo:
     """Return the linear model (Eqs. 2-3, paper A) with the spec's parameters."""
-    a, b = linear_coefficients(spec.param("Ts"), spec.param("n"), spec.param("Ks"), spec.param("vmax"))
+    a, b = linear_coefficients(
+        spec.param("Ts"), spec.param("n"), spec.param("Ks"), spec.param("vmax")
+    )
     return LinearServo(a=a, b=b)
 
 
 def nonlinear_model(spec: ExperimentSpec) -> NonlinearServo:
     """Return the nonlinear model (Eqs. 15-16, corrected Table 1) with the spec's parameters."""
-    return NonlinearServo(c=spec.param("c"), alpha=spec.param("alpha"), a_minus=A_MINUS, a_plus=A_PLUS)
+    return NonlinearServo(
+        c=spec.param("c"), alpha=spec.param("alpha"), a_minus=A_MINUS, a_plus=A_PLUS
+    )
 
 
 def build_rig(spec: ExperimentSpec) -> Rig:
@@ -130,7 +134,7 @@ def metrics_of(spec: ExperimentSpec, run: RunSpec, tr: Trajectory) -> dict[str, 
     m = spec.metrics
     T = run.controller.T if isinstance(run.controller, BangBangSpec) else None
     return run_metrics(
-        tr.t, tr.y[0], tr.u_cmd[0], spec.param("x1f"), spec.param("x2f"),
+        tr.t, tr.y[0], tr.u[0], spec.param("x1f"), spec.param("x2f"),
         m.u_off, m.band_x1, m.band_x2, T,
     )  # fmt: skip
 
@@ -146,39 +150,39 @@ def time_optimal(spec: ExperimentSpec, model: str) -> BangBang:
     def accel(x2: float, u: float) -> float:
         return float(nl.rhs(np.array([[0.0, x2]]), np.array([u]))[0, 1])
 
-    top = brentq(lambda v: accel(v, 1.0), 1e-3, 20.0)
     try:
-        return nonlinear_time_optimal(accel, x1f, top * (1 - 1e-12))
+        return nonlinear_time_optimal(accel, x1f)
     except ValueError as exc:
         raise SolverError(f"nonlinear time-optimal quadrature found no solution: {exc}") from None
 
 
-def _bang_bang_metric(
-    spec: ExperimentSpec, run: RunSpec, rng_seed: int, metric: str, **changes: float
-) -> float:
-    """Run a variant of ``run`` (controller or rig fields changed) and return one metric."""
-    ctrl_changes = {k: v for k, v in changes.items() if k in ("t1", "T")}
-    rig_changes = {k: v for k, v in changes.items() if k not in ctrl_changes}
-    variant_spec = spec.model_copy(update={"rig": spec.rig.model_copy(update=rig_changes)})
-    variant = run.model_copy(update={"controller": run.controller.model_copy(update=ctrl_changes)})
-    tr = simulate_run(variant_spec, variant, np.random.default_rng(rng_seed))
-    return metrics_of(variant_spec, variant, tr)[metric]
+def rel_err_at_T(spec: ExperimentSpec, run: RunSpec, t1s: np.ndarray) -> np.ndarray:
+    """Simulate the bang-bang ``run`` once per switching time in ``t1s`` (one batch).
+
+    Returns the relative angle error at T [%] of each variant (``servo_cli.metrics``).
+    """
+    plant, rig = build_plant(spec, run)
+    T = run.controller.T
+    rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(spec.seed).spawn(len(t1s))]
+    tr = simulate(plant, OpenLoopBangBang(t1=np.asarray(t1s), T=T), rig, np.asarray(run.x0),
+                  spec.ts, run.t_final or spec.t_final, rngs, spec.substeps)  # fmt: skip
+    k = round(T / spec.ts)
+    x1f = spec.param("x1f")
+    return 100.0 * (tr.y[:, k, 0] - x1f) / x1f
 
 
 def _root(f, bracket: tuple[float, float], what: str) -> float:
     lo, hi = bracket
     f_lo, f_hi = f(lo), f(hi)
     if not (math.isfinite(f_lo) and math.isfinite(f_hi)) or f_lo * f_hi > 0:
-        raise SolverError(
-            f"{what}: no sign change on [{lo}, {hi}] (values {f_lo:.4g}, {f_hi:.4g})"
-        )
+        raise SolverError(f"{what}: no sign change on [{lo}, {hi}] (values {f_lo:.4g}, {f_hi:.4g})")
     return brentq(f, lo, hi, xtol=1e-6)
 
 
 def analyse(spec: ExperimentSpec, result: Result) -> None:
     """Run the spec's analyses, adding their metrics and tables to ``result``."""
     runs = {r.name: r for r in spec.runs}
-    for i, a in enumerate(spec.analyses):
+    for a in spec.analyses:
         if isinstance(a, TimeOptimalAnalysis):
             sol = time_optimal(spec, a.model)
             result.metrics |= {f"{a.model}.t1": sol.t1, f"{a.model}.T": sol.T,
@@ -186,15 +190,7 @@ def analyse(spec: ExperimentSpec, result: Result) -> None:
         elif isinstance(a, SwitchingTimeSearch):
             result.metrics |= switching_time_search(spec, runs[a.run], a.bracket)
         elif isinstance(a, Calibration):
-            run = runs[a.run]
-            exact = replace_encoder(spec)
-            value = _root(
-                lambda v: _bang_bang_metric(exact, run, spec.seed, a.metric, **{a.param: v})
-                - a.target,
-                a.bracket,
-                f"calibration of rig.{a.param} on run {a.run!r}",
-            )
-            result.metrics[f"calibration.{a.param}"] = value
+            result.metrics[f"calibration.{a.param}"] = calibrate(spec, runs[a.run], a)
         elif isinstance(a, ModelError):
             result.tables["errors"] = model_errors(result, a)
 
@@ -210,10 +206,9 @@ def switching_time_search(
     interpolated between grid values (the t1 a faster sampler would use) and the measured
     error at the grid t1.
     """
-    exact = replace_encoder(spec)
     grid = np.arange(math.ceil(bracket[0] / spec.ts), math.floor(bracket[1] / spec.ts) + 1)
     t1s = grid * spec.ts
-    errs = np.array([_bang_bang_metric(exact, run, 0, "rel_err_T", t1=t1) for t1 in t1s])
+    errs = rel_err_at_T(replace_encoder(spec), run, t1s)
     sign_change = np.flatnonzero(np.sign(errs[:-1]) != np.sign(errs[1:]))
     if sign_change.size == 0:
         raise SolverError(
@@ -223,12 +218,27 @@ def switching_time_search(
     j = sign_change[0]
     t1_zero = t1s[j] - errs[j] * (t1s[j + 1] - t1s[j]) / (errs[j + 1] - errs[j])
     best = float(t1s[np.argmin(np.abs(errs))])
-    seed = spec.seed
     return {
         f"search.{run.name}.t1": best,
         f"search.{run.name}.t1_interpolated": float(t1_zero),
-        f"search.{run.name}.rel_err_T": _bang_bang_metric(spec, run, seed, "rel_err_T", t1=best),
+        f"search.{run.name}.rel_err_T": float(rel_err_at_T(spec, run, np.array([best]))[0]),
     }
+
+
+def calibrate(spec: ExperimentSpec, run: RunSpec, a: Calibration) -> float:
+    """Return the value of rig constant ``a.param`` that makes the run's error at T hit the target.
+
+    The root is found on the true angle (no encoder, no noise), where the error is a smooth
+    function of the constant; the encoder then reads it to within one increment.
+    """
+    exact = replace_encoder(spec)
+    t1 = np.array([run.controller.t1])
+
+    def miss(value: float) -> float:
+        variant = exact.model_copy(update={"rig": exact.rig.model_copy(update={a.param: value})})
+        return float(rel_err_at_T(variant, run, t1)[0]) - a.target
+
+    return _root(miss, a.bracket, f"calibration of rig.{a.param} on run {run.name!r}")
 
 
 def replace_encoder(spec: ExperimentSpec) -> ExperimentSpec:
@@ -268,4 +278,3 @@ def run(spec: ExperimentSpec) -> Result:
     analyse(spec, result)
     result.comparison = compare(result.metrics, spec.reported)
     return result
-

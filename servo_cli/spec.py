@@ -90,12 +90,11 @@ class SwitchingTimeSearch(_Model):
 
 
 class Calibration(_Model):
-    """Recompute a calibrated rig constant: the value making a run's metric hit a target."""
+    """Recompute a calibrated rig constant: the value giving a run's angle error at T [%]."""
 
     kind: Literal["calibration"]
     param: Literal["dead_zone"]
     run: str
-    metric: str
     target: float
     bracket: tuple[float, float]
 
@@ -190,7 +189,9 @@ class ExperimentSpec(_Model):
 
 
 def _format_error(source: str, err: ValidationError) -> str:
-    first = err.errors()[0]
+    # a typo'd key also makes its correct spelling "missing": name the typo first
+    errors = sorted(err.errors(), key=lambda e: e["type"] != "extra_forbidden")
+    first = errors[0]
     loc = ".".join(str(p) for p in first["loc"]) or "(top level)"
     msg = first["msg"]
     if first["type"] == "extra_forbidden":
@@ -227,7 +228,12 @@ def _apply(data: dict[str, Any], path: list[str], value: Any, item: str) -> None
 
 
 def spec_path(exp_id: str, directory: Path = EXPERIMENTS_DIR) -> Path:
-    """Return the spec file of experiment ``exp_id`` or raise ``SpecError``."""
+    """Return the spec file of experiment ``exp_id`` (or a path to a .toml file) or raise."""
+    if exp_id.endswith(".toml"):
+        path = Path(exp_id)
+        if not path.is_file():
+            raise SpecError(f"no spec file {exp_id!r}")
+        return path
     path = directory / f"{exp_id}.toml"
     if not path.is_file():
         known = ", ".join(sorted(p.stem for p in directory.glob("*.toml")))
@@ -235,9 +241,7 @@ def spec_path(exp_id: str, directory: Path = EXPERIMENTS_DIR) -> Path:
     return path
 
 
-def load(
-    path: Path, overrides: list[str] | None = None, seed: int | None = None
-) -> ExperimentSpec:
+def load(path: Path, overrides: list[str] | None = None, seed: int | None = None) -> ExperimentSpec:
     """Load, override and validate a spec file.
 
     Parameters

@@ -81,7 +81,7 @@ def linear_time_optimal(a: float, b: float, x1f: float) -> BangBang:
 
 
 def nonlinear_time_optimal(
-    accel: Callable[[float, float], float], x1f: float, x2_max: float
+    accel: Callable[[float, float], float], x1f: float, x2_search: float = 20.0
 ) -> BangBang:
     """Time-optimal rest-to-rest bang-bang solution of a model dx2 = accel(x2, u) by quadrature.
 
@@ -96,20 +96,26 @@ def nonlinear_time_optimal(
         ``accel(x2, u)``, the right-hand side of dx2/dt for scalar x2 and u.
     x1f : float
         Target angle [rad].
-    x2_max : float
-        An upper bound on the peak velocity below the top speed (where accel(x2, +1) = 0).
+    x2_search : float
+        Upper end of the search for the top speed, where accel(x2, +1) = 0.
+
+    Raises
+    ------
+    ValueError
+        If the top speed or the peak velocity is not bracketed.
     """
 
     def integral(f: Callable[[float], float], V: float) -> float:
-        pts = [p for p in (1e-4, 1e-3, 1e-2) if p < V]
-        return quad(f, 0.0, V, points=pts or None, limit=400, epsabs=1e-13, epsrel=1e-12)[0]
+        pts = [p for p in (1e-5, 1e-4, 1e-3, 1e-2) if p < V]
+        return quad(f, 0.0, V, points=pts or None, limit=400, epsabs=1e-12, epsrel=1e-11)[0]
 
     def angle(V: float) -> float:
         up = integral(lambda x: x / accel(x, 1.0), V)
         down = integral(lambda x: -x / accel(x, -1.0), V)
         return up + down - x1f
 
-    V = brentq(angle, 1e-6, x2_max, xtol=1e-14, rtol=1e-14)
+    top = brentq(lambda v: accel(v, 1.0), 1e-3, x2_search, xtol=1e-14)
+    V = brentq(angle, 1e-6, top * (1.0 - 1e-6), xtol=1e-14, rtol=1e-14)
     t1 = integral(lambda x: 1.0 / accel(x, 1.0), V)
     t2 = integral(lambda x: -1.0 / accel(x, -1.0), V)
     return BangBang(t1=t1, T=t1 + t2, x2_peak=V)

@@ -1,0 +1,60 @@
+"""Whole experiments: determinism, calibration, and the paper's numbers (reproduction tier)."""
+
+from datetime import UTC, datetime
+
+import pytest
+
+from servo_cli import report, runner
+from servo_cli.spec import load, spec_path
+
+pytestmark = pytest.mark.reproduction
+
+
+def _write(exp_id, out, **kw):
+    result = runner.run(load(spec_path(exp_id), **kw))
+    report.write(result, out, datetime.now(UTC))
+    return result
+
+
+def test_same_spec_and_seed_give_byte_identical_csv_files(tmp_path):
+    # exp4 has tachogenerator noise and an encoder: everything random comes from the seed
+    for i in (1, 2):
+        _write("exp4", tmp_path / str(i))
+    names = sorted(p.name for p in (tmp_path / "1").glob("*.csv"))
+    assert names == ["comparison.csv", "metrics.csv", "trajectories.csv"]
+    for name in names:
+        assert (tmp_path / "1" / name).read_bytes() == (tmp_path / "2" / name).read_bytes(), name
+
+
+def test_another_seed_changes_the_noise(tmp_path):
+    _write("exp4", tmp_path / "a")
+    _write("exp4", tmp_path / "b", seed=99)
+    a = (tmp_path / "a" / "trajectories.csv").read_bytes()
+    assert a != (tmp_path / "b" / "trajectories.csv").read_bytes()
+
+
+def test_exp3_calibration_reproduces_the_spec_value_and_the_paper():
+    result = runner.run(load(spec_path("exp3")))
+    spec_value = result.spec.rig.dead_zone
+    # the dead zone in the spec is the calibration's result rounded to 3 significant digits
+    assert result.metrics["calibration.dead_zone"] == pytest.approx(spec_value, abs=5e-5)
+    assert "dead_zone" in result.spec.rig.calibrated
+    # the encoder reads the calibrated -1.31 % to within one increment (0.09 % of x1f)
+    assert result.metrics["nl_t162.rel_err_T"] == pytest.approx(-1.31, abs=0.09)
+    # t1 = 1.60 s is too short on the rig (Sec. 3.3): the angle falls short at both horizons
+    assert result.metrics["nl_t160.rel_err_T"] < result.metrics["nl_t162.rel_err_T"] < 0
+    # the search moves the switch later, onto the grid, and brings the error within 0.5 %
+    t1 = result.metrics["search.nl_t162.t1"]
+    assert 1.62 < t1 <= 1.65 and round(t1 / 0.01) * 0.01 == pytest.approx(t1)
+    assert abs(result.metrics["search.nl_t162.rel_err_T"]) < 0.5
+    assert set(result.tables["errors"]["pair"]) == {
+        "sim_lin_t162 - lin_t162",
+        "sim_nl_t162 - nl_t162",
+    }
+
+
+def test_exp4_optimal_beats_suboptimal_as_the_paper_says():
+    m = runner.run(load(spec_path("exp4"))).metrics
+    assert m["optimal.control_time"] == pytest.approx(2.27, abs=1e-9)
+    assert m["optimal.settled"] == 1.0
+    assert m["optimal.steady_err"] < m["suboptimal.steady_err"]

@@ -1,0 +1,90 @@
+"""The simulator against exact discretisation and an independent ODE solver."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.linalg import expm
+
+from servo_cli.controllers import OpenLoopBangBang, SwitchingCurveRegulator
+from servo_cli.effects import Rig
+from servo_cli.simulate import simulate
+
+
+class _Pulses:
+    """An open-loop input sequence, one value per sample, for testing the hold."""
+
+    def __init__(self, u):
+        self.u, self.k = np.asarray(u), 0
+
+    def reset(self, n_runs):
+        self.k, self.n = 0, n_runs
+
+    def __call__(self, t, y):
+        u = self.u[min(self.k, len(self.u) - 1)]
+        self.k += 1
+        return np.full(self.n, u)
+
+
+def test_linear_model_equals_the_exact_zero_order_hold_discretisation(linear):
+    # x_{k+1} = Ad x_k + Bd u_k with [Ad Bd] from the matrix exponential of [[A, B], [0, 0]] ts
+    ts = 0.01
+    A = np.array([[0.0, 1.0], [0.0, linear.a]])
+    B = np.array([0.0, linear.b])
+    M = expm(np.block([[A, B[:, None]], [np.zeros((1, 3))]]) * ts)
+    Ad, Bd = M[:2, :2], M[:2, 2]
+    u = np.sin(np.arange(300) * 0.05)
+    tr = simulate(linear, _Pulses(u), Rig(), np.zeros(2), ts, 2.99, [np.random.default_rng(0)])
+    x = np.zeros(2)
+    for k in range(299):
+        x = Ad @ x + Bd * u[k]
+        np.testing.assert_allclose(tr.x[0, k + 1], x, rtol=0, atol=1e-11)
+
+
+def test_nonlinear_model_agrees_with_solve_ivp_sample_by_sample(nonlinear):
+    # RK4 with 10 substeps of 1 ms against LSODA at rtol 1e-11 over a bang-bang run that ends at
+    # rest (the steep arctan of Eq. 16 at x2 = 0 is the hardest part): within 1e-6, a three
+    # thousandth of an encoder increment (measured: 3.7e-7)
+    ts, t1, T = 0.01, 1.62, 2.27
+    tr = simulate(nonlinear, OpenLoopBangBang(t1, T), Rig(), np.zeros(2), ts, 4.0,
+                  [np.random.default_rng(0)])  # fmt: skip
+    x = np.zeros(2)
+    for k in range(400):
+        u = tr.u[0, k : k + 1]
+        sol = solve_ivp(lambda t, z, u=u: nonlinear.rhs(z[None, :], u)[0],
+                        (0, ts), x, method="LSODA", rtol=1e-11, atol=1e-12)  # fmt: skip
+        x = sol.y[:, -1]
+        np.testing.assert_allclose(tr.x[0, k + 1], x, rtol=0, atol=1e-6)
+
+
+def test_schedule_switches_on_the_sampling_grid(nonlinear):
+    tr = simulate(nonlinear, OpenLoopBangBang(1.62, 2.27), Rig(), np.zeros(2), 0.01, 3.0,
+                  [np.random.default_rng(0)])  # fmt: skip
+    assert tr.u[0, 161] == 1.0 and tr.u[0, 162] == -1.0
+    assert tr.u[0, 226] == -1.0 and tr.u[0, 227] == 0.0
+
+
+def test_a_batch_equals_its_runs_one_by_one(linear):
+    rig = Rig(encoder_step=2 * np.pi / 2000, tach_noise_std=0.004)
+    x0s = np.array([[0.0, 0.0], [1.0, 0.5], [5.0, -1.0]])
+    seeds = [np.random.SeedSequence(9).spawn(3)[i] for i in range(3)]
+
+    def ctrl():
+        return SwitchingCurveRegulator(a=linear.a, b=linear.b, x1f=3.0, M=0.1)
+
+    batch = simulate(linear, ctrl(), rig, x0s, 0.01, 3.0,
+                     [np.random.default_rng(s) for s in seeds])  # fmt: skip
+    for i in range(3):
+        one = simulate(linear, ctrl(), rig, x0s[i], 0.01, 3.0, [np.random.default_rng(seeds[i])])
+        np.testing.assert_array_equal(batch.x[i], one.x[0])
+        np.testing.assert_array_equal(batch.y[i], one.y[0])
+
+
+def test_measurements_carry_the_rig_effects(nonlinear):
+    rig = Rig(encoder_step=0.01, tach_noise_std=0.05)
+    tr = simulate(nonlinear, OpenLoopBangBang(1.0, 1.5), rig, np.zeros(2), 0.01, 2.0,
+                  [np.random.default_rng(5)])  # fmt: skip
+    y1, x1 = tr.y[0, :, 0], tr.x[0, :, 0]
+    assert np.all((x1 - y1 >= -1e-12) & (x1 - y1 < 0.01))
+    np.testing.assert_allclose(y1 / 0.01, np.round(y1 / 0.01), atol=1e-9)
+    noise = tr.y[0, :, 1] - tr.x[0, :, 1]
+    assert noise.std() == pytest.approx(0.05, rel=0.2)  # 201 draws: 5 standard errors of 5 %

@@ -1,0 +1,91 @@
+"""Spec validation: every bad input is rejected with the file, the key and what was expected."""
+
+from pathlib import Path
+
+import pytest
+
+from servo_cli.errors import SpecError
+from servo_cli.spec import EXPERIMENTS_DIR, load, spec_hash, spec_path
+
+EXP3 = EXPERIMENTS_DIR / "exp3.toml"
+
+
+def _write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    return path
+
+
+def _exp3_with(tmp_path: Path, old: str, new: str) -> Path:
+    text = EXP3.read_text()
+    assert old in text
+    return _write(tmp_path, text.replace(old, new, 1))
+
+
+@pytest.mark.parametrize("exp_id", sorted(p.stem for p in EXPERIMENTS_DIR.glob("*.toml")))
+def test_every_shipped_spec_is_valid(exp_id):
+    spec = load(spec_path(exp_id))
+    assert spec.id == exp_id
+
+
+def test_misspelled_key_names_file_and_key(tmp_path):
+    path = _exp3_with(tmp_path, "dead_zone = 0.0229", "dead_zome = 0.0229")
+    with pytest.raises(SpecError, match=r"bad\.toml: rig\.dead_zome: unknown key"):
+        load(path)
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "match"),
+    [
+        ("ts = 0.01", "ts = -0.01", r"ts: Input should be greater than 0"),
+        ("u_bound = 1.0", "u_bound = 0.0", r"rig\.u_bound: Input should be greater than 0"),
+        ("seed = 3", 'seed = "three"', r"seed: Input should be a valid integer"),
+        ("dead_zone = 0.0229", "dead_zone = 1.5", r"rig\.dead_zone: Input should be less than 1"),
+        ("t1 = 1.62, T = 2.27", "t1 = 2.5, T = 2.27", r"T must exceed t1"),
+        ('kind = "bang_bang", t1 = 1.60, T = 2.34', 'kind = "bang", t1 = 1.6, T = 2.34',
+         r"runs\.0\.controller: Input tag 'bang' found using 'kind' does not match"),
+        ('run = "nl_t162"\ntarget', 'run = "nosuch"\ntarget', r"unknown run 'nosuch'"),
+    ],
+)  # fmt: skip
+def test_impossible_values_are_rejected(tmp_path, old, new, match):
+    with pytest.raises(SpecError, match=match):
+        load(_exp3_with(tmp_path, old, new))
+
+
+def test_suboptimal_bound_must_be_positive(tmp_path):
+    path = EXPERIMENTS_DIR / "exp4.toml"
+    with pytest.raises(
+        SpecError, match=r"runs\.1\.controller\.switching_curve\.M: .*greater than 0"
+    ):
+        load(path, ["runs.suboptimal.controller.M=0"])
+
+
+def test_unknown_model_parameter_is_rejected():
+    with pytest.raises(SpecError, match=r"unknown parameter 'cc'"):
+        load(EXP3, ["params.cc=3.0"])
+
+
+def test_overrides_go_through_validation_and_change_the_hash():
+    base = load(EXP3)
+    changed = load(EXP3, ["params.c=3.05", "runs.nl_t162.controller.t1=1.63"], seed=11)
+    assert changed.param("c") == 3.05 and base.param("c") == 2.99
+    assert next(r for r in changed.runs if r.name == "nl_t162").controller.t1 == 1.63
+    assert changed.seed == 11
+    assert spec_hash(changed) != spec_hash(base)
+    assert spec_hash(load(EXP3)) == spec_hash(base)
+    with pytest.raises(SpecError, match=r"no entry named 'nosuch'"):
+        load(EXP3, ["runs.nosuch.controller.t1=1.6"])
+    with pytest.raises(SpecError, match=r"rig\.tach_noise: Input should be a valid number"):
+        load(EXP3, ["rig.tach_noise=loud"])
+    with pytest.raises(SpecError, match=r"expected key\.path=value"):
+        load(EXP3, ["rig.tach_noise"])
+
+
+def test_unknown_experiment_lists_the_known_ones():
+    with pytest.raises(SpecError, match=r"unknown experiment 'nosuch' \(known: .*exp1"):
+        spec_path("nosuch")
+
+
+def test_invalid_toml_is_one_error(tmp_path):
+    with pytest.raises(SpecError, match=r"not valid TOML"):
+        load(_write(tmp_path, "id = \n"))
