@@ -23,7 +23,8 @@ test-fast: $(STAMP)
 	$(BIN)/python -m pytest -q -m "not reproduction"
 
 reproduce: $(STAMP)
-	$(BIN)/servo run --all
+	$(BIN)/servo run --all --force
+	$(BIN)/servo report
 
 check: $(STAMP)
 	$(BIN)/servo check

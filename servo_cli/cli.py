@@ -8,13 +8,16 @@ from __future__ import annotations
 
 import json
 import math
+import time
 import tomllib
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Annotated
 
+import pandas as pd
 import typer
 from rich.console import Console
+from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from servo_cli import runner
@@ -53,8 +56,7 @@ def _fmt(value: float) -> str:
     return "nan" if not math.isfinite(value) else f"{value:.5g}"
 
 
-def _comparison_table(result: runner.Result) -> Table:
-    spec = result.spec
+def _comparison_table(spec: ExperimentSpec, comparison: pd.DataFrame) -> Table:
     table = Table(title=f"{spec.id}: {spec.title}  (paper {spec.paper}, {spec.source})")
     table.caption = f"full notes and reasons: {RESULTS_DIR.name}/{spec.id}/comparison.csv"
     for col in ("quantity", "unit", "paper", "reproduced", "deviation", "status"):
@@ -62,7 +64,7 @@ def _comparison_table(result: runner.Result) -> Table:
     wide = console.width >= 110
     if wide:
         table.add_column("note", no_wrap=True, overflow="ellipsis", max_width=console.width - 90)
-    for row in result.comparison.itertuples(index=False):
+    for row in comparison.itertuples(index=False):
         dev = f"{row.abs_dev:+.3g} ({100 * row.rel_dev:+.2g} %)"
         style = STATUS_STYLE[row.status]
         cells = [row.quantity, row.unit, _fmt(row.paper), _fmt(row.reproduced), dev,
@@ -105,15 +107,42 @@ def show(
 
 
 def _run_one(
-    exp_id: str, set_: list[str] | None, seed: int | None, out: Path | None
-) -> runner.Result:
+    exp_id: str, set_: list[str] | None, seed: int | None, out: Path | None, force: bool = True
+) -> tuple[ExperimentSpec, pd.DataFrame, bool]:
+    """Run one experiment unless its results are current; return spec, comparison, ran."""
     from servo_cli import report  # matplotlib is imported only by commands that draw
 
     spec = _load(exp_id, set_, seed)
+    folder = out or RESULTS_DIR / spec.id
+    if not force and report.is_current(folder, spec):
+        return spec, report.read_comparison(folder / "comparison.csv"), False
     started = datetime.now(UTC)
     result = runner.run(spec)
-    report.write(result, out or RESULTS_DIR / spec.id, started)
-    return result
+    report.write(result, folder, started)
+    return spec, result.comparison, True
+
+
+def _run_many(
+    ids: list[str], set_: list[str] | None, seed: int | None, out: Path | None, force: bool
+) -> list[tuple[ExperimentSpec, pd.DataFrame]]:
+    """Run experiments one after another with a progress display; one line per experiment."""
+    from servo_cli.report import experiment_status
+
+    done = []
+    with Progress(
+        SpinnerColumn(), TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
+        console=console, transient=True,
+    ) as progress:  # fmt: skip
+        task = progress.add_task("experiments", total=len(ids))
+        for exp_id in ids:
+            progress.update(task, description=f"running {exp_id}")
+            t0 = time.perf_counter()
+            spec, comparison, ran = _run_one(exp_id, set_, seed, out, force)
+            what = f"ran in {time.perf_counter() - t0:.1f} s" if ran else "up to date (skipped)"
+            progress.console.print(f"{exp_id}: {what}; {experiment_status(comparison)}")
+            progress.advance(task)
+            done.append((spec, comparison))
+    return done
 
 
 @app.command()
@@ -125,15 +154,21 @@ def run(
     ] = None,
     set_: SetOption = None,
     seed: SeedOption = None,
+    force: Annotated[
+        bool, typer.Option("--force", help="Run even if the results match spec and code.")
+    ] = False,
 ) -> None:
-    """Run experiments, write results/EXP/, print the paper-versus-reproduced table."""
+    """Run experiments, write results/EXP/, print the paper-versus-reproduced table.
+
+    An experiment whose results folder holds a finished run of the same spec (hash) with the
+    same code (hash of the package sources) is skipped unless --force is given.
+    """
     ids = _ids(exp_ids, all_)
     if out is not None and len(ids) > 1:
         _fail(ServoError("--out takes one experiment; got " + ", ".join(ids)))
     try:
-        for exp_id in ids:
-            result = _run_one(exp_id, set_, seed, out)
-            console.print(_comparison_table(result))
+        for spec, comparison in _run_many(ids, set_, seed, out, force):
+            console.print(_comparison_table(spec, comparison))
     except ServoError as exc:
         _fail(exc)
 
@@ -151,16 +186,37 @@ def check(
     failed: list[str] = []
     try:
         for exp_id in _ids(exp_ids, False):
-            result = _run_one(exp_id, set_, seed, out / exp_id if out else None)
-            console.print(_comparison_table(result))
-            bad = result.comparison[result.comparison.status == "fail"]
-            failed += [f"{exp_id}.{q}" for q in bad.quantity]
+            spec, comparison, _ = _run_one(exp_id, set_, seed, out / exp_id if out else None)
+            console.print(_comparison_table(spec, comparison))
+            failed += [f"{exp_id}.{q}" for q in comparison.quantity[comparison.status == "fail"]]
     except ServoError as exc:
         _fail(exc)
     if failed:
         err_console.print(f"[bold red]check failed:[/] {', '.join(failed)}")
         raise typer.Exit(code=1)
     console.print("[green]check passed: every reported number is reproduced or explained[/]")
+
+
+@app.command("report")
+def report_(
+    results: Annotated[
+        Path, typer.Option("--results", help="Results folder to summarise.")
+    ] = RESULTS_DIR,
+    readme: Annotated[
+        bool, typer.Option("--readme/--no-readme", help="Also update README's experiment table.")
+    ] = True,
+) -> None:
+    """Write results/REPORT.md from the results folders (and the README's experiment table)."""
+    from servo_cli import report
+
+    try:
+        specs = [load(p) for p in sorted(EXPERIMENTS_DIR.glob("*.toml"))]
+    except ServoError as exc:
+        _fail(exc)
+    path = report.write_summary(results, specs)
+    if readme:
+        report.update_readme(EXPERIMENTS_DIR.parent / "README.md", results, specs)
+    console.print(f"wrote {path}")
 
 
 def main() -> None:

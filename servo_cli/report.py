@@ -1,12 +1,14 @@
-"""Files from numbers: CSV tables, PNG figures and the manifest of one experiment.
+"""Files from numbers: CSV tables, PNG figures, the manifest, and the reproduction report.
 
-Every file is written atomically (a temporary file in the same folder, then ``os.replace``), and
-``manifest.json`` is written last: a folder whose manifest is missing or older than its CSV
-files is an interrupted run. Nothing here computes physics.
+Every file is written atomically (a temporary file in the same folder, then ``os.replace``).
+A run first removes the folder's old ``manifest.json`` and writes the new one last, so a folder
+without a manifest is an interrupted run, never a complete-looking mix. Nothing here computes
+physics.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import platform
@@ -28,7 +30,7 @@ from servo_cli import __version__
 from servo_cli.params import A_MINUS, A_PLUS, A_PLUS_PRINTED
 from servo_cli.plants import g_static
 from servo_cli.runner import Result, linear_model
-from servo_cli.spec import PlotSpec, spec_hash
+from servo_cli.spec import ExperimentSpec, PlotSpec, spec_hash
 from servo_cli.timeoptimal import switching_curve
 
 FLOAT_FORMAT = "%.10g"
@@ -74,6 +76,34 @@ def git_state() -> dict[str, object]:
     return {"commit": git("rev-parse", "HEAD") or None, "dirty": bool(git("status", "--porcelain"))}
 
 
+def code_hash() -> str:
+    """Return the SHA-256 over the package's Python sources (what ``servo run`` skips on)."""
+    digest = hashlib.sha256()
+    package = Path(__file__).resolve().parent
+    for path in sorted(package.rglob("*.py")):
+        digest.update(path.relative_to(package).as_posix().encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def read_manifest(out: Path) -> dict | None:
+    """Return the manifest of a results folder, or None if there is none (or it is unreadable)."""
+    try:
+        return json.loads((out / "manifest.json").read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+
+
+def is_current(out: Path, spec: ExperimentSpec) -> bool:
+    """Whether ``out`` holds a finished run of this exact spec with this exact code."""
+    m = read_manifest(out)
+    return (
+        m is not None
+        and m.get("spec_hash") == spec_hash(spec)
+        and m.get("code_hash") == code_hash()
+    )
+
+
 def manifest(result: Result, started: datetime, ended: datetime) -> dict[str, object]:
     """Return the provenance of a run: spec, hash, seed, versions, git state, times."""
     versions = {}
@@ -88,6 +118,7 @@ def manifest(result: Result, started: datetime, ended: datetime) -> dict[str, ob
         "seed": result.spec.seed,
         "spec": result.spec.model_dump(mode="json"),
         "servo_version": __version__,
+        "code_hash": code_hash(),
         "git": git_state(),
         "python": platform.python_version(),
         "packages": versions,
@@ -201,6 +232,7 @@ def metrics_frame(metrics: dict[str, float]) -> pd.DataFrame:
 def write(result: Result, out: Path, started: datetime) -> list[Path]:
     """Write all files of one experiment into ``out`` and return their paths."""
     out.mkdir(parents=True, exist_ok=True)
+    (out / "manifest.json").unlink(missing_ok=True)
     written = []
     tables = {
         "trajectories": result.trajectory_frame(),
@@ -222,3 +254,113 @@ def write(result: Result, out: Path, started: datetime) -> list[Path]:
     atomic_write(path, lambda p: p.write_text(text + "\n"))
     written.append(path)
     return written
+
+
+STATUSES = ("reproduced", "deviation", "fail")
+
+
+def read_comparison(path: Path) -> pd.DataFrame:
+    """Read a ``comparison.csv`` back (empty notes as empty strings)."""
+    frame = pd.read_csv(path)
+    frame["note"] = frame["note"].fillna("")
+    return frame
+
+
+def _md_table(frame: pd.DataFrame) -> str:
+    """Return ``frame`` as a GitHub Markdown table (no index)."""
+
+    def cell(v: object) -> str:
+        text = f"{v:.6g}" if isinstance(v, float) else str(v)
+        return " ".join(text.split()).replace("|", "\\|")
+
+    head = "| " + " | ".join(frame.columns) + " |"
+    rule = "| " + " | ".join("---" for _ in frame.columns) + " |"
+    rows = ["| " + " | ".join(cell(v) for v in row) + " |" for row in frame.itertuples(index=False)]
+    return "\n".join([head, rule, *rows])
+
+
+def experiment_status(comparison: pd.DataFrame) -> str:
+    """Return the one-line status of an experiment: counts per status."""
+    counts = comparison["status"].value_counts()
+    return ", ".join(f"{counts.get(s, 0)} {s}" for s in STATUSES)
+
+
+def experiments_table(results_dir: Path, specs: list[ExperimentSpec]) -> str:
+    """Return the Markdown table of experiments with their status (README and REPORT.md)."""
+    rows = []
+    for spec in specs:
+        path = results_dir / spec.id / "comparison.csv"
+        status = experiment_status(read_comparison(path)) if path.is_file() else "not run"
+        reproduces = f"{spec.source}: {spec.title}"
+        rows.append(
+            {"id": spec.id, "paper": spec.paper, "reproduces": reproduces, "status": status}
+        )
+    return _md_table(pd.DataFrame(rows, columns=["id", "paper", "reproduces", "status"]))
+
+
+def summary_markdown(results_dir: Path, specs: list[ExperimentSpec]) -> str:
+    """Return REPORT.md: a summary of every reported quantity, then one section per experiment."""
+    frames = []
+    for spec in specs:
+        path = results_dir / spec.id / "comparison.csv"
+        if path.is_file():
+            frame = read_comparison(path)
+            frame.insert(0, "experiment", spec.id)
+            frames.append(frame)
+    allrows = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=["status"])
+    lines = [
+        "# Reproduction report",
+        "",
+        "Generated by `servo report` from the files in this folder; every number below is in "
+        "`EXP/comparison.csv`, and every run's provenance in `EXP/manifest.json`.",
+        "",
+        f"**{len(allrows)} reported quantities: {experiment_status(allrows)}.**",
+        "",
+        experiments_table(results_dir, specs),
+        "",
+        "## All reported quantities",
+        "",
+    ]
+    if frames:
+        cols = ["experiment", "quantity", "unit", "paper", "reproduced", "rel_dev", "status"]
+        lines.append(_md_table(allrows[cols]))
+    for spec in specs:
+        out = results_dir / spec.id
+        m = read_manifest(out) or {}
+        commit = str((m.get("git") or {}).get("commit"))[:10]
+        provenance = (
+            f"Paper {spec.paper}, {spec.source}. Spec `experiments/{spec.id}.toml`, seed "
+            f"{m.get('seed', spec.seed)}, spec hash `{str(m.get('spec_hash', '?'))[:12]}`, "
+            f"git `{commit}`."
+        )
+        lines += ["", f"## {spec.id}: {spec.title}", "", provenance, "",
+                  " ".join(spec.description.split()), ""]  # fmt: skip
+        path = out / "comparison.csv"
+        if not path.is_file():
+            lines.append("*Not run yet.*")
+            continue
+        lines.append(_md_table(read_comparison(path).drop(columns=["tolerance"])))
+        for plot in spec.plots:
+            if (out / f"{plot.name}.png").is_file():
+                lines += ["", f"![{plot.title}]({spec.id}/{plot.name}.png)"]
+    return "\n".join(lines) + "\n"
+
+
+def write_summary(results_dir: Path, specs: list[ExperimentSpec]) -> Path:
+    """Write ``results_dir/REPORT.md`` atomically and return its path."""
+    path = results_dir / "REPORT.md"
+    text = summary_markdown(results_dir, specs)
+    atomic_write(path, lambda p: p.write_text(text))
+    return path
+
+
+README_START, README_END = "<!-- experiments:start -->", "<!-- experiments:end -->"
+
+
+def update_readme(readme: Path, results_dir: Path, specs: list[ExperimentSpec]) -> None:
+    """Replace the experiments table between the README's markers with the current one."""
+    text = readme.read_text()
+    head, rest = text.split(README_START, 1)
+    _, tail = rest.split(README_END, 1)
+    new = f"{head}{README_START}\n{experiments_table(results_dir, specs)}\n{README_END}{tail}"
+    atomic_write(readme, lambda p: p.write_text(new))

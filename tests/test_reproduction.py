@@ -3,6 +3,7 @@
 from datetime import UTC, datetime
 
 import pytest
+from conftest import experiment
 
 from servo_cli import report, runner
 from servo_cli.spec import load, spec_path
@@ -34,7 +35,7 @@ def test_another_seed_changes_the_noise(tmp_path):
 
 
 def test_exp3_calibration_reproduces_the_spec_value_and_the_paper():
-    result = runner.run(load(spec_path("exp3")))
+    result = experiment("exp3")
     spec_value = result.spec.rig.dead_zone
     # the dead zone in the spec is the calibration's result rounded to 3 significant digits
     assert result.metrics["calibration.dead_zone"] == pytest.approx(spec_value, abs=5e-5)
@@ -54,7 +55,7 @@ def test_exp3_calibration_reproduces_the_spec_value_and_the_paper():
 
 
 def test_exp4_optimal_beats_suboptimal_as_the_paper_says():
-    m = runner.run(load(spec_path("exp4"))).metrics
+    m = experiment("exp4").metrics
     assert m["optimal.control_time"] == pytest.approx(2.27, abs=1e-9)
     assert m["optimal.settled"] == 1.0
     assert m["optimal.steady_err"] < m["suboptimal.steady_err"]
