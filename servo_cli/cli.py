@@ -219,6 +219,69 @@ def report_(
     console.print(f"wrote {path}")
 
 
+@app.command()
+def sweep(
+    exp_id: Annotated[str, typer.Argument(metavar="EXP")],
+    vary: Annotated[
+        list[str],
+        typer.Option(
+            "--vary", help="A swept field: key.path=start:stop:count (repeat for a grid)."
+        ),
+    ],
+    seeds: Annotated[int, typer.Option("--seeds", help="Noise seeds per grid point.")] = 1,
+    metric: Annotated[
+        list[str] | None, typer.Option("--metric", help="Metric to plot (default: reported ones).")
+    ] = None,
+    out: Annotated[Path | None, typer.Option("--out", help="Default results/EXP/sweep.")] = None,
+    batch_size: Annotated[int, typer.Option("--batch-size", help="Points per batch.")] = 64,
+    workers: Annotated[
+        int | None, typer.Option("--workers", help="Run on a Dask LocalCluster of N workers.")
+    ] = None,
+    scheduler: Annotated[
+        str | None, typer.Option("--scheduler", help="Submit to a running Dask scheduler.")
+    ] = None,
+    set_: SetOption = None,
+) -> None:
+    """Sweep spec fields over a grid and noise seeds; write runs, summary and plots.
+
+    Finished batches are kept: a restarted sweep with the same arguments runs only the rest.
+    """
+    from servo_cli import report
+    from servo_cli import sweep as sw
+    from servo_cli.spec import read
+
+    try:
+        path = spec_path(exp_id)
+        plan = sw.make_plan(read(path), str(path), set_ or [], vary, seeds, batch_size)
+        spec = plan.spec_of(tuple(v.values[0] for v in plan.varies))
+        folder = out or RESULTS_DIR / spec.id / "sweep"
+        todo = report.pending_batches(folder, plan.key(), plan.n_batches)
+        run_names = {r.name for r in spec.runs}
+        reported = [r.metric for r in spec.reported.values()]
+        metrics = metric or sorted({m for m in reported if m.split(".")[0] in run_names})
+        with Progress(
+            SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
+            TextColumn("{task.completed}/{task.total} batches"), TimeElapsedColumn(),
+            console=console, transient=True,
+        ) as progress:  # fmt: skip
+            task = progress.add_task(f"sweep {spec.id}", total=plan.n_batches,
+                                     completed=plan.n_batches - len(todo))  # fmt: skip
+            for b, rows in sw.iter_batches(plan, todo, workers, scheduler):
+                report.write_csv(rows, report.batch_path(folder, b))
+                progress.advance(task)
+        rows = report.collect_batches(folder, plan.n_batches)
+        summary = sw.summarise(rows, plan.varies)
+        columns = [m.split(".", 1)[1] for m in metrics]
+        paths = report.write_sweep(folder, rows, summary, plan.varies[0].path,
+                                   sorted(set(columns)), f"{spec.id} sweep")  # fmt: skip
+    except ServoError as exc:
+        _fail(exc)
+    console.print(f"{len(plan.points)} points x {len(spec.runs)} runs "
+                  f"({plan.n_batches - len(todo)} batches reused); wrote {folder}:")  # fmt: skip
+    for p in paths:
+        console.print(f"  {p.name}")
+
+
 def main() -> None:
     """Entry point for ``python -m servo_cli``."""
     app()

@@ -4,7 +4,8 @@ Each effect is a small pure function; ``Rig`` composes them in the order of the 
 controller command -> saturation (amplifier, |u| <= 1, Eq. 1 of paper A) -> dead zone (the
 amplifier and motor do not move for small voltages) -> plant; plant -> incremental encoder
 (quantised angle) and tachogenerator (velocity with Gaussian noise) -> controller.
-Every random draw takes an explicit ``numpy.random.Generator``.
+Every random draw takes an explicit ``numpy.random.Generator``. Each field of ``Rig`` may be a
+scalar or an array with one value per run (a batch of runs with different rigs).
 """
 
 from __future__ import annotations
@@ -17,40 +18,45 @@ from numpy.typing import NDArray
 Array = NDArray[np.float64]
 
 
-def saturate(u: Array, bound: float) -> Array:
+def saturate(u: Array, bound: float | Array) -> Array:
     """Clip ``u`` to ``[-bound, bound]`` (the amplifier's saturation, Eq. (1) of paper A)."""
     return np.clip(u, -bound, bound)
 
 
-def dead_zone(u: Array, width: float) -> Array:
+def dead_zone(u: Array, width: float | Array) -> Array:
     """Return 0 inside ``|u| <= width`` and ``u - width sgn(u)`` outside.
 
     The standard continuous dead zone: a command must exceed ``width`` before anything moves,
     and the full command ``|u| = 1`` delivers ``1 - width``. ``width = 0`` switches it off.
+    ``width`` may hold one value per run.
     """
-    if width == 0.0:
+    if np.all(width == 0.0):
         return u
     return np.sign(u) * np.maximum(np.abs(u) - width, 0.0)
 
 
-def quantise(x: Array, step: float) -> Array:
+def quantise(x: Array, step: float | Array) -> Array:
     """Round ``x`` down to a whole number of encoder increments of size ``step``.
 
     An incremental encoder counts whole increments, so the reading is ``floor(x / step) * step``
-    (a bias of half a step on average, never more than one step). ``step = 0`` switches it off.
+    (a bias of half a step on average, never more than one step). ``step = 0`` switches it off;
+    ``step`` may hold one value per run.
     """
-    if step == 0.0:
+    if np.all(step == 0.0):
         return x
-    return np.floor(x / step) * step
+    if np.all(step > 0.0):
+        return np.floor(x / step) * step
+    safe = np.where(step > 0.0, step, 1.0)
+    return np.where(step > 0.0, np.floor(x / safe) * safe, x)
 
 
-def add_noise(x: Array, std: float, e: Array) -> Array:
+def add_noise(x: Array, std: float | Array, e: Array) -> Array:
     """Add Gaussian noise ``std * e`` to ``x``; ``e`` holds standard-normal draws.
 
     The draws are made beforehand, one stream per run (``Rig.noise_draws``), so a run's noise
     does not depend on which other runs share its batch. ``std = 0`` switches the noise off.
     """
-    if std == 0.0:
+    if np.all(std == 0.0):
         return x
     return x + std * e
 
@@ -71,10 +77,10 @@ class Rig:
         Standard deviation of the tachogenerator noise [rad/s]; 0 switches it off.
     """
 
-    u_bound: float = 1.0
-    dead_zone: float = 0.0
-    encoder_step: float = 0.0
-    tach_noise_std: float = 0.0
+    u_bound: float | Array = 1.0
+    dead_zone: float | Array = 0.0
+    encoder_step: float | Array = 0.0
+    tach_noise_std: float | Array = 0.0
 
     def actuate(self, u_cmd: Array) -> Array:
         """Return the control reaching the plant for the commanded ``u_cmd``."""
@@ -82,7 +88,7 @@ class Rig:
 
     def noise_draws(self, rngs: list[np.random.Generator], n_samples: int) -> Array:
         """Return standard-normal draws of shape (len(rngs), n_samples), one row per generator."""
-        if self.tach_noise_std == 0.0:
+        if np.all(self.tach_noise_std == 0.0):
             return np.zeros((len(rngs), n_samples))
         return np.stack([rng.standard_normal(n_samples) for rng in rngs])
 

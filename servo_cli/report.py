@@ -364,3 +364,66 @@ def update_readme(readme: Path, results_dir: Path, specs: list[ExperimentSpec]) 
     _, tail = rest.split(README_END, 1)
     new = f"{head}{README_START}\n{experiments_table(results_dir, specs)}\n{README_END}{tail}"
     atomic_write(readme, lambda p: p.write_text(new))
+
+
+def batch_path(out: Path, batch: int) -> Path:
+    """Return the file of one finished sweep batch."""
+    return out / "batches" / f"batch_{batch:05d}.csv"
+
+
+def pending_batches(out: Path, key: str, n_batches: int) -> list[int]:
+    """Return the batches a sweep still has to run, resetting ``out`` if it holds another sweep.
+
+    ``out/sweep.json`` records the sweep's key; batches already written for the same key are
+    finished (each batch file is written atomically) and are not run again.
+    """
+    marker = out / "sweep.json"
+    try:
+        same = json.loads(marker.read_text()).get("key") == key
+    except (OSError, json.JSONDecodeError):
+        same = False
+    if not same:
+        for old in (out / "batches").glob("batch_*.csv"):
+            old.unlink()
+        text = json.dumps({"key": key, "n_batches": n_batches}, indent=2)
+        atomic_write(marker, lambda p: p.write_text(text + "\n"))
+    return [b for b in range(n_batches) if not batch_path(out, b).is_file()]
+
+
+def collect_batches(out: Path, n_batches: int) -> pd.DataFrame:
+    """Read all batch files of a finished sweep back, in batch order."""
+    return pd.concat([pd.read_csv(batch_path(out, b)) for b in range(n_batches)], ignore_index=True)
+
+
+def plot_sweep(summary: pd.DataFrame, x: str, metric: str, title: str) -> plt.Figure:
+    """Metric against the first swept field, mean with a 5-95 % band over seeds, per run."""
+    fig, ax = plt.subplots()
+    others = [c for c in summary.columns[: summary.columns.get_loc("n")] if c not in (x, "run")]
+    for key, grp in summary.groupby(["run", *others], sort=False):
+        key = key if isinstance(key, tuple) else (key,)
+        pairs = zip(others, key[1:], strict=True)
+        label = ", ".join([str(key[0]), *(f"{o} = {v:.4g}" for o, v in pairs)])
+        grp = grp.sort_values(x)
+        line = ax.plot(grp[x], grp[f"{metric}.mean"], marker="o", ms=3, label=label)[0]
+        if grp["n"].max() > 1:
+            ax.fill_between(grp[x], grp[f"{metric}.q05"], grp[f"{metric}.q95"],
+                            color=line.get_color(), alpha=0.2)  # fmt: skip
+    ax.set_xlabel(x)
+    ax.set_ylabel(metric)
+    ax.set_title(title)
+    ax.legend(loc="best")
+    return fig
+
+
+def write_sweep(out: Path, rows: pd.DataFrame, summary: pd.DataFrame, x: str,
+                metrics: list[str], title: str) -> list[Path]:  # fmt: skip
+    """Write a sweep's run table, summary and plots into ``out``; return the paths."""
+    paths = [out / "runs.csv", out / "summary.csv"]
+    write_csv(rows, paths[0])
+    write_csv(summary, paths[1])
+    with plt.rc_context(STYLE):
+        for metric in metrics:
+            path = out / f"{metric}.png"
+            _save(plot_sweep(summary, x, metric, f"{title}: {metric}"), path)
+            paths.append(path)
+    return paths

@@ -7,6 +7,7 @@ same validation. The resolved spec is frozen; ``spec_hash`` identifies it.
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import tomllib
@@ -241,22 +242,34 @@ def spec_path(exp_id: str, directory: Path = EXPERIMENTS_DIR) -> Path:
     return path
 
 
-def load(path: Path, overrides: list[str] | None = None, seed: int | None = None) -> ExperimentSpec:
-    """Load, override and validate a spec file.
+def read(path: Path) -> dict[str, Any]:
+    """Return the raw TOML data of a spec file (not yet validated)."""
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(f"{path}: not valid TOML: {exc}") from None
+
+
+def validate(
+    data: dict[str, Any],
+    source: str,
+    overrides: list[str] | None = None,
+    seed: int | None = None,
+) -> ExperimentSpec:
+    """Apply ``key.path=value`` overrides and a seed to raw spec data, then validate it.
 
     Parameters
     ----------
-    path : Path
-        The TOML file.
+    data : dict
+        Raw spec data (``read``); it is not modified.
+    source : str
+        Where the data came from, for error messages.
     overrides : list of str
         ``key.path=value`` items; a run is addressed by name (``runs.opt.controller.t1=1.6``).
     seed : int, optional
         Replaces the spec's seed.
     """
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise SpecError(f"{path}: not valid TOML: {exc}") from None
+    data = copy.deepcopy(data)
     for item in overrides or []:
         key_path, value = parse_override(item)
         _apply(data, key_path, value, item)
@@ -265,7 +278,12 @@ def load(path: Path, overrides: list[str] | None = None, seed: int | None = None
     try:
         return ExperimentSpec.model_validate(data)
     except ValidationError as exc:
-        raise SpecError(_format_error(str(path), exc)) from None
+        raise SpecError(_format_error(source, exc)) from None
+
+
+def load(path: Path, overrides: list[str] | None = None, seed: int | None = None) -> ExperimentSpec:
+    """Load, override and validate a spec file (``read`` then ``validate``)."""
+    return validate(read(path), str(path), overrides, seed)
 
 
 def spec_hash(spec: ExperimentSpec) -> str:

@@ -1,0 +1,235 @@
+"""Parameter and Monte Carlo sweeps: a grid of spec overrides times a number of noise seeds.
+
+A sweep point is one set of grid values and one seed index. Points are simulated in batches: for
+each run of the spec, all points of a batch advance together in one call of
+``servo_cli.simulate.simulate``, with per-point parameters stacked into arrays. Point ``(grid, s)``
+draws its noise for spec run ``j`` from ``SeedSequence(spec.seed, spawn_key=(s, j))``, so a
+point gives the same result alone, in any batch, or on another worker, and all grid points share
+the noise of their seed index (common random numbers: differences along the grid are not noise).
+
+Only the per-run metrics (``servo_cli.metrics.run_metrics``) are computed; the spec's analyses
+(calibrations, searches) are not repeated per point. Nothing here writes files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from servo_cli.errors import SpecError
+from servo_cli.runner import build_controller, build_plant, metrics_of
+from servo_cli.simulate import simulate
+from servo_cli.spec import ExperimentSpec, parse_override, validate
+
+QUANTILES = (0.05, 0.5, 0.95)
+
+
+@dataclass(frozen=True)
+class Vary:
+    """One swept spec field: ``path`` takes ``count`` values from ``start`` to ``stop``."""
+
+    path: str
+    values: tuple[float, ...]
+
+    @classmethod
+    def parse(cls, item: str) -> Vary:
+        """Parse ``key.path=start:stop:count`` (count >= 1; linearly spaced, ends included)."""
+        key, _, rng = item.partition("=")
+        parts = rng.split(":")
+        try:
+            start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
+            if len(parts) != 3 or count < 1:
+                raise ValueError
+        except (ValueError, IndexError):
+            raise SpecError(f"--vary {item!r}: expected key.path=start:stop:count") from None
+        parse_override(f"{key}=0")
+        return cls(path=key.strip(), values=tuple(np.linspace(start, stop, count).tolist()))
+
+
+@dataclass(frozen=True)
+class SweepPlan:
+    """Everything a worker needs to run any batch of a sweep (picklable, no open resources).
+
+    Attributes
+    ----------
+    data : dict
+        The raw spec data the grid points override.
+    source : str
+        The spec file, for error messages.
+    overrides : tuple of str
+        Fixed ``--set`` overrides applied to every point.
+    varies : tuple of Vary
+        The swept fields, a full grid over all of them.
+    n_seeds : int
+        Seed indices per grid point.
+    batch_size : int
+        Points per batch (the unit of work).
+    """
+
+    data: dict[str, Any]
+    source: str
+    overrides: tuple[str, ...]
+    varies: tuple[Vary, ...]
+    n_seeds: int
+    batch_size: int
+
+    @property
+    def points(self) -> list[tuple[tuple[float, ...], int]]:
+        """All points: (grid values, seed index), grid-major."""
+        grid = itertools.product(*(v.values for v in self.varies))
+        return [(g, s) for g in grid for s in range(self.n_seeds)]
+
+    @property
+    def n_batches(self) -> int:
+        """Number of batches."""
+        return -(-len(self.points) // self.batch_size)
+
+    def spec_of(self, values: tuple[float, ...]) -> ExperimentSpec:
+        """Return the validated spec of one grid point."""
+        pairs = zip(self.varies, values, strict=True)
+        items = [*self.overrides, *(f"{v.path}={x!r}" for v, x in pairs)]
+        return validate(self.data, self.source, items)
+
+    def key(self) -> str:
+        """Return a hash identifying the sweep (finished batches are reused only if it matches)."""
+        text = json.dumps(
+            [self.data, list(self.overrides), [dataclasses.asdict(v) for v in self.varies],
+             self.n_seeds, self.batch_size],
+            sort_keys=True, default=str,
+        )  # fmt: skip
+        return hashlib.sha256(text.encode()).hexdigest()
+
+
+def make_plan(
+    data: dict[str, Any],
+    source: str,
+    overrides: list[str],
+    varies: list[str],
+    n_seeds: int,
+    batch_size: int,
+) -> SweepPlan:
+    """Parse and validate a sweep; every grid point's spec is validated here, before any run."""
+    if n_seeds < 1 or batch_size < 1:
+        raise SpecError("--seeds and --batch-size must be at least 1")
+    plan = SweepPlan(data, source, tuple(overrides), tuple(Vary.parse(v) for v in varies),
+                     n_seeds, batch_size)  # fmt: skip
+    for values in itertools.product(*(v.values for v in plan.varies)):
+        plan.spec_of(values)
+    return plan
+
+
+def stack(objects: list[Any]) -> Any:
+    """Return one dataclass whose fields are arrays over ``objects`` where their values differ.
+
+    All objects must be of one dataclass type; fields that agree stay as they are. Only the
+    ``init`` fields are stacked (controller state is rebuilt by ``reset``).
+    """
+    first = objects[0]
+    kwargs = {}
+    for f in dataclasses.fields(first):
+        if not f.init:
+            continue
+        values = [getattr(o, f.name) for o in objects]
+        if all(_same(v, values[0]) for v in values):
+            kwargs[f.name] = values[0]
+        elif all(isinstance(v, int | float) for v in values):
+            kwargs[f.name] = np.asarray(values, dtype=float)
+        else:
+            raise SpecError(f"cannot sweep {type(first).__name__}.{f.name}: it is not a number")
+    return type(first)(**kwargs)
+
+
+def _same(a: Any, b: Any) -> bool:
+    return a == b if not isinstance(a, np.ndarray) else bool(np.array_equal(a, b))
+
+
+def point_rng(seed: int, seed_index: int, run_index: int) -> np.random.Generator:
+    """Return the generator of spec run ``run_index`` at seed index ``seed_index``."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(seed_index, run_index)))
+
+
+def run_batch(plan: SweepPlan, batch: int) -> pd.DataFrame:
+    """Simulate one batch of points; one row per point and spec run with its metrics."""
+    first = batch * plan.batch_size
+    points = plan.points[first : first + plan.batch_size]
+    specs = [plan.spec_of(values) for values, _ in points]
+    base = specs[0]
+    rows = []
+    for j, run in enumerate(base.runs):
+        runs = [next(r for r in s.runs if r.name == run.name) for s in specs]
+        built = [build_plant(s, r) for s, r in zip(specs, runs, strict=True)]
+        plant = stack([b[0] for b in built])
+        rig = stack([b[1] for b in built])
+        controller = stack([build_controller(s, r) for s, r in zip(specs, runs, strict=True)])
+        x0 = np.array([r.x0 for r in runs])
+        rngs = [point_rng(s.seed, k, j) for s, (_, k) in zip(specs, points, strict=True)]
+        tr = simulate(plant, controller, rig, x0, base.ts, run.t_final or base.t_final, rngs,
+                      base.substeps)  # fmt: skip
+        for i, ((values, seed_index), spec, r) in enumerate(zip(points, specs, runs, strict=True)):
+            one = dataclasses.replace(tr, x=tr.x[i : i + 1], y=tr.y[i : i + 1],
+                                      u_cmd=tr.u_cmd[i : i + 1], u=tr.u[i : i + 1])  # fmt: skip
+            row = {
+                "point": first + i,
+                **{v.path: x for v, x in zip(plan.varies, values, strict=True)},
+            }
+            rows.append({**row, "seed": seed_index, "run": r.name, **metrics_of(spec, r, one)})
+    return pd.DataFrame(rows).sort_values(["point", "run"], kind="stable", ignore_index=True)
+
+
+def iter_batches(
+    plan: SweepPlan, batches: list[int], workers: int | None = None, scheduler: str | None = None
+) -> Iterator[tuple[int, pd.DataFrame]]:
+    """Yield ``(batch, rows)`` as batches finish: in-process, or on a Dask cluster.
+
+    Parameters
+    ----------
+    plan : SweepPlan
+        The sweep.
+    batches : list of int
+        The batches still to run.
+    workers : int, optional
+        Start a Dask ``LocalCluster`` with this many single-threaded worker processes.
+    scheduler : str, optional
+        Address of a running Dask scheduler to submit to (a real cluster).
+    """
+    if workers is None and scheduler is None:
+        for b in batches:
+            yield b, run_batch(plan, b)
+        return
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None)  # fmt: skip
+    client = Client(scheduler or cluster)
+    try:
+        futures = {client.submit(run_batch, plan, b, pure=False): b for b in batches}
+        for future in as_completed(futures):
+            yield futures[future], future.result()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def summarise(rows: pd.DataFrame, varies: tuple[Vary, ...]) -> pd.DataFrame:
+    """Return mean, standard deviation and quantiles of every metric per grid point and run."""
+    keys = [v.path for v in varies] + ["run"]
+    metrics = [c for c in rows.columns if c not in (*keys, "seed", "point")]
+    grouped = rows.groupby(keys, sort=True)[metrics]
+    parts = {"mean": grouped.mean(), "std": grouped.std(ddof=1)}
+    for q in QUANTILES:
+        parts[f"q{round(100 * q):02d}"] = grouped.quantile(q)
+    out = pd.concat(parts, axis=1)
+    out.columns = [f"{metric}.{stat}" for stat, metric in out.columns]
+    out.insert(0, "n", grouped.size())
+    return out.reset_index()

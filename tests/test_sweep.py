@@ -1,0 +1,100 @@
+"""Sweeps: batched points equal single runs, batching and workers do not change results."""
+
+import numpy as np
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from servo_cli import runner
+from servo_cli.cli import app
+from servo_cli.errors import SpecError
+from servo_cli.spec import read, spec_path
+from servo_cli.sweep import Vary, iter_batches, make_plan, point_rng, run_batch, summarise
+
+EXP4 = spec_path("exp4")
+SHORT = ["t_final=3.0"]  # keeps the tests quick; the physics is the same
+
+
+def _plan(batch_size, seeds=2, varies=("rig.dead_zone=0:0.04:3",)):
+    return make_plan(read(EXP4), str(EXP4), SHORT, list(varies), seeds, batch_size)
+
+
+def _all(plan, **kw):
+    frames = dict(iter_batches(plan, list(range(plan.n_batches)), **kw))
+    return pd.concat([frames[b] for b in range(plan.n_batches)], ignore_index=True)
+
+
+def test_vary_parses_a_linear_range_and_rejects_nonsense():
+    assert Vary.parse("rig.dead_zone=0:0.04:3").values == (0.0, 0.02, 0.04)
+    with pytest.raises(SpecError, match=r"expected key\.path=start:stop:count"):
+        Vary.parse("rig.dead_zone=0:0.04")
+    with pytest.raises(SpecError, match=r"rig\.dead_zome: unknown key"):
+        make_plan(read(EXP4), str(EXP4), [], ["rig.dead_zome=0:1:2"], 1, 1)
+    with pytest.raises(SpecError, match=r"rig\.dead_zone: Input should be less than 1"):
+        make_plan(read(EXP4), str(EXP4), [], ["rig.dead_zone=0:2:3"], 1, 1)
+
+
+def test_each_batched_point_equals_the_single_run_simulator():
+    # point (dead_zone = 0.02, seed index 1) against runner.simulate_run with the same spec and
+    # the same generator: the batch stacks parameters into arrays, nothing else changes
+    plan = _plan(batch_size=6)
+    rows = run_batch(plan, 0)
+    spec = plan.spec_of((0.02,))
+    for j, run in enumerate(spec.runs):
+        tr = runner.simulate_run(spec, run, point_rng(spec.seed, 1, j))
+        expected = runner.metrics_of(spec, run, tr)
+        got = rows[(rows["rig.dead_zone"] == 0.02) & (rows.seed == 1) & (rows.run == run.name)]
+        assert len(got) == 1
+        for key, value in expected.items():
+            np.testing.assert_allclose(got.iloc[0][key], value, rtol=1e-12, atol=1e-12,
+                                       err_msg=f"{run.name}.{key}")  # fmt: skip
+
+
+def test_batch_size_does_not_change_the_results():
+    varies = ("rig.dead_zone=0:0.04:2",)
+    a = _all(_plan(batch_size=1, varies=varies))
+    b = _all(_plan(batch_size=3, varies=varies))
+    pd.testing.assert_frame_equal(a, b, rtol=1e-12, atol=1e-12)
+
+
+def test_seeds_matter_only_through_noise():
+    rows = _all(_plan(batch_size=6))
+    opt = rows[rows.run == "optimal"].groupby("rig.dead_zone")
+    # the seeds change the tachogenerator reading at T, but in the open loop the noise never
+    # reaches the motor, so the encoder angle at T is the same for every seed
+    assert opt["x2_T"].nunique().min() == 2
+    assert opt["x1_T"].nunique().max() == 1
+
+
+def test_summary_statistics():
+    rows = _all(_plan(batch_size=6, seeds=3))
+    summary = summarise(rows, _plan(6, 3).varies)
+    one = summary[(summary["rig.dead_zone"] == 0.0) & (summary.run == "suboptimal")].iloc[0]
+    values = rows[(rows["rig.dead_zone"] == 0.0) & (rows.run == "suboptimal")]["x1_final"]
+    assert one["n"] == 3
+    assert one["x1_final.mean"] == pytest.approx(values.mean())
+    assert one["x1_final.std"] == pytest.approx(values.std(ddof=1))
+    assert one["x1_final.q50"] == pytest.approx(values.median())
+
+
+def test_local_cluster_gives_the_in_process_results():
+    pytest.importorskip("dask.distributed")
+    plan = _plan(batch_size=2, varies=("rig.dead_zone=0:0.04:2",))
+    pd.testing.assert_frame_equal(_all(plan), _all(plan, workers=2), rtol=0, atol=0)
+
+
+def test_cli_sweep_writes_tables_and_plot_and_resumes(tmp_path):
+    args = ["sweep", "exp3", "--vary", "rig.dead_zone=0.01:0.03:3", "--seeds", "2",
+            "--out", str(tmp_path), "--batch-size", "2", "--set", "t_final=2.5"]  # fmt: skip
+    cli = CliRunner()
+    result = cli.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    for name in ("runs.csv", "summary.csv", "rel_err_T.png", "sweep.json"):
+        assert (tmp_path / name).is_file(), name
+    rows = pd.read_csv(tmp_path / "runs.csv")
+    assert len(rows) == 3 * 2 * 6  # grid x seeds x runs of exp3
+    # remove one finished batch: the rerun recomputes only that one and gives the same table
+    (tmp_path / "batches" / "batch_00001.csv").unlink()
+    result = cli.invoke(app, args)
+    assert result.exit_code == 0 and "(2 batches reused)" in result.output
+    pd.testing.assert_frame_equal(rows, pd.read_csv(tmp_path / "runs.csv"))
