@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install test test-fast reproduce check lint format bench clean
+.PHONY: install test test-fast reproduce sweeps check lint format bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -25,6 +25,9 @@ test-fast: $(STAMP)
 reproduce: $(STAMP)
 	$(BIN)/servo run --all --force
 	$(BIN)/servo report
+
+sweeps: $(STAMP)
+	@for s in experiments/sweeps/*.toml; do $(BIN)/servo sweep $$(basename $$s .toml) || exit 1; done
 
 check: $(STAMP)
 	$(BIN)/servo check

@@ -221,18 +221,23 @@ def report_(
 
 @app.command()
 def sweep(
-    exp_id: Annotated[str, typer.Argument(metavar="EXP")],
+    name: Annotated[str, typer.Argument(metavar="EXP|SWEEP")],
     vary: Annotated[
-        list[str],
+        list[str] | None,
         typer.Option(
             "--vary", help="A swept field: key.path=start:stop:count (repeat for a grid)."
         ),
-    ],
-    seeds: Annotated[int, typer.Option("--seeds", help="Noise seeds per grid point.")] = 1,
+    ] = None,
+    seeds: Annotated[int | None, typer.Option("--seeds", help="Noise seeds per point.")] = None,
+    run: Annotated[
+        list[str] | None, typer.Option("--run", help="Simulate only this run (repeatable).")
+    ] = None,
     metric: Annotated[
         list[str] | None, typer.Option("--metric", help="Metric to plot (default: reported ones).")
     ] = None,
-    out: Annotated[Path | None, typer.Option("--out", help="Default results/EXP/sweep.")] = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Default results/EXP/sweep[/SWEEP].")
+    ] = None,
     batch_size: Annotated[int, typer.Option("--batch-size", help="Points per batch.")] = 64,
     workers: Annotated[
         int | None, typer.Option("--workers", help="Run on a Dask LocalCluster of N workers.")
@@ -244,39 +249,52 @@ def sweep(
 ) -> None:
     """Sweep spec fields over a grid and noise seeds; write runs, summary and plots.
 
-    Finished batches are kept: a restarted sweep with the same arguments runs only the rest.
+    NAME is an experiment (then --vary is required) or a built-in sweep of experiments/sweeps/,
+    whose options the command line can override. Finished batches are kept: a restarted sweep
+    with the same arguments runs only the rest.
     """
     from servo_cli import report
     from servo_cli import sweep as sw
-    from servo_cli.spec import read
+    from servo_cli.spec import SWEEPS_DIR, load_sweep, read
 
     try:
+        builtin = load_sweep(name) if (SWEEPS_DIR / f"{name}.toml").is_file() else None
+        exp_id = builtin.experiment if builtin else name
         path = spec_path(exp_id)
-        plan = sw.make_plan(read(path), str(path), set_ or [], vary, seeds, batch_size)
+        plan = sw.make_plan(
+            read(path), str(path), [*(builtin.set if builtin else []), *(set_ or [])],
+            vary or (builtin.vary if builtin else []),
+            seeds or (builtin.seeds if builtin else 1), batch_size,
+            run or (builtin.runs if builtin else None),
+        )  # fmt: skip
         spec = plan.spec_of(tuple(v.values[0] for v in plan.varies))
-        folder = out or RESULTS_DIR / spec.id / "sweep"
+        default = RESULTS_DIR / spec.id / "sweep"
+        folder = out or (default / name if builtin else default)
         todo = report.pending_batches(folder, plan.key(), plan.n_batches)
-        run_names = {r.name for r in spec.runs}
+        simulated = set(plan.runs) or {r.name for r in spec.runs}
         reported = [r.metric for r in spec.reported.values()]
-        metrics = metric or sorted({m for m in reported if m.split(".")[0] in run_names})
+        wanted = metric or (builtin.metrics if builtin else [])
+        wanted = wanted or [m.split(".", 1)[1] for m in reported if m.split(".")[0] in simulated]
         with Progress(
             SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
             TextColumn("{task.completed}/{task.total} batches"), TimeElapsedColumn(),
             console=console, transient=True,
         ) as progress:  # fmt: skip
-            task = progress.add_task(f"sweep {spec.id}", total=plan.n_batches,
+            task = progress.add_task(f"sweep {name}", total=plan.n_batches,
                                      completed=plan.n_batches - len(todo))  # fmt: skip
             for b, rows in sw.iter_batches(plan, todo, workers, scheduler):
                 report.write_csv(rows, report.batch_path(folder, b))
                 progress.advance(task)
         rows = report.collect_batches(folder, plan.n_batches)
+        unknown = sorted(set(wanted) - set(rows.columns))
+        if unknown:
+            raise ServoError(f"no metric {unknown[0]!r}; metrics: {', '.join(rows.columns[3:])}")
         summary = sw.summarise(rows, plan.varies)
-        columns = [m.split(".", 1)[1] for m in metrics]
         paths = report.write_sweep(folder, rows, summary, plan.varies[0].path,
-                                   sorted(set(columns)), f"{spec.id} sweep")  # fmt: skip
+                                   sorted(set(wanted)), f"{name} sweep")  # fmt: skip
     except ServoError as exc:
         _fail(exc)
-    console.print(f"{len(plan.points)} points x {len(spec.runs)} runs "
+    console.print(f"{len(plan.points)} points x {len(simulated)} runs "
                   f"({plan.n_batches - len(todo)} batches reused); wrote {folder}:")  # fmt: skip
     for p in paths:
         console.print(f"  {p.name}")

@@ -27,6 +27,7 @@ import numpy as np
 import pandas as pd
 
 from servo_cli import __version__
+from servo_cli.metrics import METRIC_UNITS
 from servo_cli.params import A_MINUS, A_PLUS, A_PLUS_PRINTED
 from servo_cli.plants import g_static
 from servo_cli.runner import Result, linear_model
@@ -409,7 +410,7 @@ def plot_sweep(summary: pd.DataFrame, x: str, metric: str, title: str) -> plt.Fi
             ax.fill_between(grp[x], grp[f"{metric}.q05"], grp[f"{metric}.q95"],
                             color=line.get_color(), alpha=0.2)  # fmt: skip
     ax.set_xlabel(x)
-    ax.set_ylabel(metric)
+    ax.set_ylabel(f"{metric} [{METRIC_UNITS.get(metric, '?')}]")
     ax.set_title(title)
     ax.legend(loc="best")
     return fig

@@ -189,6 +189,31 @@ class ExperimentSpec(_Model):
         return self.params.get(name, PAPER_A[name].value)
 
 
+SWEEPS_DIR = EXPERIMENTS_DIR / "sweeps"
+
+
+class SweepSpec(_Model):
+    """A built-in sweep (``experiments/sweeps/NAME.toml``): options of ``servo sweep``."""
+
+    experiment: str
+    title: str
+    description: str = ""
+    vary: Annotated[list[str], Field(min_length=1)]
+    seeds: Annotated[int, Field(ge=1)] = 1
+    set: list[str] = Field(default_factory=list)
+    runs: list[str] = Field(default_factory=list)
+    metrics: list[str] = Field(default_factory=list)
+
+
+def load_sweep(name: str) -> SweepSpec:
+    """Load and validate the built-in sweep ``name`` or raise ``SpecError``."""
+    path = SWEEPS_DIR / f"{name}.toml"
+    try:
+        return SweepSpec.model_validate(read(path))
+    except ValidationError as exc:
+        raise SpecError(_format_error(str(path), exc)) from None
+
+
 def _format_error(source: str, err: ValidationError) -> str:
     # a typo'd key also makes its correct spelling "missing": name the typo first
     errors = sorted(err.errors(), key=lambda e: e["type"] != "extra_forbidden")

@@ -72,6 +72,8 @@ class SweepPlan:
         Seed indices per grid point.
     batch_size : int
         Points per batch (the unit of work).
+    runs : tuple of str
+        The spec runs to simulate (all when empty).
     """
 
     data: dict[str, Any]
@@ -80,6 +82,7 @@ class SweepPlan:
     varies: tuple[Vary, ...]
     n_seeds: int
     batch_size: int
+    runs: tuple[str, ...] = ()
 
     @property
     def points(self) -> list[tuple[tuple[float, ...], int]]:
@@ -102,7 +105,7 @@ class SweepPlan:
         """Return a hash identifying the sweep (finished batches are reused only if it matches)."""
         text = json.dumps(
             [self.data, list(self.overrides), [dataclasses.asdict(v) for v in self.varies],
-             self.n_seeds, self.batch_size],
+             self.n_seeds, self.batch_size, list(self.runs)],
             sort_keys=True, default=str,
         )  # fmt: skip
         return hashlib.sha256(text.encode()).hexdigest()
@@ -115,14 +118,20 @@ def make_plan(
     varies: list[str],
     n_seeds: int,
     batch_size: int,
+    runs: list[str] | None = None,
 ) -> SweepPlan:
     """Parse and validate a sweep; every grid point's spec is validated here, before any run."""
     if n_seeds < 1 or batch_size < 1:
         raise SpecError("--seeds and --batch-size must be at least 1")
+    if not varies:
+        raise SpecError("a sweep needs at least one --vary key.path=start:stop:count")
     plan = SweepPlan(data, source, tuple(overrides), tuple(Vary.parse(v) for v in varies),
-                     n_seeds, batch_size)  # fmt: skip
+                     n_seeds, batch_size, tuple(runs or ()))  # fmt: skip
     for values in itertools.product(*(v.values for v in plan.varies)):
-        plan.spec_of(values)
+        spec = plan.spec_of(values)
+    unknown = sorted(set(plan.runs) - {r.name for r in spec.runs})
+    if unknown:
+        raise SpecError(f"{source}: no run named {unknown[0]!r} to sweep")
     return plan
 
 
@@ -164,6 +173,8 @@ def run_batch(plan: SweepPlan, batch: int) -> pd.DataFrame:
     base = specs[0]
     rows = []
     for j, run in enumerate(base.runs):
+        if plan.runs and run.name not in plan.runs:
+            continue
         runs = [next(r for r in s.runs if r.name == run.name) for s in specs]
         built = [build_plant(s, r) for s, r in zip(specs, runs, strict=True)]
         plant = stack([b[0] for b in built])
