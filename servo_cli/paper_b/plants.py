@@ -1,0 +1,181 @@
+"""Paper B's continuous models (Sec. 2) as Plant-protocol classes, input in volts.
+
+State columns: 0 the angle theta [rad] from the downward vertical (Fig. 1), 1 the velocity
+omega [rad/s], and for the third-order model 2 the armature current I [A]. The gravity torque is
+T_d = m g l sin(theta) (Eq. 13). ``LoadTorque`` adds an external load-torque disturbance;
+``AngleNoiseRig`` adds sensor noise to the angle reading (the foundation's ``Rig`` adds noise
+to the velocity reading only).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from servo_cli.effects import Rig, add_noise, quantise
+from servo_cli.paper_b.params import design_coefficients
+
+Array = NDArray[np.float64]
+
+
+class TorquePlant(Protocol):
+    """A paper B plant that also takes an external load torque."""
+
+    nx: int
+
+    def rhs_torque(self, x: Array, u: Array, T_ext: Array | float) -> Array:
+        """Return dx/dt with the load torque ``T_ext`` [N m] added to the gravity torque."""
+        ...
+
+
+@dataclass(frozen=True)
+class MotorArm3:
+    """Third-order model with the armature current, Eq. (3), paper B.
+
+    dtheta = omega; domega = (-B omega + Ka I - T_d) / J; mu dI = -I - (Kb / Ra) omega + Va / Ra,
+    mu = La / Ra, T_d = mgl sin(theta). The electrical pole -1 / mu is about 300 times faster than
+    the mechanical one: with the classical RK4 of ``servo_cli.simulate`` the step must stay below
+    about 2.8 mu for stability, so use at least ``Delta / (2 mu)`` substeps (110 at Delta = 10 ms).
+    """
+
+    Ra: float
+    Ka: float
+    Kb: float
+    B: float
+    J: float
+    mu: float
+    mgl: float
+    nx: int = 3
+
+    @classmethod
+    def from_params(cls, p: Mapping[str, float]) -> MotorArm3:
+        """Build the model from a parameter mapping (``servo_cli.paper_b.params``)."""
+        d = design_coefficients(p)
+        return cls(Ra=p["Ra"], Ka=p["Ka"], Kb=p["Kb"], B=p["B"], J=d.J, mu=d.mu, mgl=d.mgl)
+
+    def rhs_torque(self, x: Array, u: Array, T_ext: Array | float) -> Array:
+        """Return dx/dt with the load torque T_d + ``T_ext``."""
+        theta, omega, current = x[:, 0], x[:, 1], x[:, 2]
+        T_d = self.mgl * np.sin(theta) + T_ext
+        domega = (-self.B * omega + self.Ka * current - T_d) / self.J
+        dcurrent = (-current - (self.Kb / self.Ra) * omega + u / self.Ra) / self.mu
+        return np.column_stack((omega, domega, dcurrent))
+
+    def rhs(self, x: Array, u: Array) -> Array:
+        """Return dx/dt for armature voltages ``u`` [V], Eq. (3)."""
+        return self.rhs_torque(x, u, 0.0)
+
+
+@dataclass(frozen=True)
+class MotorArm2:
+    """Reduced second-order design model, Eqs. (12)-(13), paper B (Eq. 3 with mu = 0).
+
+    dtheta = omega; domega = alpha omega + beta Va + gamma T_d with T_d = mgl sin(theta).
+    """
+
+    alpha: float
+    beta: float
+    gamma: float
+    mgl: float
+    nx: int = 2
+
+    @classmethod
+    def from_params(cls, p: Mapping[str, float]) -> MotorArm2:
+        """Build the model from a parameter mapping (``servo_cli.paper_b.params``)."""
+        d = design_coefficients(p)
+        return cls(alpha=d.alpha, beta=d.beta, gamma=d.gamma, mgl=d.mgl)
+
+    def rhs_torque(self, x: Array, u: Array, T_ext: Array | float) -> Array:
+        """Return dx/dt with the load torque T_d + ``T_ext``."""
+        theta, omega = x[:, 0], x[:, 1]
+        T_d = self.mgl * np.sin(theta) + T_ext
+        return np.column_stack((omega, self.alpha * omega + self.beta * u + self.gamma * T_d))
+
+    def rhs(self, x: Array, u: Array) -> Array:
+        """Return dx/dt for armature voltages ``u`` [V], Eq. (12)."""
+        return self.rhs_torque(x, u, 0.0)
+
+
+@dataclass(frozen=True)
+class LoadTorque:
+    """A plant with a piecewise-constant external load torque, one level sequence per run.
+
+    The state gains a last column, the time t [s] (dt/dt = 1, integrated exactly by RK4), so
+    ``x0`` needs one more entry (0). The torque on run i is ``levels[i, j]`` on
+    ``[t_switch[j-1], t_switch[j])`` (``t_switch[-1] = -inf``, ``t_switch[M] = +inf``). Switch
+    times off the sampling grid are load changes asynchronous with the controller; RK4 then
+    steps across one jump per switch (first-order local error on that substep only).
+
+    Attributes
+    ----------
+    plant : TorquePlant
+        ``MotorArm3`` or ``MotorArm2``.
+    t_switch : numpy.ndarray
+        Increasing switch times, shape (M,) [s].
+    levels : numpy.ndarray
+        Torque levels, shape (N, M + 1) [N m].
+    """
+
+    plant: TorquePlant
+    t_switch: Array
+    levels: Array
+
+    @property
+    def nx(self) -> int:
+        """State dimension: the plant's plus the clock."""
+        return self.plant.nx + 1
+
+    def rhs(self, x: Array, u: Array) -> Array:
+        """Return dx/dt of the plant with its load torque, and dt/dt = 1."""
+        j = np.searchsorted(self.t_switch, x[:, -1], side="right")
+        T_ext = self.levels[np.arange(x.shape[0]), j]
+        dx = self.plant.rhs_torque(x[:, :-1], u, T_ext)
+        return np.column_stack((dx, np.ones(x.shape[0])))
+
+
+def random_load_torque(rngs: list[np.random.Generator], t_switch: Array, amplitude: float) -> Array:
+    """Return torque levels (N, M + 1) drawn uniformly from [-amplitude, amplitude] per run.
+
+    One generator per run, as for the rig's sensor noise, so a run's disturbance does not depend
+    on the other runs of its batch.
+    """
+    return np.stack([amplitude * rng.uniform(-1.0, 1.0, len(t_switch) + 1) for rng in rngs])
+
+
+@dataclass(frozen=True)
+class AngleNoiseRig(Rig):
+    """The foundation's rig with Gaussian noise on the angle reading (after the encoder).
+
+    Paper B's self-tuners read the angle only (Eq. 34, y = theta), so "environmental noise"
+    (Sec. 7) must reach the angle: y1 = quantise(theta) + angle_noise_std e. The rig draws one
+    standard-normal stream per run; it serves the angle here, so the tachogenerator noise must be
+    off (checked).
+
+    Attributes
+    ----------
+    angle_noise_std : float
+        Standard deviation of the angle noise [rad].
+    """
+
+    angle_noise_std: float = 0.0
+
+    def __post_init__(self) -> None:
+        """Refuse two noise sources on one stream of draws."""
+        if self.angle_noise_std > 0.0 and self.tach_noise_std > 0.0:
+            raise ValueError("AngleNoiseRig: set angle_noise_std or tach_noise_std, not both")
+
+    def noise_draws(self, rngs: list[np.random.Generator], n_samples: int) -> Array:
+        """Return standard-normal draws (N, n_samples), zeros if no noise is switched on."""
+        if self.angle_noise_std == 0.0:
+            return super().noise_draws(rngs, n_samples)
+        return np.stack([rng.standard_normal(n_samples) for rng in rngs])
+
+    def measure(self, x: Array, e: Array) -> Array:
+        """Return the measured ``(y1, y2)``: noisy quantised angle, noisy velocity."""
+        y1 = add_noise(quantise(x[:, 0], self.encoder_step), self.angle_noise_std, e)
+        y2 = add_noise(x[:, 1], self.tach_noise_std, e)
+        return np.column_stack((y1, y2))
