@@ -75,25 +75,33 @@ class Rig:
         Angle increment of the encoder [rad] (2 pi / counts per revolution); 0 switches it off.
     tach_noise_std : float
         Standard deviation of the tachogenerator noise [rad/s]; 0 switches it off.
+    angle_noise_std : float
+        Standard deviation of noise on the angle reading, after the encoder [rad] (paper B's
+        "environmental noise" on the measured output); 0 switches it off.
     """
 
     u_bound: float | Array = 1.0
     dead_zone: float | Array = 0.0
     encoder_step: float | Array = 0.0
     tach_noise_std: float | Array = 0.0
+    angle_noise_std: float | Array = 0.0
 
     def actuate(self, u_cmd: Array) -> Array:
         """Return the control reaching the plant for the commanded ``u_cmd``."""
         return dead_zone(saturate(u_cmd, self.u_bound), self.dead_zone)
 
     def noise_draws(self, rngs: list[np.random.Generator], n_samples: int) -> Array:
-        """Return standard-normal draws of shape (len(rngs), n_samples), one row per generator."""
-        if np.all(self.tach_noise_std == 0.0):
-            return np.zeros((len(rngs), n_samples))
-        return np.stack([rng.standard_normal(n_samples) for rng in rngs])
+        """Return standard-normal draws (len(rngs), n_samples, 2): angle and velocity noise.
+
+        Each generator fills its own run's draws, so a run's noise does not depend on its batch;
+        nothing is drawn when no noise is switched on.
+        """
+        if np.all(self.tach_noise_std == 0.0) and np.all(self.angle_noise_std == 0.0):
+            return np.zeros((len(rngs), n_samples, 2))
+        return np.stack([rng.standard_normal((n_samples, 2)) for rng in rngs])
 
     def measure(self, x: Array, e: Array) -> Array:
-        """Return the measured ``(y1, y2)`` rows for states ``x`` (N, nx) and draws ``e`` (N,)."""
-        y1 = quantise(x[:, 0], self.encoder_step)
-        y2 = add_noise(x[:, 1], self.tach_noise_std, e)
+        """Return the measured ``(y1, y2)`` rows for states ``x`` (N, nx) and draws ``e`` (N, 2)."""
+        y1 = add_noise(quantise(x[:, 0], self.encoder_step), self.angle_noise_std, e[:, 0])
+        y2 = add_noise(x[:, 1], self.tach_noise_std, e[:, 1])
         return np.column_stack((y1, y2))

@@ -18,6 +18,7 @@ Arrays in, plain values out. The definitions (also in the README):
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pandas as pd
@@ -106,6 +107,23 @@ def run_metrics(
     return out
 
 
+_FIELD = re.compile(r"\{([A-Za-z0-9_.]+)(?::([^{}]*))?\}")
+
+
+def fill(text: str, metrics: dict[str, float]) -> str:
+    """Replace ``{metric}`` and ``{metric:fmt}`` in a note or reason with measured values.
+
+    Lets a spec state the evidence of a claim in words with the numbers filled in at run time
+    (``"MV {mv.rms:.3g} rad against PP {pp.rms:.3g} rad"``); unknown names are left as they are.
+    """
+
+    def sub(m: re.Match[str]) -> str:
+        name, fmt = m.group(1), m.group(2) or ".4g"
+        return format(metrics[name], fmt) if name in metrics else m.group(0)
+
+    return _FIELD.sub(sub, text)
+
+
 def compare(metrics: dict[str, float], reported: dict) -> pd.DataFrame:
     """Compare reproduced metrics with a paper's reported values.
 
@@ -122,7 +140,8 @@ def compare(metrics: dict[str, float], reported: dict) -> pd.DataFrame:
     pandas.DataFrame
         One row per quantity with ``COMPARISON_COLUMNS``. ``status`` is ``reproduced`` within
         the tolerance, ``deviation`` outside it when the spec gives a reason, ``fail`` otherwise
-        (also when the metric is missing or not a number).
+        (also when the metric is missing or not a number). ``{metric}`` fields in notes and
+        reasons are filled in (``fill``).
     """
     rows = []
     for name, rep in reported.items():
@@ -131,9 +150,9 @@ def compare(metrics: dict[str, float], reported: dict) -> pd.DataFrame:
         rel_dev = abs_dev / rep.paper if rep.paper != 0 else math.nan
         measure = abs(rel_dev) if rep.relative else abs(abs_dev)
         if math.isfinite(measure) and measure <= rep.tolerance:
-            status, note = "reproduced", rep.note or ""
+            status, note = "reproduced", fill(rep.note or "", metrics)
         elif rep.reason and math.isfinite(value):
-            status, note = "deviation", rep.reason
+            status, note = "deviation", fill(rep.reason, metrics)
         else:
             status = "fail"
             note = "metric missing or not finite" if not math.isfinite(value) else "no reason given"

@@ -26,7 +26,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from servo_cli import __version__
+from servo_cli import __version__, plugins
 from servo_cli.metrics import METRIC_UNITS
 from servo_cli.params import A_MINUS, A_PLUS, A_PLUS_PRINTED
 from servo_cli.plants import g_static
@@ -248,7 +248,8 @@ def write(result: Result, out: Path, started: datetime) -> list[Path]:
     with plt.rc_context(STYLE):
         for plot in result.spec.plots:
             path = out / f"{plot.name}.png"
-            _save(PLOTTERS[plot.kind](result, plot), path)
+            plotter = PLOTTERS.get(plot.kind) or plugins.plot_function(plot.kind)
+            _save(plotter(result, plot), path)
             written.append(path)
     path = out / "manifest.json"
     text = json.dumps(manifest(result, started, datetime.now(UTC)), indent=2)

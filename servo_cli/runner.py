@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import brentq
 
+from servo_cli import plugins
 from servo_cli.controllers import Controller, OpenLoopBangBang, SwitchingCurveRegulator
 from servo_cli.effects import Rig
 from servo_cli.errors import SolverError
@@ -25,6 +26,7 @@ from servo_cli.spec import (
     Calibration,
     ExperimentSpec,
     ModelError,
+    PluginAnalysis,
     RunSpec,
     SwitchingTimeSearch,
     TimeOptimalAnalysis,
@@ -58,7 +60,8 @@ class Result:
 
     def trajectory_frame(self) -> pd.DataFrame:
         """Return all runs' trajectories in one long-format table."""
-        frames = [tr.to_frame([name]) for name, tr in self.trajectories.items()]
+        u_unit = "-" if self.spec.paper == "A" else "V"
+        frames = [tr.to_frame([name], u_unit) for name, tr in self.trajectories.items()]
         return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
 
@@ -86,6 +89,7 @@ def build_rig(spec: ExperimentSpec) -> Rig:
         dead_zone=r.dead_zone,
         encoder_step=step,
         tach_noise_std=r.tach_noise * r.tach_full_scale,
+        angle_noise_std=r.angle_noise,
     )
 
 
@@ -193,6 +197,8 @@ def analyse(spec: ExperimentSpec, result: Result) -> None:
             result.metrics[f"calibration.{a.param}"] = calibrate(spec, runs[a.run], a)
         elif isinstance(a, ModelError):
             result.tables["errors"] = model_errors(result, a)
+        elif isinstance(a, PluginAnalysis):
+            plugins.analysis_function(a.kind)(spec, a.validated_options(), result)
 
 
 def switching_time_search(

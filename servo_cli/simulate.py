@@ -46,8 +46,12 @@ class Trajectory:
     u_cmd: Array
     u: Array
 
-    def to_frame(self, run_names: list[str]) -> pd.DataFrame:
-        """Return a long-format table, one row per sample and run, units in the headers."""
+    def to_frame(self, run_names: list[str], u_unit: str = "-") -> pd.DataFrame:
+        """Return a long-format table, one row per sample and run, units in the headers.
+
+        ``u_unit`` is the unit of the control: ``-`` for paper A's scaled control, ``V`` for
+        paper B's voltage.
+        """
         n_runs, n_t = self.u.shape
         return pd.DataFrame(
             {
@@ -57,8 +61,8 @@ class Trajectory:
                 "x2 [rad/s]": self.x[:, :, 1].ravel(),
                 "y1 [rad]": self.y[:, :, 0].ravel(),
                 "y2 [rad/s]": self.y[:, :, 1].ravel(),
-                "u_cmd [-]": self.u_cmd.ravel(),
-                "u [-]": self.u.ravel(),
+                f"u_cmd [{u_unit}]": self.u_cmd.ravel(),
+                f"u [{u_unit}]": self.u.ravel(),
             }
         )
 

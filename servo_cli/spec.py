@@ -11,13 +11,24 @@ import copy
 import hashlib
 import json
 import tomllib
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    Tag,
+    ValidationError,
+    model_validator,
+)
 
+from servo_cli import plugins
 from servo_cli.errors import SpecError
-from servo_cli.params import PAPER_A
+from servo_cli.paper_b.params import PAPER_B
+from servo_cli.params import PAPER_A, Param
 
 EXPERIMENTS_DIR = Path(__file__).resolve().parent.parent / "experiments"
 
@@ -36,6 +47,7 @@ class RigSpec(_Model):
     encoder_counts: Annotated[int, Field(ge=0)] = 0
     tach_noise: Annotated[float, Field(ge=0, le=0.5)] = 0.0
     tach_full_scale: PositiveFloat = 4.0
+    angle_noise: Annotated[float, Field(ge=0)] = 0.0
     calibrated: dict[str, str] = Field(default_factory=dict)
 
 
@@ -108,20 +120,70 @@ class ModelError(_Model):
     t_from: float = 0.0
 
 
+class PluginAnalysis(_Model):
+    """An analysis registered in ``servo_cli.plugins.ANALYSES``; ``options`` per its model."""
+
+    kind: str
+    options: dict[str, Any] = Field(default_factory=dict)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _known_kind(cls, data: Any) -> Any:
+        kind = data.get("kind") if isinstance(data, dict) else None
+        if kind not in plugins.ANALYSES:
+            known = sorted([*BUILTIN_ANALYSES, *plugins.ANALYSES])
+            raise ValueError(f"unknown analysis kind {kind!r}; known: {', '.join(known)}")
+        return data
+
+    @model_validator(mode="after")
+    def _valid_options(self) -> PluginAnalysis:
+        try:
+            plugins.options_model(self.kind).model_validate(self.options)
+        except ValidationError as exc:
+            raise ValueError(_format_error(f"options of {self.kind!r}", exc)) from None
+        return self
+
+    def validated_options(self) -> BaseModel:
+        """Return the options as their registered model."""
+        return plugins.options_model(self.kind).model_validate(self.options)
+
+
+BUILTIN_ANALYSES = ("time_optimal", "switching_time_search", "calibration", "model_error")
+
+
+def _analysis_tag(value: Any) -> str:
+    kind = value.get("kind") if isinstance(value, dict) else getattr(value, "kind", None)
+    return kind if kind in BUILTIN_ANALYSES else "plugin"
+
+
 AnalysisSpec = Annotated[
-    TimeOptimalAnalysis | SwitchingTimeSearch | Calibration | ModelError,
-    Field(discriminator="kind"),
+    Annotated[TimeOptimalAnalysis, Tag("time_optimal")]
+    | Annotated[SwitchingTimeSearch, Tag("switching_time_search")]
+    | Annotated[Calibration, Tag("calibration")]
+    | Annotated[ModelError, Tag("model_error")]
+    | Annotated[PluginAnalysis, Tag("plugin")],
+    Discriminator(_analysis_tag),
 ]
 
 
 class PlotSpec(_Model):
     """One figure (``[[plots]]``)."""
 
-    kind: Literal["phase_plane", "states", "errors", "g_characteristic"]
+    kind: str
     name: Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")]
     title: str
     runs: list[str] = Field(default_factory=list)
     t_from: float = 0.0
+
+    @model_validator(mode="after")
+    def _known(self) -> PlotSpec:
+        if self.kind not in BUILTIN_PLOTS and self.kind not in plugins.PLOTS:
+            known = sorted([*BUILTIN_PLOTS, *plugins.PLOTS])
+            raise ValueError(f"unknown plot kind {self.kind!r}; known: {', '.join(known)}")
+        return self
+
+
+BUILTIN_PLOTS = ("phase_plane", "states", "errors", "g_characteristic")
 
 
 class MetricsSpec(_Model):
@@ -167,9 +229,10 @@ class ExperimentSpec(_Model):
 
     @model_validator(mode="after")
     def _consistent(self) -> ExperimentSpec:
-        unknown = sorted(set(self.params) - set(PAPER_A))
+        table = parameter_table(self.paper)
+        unknown = sorted(set(self.params) - set(table))
         if unknown:
-            raise ValueError(f"unknown parameter {unknown[0]!r}; known: {', '.join(PAPER_A)}")
+            raise ValueError(f"unknown parameter {unknown[0]!r}; known: {', '.join(table)}")
         names = [r.name for r in self.runs]
         if len(set(names)) != len(names):
             raise ValueError("run names must be unique")
@@ -186,7 +249,16 @@ class ExperimentSpec(_Model):
 
     def param(self, name: str) -> float:
         """Return parameter ``name`` of the paper's table, with this spec's override if any."""
-        return self.params.get(name, PAPER_A[name].value)
+        return self.params.get(name, parameter_table(self.paper)[name].value)
+
+    def param_values(self) -> dict[str, float]:
+        """Return the paper's whole parameter table with this spec's overrides applied."""
+        return {k: self.param(k) for k in parameter_table(self.paper)}
+
+
+def parameter_table(paper: str) -> Mapping[str, Param]:
+    """Return the parameter table of paper ``A`` or ``B``."""
+    return PAPER_A if paper == "A" else PAPER_B
 
 
 SWEEPS_DIR = EXPERIMENTS_DIR / "sweeps"

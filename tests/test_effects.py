@@ -40,16 +40,18 @@ def test_noise_statistics_for_a_seed():
     std = 0.004
     rig = Rig(tach_noise_std=std)
     n = 200_000
-    e = rig.noise_draws([np.random.default_rng(7)], n)[0]
+    e = rig.noise_draws([np.random.default_rng(7)], n)[0, :, 1]
     noisy = add_noise(np.zeros(n), std, e)
     # sample std within 1 % (4.5 standard errors of sqrt(1 / 2n)), mean within 4 standard errors
     assert noisy.std() == pytest.approx(std, rel=0.01)
     assert abs(noisy.mean()) < 4 * std / np.sqrt(n)
     # the same seed gives the same draws, and a run's draws do not depend on its batch
-    again = rig.noise_draws([np.random.default_rng(7)], n)[0]
+    again = rig.noise_draws([np.random.default_rng(7)], n)[0, :, 1]
     np.testing.assert_array_equal(e, again)
     batch = rig.noise_draws([np.random.default_rng(3), np.random.default_rng(7)], n)
-    np.testing.assert_array_equal(batch[1], e)
+    np.testing.assert_array_equal(batch[1, :, 1], e)
+    # the angle and velocity streams are independent
+    assert abs(np.corrcoef(batch[1, :, 0], e)[0, 1]) < 4 / np.sqrt(n)
 
 
 def test_noise_off_draws_nothing():

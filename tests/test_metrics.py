@@ -60,3 +60,12 @@ def test_compare_statuses():
     assert rows.loc["missing", "status"] == "fail"
     assert rows.loc["outside", "abs_dev"] == pytest.approx(0.5)
     assert rows.loc["outside", "rel_dev"] == pytest.approx(0.25)
+
+
+def test_fill_puts_measured_numbers_into_notes():
+    from servo_cli.metrics import fill
+
+    metrics = {"mv.rms": 0.0123456, "pp.rms": 2.0}
+    assert fill("MV {mv.rms:.3g} rad, PP {pp.rms} rad, {nosuch}", metrics) == (
+        "MV 0.0123 rad, PP 2 rad, {nosuch}"
+    )

@@ -8,7 +8,7 @@ from servo_cli.effects import Rig
 from servo_cli.errors import SolverError
 from servo_cli.paper_b.metrics import pulse_metrics
 from servo_cli.paper_b.params import design_coefficients, nominal
-from servo_cli.paper_b.plants import AngleNoiseRig, MotorArm2, MotorArm3
+from servo_cli.paper_b.plants import MotorArm2, MotorArm3
 from servo_cli.paper_b.rls import parameters_of, prior_without_arm
 from servo_cli.paper_b.selftuning import (
     MinimumVarianceSelfTuner,
@@ -110,7 +110,7 @@ def _adaptive_run(ctrl_cls, plant, x0, t_final, substeps, **design):
     ctrl = ctrl_cls(
         reference=ref, q0=prior_without_arm(P), P0=P["P0"], V_max=P["V_s"], g=P["g"], **design
     )
-    rig = AngleNoiseRig(u_bound=P["V_s"], encoder_step=ENCODER)
+    rig = Rig(u_bound=P["V_s"], encoder_step=ENCODER)
     tr = simulate(plant, ctrl, rig, x0, DELTA, t_final, [np.random.default_rng(0)], substeps)
     uc = np.array([ref(t) for t in tr.t])
     return ctrl, tr, uc

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from servo_cli.effects import Rig
 from servo_cli.paper_b.params import (
     OZ_IN,
     PAPER_B,
@@ -14,7 +15,7 @@ from servo_cli.paper_b.params import (
     inconsistent,
     nominal,
 )
-from servo_cli.paper_b.plants import AngleNoiseRig, LoadTorque, MotorArm2, MotorArm3
+from servo_cli.paper_b.plants import LoadTorque, MotorArm2, MotorArm3
 from servo_cli.paper_b.timescales import (
     compare_time_scales,
     parasitic_voltage,
@@ -139,10 +140,8 @@ def test_load_torque_adds_to_gravity_by_interval():
 
 
 def test_angle_noise_rig():
-    rig = AngleNoiseRig(u_bound=6.0, angle_noise_std=0.01)
+    rig = Rig(u_bound=6.0, angle_noise_std=0.01)
     e = rig.noise_draws([np.random.default_rng(s) for s in range(2)], 20000)
     y = np.stack([rig.measure(np.zeros((2, 2)), e[:, k]) for k in range(e.shape[1])], axis=1)
     assert np.std(y[:, :, 0]) == pytest.approx(0.01, rel=0.02)
     assert np.all(y[:, :, 1] == 0.0)
-    with pytest.raises(ValueError):
-        AngleNoiseRig(angle_noise_std=0.01, tach_noise_std=0.01)

@@ -89,3 +89,24 @@ def test_unknown_experiment_lists_the_known_ones():
 def test_invalid_toml_is_one_error(tmp_path):
     with pytest.raises(SpecError, match=r"not valid TOML"):
         load(_write(tmp_path, "id = \n"))
+
+
+def test_unknown_analysis_and_plot_kinds_are_rejected(tmp_path):
+    path = _exp3_with(tmp_path, 'kind = "model_error"', 'kind = "model_eror"')
+    with pytest.raises(
+        SpecError, match=r"unknown analysis kind 'model_eror'; known: .*model_error"
+    ):
+        load(path)
+    path = _exp3_with(tmp_path, 'kind = "errors"', 'kind = "erors"')
+    with pytest.raises(SpecError, match=r"unknown plot kind 'erors'"):
+        load(path)
+
+
+def test_paper_b_parameters_are_checked_against_paper_bs_table():
+    from servo_cli.paper_b.params import PAPER_B
+
+    name = next(iter(PAPER_B))
+    with pytest.raises(SpecError, match=r"unknown parameter 'c'"):
+        load(EXP3, ['paper="B"', "params.c=3.0"])
+    spec = load(EXP3, ['paper="B"', f"params.{name}=1.0"])
+    assert spec.param(name) == 1.0

@@ -3,7 +3,7 @@
 State columns: 0 the angle theta [rad] from the downward vertical (Fig. 1), 1 the velocity
 omega [rad/s], and for the third-order model 2 the armature current I [A]. The gravity torque is
 T_d = m g l sin(theta) (Eq. 13). ``LoadTorque`` adds an external load-torque disturbance;
-``AngleNoiseRig`` adds sensor noise to the angle reading (the foundation's ``Rig`` adds noise
+``servo_cli.effects.Rig(angle_noise_std=...)`` adds sensor noise to the angle reading (noise
 to the velocity reading only).
 """
 
@@ -16,7 +16,6 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from servo_cli.effects import Rig, add_noise, quantise
 from servo_cli.paper_b.params import design_coefficients
 
 Array = NDArray[np.float64]
@@ -144,38 +143,3 @@ def random_load_torque(rngs: list[np.random.Generator], t_switch: Array, amplitu
     on the other runs of its batch.
     """
     return np.stack([amplitude * rng.uniform(-1.0, 1.0, len(t_switch) + 1) for rng in rngs])
-
-
-@dataclass(frozen=True)
-class AngleNoiseRig(Rig):
-    """The foundation's rig with Gaussian noise on the angle reading (after the encoder).
-
-    Paper B's self-tuners read the angle only (Eq. 34, y = theta), so "environmental noise"
-    (Sec. 7) must reach the angle: y1 = quantise(theta) + angle_noise_std e. The rig draws one
-    standard-normal stream per run; it serves the angle here, so the tachogenerator noise must be
-    off (checked).
-
-    Attributes
-    ----------
-    angle_noise_std : float
-        Standard deviation of the angle noise [rad].
-    """
-
-    angle_noise_std: float = 0.0
-
-    def __post_init__(self) -> None:
-        """Refuse two noise sources on one stream of draws."""
-        if self.angle_noise_std > 0.0 and self.tach_noise_std > 0.0:
-            raise ValueError("AngleNoiseRig: set angle_noise_std or tach_noise_std, not both")
-
-    def noise_draws(self, rngs: list[np.random.Generator], n_samples: int) -> Array:
-        """Return standard-normal draws (N, n_samples), zeros if no noise is switched on."""
-        if self.angle_noise_std == 0.0:
-            return super().noise_draws(rngs, n_samples)
-        return np.stack([rng.standard_normal(n_samples) for rng in rngs])
-
-    def measure(self, x: Array, e: Array) -> Array:
-        """Return the measured ``(y1, y2)``: noisy quantised angle, noisy velocity."""
-        y1 = add_noise(quantise(x[:, 0], self.encoder_step), self.angle_noise_std, e)
-        y2 = add_noise(x[:, 1], self.tach_noise_std, e)
-        return np.column_stack((y1, y2))

@@ -1,0 +1,50 @@
+"""Experiment-specific analyses and figures, registered by kind.
+
+The generic runner simulates ``[[runs]]`` and knows a few paper A analyses; anything else an
+experiment computes (paper B's discrete-model checks, RLS, self-tuners; paper A's optimal-control
+solutions) is an *analysis plugin*: a pydantic model for its options and a function
+
+    analysis(spec, options, result) -> None
+
+that adds metrics, tables and trajectories to ``result`` (``servo_cli.runner.Result``), and
+optionally figure functions ``plot(result, plot_spec) -> matplotlib Figure`` used by the report.
+Both are named here as ``"module:attribute"`` and imported only when used, so validating a spec
+never imports matplotlib and no module imports the runner at import time.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from pydantic import BaseModel
+
+ANALYSES: dict[str, tuple[str, str]] = {
+    # kind: ("module:OptionsModel", "module:function")
+}
+"""Analysis kinds beyond the runner's built-in ones."""
+
+PLOTS: dict[str, str] = {
+    # kind: "module:function"
+}
+"""Figure kinds beyond the report's built-in ones."""
+
+
+def _resolve(target: str) -> Any:
+    module, _, attr = target.partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+def options_model(kind: str) -> type[BaseModel]:
+    """Return the options model of analysis ``kind`` (KeyError if unknown)."""
+    return _resolve(ANALYSES[kind][0])
+
+
+def analysis_function(kind: str) -> Any:
+    """Return the function of analysis ``kind``."""
+    return _resolve(ANALYSES[kind][1])
+
+
+def plot_function(kind: str) -> Any:
+    """Return the figure function of plot ``kind``."""
+    return _resolve(PLOTS[kind])
