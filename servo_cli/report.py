@@ -151,6 +151,16 @@ def plot_states(result: Result, plot: PlotSpec) -> plt.Figure:
         axes[1].plot(tr.t[keep], tr.y[0, keep, 1], label=labels[name])
         axes[2].step(tr.t[keep], tr.u[0, keep], where="post", label=labels[name])
     axes[0].axhline(x1f, color="k", lw=0.8, ls=":", label="target x1f = 10π/9 rad")
+    for mark in plot.marks:
+        rep = result.spec.reported[mark.quantity]
+        if mark.kind == "time":
+            for ax in axes:
+                ax.axvline(rep.paper, color="0.4", lw=0.9, ls="--")
+            axes[2].annotate(f"paper: {mark.quantity} = {rep.paper:g} s", (rep.paper, 0.0),
+                             rotation=90, fontsize=7, va="center", ha="right")  # fmt: skip
+        else:
+            label = f"paper: {mark.quantity} = {rep.paper:g} % at {mark.t:g} s"
+            axes[0].plot([mark.t], [x1f * (1 + rep.paper / 100)], "kx", ms=8, mew=1.5, label=label)
     axes[0].set_ylabel("x1 [rad]")
     axes[1].set_ylabel("x2 [rad/s]")
     axes[2].set_ylabel("u [-] (applied)")

@@ -166,6 +166,15 @@ AnalysisSpec = Annotated[
 ]
 
 
+class MarkSpec(_Model):
+    """A paper value drawn on a figure: ``time`` as a vertical line at the reported time,
+    ``angle_error`` as a point at (t, x1f (1 + value / 100)) for a reported error in %."""
+
+    quantity: str
+    kind: Literal["time", "angle_error"]
+    t: float | None = None
+
+
 class PlotSpec(_Model):
     """One figure (``[[plots]]``)."""
 
@@ -174,6 +183,7 @@ class PlotSpec(_Model):
     title: str
     runs: list[str] = Field(default_factory=list)
     t_from: float = 0.0
+    marks: list[MarkSpec] = Field(default_factory=list)
 
     @model_validator(mode="after")
     def _known(self) -> PlotSpec:
@@ -245,6 +255,11 @@ class ExperimentSpec(_Model):
             for ref in p.runs:
                 if ref not in names:
                     raise ValueError(f"plot {p.name!r} names unknown run {ref!r}")
+            for mark in p.marks:
+                if mark.quantity not in self.reported:
+                    raise ValueError(f"plot {p.name!r} marks unknown quantity {mark.quantity!r}")
+                if mark.kind == "angle_error" and mark.t is None:
+                    raise ValueError(f"plot {p.name!r}: an angle_error mark needs t")
         return self
 
     def param(self, name: str) -> float:
