@@ -42,20 +42,31 @@ def g_static(x2: ArrayLike, a_minus: tuple[float, ...], a_plus: tuple[float, ...
         g(x2), with g(0) = 0 (Eq. 7) and the dry-friction jump at zero.
     """
     x = np.asarray(x2, dtype=float)
-    am, ap = a_minus, a_plus
-    xn = np.minimum(x, 0.0)  # evaluate each branch only where it applies (no overflow)
-    xp = np.maximum(x, 0.0)
-    g_neg = (
-        am[0] * xn
-        + (am[1] + xn * (am[2] + xn * (am[3] + xn * (am[4] + xn * am[5])))) * np.exp(am[6] * xn)
-        + (am[7] + xn * (am[8] + xn * (am[9] + xn * am[10]))) * np.exp(am[11] * xn)
+    out = np.zeros_like(x)
+    for mask, branch, a in ((x > 0.0, _g_plus, a_plus), (x < 0.0, _g_minus, a_minus)):
+        if mask.all():
+            return branch(x, a)
+        if mask.any():  # each branch only where it applies (no overflow, half the work)
+            out[mask] = branch(x[mask], a)
+    return out
+
+
+def _g_plus(x: Array, a: tuple[float, ...]) -> Array:
+    """Eq. (8), paper A, in Horner form."""
+    return (
+        a[0] * x
+        + (a[1] + x * (a[2] + x * (a[3] + x * a[4]))) * np.exp(a[5] * x)
+        + (a[6] + x * (a[7] + x * (a[8] + x * a[9]))) * np.exp(a[10] * x)
     )
-    g_pos = (
-        ap[0] * xp
-        + (ap[1] + xp * (ap[2] + xp * (ap[3] + xp * ap[4]))) * np.exp(ap[5] * xp)
-        + (ap[6] + xp * (ap[7] + xp * (ap[8] + xp * ap[9]))) * np.exp(ap[10] * xp)
+
+
+def _g_minus(x: Array, a: tuple[float, ...]) -> Array:
+    """Eq. (6), paper A, in Horner form."""
+    return (
+        a[0] * x
+        + (a[1] + x * (a[2] + x * (a[3] + x * (a[4] + x * a[5])))) * np.exp(a[6] * x)
+        + (a[7] + x * (a[8] + x * (a[9] + x * a[10]))) * np.exp(a[11] * x)
     )
-    return np.where(x > 0.0, g_pos, np.where(x < 0.0, g_neg, 0.0))
 
 
 @dataclass(frozen=True)
