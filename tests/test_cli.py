@@ -82,3 +82,19 @@ def test_check_fails_on_an_unexplained_deviation(tmp_path):
 def test_check_passes_on_the_shipped_specs(tmp_path):
     result = runner.invoke(app, ["check", "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
+
+
+def test_solver_failure_is_one_line_and_exit_2(tmp_path):
+    # the calibration's bracket holds no root: a SolverError, not a traceback
+    text = (
+        (EXPERIMENTS_DIR / "exp3.toml")
+        .read_text()
+        .replace("bracket = [0.0, 0.1]", "bracket = [0.0, 0.001]")
+    )
+    bad = tmp_path / "exp3_bad.toml"
+    bad.write_text(text)
+    result = runner.invoke(app, ["run", str(bad), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and "calibration of rig.dead_zone" in lines[0]
+    assert "no sign change" in lines[0]

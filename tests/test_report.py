@@ -1,0 +1,52 @@
+"""The report layer: atomic writes, skipping current results, REPORT.md."""
+
+import pytest
+from typer.testing import CliRunner
+
+from servo_cli.cli import app
+from servo_cli.report import atomic_write, is_current, summary_markdown
+from servo_cli.spec import EXPERIMENTS_DIR, load
+
+
+def test_an_interrupted_write_leaves_no_file(tmp_path):
+    target = tmp_path / "table.csv"
+
+    def half_then_fail(path):
+        path.write_text("t [s],x1 [rad]\n0.0,")
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        atomic_write(target, half_then_fail)
+    assert not target.exists()
+    assert list(tmp_path.iterdir()) == []
+    target.write_text("old complete file\n")
+    with pytest.raises(KeyboardInterrupt):
+        atomic_write(target, half_then_fail)
+    assert target.read_text() == "old complete file\n"
+
+
+def test_run_skips_current_results_unless_forced(tmp_path):
+    cli = CliRunner()
+    out = tmp_path / "exp1"
+    assert cli.invoke(app, ["run", "exp1", "--out", str(out)]).exit_code == 0
+    spec = load(EXPERIMENTS_DIR / "exp1.toml")
+    assert is_current(out, spec)
+    assert not is_current(out, load(EXPERIMENTS_DIR / "exp1.toml", ["params.Ts=1.4"]))
+    again = cli.invoke(app, ["run", "exp1", "--out", str(out)])
+    assert again.exit_code == 0 and "up to date (skipped)" in again.output
+    forced = cli.invoke(app, ["run", "exp1", "--out", str(out), "--force"])
+    assert "ran in" in forced.output
+    # a missing manifest marks an unfinished run: it is run again
+    (out / "manifest.json").unlink()
+    assert "ran in" in cli.invoke(app, ["run", "exp1", "--out", str(out)]).output
+
+
+def test_summary_counts_every_status(tmp_path):
+    cli = CliRunner()
+    assert cli.invoke(app, ["run", "exp1", "--out", str(tmp_path / "exp1")]).exit_code == 0
+    specs = [load(EXPERIMENTS_DIR / "exp1.toml"), load(EXPERIMENTS_DIR / "exp3.toml")]
+    text = summary_markdown(tmp_path, specs)
+    # exp1 reports t1 (reproduced), T and T_regulator (deviations); exp3 has not been run here
+    assert "**3 reported quantities: 1 reproduced, 2 deviation, 0 fail.**" in text
+    assert "| exp3 | A |" in text and "not run" in text
+    assert "![Fig. 3" in text and "exp1/phase_plane.png" in text
