@@ -21,11 +21,38 @@ from pydantic import BaseModel
 
 ANALYSES: dict[str, tuple[str, str]] = {
     # kind: ("module:OptionsModel", "module:function")
+    "discrete_models": (
+        "servo_cli.paper_b.experiments:DiscreteModelsOptions",
+        "servo_cli.paper_b.experiments:discrete_models",
+    ),
+    "time_scales": (
+        "servo_cli.paper_b.experiments:TimeScalesOptions",
+        "servo_cli.paper_b.experiments:time_scales",
+    ),
+    "rls_convergence": (
+        "servo_cli.paper_b.experiments:RLSOptions",
+        "servo_cli.paper_b.experiments:rls_convergence",
+    ),
+    "self_tuning": (
+        "servo_cli.paper_b.experiments:SelfTuningOptions",
+        "servo_cli.paper_b.experiments:self_tuning",
+    ),
+    "self_tuner_comparison": (
+        "servo_cli.paper_b.experiments:ComparisonOptions",
+        "servo_cli.paper_b.experiments:self_tuner_comparison",
+    ),
 }
 """Analysis kinds beyond the runner's built-in ones."""
 
 PLOTS: dict[str, str] = {
     # kind: "module:function"
+    "discrete_errors": "servo_cli.paper_b.figures:discrete_errors",
+    "time_scales": "servo_cli.paper_b.figures:time_scales",
+    "rls_convergence": "servo_cli.paper_b.figures:rls_convergence",
+    "rls_errors": "servo_cli.paper_b.figures:rls_errors",
+    "tracking": "servo_cli.paper_b.figures:tracking",
+    "disturbed": "servo_cli.paper_b.figures:disturbed",
+    "paired": "servo_cli.paper_b.figures:paired",
 }
 """Figure kinds beyond the report's built-in ones."""
 

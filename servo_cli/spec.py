@@ -305,8 +305,8 @@ def _format_error(source: str, err: ValidationError) -> str:
     # a typo'd key also makes its correct spelling "missing": name the typo first
     errors = sorted(err.errors(), key=lambda e: e["type"] != "extra_forbidden")
     first = errors[0]
-    loc = ".".join(str(p) for p in first["loc"]) or "(top level)"
-    msg = first["msg"]
+    loc = ".".join(str(p) for p in first["loc"] if p != "plugin") or "(top level)"
+    msg = first["msg"].removeprefix("Value error, ")
     if first["type"] == "extra_forbidden":
         msg = "unknown key (a typo?)"
     extra = f" (and {err.error_count() - 1} more)" if err.error_count() > 1 else ""
@@ -330,6 +330,8 @@ def _apply(data: dict[str, Any], path: list[str], value: Any, item: str) -> None
     for i, part in enumerate(path[:-1]):
         if isinstance(node, list):
             matches = [r for r in node if isinstance(r, dict) and r.get("name") == part]
+            if not matches and part.isdigit() and int(part) < len(node):
+                matches = [node[int(part)]]  # entries without names by index: analyses.0
             if not matches:
                 raise SpecError(f"--set {item}: no entry named {part!r} in {'.'.join(path[:i])}")
             node = matches[0]
@@ -377,7 +379,8 @@ def validate(
     source : str
         Where the data came from, for error messages.
     overrides : list of str
-        ``key.path=value`` items; a run is addressed by name (``runs.opt.controller.t1=1.6``).
+        ``key.path=value`` items; a run is addressed by name (``runs.opt.controller.t1=1.6``),
+        an unnamed list entry by index (``analyses.0.options.band=0.05``).
     seed : int, optional
         Replaces the spec's seed.
     """

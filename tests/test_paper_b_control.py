@@ -158,3 +158,25 @@ def test_pulse_metrics():
     m = pulse_metrics(t, theta, uc, np.array([0, 6, 6, 1, 0, 0.0]), 6.0, t_from=0.0, band=0.02)
     assert m["settling_max"] == pytest.approx(0.3) and m["overshoot_max"] == pytest.approx(10.0)
     assert m["saturated"] == pytest.approx(2 / 6)
+
+
+def test_pulse_reference_with_one_amplitude_and_period_per_run():
+    r = PulseReference(amplitude=np.array([1.0, 2.0]), period=np.array([4.0, 1.0]))
+    assert r(0.6) == pytest.approx([1.0, -2.0])
+    assert r(2.0) == pytest.approx([-1.0, 2.0])
+
+
+def test_pulse_metrics_rise_steady_state_and_first_step():
+    # one step from the initial angle 0 to 1 at t = 0 (u_c_before): 90 % reached at 0.2 s, the
+    # 2 % band kept from 0.4 s, 5 % overshoot; the second half of the level (k >= 4) has errors
+    # 0, 0, 0.01, 0, RMS 0.005
+    t = np.arange(8) * 0.1
+    uc = np.ones(8)
+    theta = np.array([0.0, 0.5, 0.95, 1.05, 1.0, 1.0, 1.01, 1.0])
+    m = pulse_metrics(t, theta, uc, np.zeros(8), 6.0, t_from=0.0, u_c_before=0.0)
+    assert m["rise_max"] == pytest.approx(0.2) and m["settling_max"] == pytest.approx(0.4)
+    assert m["overshoot_max"] == pytest.approx(5.0)
+    assert m["steady_rms"] == pytest.approx(0.005)
+    # without u_c_before the first level is no step
+    m = pulse_metrics(t, theta, uc, np.zeros(8), 6.0, t_from=0.0)
+    assert m["unsettled"] == 0 and np.isnan(m["settling_max"]) and np.isnan(m["rise_mean"])

@@ -5,12 +5,17 @@ next switch):
 
 * ``settling`` [s]: time from the switch to the first sample from which
   |theta - u_c| <= band |step| holds until the next switch; NaN if it never holds.
+* ``rise`` [s]: time from the switch to the first sample at which theta has covered
+  ``rise_fraction`` (90 %) of the step, sgn(step) (theta - u_c before) >= 0.9 |step|; NaN if it
+  never does. Unlike ``settling`` it stays defined under an offset (a load torque).
 * ``overshoot`` [%]: 100 max(sgn(step) (theta - u_c)) / |step| over the step, at least 0.
 * ``rms_error`` [rad]: RMS of theta - u_c over t >= t_from.
+* ``steady_rms`` [rad]: RMS of theta - u_c over the second half of each step (from halfway to
+  the next switch): what is left once the step response has died out (noise, offsets).
 * ``saturated`` [-]: share of samples with t >= t_from at the supply bound.
 
-``settling_mean``, ``settling_max``, ``overshoot_mean``, ``overshoot_max`` summarise the steps;
-``unsettled`` counts the steps that never settle.
+``settling_mean``, ``settling_max``, ``rise_mean``, ``rise_max``, ``overshoot_mean``,
+``overshoot_max`` summarise the steps; ``unsettled`` counts the steps that never settle.
 """
 
 from __future__ import annotations
@@ -24,8 +29,26 @@ from numpy.typing import NDArray
 Array = NDArray[np.float64]
 
 
+def _summary(values: list[float]) -> tuple[float, float]:
+    """Return (mean over the finite values, max over all: NaN if any is NaN)."""
+    v = np.array(values)
+    finite = v[np.isfinite(v)]
+    return (
+        float(finite.mean()) if finite.size else math.nan,
+        float(v.max()) if v.size else math.nan,
+    )
+
+
 def pulse_metrics(
-    t: Array, theta: Array, u_c: Array, Va: Array, V_max: float, t_from: float, band: float = 0.02
+    t: Array,
+    theta: Array,
+    u_c: Array,
+    Va: Array,
+    V_max: float,
+    t_from: float,
+    band: float = 0.02,
+    u_c_before: float | None = None,
+    rise_fraction: float = 0.9,
 ) -> dict[str, float]:
     """Return the tracking numbers (module docstring) of one run.
 
@@ -45,13 +68,21 @@ def pulse_metrics(
         Start of the evaluated part (after the first transient) [s].
     band : float
         Settling band, a fraction of the step.
+    u_c_before : float, optional
+        The command before the first sample (e.g. the initial angle): the first level then
+        counts as a step at t[0].
+    rise_fraction : float
+        Share of the step that defines ``rise``.
     """
     switches = np.flatnonzero(np.diff(u_c) != 0.0) + 1
+    if u_c_before is not None and u_c[0] != u_c_before:
+        switches = np.insert(switches, 0, 0)
     switches = switches[t[switches] >= t_from - 1e-9]
     bounds = np.append(switches, len(t))
-    settling, overshoot = [], []
+    settling, rise, overshoot, steady = [], [], [], []
     for start, end in itertools.pairwise(bounds):
-        step = u_c[start] - u_c[start - 1]
+        before = u_c[start - 1] if start > 0 else u_c_before
+        step = u_c[start] - before
         err = theta[start:end] - u_c[start:end]
         outside = np.flatnonzero(np.abs(err) > band * abs(step))
         if outside.size == 0:
@@ -60,16 +91,26 @@ def pulse_metrics(
             settling.append(float(t[start + outside[-1] + 1] - t[start]))
         else:
             settling.append(math.nan)
+        covered = np.flatnonzero(
+            np.sign(step) * (theta[start:end] - before) >= rise_fraction * abs(step)
+        )
+        rise.append(float(t[start + covered[0]] - t[start]) if covered.size else math.nan)
         overshoot.append(max(0.0, 100.0 * float(np.max(np.sign(step) * err)) / abs(step)))
+        steady.append(err[(end - start) // 2 :])
     late = t >= t_from - 1e-9
-    s = np.array(settling)
-    finite = s[np.isfinite(s)]
+    settling_mean, settling_max = _summary(settling)
+    rise_mean, rise_max = _summary(rise)
+    overshoot_mean, overshoot_max = _summary(overshoot)
+    tails = np.concatenate(steady) if steady else np.array([math.nan])
     return {
-        "settling_mean": float(finite.mean()) if finite.size else math.nan,
-        "settling_max": float(s.max()) if s.size else math.nan,
-        "unsettled": float(np.sum(~np.isfinite(s))),
-        "overshoot_mean": float(np.mean(overshoot)) if overshoot else math.nan,
-        "overshoot_max": float(np.max(overshoot)) if overshoot else math.nan,
+        "settling_mean": settling_mean,
+        "settling_max": settling_max,
+        "unsettled": float(np.sum(~np.isfinite(np.array(settling)))),
+        "rise_mean": rise_mean,
+        "rise_max": rise_max,
+        "overshoot_mean": overshoot_mean,
+        "overshoot_max": overshoot_max,
         "rms_error": float(np.sqrt(np.mean((theta[late] - u_c[late]) ** 2))),
+        "steady_rms": float(np.sqrt(np.mean(tails**2))),
         "saturated": float(np.mean(np.abs(Va[late]) >= V_max * (1.0 - 1e-9))),
     }

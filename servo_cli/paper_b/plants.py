@@ -38,7 +38,8 @@ class MotorArm3:
     dtheta = omega; domega = (-B omega + Ka I - T_d) / J; mu dI = -I - (Kb / Ra) omega + Va / Ra,
     mu = La / Ra, T_d = mgl sin(theta). The electrical pole -1 / mu is about 300 times faster than
     the mechanical one: with the classical RK4 of ``servo_cli.simulate`` the step must stay below
-    about 2.8 mu for stability, so use at least ``Delta / (2 mu)`` substeps (110 at Delta = 10 ms).
+    about 2.8 mu for stability, so use at least ``Delta / (2 mu)`` substeps (55 at Delta = 10 ms;
+    60 substeps agree with 220 to 2e-12 rad over a 12 s self-tuning run, 40 only to 7e-5 rad).
     """
 
     Ra: float

@@ -51,15 +51,18 @@ class PulseReference:
     """The command u_c of Sec. 6, paper B: a periodic pulse between -amplitude and +amplitude.
 
     u_c = +amplitude on [0, period / 2), -amplitude on [period / 2, period), and so on.
+    ``amplitude`` and ``period`` may hold one value per run (shape (N,)); u_c then has one value
+    per run.
     """
 
-    amplitude: float
-    period: float
+    amplitude: float | Array
+    period: float | Array
 
-    def __call__(self, t: float) -> float:
-        """Return u_c(t) [rad]."""
+    def __call__(self, t: float) -> float | Array:
+        """Return u_c(t) [rad], a float for scalar fields, else shape (N,)."""
         phase = ((t + _GRID_EPS) % self.period) / self.period
-        return self.amplitude if phase < 0.5 else -self.amplitude
+        value = np.where(phase < 0.5, self.amplitude, np.negative(self.amplitude))
+        return float(value) if value.ndim == 0 else value
 
 
 def sylvester_det(A: Array) -> Array:

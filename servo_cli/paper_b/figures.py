@@ -1,0 +1,190 @@
+"""Figures of paper B's experiments (``servo_cli.plugins.PLOTS``), drawn from a run's tables.
+
+Each function takes the ``servo_cli.runner.Result`` and the ``[[plots]]`` entry and returns a
+matplotlib figure; ``servo_cli.report`` applies its style and saves it. They only draw what the
+analyses of ``servo_cli.paper_b.experiments`` put into ``result.tables`` and
+``result.metrics``.
+"""
+
+from __future__ import annotations
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from servo_cli.paper_b.experiments import CLAIMS, CONDITIONS, UNITS, combination_history
+from servo_cli.paper_b.params import design_coefficients
+from servo_cli.paper_b.rls import NAMES
+from servo_cli.runner import Result
+from servo_cli.spec import PlotSpec
+
+
+def discrete_errors(result: Result, plot: PlotSpec) -> plt.Figure:
+    """One-step prediction and coefficient errors of Eqs. (18), (22), (23), (24) against Delta."""
+    table = result.tables["discrete_models"]
+    fig, axes = plt.subplots(1, 2, figsize=(9.0, 4.0))
+    for equation, grp in table.groupby("equation", sort=False):
+        style = "-o" if grp["exact"].all() else "--s"
+        label = f"{equation}{' (exact)' if grp['exact'].all() else ''}"
+        axes[0].loglog(grp["Delta [s]"], grp["one-step relative error [-]"], style, ms=3,
+                       label=label)  # fmt: skip
+        axes[1].loglog(grp["Delta [s]"], grp["max coefficient error [-]"], style, ms=3,
+                       label=label)  # fmt: skip
+    axes[0].set_ylabel("one-step RMS error / RMS second difference [-]")
+    axes[1].set_ylabel("max relative coefficient error [-]")
+    for ax in axes:
+        ax.set_xlabel("sampling period Δ [s]")
+    axes[0].legend(loc="best")
+    fig.suptitle(plot.title)
+    return fig
+
+
+def time_scales(result: Result, plot: PlotSpec) -> plt.Figure:
+    """Input, velocity difference of Eq. (3) minus Eq. (12), and V_ud (Eqs. 7-8), per input."""
+    table = result.tables["time_scales"]
+    inputs = list(dict.fromkeys(table["input"]))
+    fig, axes = plt.subplots(3, len(inputs), sharex=True, figsize=(9.0, 6.5), squeeze=False)
+    for j, name in enumerate(inputs):
+        grp = table[table["input"] == name]
+        t_ms = 1e3 * grp["t [s]"]
+        axes[0, j].plot(t_ms, grp["Va [V]"], "k")
+        axes[1, j].plot(t_ms, grp["omega3 [rad/s]"] - grp["omega2 [rad/s]"], "C0")
+        axes[2, j].plot(t_ms, grp["V_ud [V]"], "C3")
+        axes[0, j].set_title(f"{name} input")
+        axes[2, j].set_xlabel("t [ms]")
+    axes[0, 0].set_ylabel("Va [V]")
+    axes[1, 0].set_ylabel("ω (Eq. 3) - ω (Eq. 12) [rad/s]")
+    axes[2, 0].set_ylabel("V_ud [V]")
+    fig.suptitle(plot.title)
+    return fig
+
+
+def rls_convergence(result: Result, plot: PlotSpec) -> plt.Figure:
+    """The six RLS estimates against their true values, per run (Fig. 4 of paper B)."""
+    table = result.tables["rls_estimates"]
+    fig, axes = plt.subplots(3, 2, sharex=True, figsize=(9.0, 7.0))
+    for ax, name in zip(axes.T.ravel(), NAMES, strict=True):
+        col = f"{name} [{UNITS[name]}]"
+        true = result.metrics[f"rls.true.{name}"]
+        shown = []
+        for (run, grp), lw in zip(table.groupby("run", sort=False), (1.6, 0.9), strict=False):
+            ax.plot(grp["t [s]"], grp[col], lw=lw, label=f"estimate, {run} sensors")
+            shown.append(grp[col][grp["t [s]"] >= 1.0])
+        ax.axhline(true, color="k", ls="--", lw=0.9, label="true (Eq. 26, corrected)")
+        lo, hi = np.nanpercentile(pd.concat(shown), [1, 99])
+        lo, hi = min(lo, true), max(hi, true)
+        ax.set_ylim(lo - 0.2 * (hi - lo), hi + 0.2 * (hi - lo))
+        ax.set_ylabel(col)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    axes[0, 0].legend(loc="best")
+    fig.suptitle(plot.title)
+    return fig
+
+
+def rls_errors(result: Result, plot: PlotSpec) -> plt.Figure:
+    """Relative errors of the sums and of what they hold, against the 1 % band, per run."""
+    table = result.tables["rls_estimates"]
+    delta = result.spec.param("Delta")
+    shown = ("a1+2a2", "b1+b2", "c1+c2", "kappa", "b1", "c1")
+    runs = list(dict.fromkeys(table["run"]))
+    fig, axes = plt.subplots(1, len(runs), sharey=True, figsize=(9.0, 4.2), squeeze=False)
+    for ax, run in zip(axes[0], runs, strict=True):
+        grp = table[table["run"] == run]
+        q = grp[[f"{n} [{UNITS[n]}]" for n in NAMES]].to_numpy()
+        est = combination_history(q, delta)
+        for name in shown:
+            true = result.metrics[f"rls.true.{name.replace('+', '_plus_')}"]
+            ax.semilogy(grp["t [s]"], np.abs(est[name] / true - 1.0), label=name, lw=1.0)
+        ax.axhline(0.01, color="k", ls=":", lw=0.9, label="1 %")
+        ax.set_title(f"{run} sensors")
+        ax.set_xlabel("t [s]")
+    axes[0, 0].set_ylabel("|estimate / true - 1| [-]")
+    axes[0, 0].set_ylim(1e-5, 1e2)
+    axes[0, 0].legend(loc="lower left", ncol=2)
+    fig.suptitle(plot.title)
+    return fig
+
+
+def _style(k: int) -> dict[str, object]:
+    """Line style of the k-th run: the first (the paper's case) bold and on top."""
+    return {"color": f"C{k}", "lw": 1.8 if k == 0 else 0.9, "zorder": 3 if k == 0 else 2}
+
+
+def _angle_and_voltage(axes: np.ndarray, result: Result, table: pd.DataFrame) -> None:
+    """Draw the angle with its command (degrees) and the voltage of each run named in ``table``.
+
+    The angle and the applied voltage come from the run's trajectory, the command from ``table``.
+    """
+    for k, run in enumerate(dict.fromkeys(table["run"])):
+        tr = result.trajectories[run]
+        style = _style(k)
+        axes[0].plot(tr.t, np.degrees(tr.x[0, :, 0]), label=run, **style)
+        axes[1].step(tr.t, tr.u[0], where="post", label=run, **style)
+    first = table[table["run"] == table["run"].iloc[0]]
+    axes[0].step(first["t [s]"], np.degrees(first["u_c [rad]"]), "k:", where="post", lw=1.0,
+                 label="reference u_c")  # fmt: skip
+    bound = result.spec.rig.u_bound
+    for v in (bound, -bound):
+        axes[1].axhline(v, color="k", ls="--", lw=0.7)
+    axes[0].set_ylabel("θ [deg]")
+    axes[1].set_ylabel("Va [V] (applied)")
+
+
+def tracking(result: Result, plot: PlotSpec) -> plt.Figure:
+    """Output, reference and control voltage of the tracking runs (Figs. 2-3 of paper B)."""
+    table = result.tables["tracking"]
+    kappa = [c for c in table.columns if c.startswith("kappa")]
+    rows = 3 if kappa else 2
+    fig, axes = plt.subplots(rows, 1, sharex=True, figsize=(7.5, 2.4 * rows + 1.0))
+    _angle_and_voltage(axes, result, table)
+    if kappa:
+        p = result.spec.param_values()
+        d = design_coefficients(p)
+        true = d.gamma * p["m"] * p["l"] / d.beta
+        for k, (run, grp) in enumerate(table.groupby("run", sort=False)):
+            axes[2].plot(grp["t [s]"], grp[kappa[0]], label=run, **_style(k))
+        axes[2].axhline(true, color="k", ls="--", lw=0.9, label="true γ m l / β")
+        axes[2].set_ylim(true - 4.0 * abs(true), true + 4.0 * abs(true))
+        axes[2].set_ylabel(f"κ (Eq. 33) [{UNITS['kappa']}]")
+        axes[2].legend(loc="lower right", fontsize=7)
+    axes[-1].set_xlabel("t [s]")
+    axes[0].legend(loc="upper right", fontsize=7)
+    axes[0].set_title(plot.title)
+    return fig
+
+
+def disturbed(result: Result, plot: PlotSpec) -> plt.Figure:
+    """MV and PP under sensor noise and under load torque (first seed): angle and voltage."""
+    table = result.tables["disturbed"]
+    fig, axes = plt.subplots(2, len(CONDITIONS), sharex=True, figsize=(10.0, 5.5))
+    for j, cond in enumerate(CONDITIONS):
+        _angle_and_voltage(axes[:, j], result, table[table["run"].str.endswith(f"_{cond}")])
+        axes[0, j].set_title({"noise": "sensor noise", "load": "load torque"}[cond])
+        axes[1, j].set_xlabel("t [s]")
+    axes[0, 0].legend(loc="upper right", fontsize=7)
+    fig.suptitle(plot.title)
+    return fig
+
+
+def paired(result: Result, plot: PlotSpec) -> plt.Figure:
+    """Each claim's measure, MV against PP per seed, under each condition (below y = x: MV wins)."""
+    per_seed = result.tables["per_seed"]
+    fig, axes = plt.subplots(len(CONDITIONS), len(CLAIMS), figsize=(11.0, 5.5))
+    for i, cond in enumerate(CONDITIONS):
+        for j, (name, claim) in enumerate(CLAIMS.items()):
+            ax = axes[i, j]
+            sel = per_seed[(per_seed["condition"] == cond) & (per_seed["pulse"] == claim.pulse)]
+            mv, pp = (
+                sel[sel["controller"] == kind].sort_values("seed")[claim.measure].to_numpy()
+                for kind in ("mv", "pp")
+            )
+            ax.plot(pp, mv, "o", ms=3)
+            lo, hi = min(mv.min(), pp.min()), max(mv.max(), pp.max())
+            ax.plot([lo, hi], [lo, hi], "k:", lw=0.8)
+            verdict = "holds" if result.metrics[f"{name}.{cond}.holds"] else "does not hold"
+            ax.set_title(f"{name}, {cond}: {verdict}", fontsize=8)
+            ax.set_xlabel(f"PP {claim.measure} [{claim.unit}]", fontsize=7)
+            ax.set_ylabel(f"MV {claim.measure} [{claim.unit}]", fontsize=7)
+    fig.suptitle(plot.title)
+    return fig

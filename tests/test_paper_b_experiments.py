@@ -1,0 +1,197 @@
+"""Paper B's experiments exp6-exp9 through the runner: specs, options, key numbers, claims."""
+
+from datetime import UTC, datetime
+
+import numpy as np
+import pytest
+from conftest import experiment
+
+from servo_cli import plugins, report, runner
+from servo_cli.errors import SpecError
+from servo_cli.paper_b.experiments import CLAIMS, CONDITIONS
+from servo_cli.paper_b.params import design_coefficients, nominal
+from servo_cli.paper_b.rls import parameters_of
+from servo_cli.spec import load, spec_path
+
+P = nominal()
+D = design_coefficients(P)
+EXPERIMENTS = ("exp6", "exp7", "exp8", "exp9")
+ENCODER = 2 * np.pi / 2048  # the specs' 2048-count encoder
+
+
+@pytest.mark.parametrize("exp_id", EXPERIMENTS)
+def test_spec_loads_with_registered_analyses_and_plots(exp_id):
+    spec = load(spec_path(exp_id))
+    assert spec.paper == "B" and spec.reported
+    assert all(a.kind in plugins.ANALYSES for a in spec.analyses)
+    assert all(p.kind in plugins.PLOTS for p in spec.plots)
+    for a in spec.analyses:
+        a.validated_options()  # every option validates against its model
+    # the specs write the chosen values they rely on explicitly
+    assert spec.params["Delta"] == spec.ts == P["Delta"]
+
+
+def _write(path, exp_id, old, new):
+    text = spec_path(exp_id).read_text()
+    assert old in text
+    path.write_text(text.replace(old, new))
+    return path
+
+
+def test_misspelled_option_is_one_line_naming_it(tmp_path):
+    bad = _write(tmp_path / "typo.toml", "exp8", "transient_overshoot =", "transient_overshot =")
+    with pytest.raises(SpecError) as exc:
+        load(bad)
+    message = str(exc.value)
+    assert "\n" not in message
+    assert "transient_overshot" in message and "unknown key" in message
+
+
+@pytest.mark.parametrize(
+    ("exp_id", "old", "new", "key"),
+    [
+        ("exp8", "band = 0.02", "band = 1.5", "band"),
+        ("exp8", 'controller = "mv"', 'controller = "lqr"', "controller"),
+        ("exp9", "n_seeds = 20", "n_seeds = 1", "n_seeds"),
+        ("exp6", "Deltas = [0.005, 0.01,", "Deltas = [0.01, 0.005,", "Deltas must increase"),
+    ],
+)
+def test_impossible_option_is_rejected(tmp_path, exp_id, old, new, key):
+    with pytest.raises(SpecError, match=key):
+        load(_write(tmp_path / "bad.toml", exp_id, old, new))
+
+
+def test_sampling_period_and_substeps_are_checked_before_simulating():
+    # one sampling period: ts must be params.Delta
+    with pytest.raises(SpecError, match=r"params\.Delta"):
+        runner.run(load(spec_path("exp8"), ["ts=0.02"]))
+    # RK4 on the current of Eq. (3) needs steps <= 2 mu = 0.18 ms: 55 substeps at Delta = 10 ms
+    with pytest.raises(SpecError, match="substeps >= 55"):
+        runner.run(load(spec_path("exp8"), ["substeps=20"]))
+
+
+@pytest.mark.reproduction
+def test_comparison_statuses():
+    expected = {
+        "exp6": {"eq22_more_accurate", "eq26_as_printed", "switching_degrades"},
+        "exp7": {"converge_ideal", "converge_rig", "gravity_coefficient_rig"},
+        "exp8": {"transient_is_uncompensated_gravity"},
+        "exp9": {"less_sensitive_noise_response", "less_sensitive_load_steady",
+                 "less_sensitive_load_response", "more_rapid_noise", "more_rapid_load",
+                 "high_frequency_noise", "high_frequency_load"},
+    }  # fmt: skip
+    for exp_id, deviations in expected.items():
+        c = experiment(exp_id).comparison
+        assert "fail" not in set(c.status), exp_id
+        assert set(c.quantity[c.status == "deviation"]) == deviations, exp_id
+        assert not c.note.str.contains("{", regex=False).any(), exp_id  # every template filled
+
+
+@pytest.mark.reproduction
+def test_exp6_discrete_models_and_time_scales():
+    m = experiment("exp6").metrics
+    # tests/test_paper_b_discrete.py: Eqs. (23), (24) are the ZOH model to round-off; Eqs. (18),
+    # (22) lack n1 (coefficient error 1, and 1 + |alpha| Delta for Eq. 18, largest at 0.2 s)
+    assert m["discrete.eq23.coef_err"] < 1e-12 and m["discrete.eq24.coef_err"] < 1e-12
+    assert m["discrete.eq22.coef_err"] == pytest.approx(1.0, abs=1e-9)
+    assert m["discrete.eq18.coef_err"] == pytest.approx(1 - D.alpha * 0.2, rel=0.05)
+    # one-step error on a sine of f = 1 Hz: relative RMS pi f Delta for both approximations
+    for name in ("eq18", "eq22"):
+        assert m[f"discrete.{name}.rel_err"] == pytest.approx(np.pi * 0.01, rel=0.06)
+        assert m[f"discrete.{name}.slope"] == pytest.approx(1.0, abs=0.1)
+    # tests/test_paper_b_rls.py: as printed, c1 + c2 is |alpha Delta| / 6 of the correct sum
+    assert m["eq26.printed_gain_ratio"] == pytest.approx(-D.alpha * 0.01 / 6, rel=0.02)
+    assert m["eq26.printed_err"] == pytest.approx(2.0) and m["eq26.corrected_err"] < 1e-12
+    # tests/test_paper_b_params.py: V_ud peaks at mu A 2 pi f (smooth) and 2 A (square wave)
+    assert m["timescales.smooth.V_ud_max"] == pytest.approx(D.mu * 3.0 * 2 * np.pi * 2, rel=0.1)
+    assert m["timescales.switching.V_ud_max"] == pytest.approx(6.0, rel=1e-3)
+    assert m["timescales.switching.domega_max"] == pytest.approx(D.mu * D.beta * 3.0, rel=0.1)
+    assert m["timescales.V_ud_ratio"] > 30
+
+
+@pytest.mark.reproduction
+def test_exp7_rls_in_the_loop():
+    result = experiment("exp7")
+    m = result.metrics
+    q = parameters_of(P)
+    for i, name in enumerate(("a1", "a2", "b1", "b2", "c1", "c2")):
+        assert m[f"rls.true.{name}"] == q[i]
+    assert m["rls.true.kappa"] == pytest.approx(D.gamma * P["m"] * P["l"] / D.beta, rel=1e-12)
+    # a1 + a2 = 1 identically (Eq. 26): found to 1e-4 with ideal sensors, 1e-3 with the rig's
+    assert abs(m["rls.ideal.a1_plus_a2.final_err"]) < 1e-4
+    assert abs(m["rls.rig.a1_plus_a2.final_err"]) < 1e-3
+    # tests/test_paper_b_control.py: kappa converges to gamma m l / beta, 0.3 % off with ideal
+    # sensors; sensor noise biases least squares (here 2 mrad on top of the encoder)
+    assert abs(m["rls.ideal.kappa.final_err"]) < 0.01
+    assert 0.01 < abs(m["rls.rig.kappa.final_err"]) < 0.1
+    # tests/test_paper_b_rls.py: the sum c1 + c2 is identified far better than c1 and c2
+    assert m["rls.ideal.c1_plus_c2.rel_se"] < m["rls.ideal.c1.rel_se"] / 4
+    assert m["rls.ideal.cond"] > 1e9
+    table = result.tables["identifiability"].set_index("quantity")
+    assert list(table.loc[["c1", "c2"], "identified, ideal"]) == ["only as c1+c2"] * 2
+    history = result.tables["rls_estimates"]
+    assert len(history) == 2 * len(result.trajectories["ideal"].t)
+
+
+@pytest.mark.reproduction
+def test_exp8_minimum_variance_tracking():
+    m = experiment("exp8").metrics
+    # tests/test_paper_b_control.py: the designed double pole at 10 rad/s settles a step to 2 %
+    # in 0.58 s, ((1 + w t) exp(-w t) = 0.02); allowed 0.8 s; overshoot < 2 %, saturation < 2 %
+    assert m["mv.unsettled"] == 0 and 0.4 < m["mv.settling_max"] < 0.8
+    assert m["mv.overshoot_max"] < 2.0 and m["mv.saturated"] < 0.02
+    assert m["mv.steady_rms"] < 3 * ENCODER
+    assert abs(m["mv.kappa_err"]) < 0.05
+    # the initial transient, and what causes it with the motor-only prior
+    assert m["mv.first.overshoot"] > 5.0 and m["mv_gravity_known.first.overshoot"] > 5.0
+    assert m["mv_linear_known.first.overshoot"] < 1.0
+    assert m["claims.initial_transient"] == 1.0 and m["claims.transient_is_gravity"] == 0.0
+
+
+@pytest.mark.reproduction
+def test_exp9_clean_minimum_variance_run_is_exp8s():
+    # same plant, reference, prior, encoder and no disturbance: the batch of exp9 (load-torque
+    # plant with zero load, stacked controllers, zero noise) reproduces exp8's run
+    a = experiment("exp9").trajectories["mv_clean"]
+    b = experiment("exp8").trajectories["mv"]
+    assert np.allclose(a.x[0, :, :3], b.x[0], rtol=0.0, atol=1e-12)
+    assert np.array_equal(a.u, b.u)
+
+
+@pytest.mark.reproduction
+def test_exp9_pairs_the_noise_and_recomputes_the_verdicts():
+    result = experiment("exp9")
+    spec = result.spec
+    step = 2 * np.pi / spec.rig.encoder_counts
+    noise = {}
+    for kind in ("mv", "pp"):
+        tr = result.trajectories[f"{kind}_noise"]
+        noise[kind] = tr.y[0, :, 0] - np.floor(tr.x[0, :, 0] / step) * step
+    # both self-tuners read the same angle noise, of the spec's standard deviation
+    assert np.allclose(noise["mv"], noise["pp"], atol=1e-12)
+    assert np.std(noise["mv"]) == pytest.approx(spec.rig.angle_noise, rel=0.1)
+    per_seed, m = result.tables["per_seed"], result.metrics
+    options = spec.analyses[0].validated_options()
+    for name, claim in CLAIMS.items():
+        for cond in CONDITIONS:
+            sel = per_seed[(per_seed.condition == cond) & (per_seed.pulse == claim.pulse)]
+            mv = sel[sel.controller == "mv"].sort_values("seed")[claim.measure].to_numpy()
+            pp = sel[sel.controller == "pp"].sort_values("seed")[claim.measure].to_numpy()
+            d = mv - pp
+            t = d.mean() / (d.std(ddof=1) / np.sqrt(len(d)))
+            assert len(d) == options.n_seeds
+            assert m[f"{name}.{cond}.t"] == pytest.approx(t, rel=1e-12)
+            holds = t <= -options.z and -d.mean() / pp.mean() >= options.min_effect
+            assert m[f"{name}.{cond}.holds"] == float(holds)
+    assert m["maintains.noise.holds"] == 1.0
+
+
+@pytest.mark.reproduction
+def test_same_spec_and_seed_give_byte_identical_csv_files(tmp_path):
+    # exp7 has encoder and angle noise: everything random comes from the seed
+    report.write(experiment("exp7"), tmp_path / "a", datetime.now(UTC))
+    report.write(runner.run(load(spec_path("exp7"))), tmp_path / "b", datetime.now(UTC))
+    names = sorted(p.name for p in (tmp_path / "a").glob("*.csv"))
+    assert "rls_estimates.csv" in names and "identifiability.csv" in names
+    for name in names:
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
