@@ -274,7 +274,13 @@ def sweep(
         simulated = set(plan.runs) or {r.name for r in spec.runs}
         reported = [r.metric for r in spec.reported.values()]
         wanted = metric or (builtin.metrics if builtin else [])
-        wanted = wanted or [m.split(".", 1)[1] for m in reported if m.split(".")[0] in simulated]
+        if spec.runs:
+            wanted = wanted or [
+                m.split(".", 1)[1] for m in reported if m.split(".")[0] in simulated
+            ]
+        else:
+            simulated = {spec.id}  # run whole at each point: every metric of the experiment
+            wanted = wanted or reported
         with Progress(
             SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
             TextColumn("{task.completed}/{task.total} batches"), TimeElapsedColumn(),

@@ -7,8 +7,11 @@ draws its noise for spec run ``j`` from ``SeedSequence(spec.seed, spawn_key=(s, 
 point gives the same result alone, in any batch, or on another worker, and all grid points share
 the noise of their seed index (common random numbers: differences along the grid are not noise).
 
-Only the per-run metrics (``servo_cli.metrics.run_metrics``) are computed; the spec's analyses
-(calibrations, searches) are not repeated per point. Nothing here writes files.
+For a spec with ``[[runs]]`` only the per-run metrics (``servo_cli.metrics.run_metrics``) are
+computed; the spec's analyses (calibrations, searches) are not repeated per point. A spec without
+runs (paper B's experiments, all of whose work is in analyses) is run whole at each point, with
+its seed replaced by one drawn from ``SeedSequence(spec.seed, spawn_key=(s,))``, and every metric
+of the experiment is recorded. Nothing here writes files.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import pandas as pd
 
 from servo_cli.errors import SpecError
 from servo_cli.runner import build_controller, build_plant, metrics_of
+from servo_cli.runner import run as run_experiment
 from servo_cli.simulate import simulate
 from servo_cli.spec import ExperimentSpec, parse_override, validate
 
@@ -172,6 +176,18 @@ def run_batch(plan: SweepPlan, batch: int) -> pd.DataFrame:
     specs = [plan.spec_of(values) for values, _ in points]
     base = specs[0]
     rows = []
+    if not base.runs:
+        for i, ((values, seed_index), spec) in enumerate(zip(points, specs, strict=True)):
+            seed = int(
+                np.random.SeedSequence(spec.seed, spawn_key=(seed_index,)).generate_state(1)[0]
+            )
+            metrics = run_experiment(spec.model_copy(update={"seed": seed})).metrics
+            row = {
+                "point": first + i,
+                **{v.path: x for v, x in zip(plan.varies, values, strict=True)},
+            }
+            rows.append({**row, "seed": seed_index, "run": spec.id, **metrics})
+        return pd.DataFrame(rows)
     for j, run in enumerate(base.runs):
         if plan.runs and run.name not in plan.runs:
             continue
