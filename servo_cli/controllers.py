@@ -100,3 +100,47 @@ class SwitchingCurveRegulator:
             shrunk = factor * self.u_max if self.decay == "compound" else factor
             self.u_max = np.where(factor < 1.0, shrunk, 1.0)
         return self.u_max * regulator(z1, z2, self.a, self.b)
+
+
+@dataclass
+class StateFeedback:
+    """Linear state feedback u = -K (y - xf) on the measured state (Sec. 3.5, paper A).
+
+    The rig's saturation then gives the suboptimal controller u = sat(-K (x - xf)).
+    """
+
+    K: tuple[float, float]
+    x1f: float
+    x2f: float = 0.0
+    _n: int = field(default=1, init=False, repr=False)
+
+    def reset(self, n_runs: int) -> None:
+        """Remember the number of runs; the law has no state."""
+        self._n = n_runs
+
+    def __call__(self, t: float, y: Array) -> Array:
+        """Return -K (y - xf) for every run."""
+        return -(self.K[0] * (y[:, 0] - self.x1f) + self.K[1] * (y[:, 1] - self.x2f))
+
+
+@dataclass
+class OpenLoopSchedule:
+    """A precomputed control u(t) applied open loop, sampled at each instant (zero-order hold).
+
+    ``t`` and ``u`` tabulate the control (e.g. an optimal solution); between table points the
+    value of the last point at or before the sample instant is used, and the last value after
+    the table ends.
+    """
+
+    t: Array
+    u: Array
+    _n: int = field(default=1, init=False, repr=False)
+
+    def reset(self, n_runs: int) -> None:
+        """Remember the number of runs; the schedule has no state."""
+        self._n = n_runs
+
+    def __call__(self, t: float, y: Array) -> Array:
+        """Return the tabulated control at ``t`` for every run."""
+        k = max(int(np.searchsorted(self.t, t + _GRID_EPS, side="right")) - 1, 0)
+        return np.full(self._n, float(self.u[k]))

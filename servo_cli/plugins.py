@@ -20,6 +20,14 @@ from typing import Any
 from pydantic import BaseModel
 
 ANALYSES: dict[str, tuple[str, str]] = {
+    "time_optimal_mse": (
+        "servo_cli.optimal.experiments:TimeOptimalOptions",
+        "servo_cli.optimal.experiments:time_optimal_mse",
+    ),
+    "quadratic_optimal": (
+        "servo_cli.optimal.experiments:QuadraticOptions",
+        "servo_cli.optimal.experiments:quadratic_optimal",
+    ),
     # kind: ("module:OptionsModel", "module:function")
     "discrete_models": (
         "servo_cli.paper_b.experiments:DiscreteModelsOptions",
@@ -45,6 +53,10 @@ ANALYSES: dict[str, tuple[str, str]] = {
 """Analysis kinds beyond the runner's built-in ones."""
 
 PLOTS: dict[str, str] = {
+    "switching_function": "servo_cli.optimal.figures:switching_function",
+    "time_optimal_states": "servo_cli.optimal.figures:time_optimal_states",
+    "quadratic_nominal": "servo_cli.optimal.figures:quadratic_nominal",
+    "quadratic_rig": "servo_cli.optimal.figures:quadratic_rig",
     # kind: "module:function"
     "discrete_errors": "servo_cli.paper_b.figures:discrete_errors",
     "time_scales": "servo_cli.paper_b.figures:time_scales",

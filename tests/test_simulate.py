@@ -88,3 +88,16 @@ def test_measurements_carry_the_rig_effects(nonlinear):
     np.testing.assert_allclose(y1 / 0.01, np.round(y1 / 0.01), atol=1e-9)
     noise = tr.y[0, :, 1] - tr.x[0, :, 1]
     assert noise.std() == pytest.approx(0.05, rel=0.2)  # 201 draws: 5 standard errors of 5 %
+
+
+def test_state_feedback_and_schedule_controllers():
+    from servo_cli.controllers import OpenLoopSchedule, StateFeedback
+
+    fb = StateFeedback(K=(0.5, 0.25), x1f=2.0)
+    fb.reset(2)
+    np.testing.assert_allclose(fb(0.0, np.array([[0.0, 0.0], [2.0, 4.0]])), [1.0, -1.0])
+    sched = OpenLoopSchedule(t=np.array([0.0, 1.0, 2.0]), u=np.array([1.0, -1.0, 0.0]))
+    sched.reset(1)
+    assert [sched(t, np.zeros((1, 2)))[0] for t in (0.0, 0.99, 1.0, 1.5, 5.0)] == [
+        1.0, 1.0, -1.0, -1.0, 0.0
+    ]  # fmt: skip

@@ -1,0 +1,53 @@
+"""Optimal control of paper A (Secs. 3.2 and 3.5) by a structural (MSE-type) solver.
+
+* ``solve_time_optimal``: minimum-time control by switching-time optimisation with exact adjoint
+  gradients and structural evolution (exp2), with ``time_optimal_sensitivities``.
+* ``lq_gain``, ``simulate_lq``, ``solve_quadratic``: the quadratic index of Eq. (10), the LQ gain,
+  the saturated LQ control and the optimal bounded control (exp5), with ``readings_table``.
+* ``direct_time_optimal``, ``direct_quadratic``: a plain direct method for the same problems.
+"""
+
+from servo_cli.optimal.direct import DirectSolution, direct_quadratic, direct_time_optimal
+from servo_cli.optimal.dynamics import AffineModel, dg_smoothed, dg_static
+from servo_cli.optimal.quadratic import (
+    ClosedLoop,
+    QuadraticIndex,
+    Reading,
+    cost,
+    lq_gain,
+    readings_table,
+    simulate_lq,
+    solve_quadratic,
+    solve_structure,
+    standard_readings,
+    tail_integrals,
+    tail_value,
+)
+from servo_cli.optimal.result import Arc, OptimalControl
+from servo_cli.optimal.time_optimal import solve_time_optimal, sweep, time_optimal_sensitivities
+
+__all__ = [
+    "AffineModel",
+    "Arc",
+    "ClosedLoop",
+    "DirectSolution",
+    "OptimalControl",
+    "QuadraticIndex",
+    "Reading",
+    "cost",
+    "dg_smoothed",
+    "dg_static",
+    "direct_quadratic",
+    "direct_time_optimal",
+    "lq_gain",
+    "readings_table",
+    "simulate_lq",
+    "solve_quadratic",
+    "solve_structure",
+    "solve_time_optimal",
+    "standard_readings",
+    "sweep",
+    "tail_integrals",
+    "tail_value",
+    "time_optimal_sensitivities",
+]

@@ -1,0 +1,161 @@
+"""Control-affine form of paper A's servo models and the derivatives the optimal solvers use.
+
+Both models of paper A are ``dx1/dt = x2``, ``dx2/dt = beta u - phi(x2)``:
+
+* linear model, Eqs. (2)-(3): ``beta = b``, ``phi(x2) = -a x2``;
+* nonlinear model, Eqs. (15)-(16): ``beta = c``, ``phi(x2) = c (2/pi) g(x2) |arctan(alpha x2)|``.
+
+The smoothed characteristic is continuous at x2 = 0 but only piecewise smooth: Eq. (6) holds for
+x2 < 0 and Eq. (8) for x2 > 0, and the one-sided slopes at 0 differ ((2/pi) alpha g(0+) = 65.2 and
+(2/pi) alpha |g(0-)| = 43.4 with Table 1). The solvers therefore work branch by branch: ``branch =
++1`` evaluates Eq. (8) and ``branch = -1`` Eq. (6), each continued analytically across zero, so that
+every arc of a solution has a smooth right-hand side and a crossing of x2 = 0 is a junction.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from servo_cli.plants import LinearServo, NonlinearServo
+
+Array = NDArray[np.float64]
+
+
+def _branch_terms(x2: Array, coef: tuple[complex, ...], branch: int) -> tuple[Array, Array, Array]:
+    """Return g, dg/dx2 and d2g/dx2^2 of one branch of g, Eq. (8) (branch +1) or Eq. (6) (-1).
+
+    Both branches read g = a1 x + P(x) exp(k1 x) + Q(x) exp(k2 x) with polynomials P, Q; with
+    E = exp(k x), (P E)' = (P' + k P) E and (P E)'' = (P'' + 2 k P' + k^2 P) E. ``coef`` may be
+    complex (complex-step derivatives with respect to a coefficient).
+    """
+    if branch > 0:  # Eq. (8): P = a2..a5 (cubic), k1 = a6; Q = a7..a10 (cubic), k2 = a11
+        p, k1, q, k2 = coef[1:5], coef[5], coef[6:10], coef[10]
+    else:  # Eq. (6): P = a2..a6 (quartic), k1 = a7; Q = a8..a11 (cubic), k2 = a12
+        p, k1, q, k2 = coef[1:6], coef[6], coef[7:11], coef[11]
+    g, dg, d2g = coef[0] * x2, coef[0] + 0.0 * x2, 0.0 * x2
+    for poly, k in ((p, k1), (q, k2)):
+        c0, c1, c2 = 0.0 * x2, 0.0 * x2, 0.0 * x2  # Horner for the polynomial and 2 derivatives
+        for ai in reversed(poly):
+            c2 = c2 * x2 + 2.0 * c1
+            c1 = c1 * x2 + c0
+            c0 = c0 * x2 + ai
+        e = np.exp(k * x2)
+        g = g + c0 * e
+        dg = dg + (c1 + k * c0) * e
+        d2g = d2g + (c2 + 2.0 * k * c1 + k * k * c0) * e
+    return g, dg, d2g
+
+
+def dg_static(x2: ArrayLike, a_minus: tuple[float, ...], a_plus: tuple[float, ...]) -> Array:
+    """Derivative dg/dx2 of the characteristic of Eqs. (6)-(8), paper A, branch by branch.
+
+    Eq. (8) is differentiated for x2 > 0 and Eq. (6) for x2 < 0. At x2 = 0, where g jumps (dry
+    friction, Eq. 7), 0 is returned: the derivative enters the model only multiplied by
+    arctan(alpha x2), which vanishes there.
+    """
+    x = np.asarray(x2, dtype=float)
+    dpos = _branch_terms(np.maximum(x, 0.0), a_plus, +1)[1]
+    dneg = _branch_terms(np.minimum(x, 0.0), a_minus, -1)[1]
+    return np.where(x > 0.0, dpos, np.where(x < 0.0, dneg, 0.0))
+
+
+def dg_smoothed(model: NonlinearServo, x2: ArrayLike) -> Array:
+    """Derivative of the smoothed characteristic (2/pi) g(x2) |arctan(alpha x2)| of Eq. (16).
+
+    d/dx2 [(2/pi) g |arctan(alpha x2)|] = (2/pi) sgn(x2) [alpha g / (1 + alpha^2 x2^2)
+    + arctan(alpha x2) g'(x2)], the bracket of the adjoint equation printed in Sec. 3.2 (which
+    agrees with this derivation). It is discontinuous at x2 = 0; 0 is returned there.
+    """
+    x = np.asarray(x2, dtype=float)
+    branch = np.where(x < 0.0, -1, 1)
+    _, d, _ = AffineModel.of(model).phi(x, branch)
+    return np.where(x == 0.0, 0.0, d / model.c)
+
+
+@dataclass(frozen=True)
+class AffineModel:
+    """A servo model in the form dx1 = x2, dx2 = beta u - phi(x2) (Eqs. 2-3 or 15-16, paper A).
+
+    Attributes
+    ----------
+    model : LinearServo or NonlinearServo
+        The plant the form is taken from.
+    beta : float
+        Control gain: b (Eq. 3) or c (Eq. 16).
+    """
+
+    model: LinearServo | NonlinearServo
+    beta: float
+
+    @classmethod
+    def of(cls, model: LinearServo | NonlinearServo) -> AffineModel:
+        """Return the control-affine form of a plant of ``servo_cli.plants``."""
+        if isinstance(model, LinearServo):
+            return cls(model=model, beta=model.b)
+        return cls(model=model, beta=model.c)
+
+    @property
+    def has_branches(self) -> bool:
+        """True for the nonlinear model, whose phi changes formula at x2 = 0."""
+        return isinstance(self.model, NonlinearServo)
+
+    def phi(self, x2: ArrayLike, branch: ArrayLike = 1) -> tuple[Array, Array, Array]:
+        """Return phi, dphi/dx2 and d2phi/dx2^2 on the given branch (+1: Eq. 8, -1: Eq. 6).
+
+        For the nonlinear model phi = c s (2/pi) g_s(x2) arctan(alpha x2) with s the branch:
+        equal to c (2/pi) g(x2) |arctan(alpha x2)| of Eq. (16) wherever s = sgn(x2).
+        """
+        m = self.model
+        if np.ndim(x2) == 0 and np.ndim(branch) == 0:  # scalar path of the ODE right-hand sides
+            x, s = float(x2), (1 if branch > 0 else -1)
+            if isinstance(m, LinearServo):
+                return -m.a * x, -m.a, 0.0
+            g, dg, d2g = _branch_terms(x, m.a_plus if s > 0 else m.a_minus, s)
+            at = math.atan(m.alpha * x)
+        else:
+            x = np.asarray(x2, dtype=float)
+            if isinstance(m, LinearServo):
+                return -m.a * x, np.full_like(x, -m.a), np.zeros_like(x)
+            s = np.broadcast_to(np.asarray(branch), x.shape)
+            if np.all(s > 0):
+                g, dg, d2g = _branch_terms(x, m.a_plus, +1)
+            elif np.all(s < 0):
+                g, dg, d2g = _branch_terms(x, m.a_minus, -1)
+            else:
+                pos, neg = _branch_terms(x, m.a_plus, +1), _branch_terms(x, m.a_minus, -1)
+                g, dg, d2g = (np.where(s > 0, vp, vn) for vp, vn in zip(pos, neg, strict=True))
+            at = np.arctan(m.alpha * x)
+        al = m.alpha
+        w = al / (1.0 + (al * x) ** 2)  # d arctan(alpha x) / dx
+        dw = -2.0 * al**3 * x / (1.0 + (al * x) ** 2) ** 2
+        k = m.c * m.friction_scale * (2.0 / np.pi) * s
+        return k * g * at, k * (dg * at + g * w), k * (d2g * at + 2.0 * dg * w + g * dw)
+
+    def dphi_dparam(self, x2: ArrayLike, branch: ArrayLike, name: str) -> Array:
+        """Return d phi / d p for a model parameter ``name`` at fixed x2 (for sensitivities).
+
+        ``name`` is ``"c"`` or a Table 1 coefficient ``"a7+"``, ``"a3-"`` (1-based as in the
+        paper; the ``+`` column is Eq. 8, the ``-`` column Eq. 6). Coefficient derivatives use a
+        complex step, exact to rounding. The control gain's own dependence on c (beta = c) is
+        handled by the caller.
+        """
+        x = np.asarray(x2, dtype=float)
+        m = self.model
+        if not isinstance(m, NonlinearServo):
+            raise ValueError(
+                f"parameter {name!r}: sensitivities are defined for the nonlinear model"
+            )
+        s = np.broadcast_to(np.asarray(branch), x.shape)
+        if name == "c":
+            return self.phi(x, s)[0] / m.c
+        i, side = int(name[1:-1]) - 1, name[-1]
+        coef = np.array(m.a_plus if side == "+" else m.a_minus, dtype=complex)
+        coef[i] += 1e-30j
+        dg = _branch_terms(x, tuple(coef), +1 if side == "+" else -1)[0].imag / 1e-30
+        on_branch = (s > 0) if side == "+" else (s < 0)
+        k = m.c * m.friction_scale * (2.0 / np.pi) * s
+        return np.where(on_branch, k * dg * np.arctan(m.alpha * x), 0.0)

@@ -1,0 +1,171 @@
+"""Paper A's optimal-control experiments as analysis plugins (exp2, exp5; ``servo_cli.plugins``).
+
+Each function takes the spec, its validated options and the runner's ``Result`` and adds
+metrics, tables and rig trajectories; it neither prints nor writes files. Solve times are not
+metrics (the same spec must give the same CSV files); ``benchmarks/bench_optimal.py`` times them.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Annotated
+
+import numpy as np
+import pandas as pd
+from pydantic import BaseModel, ConfigDict, Field
+
+from servo_cli.controllers import OpenLoopSchedule, StateFeedback
+from servo_cli.optimal.quadratic import (
+    QuadraticIndex,
+    cost,
+    lq_gain,
+    readings_table,
+    simulate_lq,
+    solve_quadratic,
+    standard_readings,
+)
+from servo_cli.optimal.result import OptimalControl
+from servo_cli.optimal.time_optimal import solve_time_optimal, time_optimal_sensitivities
+
+if TYPE_CHECKING:
+    from servo_cli.runner import Result
+    from servo_cli.spec import ExperimentSpec
+
+
+class _Options(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class TimeOptimalOptions(_Options):
+    """Options of ``time_optimal_mse`` (exp2)."""
+
+    sensitivities: list[str] = Field(default_factory=lambda: ["c", "a7+"])
+    tol: Annotated[float, Field(gt=0, lt=1e-3)] = 1e-9
+
+
+class QuadraticOptions(_Options):
+    """Options of ``quadratic_optimal`` (exp5): the weights of Eq. (10) and the horizons."""
+
+    q1: Annotated[float, Field(gt=0)] = 50.0
+    q2: Annotated[float, Field(ge=0)] = 1.0
+    R: Annotated[float, Field(gt=0)] = 240.0
+    T: Annotated[float, Field(gt=5, le=200)] = 30.0
+    rig: bool = True
+
+
+def _solution_table(name: str, sol: OptimalControl) -> pd.DataFrame:
+    return pd.DataFrame(
+        {
+            "solution": name,
+            "t [s]": sol.t,
+            "x1 [rad]": sol.x[:, 0],
+            "x2 [rad/s]": sol.x[:, 1],
+            "u [-]": sol.u,
+            "psi1 [-]": sol.psi[:, 0],
+            "psi2 [-]": sol.psi[:, 1],
+        }
+    )
+
+
+def _solver_metrics(prefix: str, sol: OptimalControl) -> dict[str, float]:
+    out = {
+        f"{prefix}.T": sol.T,
+        f"{prefix}.S": sol.S,
+        f"{prefix}.iterations": float(sol.iterations),
+        f"{prefix}.n_arcs": float(len(sol.arcs)),
+        f"{prefix}.n_switches": float(len(sol.switching_times)),
+    }
+    out |= {f"{prefix}.t{j + 1}": t for j, t in enumerate(sol.switching_times)}
+    out |= {f"{prefix}.residual.{k}": float(v) for k, v in sol.residuals.items()}
+    return out
+
+
+def time_optimal_mse(spec: ExperimentSpec, options: TimeOptimalOptions, result: Result) -> None:
+    """Sec. 3.2 of paper A: the nonlinear time-optimal control by the structural solver.
+
+    Adds ``nonlinear.*`` and ``linear.*`` (switching times, horizon, residuals of the maximum
+    principle, iterations), ``quadrature.*`` (the independent phase-plane quadrature of
+    ``servo_cli.timeoptimal``) and ``sensitivity.<param>.T`` / ``.t1`` (dT/dp, dt1/dp by the
+    implicit-function theorem), and the table ``optimal`` (states, control and adjoint).
+    """
+    from servo_cli.runner import linear_model, nonlinear_model, time_optimal
+
+    x1f, x2f = spec.param("x1f"), spec.param("x2f")
+    nl = solve_time_optimal(nonlinear_model(spec), x1f, x2f, tol=options.tol)
+    lin = solve_time_optimal(linear_model(spec), x1f, x2f, tol=options.tol)
+    result.metrics |= _solver_metrics("nonlinear", nl) | _solver_metrics("linear", lin)
+    quad = time_optimal(spec, "nonlinear")
+    closed = time_optimal(spec, "linear")
+    result.metrics |= {
+        "quadrature.t1": quad.t1,
+        "quadrature.T": quad.T,
+        "closed_form.t1": closed.t1,
+        "closed_form.T": closed.T,
+    }
+    for p, d in time_optimal_sensitivities(
+        nonlinear_model(spec), nl, options.sensitivities
+    ).items():
+        result.metrics |= {f"sensitivity.{p}.{k}": v for k, v in d.items()}
+    result.tables["optimal"] = pd.concat(
+        [_solution_table("nonlinear", nl), _solution_table("linear", lin)], ignore_index=True
+    )
+
+
+def quadratic_optimal(spec: ExperimentSpec, options: QuadraticOptions, result: Result) -> None:
+    """Sec. 3.5 of paper A: LQ gain, saturated LQ control and optimal bounded control, Eq. (10).
+
+    On the nominal nonlinear model (Fig. 7): ``lq.K1``, ``lq.K2``; ``lq.S`` and ``opt.S``, Eq.
+    (10) on [0, T] plus the estimated remainder beyond T (``*.remainder``), and ``ratio``. The
+    table ``readings`` gives S_lq, S_opt and their ratio under readings of units and weights. On
+    the rig (Fig. 8, ``options.rig``): the LQ law sampled at ts and the optimal control applied
+    open loop, their costs ``rig_lq.S`` and ``rig_opt.S`` (on [0, t_final] of the spec, sampled
+    states by the trapezoidal rule, the held control exactly).
+    """
+    from servo_cli.runner import build_rig, linear_model, nonlinear_model
+    from servo_cli.simulate import simulate
+
+    x1f = spec.param("x1f")
+    index = QuadraticIndex(x1f=x1f, q1=options.q1, q2=options.q2, R=options.R)
+    lin, nl = linear_model(spec), nonlinear_model(spec)
+    K, _ = lq_gain(lin.a, lin.b, index)
+    lq = simulate_lq(nl, K, index, options.T)
+    opt = solve_quadratic(nl, index, options.T)
+    S_lq, S_opt = lq.S + lq.remainder, opt.S + opt.remainder
+    result.metrics |= {
+        "lq.K1": float(K[0]),
+        "lq.K2": float(K[1]),
+        "lq.S": S_lq,
+        "lq.remainder": lq.remainder,
+        "opt.S": S_opt,
+        "opt.remainder": opt.remainder,
+        "ratio": S_lq / S_opt,
+    } | {f"opt.{k}": v for k, v in _solver_metrics("s", opt).items() if "residual" in k}
+    rows = readings_table(index, lq.integrals, opt.integrals,
+                          standard_readings(spec.param("vmax"), spec.param("n")))  # fmt: skip
+    result.tables["readings"] = pd.DataFrame(rows)
+    for row in rows:
+        if row["reading"] == "u in volts (v = 8 u), no factor 1/2":
+            result.metrics |= {"volts_no_half.S_lq": float(row["S_lq"]),
+                               "volts_no_half.S_opt": float(row["S_opt"]),
+                               "volts_no_half.ratio": float(row["ratio"])}  # fmt: skip
+    result.tables["nominal"] = pd.concat(
+        [
+            pd.DataFrame({"solution": "lq", "t [s]": lq.t, "x1 [rad]": lq.x[:, 0],
+                          "x2 [rad/s]": lq.x[:, 1], "u [-]": lq.u}),
+            _solution_table("opt", opt).drop(columns=["psi1 [-]", "psi2 [-]"]),
+        ],
+        ignore_index=True,
+    )  # fmt: skip
+    if not options.rig:
+        return
+    rig = build_rig(spec)
+    children = np.random.SeedSequence(spec.seed).spawn(2)
+    controllers = {
+        "rig_lq": StateFeedback(K=(float(K[0]), float(K[1])), x1f=x1f),
+        "rig_opt": OpenLoopSchedule(t=opt.t, u=opt.u),
+    }
+    for (name, ctrl), child in zip(controllers.items(), children, strict=True):
+        tr = simulate(nl, ctrl, rig, np.zeros(2), spec.ts, spec.t_final,
+                      [np.random.default_rng(child)], spec.substeps)  # fmt: skip
+        result.trajectories[name] = tr
+        result.metrics[f"{name}.S"] = cost(tr.t, tr.x[0], tr.u[0], index)
+    result.metrics["rig_ratio"] = result.metrics["rig_lq.S"] / result.metrics["rig_opt.S"]

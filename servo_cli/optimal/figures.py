@@ -1,0 +1,103 @@
+"""Figures of paper A's optimal-control experiments (exp2, exp5), for ``servo_cli.report``."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import matplotlib.pyplot as plt
+
+if TYPE_CHECKING:
+    from servo_cli.runner import Result
+    from servo_cli.spec import PlotSpec
+
+
+def switching_function(result: Result, plot: PlotSpec) -> plt.Figure:
+    """psi2(t) of the nonlinear time-optimal solution and u = sgn psi2 (Sec. 3.2, paper A)."""
+    table = result.tables["optimal"]
+    nl = table[table.solution == "nonlinear"]
+    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(7.0, 5.0))
+    ax1.plot(nl["t [s]"], nl["psi2 [-]"], label="ψ2(t), adjoint of Eq. (16)")
+    ax1.axhline(0.0, color="k", lw=0.8)
+    t1 = result.metrics["nonlinear.t1"]
+    for ax in (ax1, ax2):
+        ax.axvline(t1, color="0.4", ls="--", lw=0.9)
+    rep = result.spec.reported.get("t1")
+    if rep is not None:
+        for ax in (ax1, ax2):
+            ax.axvline(rep.paper, color="C3", ls=":", lw=1.2)
+    ax1.set_ylabel("ψ2 [-]")
+    ax1.legend(loc="best")
+    ax2.step(nl["t [s]"], nl["u [-]"], where="post", label=f"u = sgn ψ2, switch at t1 = {t1:.4f} s")
+    if rep is not None:
+        ax2.plot([], [], color="C3", ls=":", label=f"paper: t1 = {rep.paper:g} s")
+    ax2.set_ylabel("u [-]")
+    ax2.set_xlabel("t [s]")
+    ax2.legend(loc="best")
+    ax1.set_title(plot.title)
+    return fig
+
+
+def time_optimal_states(result: Result, plot: PlotSpec) -> plt.Figure:
+    """x1, x2 and u of the nonlinear and linear time-optimal solutions side by side."""
+    table = result.tables["optimal"]
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7.0, 6.5))
+    for name, grp in table.groupby("solution", sort=False):
+        T = result.metrics[f"{name}.T"]
+        label = f"{name} model, T = {T:.4f} s"
+        axes[0].plot(grp["t [s]"], grp["x1 [rad]"], label=label)
+        axes[1].plot(grp["t [s]"], grp["x2 [rad/s]"], label=label)
+        axes[2].step(grp["t [s]"], grp["u [-]"], where="post", label=label)
+    for key in ("T", "T_linear"):
+        rep = result.spec.reported.get(key)
+        if rep is not None:
+            for ax in axes:
+                ax.axvline(rep.paper, color="0.5", ls=":", lw=1.0)
+    axes[0].set_ylabel("x1 [rad]")
+    axes[1].set_ylabel("x2 [rad/s]")
+    axes[2].set_ylabel("u [-]")
+    axes[2].set_xlabel("t [s]")
+    axes[0].legend(loc="best")
+    axes[0].set_title(plot.title)
+    return fig
+
+
+def _lq_opt(frames: dict, title: str) -> plt.Figure:
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7.0, 6.5))
+    for label, (t, x1, x2, u, style) in frames.items():
+        axes[0].plot(t, x1, style, label=label)
+        axes[1].plot(t, x2, style, label=label)
+        axes[2].step(t, u, style, where="post", label=label)
+    axes[0].set_ylabel("x1 [rad]")
+    axes[1].set_ylabel("x2 [rad/s]")
+    axes[2].set_ylabel("u [-]")
+    axes[2].set_xlabel("t [s]")
+    axes[0].legend(loc="best")
+    axes[0].set_title(title)
+    axes[0].set_xlim(0, 8)
+    return fig
+
+
+def quadratic_nominal(result: Result, plot: PlotSpec) -> plt.Figure:
+    """Fig. 7 of paper A: saturated LQ (dashed) and optimal (solid) control, nominal model."""
+    table = result.tables["nominal"]
+    m = result.metrics
+    frames = {}
+    for name, style, label in (("lq", "--", f"suboptimal LQ, S = {m['lq.S']:.2f}"),
+                               ("opt", "-", f"optimal (MSE), S = {m['opt.S']:.2f}")):  # fmt: skip
+        g = table[table.solution == name]
+        frames[label] = (g["t [s]"], g["x1 [rad]"], g["x2 [rad/s]"], g["u [-]"], style)
+    return _lq_opt(frames, plot.title)
+
+
+def quadratic_rig(result: Result, plot: PlotSpec) -> plt.Figure:
+    """Fig. 8 of paper A: the same two controls on the rig (LQ sampled, optimal open loop)."""
+    m = result.metrics
+    frames = {}
+    runs = (
+        ("rig_lq", "--", f"suboptimal LQ on the rig, S = {m['rig_lq.S']:.2f}"),
+        ("rig_opt", "-", f"optimal, open loop on the rig, S = {m['rig_opt.S']:.2f}"),
+    )
+    for name, style, label in runs:
+        tr = result.trajectories[name]
+        frames[label] = (tr.t, tr.y[0, :, 0], tr.y[0, :, 1], tr.u[0], style)
+    return _lq_opt(frames, plot.title)

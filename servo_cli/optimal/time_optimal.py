@@ -1,0 +1,426 @@
+"""Time-optimal control of paper A by switching-time optimisation and structural evolution.
+
+Problem (Secs. 3.1-3.2, paper A): steer dx1 = x2, dx2 = beta u - phi(x2) (Eqs. 2-3 or 15-16, see
+``servo_cli.optimal.dynamics``) from x0 to xf = (x1f, x2f) in minimum time with |u| <= 1 (Eq. 1).
+
+A structure is a sequence of bang arcs u = +1 / -1; the decision variables are the arc durations
+tau_k (so the switching times t_j = tau_1 + ... + tau_j and the horizon T = sum tau_k). The
+terminal map F(tau) = x(T) - xf and its exact gradient come from one forward sweep of the state and
+one backward sweep of the 2 x 2 adjoint matrix Lambda(t) = Phi(T, t)', Lambda' = -A(t)' Lambda,
+Lambda(T) = I, A = df/dx. The derivative of x(T) with respect to a switching time t_j is the jump
+of the Hamiltonian there, dx_i(T)/dt_j = lambda_i(t_j)' (f(x, u_j^-) - f(x, u_j^+)), and
+dx(T)/dT = f(x(T), u_last).
+
+Adjoint equations (maximum-principle convention, H = psi1 x2 + psi2 (beta u - phi(x2)),
+u = sgn psi2): psi1' = -dH/dx1 = 0, psi2' = -dH/dx2 = -psi1 + phi'(x2) psi2. For Eq. (16),
+phi' = c (2/pi) sgn(x2) [alpha g / (1 + alpha^2 x2^2) + arctan(alpha x2) g'(x2)]: this is the
+adjoint system printed in Sec. 3.2 of paper A, which agrees with the derivation (no correction;
+the printed sgn x2 and the bracket are d|arctan(alpha x2)|/dx2 and the product rule, checked against
+finite differences in tests/test_optimal.py). At x2 = 0, where g jumps, phi' is undefined (the
+one-sided limits c (2/pi) alpha g(0+-) are 195 and 130 1/s with Table 1): the sweep takes the
+branch of the direction of motion (Eq. 8 for x2 >= 0, which holds on the whole (0, T) here).
+The optimal psi is psi(t) = -Lambda(t) nu with nu the multiplier of x(T) = xf, normalised so that
+H = psi' f = 1 along the solution (psi0 = -1 and H - 1 = 0 for a free final time).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
+from scipy.optimize import least_squares, minimize
+
+from servo_cli.errors import SolverError
+from servo_cli.optimal.dynamics import AffineModel
+from servo_cli.optimal.result import BANG_MINUS, BANG_PLUS, Arc, OptimalControl
+from servo_cli.plants import LinearServo, NonlinearServo
+
+Array = NDArray[np.float64]
+
+_RTOL, _ATOL = 1e-12, 1e-13
+_N_PLOT = 200  # stored points per arc besides the integrator's own steps
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """State and adjoint sweeps of one bang-bang control (fixed durations).
+
+    Attributes
+    ----------
+    junctions : numpy.ndarray
+        Times 0, t_1, ..., T of the arc boundaries [s].
+    x_end : numpy.ndarray
+        x(T).
+    jac : numpy.ndarray or None
+        d x(T) / d tau, shape (2, number of arcs); None if the adjoint was not swept.
+    dparam : dict of str to numpy.ndarray
+        d x(T) / d p at fixed durations for each requested parameter p.
+    t, x, lam : numpy.ndarray
+        Stored times (K,), states (K, 2) and adjoint matrices Lambda (K, 2, 2), Lambda[:, :, i]
+        the adjoint of the terminal component x_i(T).
+    u : numpy.ndarray
+        Control at the stored times.
+    """
+
+    junctions: Array
+    x_end: Array
+    jac: Array | None
+    dparam: dict[str, Array]
+    t: Array
+    x: Array
+    lam: Array
+    u: Array
+
+
+def _branch(x2: Array) -> Array:
+    """Branch of g for velocities x2: Eq. (6) below zero, Eq. (8) from zero up."""
+    return np.where(x2 < 0.0, -1, 1)
+
+
+def sweep(
+    model: LinearServo | NonlinearServo,
+    x0: Sequence[float],
+    controls: Sequence[float],
+    durations: Sequence[float],
+    adjoint: bool = True,
+    params: Sequence[str] = (),
+) -> Sweep:
+    """Integrate the state forward and the adjoint matrix backward for a bang-bang control.
+
+    Parameters
+    ----------
+    model : LinearServo or NonlinearServo
+        Eqs. (2)-(3) or (15)-(16), paper A.
+    x0 : sequence of float
+        Initial state (x1, x2).
+    controls : sequence of float
+        The bound +1 or -1 of each arc.
+    durations : sequence of float
+        Arc durations tau_k >= 0 [s].
+    adjoint : bool
+        Also sweep Lambda and return the gradient ``jac``.
+    params : sequence of str
+        Model parameters ("c", "a7+", ...) whose effect d x(T) / d p at fixed durations is
+        integrated along the adjoint sweep: dx(T)/dp = int_0^T Lambda(t)' df/dp dt.
+    """
+    am = AffineModel.of(model)
+    tau = np.maximum(np.asarray(durations, dtype=float), 0.0)
+    junctions = np.concatenate(([0.0], np.cumsum(tau)))
+    x = np.asarray(x0, dtype=float)
+    sols = []
+    for u, ta, tb in zip(controls, junctions[:-1], junctions[1:], strict=True):
+        if tb <= ta:
+            sols.append(None)
+            continue
+        sol = solve_ivp(
+            lambda _t, y, u=u: (y[1], am.beta * u - am.phi(y[1], -1 if y[1] < 0.0 else 1)[0]),
+            (ta, tb),
+            x,
+            method="DOP853",
+            rtol=_RTOL,
+            atol=_ATOL,
+            dense_output=True,
+        )
+        if sol.status != 0:
+            raise SolverError(f"state integration failed on [{ta:.4g}, {tb:.4g}] s: {sol.message}")
+        x = sol.y[:, -1]
+        sols.append(sol)
+    x_end = x.copy()
+    ts, xs, lams, us = [], [], [], []
+    jac, dparam = None, {}
+    if adjoint:
+        m = len(tau)
+        dxdt_switch = np.zeros((2, m + 1))  # d x(T) / d t_j for j = 1..m (t_m = T)
+        n_p = len(params)
+        z = np.concatenate(([1.0, 0.0, 0.0, 1.0], np.zeros(2 * n_p)))  # Lambda(T) = I, int = 0
+        f_end = model.rhs(x_end[None, :], np.array([controls[-1]]))[0]
+        dxdt_switch[:, m] = f_end
+        for k in range(m - 1, -1, -1):
+            sol, u = sols[k], controls[k]
+            if sol is not None:
+
+                def rhs(t, y, sol=sol, u=u):
+                    x2 = float(sol.sol(t)[1])
+                    br = -1 if x2 < 0.0 else 1
+                    dphi = am.phi(x2, br)[1]
+                    # Lambda' = -A' Lambda, A = [[0, 1], [0, -phi']]: row 0 constant, row 1 below
+                    dlam = (0.0, 0.0, -y[0] + dphi * y[2], -y[1] + dphi * y[3])
+                    if not n_p:
+                        return dlam
+                    dints = [y[2:4] * _df2_dp(am, np.array([x2]), br, u, p)[0] for p in params]
+                    return np.concatenate((dlam, *dints))
+
+                back = solve_ivp(
+                    rhs,
+                    (junctions[k + 1], junctions[k]),
+                    z,
+                    method="DOP853",
+                    rtol=_RTOL,
+                    atol=_ATOL,
+                    dense_output=True,
+                )
+                if back.status != 0:
+                    raise SolverError(f"adjoint integration failed on arc {k}: {back.message}")
+                z = back.y[:, -1]
+                tk = np.unique(np.concatenate((sol.t, np.linspace(*sol.t[[0, -1]], _N_PLOT))))
+                ts.append(tk)
+                xs.append(sol.sol(tk).T)
+                lams.append(back.sol(tk)[:4].T.reshape(-1, 2, 2))
+                us.append(np.full(tk.size, float(u)))
+            if k > 0:  # Hamiltonian jump at t_k: Lambda' (f(u_{k-1}) - f(u_k)), f2 differs only
+                lam = z[:4].reshape(2, 2)
+                dxdt_switch[:, k] = lam[1, :] * am.beta * (controls[k - 1] - controls[k])
+        # d x(T) / d tau_k = sum over switching times t_j, j >= k, of d x(T) / d t_j
+        jac = np.cumsum(dxdt_switch[:, :0:-1], axis=1)[:, ::-1]
+        dparam = {p: -z[4 + 2 * i : 6 + 2 * i] for i, p in enumerate(params)}
+        order = slice(None, None, -1)
+        ts, xs, lams, us = ts[order], xs[order], lams[order], us[order]
+    else:
+        for sol, u in zip(sols, controls, strict=True):
+            if sol is not None:
+                ts.append(sol.t)
+                xs.append(sol.y.T)
+                us.append(np.full(sol.t.size, float(u)))
+        lams = [np.zeros((t.size, 2, 2)) for t in ts]
+    if not ts:
+        ts, xs, lams, us = [np.zeros(1)], [x_end[None, :]], [np.zeros((1, 2, 2))], [np.zeros(1)]
+    return Sweep(
+        junctions=junctions,
+        x_end=x_end,
+        jac=jac,
+        dparam=dparam,
+        t=np.concatenate(ts),
+        x=np.concatenate(xs),
+        lam=np.concatenate(lams),
+        u=np.concatenate(us),
+    )
+
+
+def _df2_dp(am: AffineModel, x2: Array, branch: Array, u: float, name: str) -> Array:
+    """d f2 / d p of f2 = beta u - phi(x2) for a model parameter (beta = c depends on "c")."""
+    dphi = am.dphi_dparam(x2, branch, name)
+    return (u - dphi) if name == "c" else -dphi
+
+
+def _newton(model, x0, xf, controls, tau, tol, max_iter=60) -> Array:
+    """Solve x(T; tau) = xf for as many durations as terminal conditions (damped Newton)."""
+
+    def miss(sw: Sweep) -> float:
+        return float(np.linalg.norm(sw.x_end - xf))
+
+    sw = sweep(model, x0, controls, tau)
+    for _ in range(max_iter):
+        F = sw.x_end - xf
+        if np.linalg.norm(F) < tol:
+            return tau
+        try:
+            step = np.linalg.solve(sw.jac, -F)
+        except np.linalg.LinAlgError:
+            raise SolverError("time-optimal Newton: singular switching-time Jacobian") from None
+        alpha, base = 1.0, miss(sw)
+        while alpha > 1e-6:
+            trial = np.maximum(tau + alpha * step, 0.0)
+            if miss(sweep(model, x0, controls, trial, adjoint=False)) < (1 - 0.5 * alpha) * base:
+                break
+            alpha *= 0.5
+        tau = trial
+        sw = sweep(model, x0, controls, tau)
+    raise SolverError(f"time-optimal Newton did not reach the target (miss {miss(sw):.3g})")
+
+
+def _fixed_structure(model, x0, xf, controls, tau, tol) -> Array:
+    """Minimise T = sum tau subject to x(T) = xf for a fixed structure of bang arcs.
+
+    Fewer arcs than terminal conditions: the structure cannot reach xf in general; the squared
+    miss 0.5 |x(T) - xf|^2 is minimised instead (the phase-1 problem, whose adjoint tells where an
+    arc must be inserted). As many: Newton on x(T) = xf. More: SLSQP with the adjoint gradients.
+    """
+    m = len(controls)
+    if m < 2:
+        res = least_squares(
+            lambda t: sweep(model, x0, controls, t, adjoint=False).x_end - xf,
+            tau,
+            jac=lambda t: sweep(model, x0, controls, t).jac,
+            bounds=(0.0, np.inf),
+            xtol=1e-14,
+            ftol=1e-14,
+            gtol=1e-14,
+        )
+        return res.x
+    if m == 2:
+        return _newton(model, x0, xf, controls, tau, tol)
+    cache: dict[bytes, Sweep] = {}
+
+    def sw(t: Array) -> Sweep:
+        key = t.tobytes()
+        if key not in cache:
+            cache[key] = sweep(model, x0, controls, t)
+        return cache[key]
+
+    res = minimize(
+        lambda t: float(np.sum(t)),
+        tau,
+        jac=lambda t: np.ones_like(t),
+        method="SLSQP",
+        bounds=[(0.0, None)] * m,
+        constraints=[{"type": "eq", "fun": lambda t: sw(t).x_end - xf, "jac": lambda t: sw(t).jac}],
+        options={"ftol": 1e-15, "maxiter": 200},
+    )
+    if not res.success and np.linalg.norm(sw(res.x).x_end - xf) > 1e3 * tol:
+        raise SolverError(f"time-optimal SLSQP failed on structure {controls}: {res.message}")
+    return res.x
+
+
+def _multiplier(sw: Sweep, tau: Array, xf: Array, feasible: bool) -> Array:
+    """Return psi(T) = -nu: the KKT multiplier of x(T) = xf, or -(x(T) - xf) in phase 1."""
+    if not feasible:
+        return -(sw.x_end - xf)
+    active = tau > 0.0
+    nu = np.linalg.lstsq(sw.jac[:, active].T, -np.ones(int(active.sum())), rcond=None)[0]
+    return -nu
+
+
+def _mp_check(sw: Sweep, psi_T: Array) -> tuple[Array, float, int]:
+    """Return psi(t), the worst relative violation of u = sgn psi2 and where it occurs."""
+    psi = np.einsum("kij,j->ki", sw.lam, psi_T)
+    scale = np.max(np.abs(psi[:, 1])) or 1.0
+    violation = -sw.u * psi[:, 1] / scale
+    k = int(np.argmax(violation))
+    return psi, max(float(violation[k]), 0.0) + 0.0, k
+
+
+def _simplify(controls: list[float], tau: Array, eps: float) -> tuple[list[float], Array]:
+    """Drop arcs shorter than eps and merge neighbours with the same control."""
+    keep = [(u, d) for u, d in zip(controls, tau, strict=True) if d > eps]
+    merged: list[list[float]] = []
+    for u, d in keep:
+        if merged and merged[-1][0] == u:
+            merged[-1][1] += d
+        else:
+            merged.append([u, d])
+    return [u for u, _ in merged], np.array([d for _, d in merged])
+
+
+def solve_time_optimal(
+    model: LinearServo | NonlinearServo,
+    x1f: float,
+    x2f: float = 0.0,
+    x0: Sequence[float] = (0.0, 0.0),
+    tol: float = 1e-9,
+    max_iter: int = 10,
+) -> OptimalControl:
+    """Time-optimal control from x0 to (x1f, x2f), |u| <= 1, by structural evolution (Sec. 3.2).
+
+    Starts from the simplest structure, one arc u = sgn(x1f - x1(0)) on a 1 s guess, and repeats:
+    optimise the durations of the current structure (``_fixed_structure``), compute psi from the
+    adjoint sweep, check the maximum principle u = sgn psi2 along the whole solution; where it is
+    violated most, insert the opposite bang arc (a zero-length needle that the next optimisation
+    grows); drop arcs whose duration went to zero. Stops when the structure reaches the target
+    and the relative violation is below ``tol``.
+
+    Residuals reported: ``terminal`` |x(T) - xf|_inf; ``max_condition`` max over t of
+    max(0, -u psi2) / max |psi2| (u = sgn psi2); ``switching`` max |psi2(t_j)| / max |psi2| at
+    the switching times; ``hamiltonian`` max |H(t) - 1| with H = psi' f (constant for this
+    autonomous problem, so a check of the adjoint sweep as well).
+
+    Raises
+    ------
+    SolverError
+        If no structure satisfying the maximum principle is found in ``max_iter`` iterations.
+    """
+    start = time.perf_counter()
+    x0a, xf = np.asarray(x0, dtype=float), np.array([x1f, x2f])
+    controls = [1.0 if x1f >= x0a[0] else -1.0]
+    tau = np.array([1.0])
+    history = []
+    for it in range(1, max_iter + 1):
+        feasible = len(controls) >= 2
+        tau = _fixed_structure(model, x0a, xf, controls, tau, tol)
+        controls, tau = _simplify(controls, tau, 1e-12)
+        feasible = feasible and len(controls) >= 2
+        sw = sweep(model, x0a, controls, tau)
+        psi, violation, k = _mp_check(sw, _multiplier(sw, tau, xf, feasible))
+        label = ", ".join(f"{u:+.0f}" for u in controls)
+        miss = float(np.max(np.abs(sw.x_end - xf)))
+        if feasible and violation < tol and miss < 1e3 * tol:
+            history.append(f"{it}. ({label}): maximum principle holds (violation {violation:.1e})")
+            break
+        t_star = float(sw.t[k])
+        history.append(
+            f"{it}. ({label}): u = sgn psi2 violated by {violation:.2e} at t = {t_star:.4f} s; "
+            f"insert {-sw.u[k]:+.0f}"
+        )
+        j = int(np.clip(np.searchsorted(sw.junctions, t_star, side="right") - 1, 0, len(tau) - 1))
+        before, after = t_star - sw.junctions[j], sw.junctions[j + 1] - t_star
+        controls = [*controls[:j], controls[j], -controls[j], controls[j], *controls[j + 1 :]]
+        tau = np.concatenate((tau[:j], [before, 0.0, after], tau[j + 1 :]))
+        controls, tau = _drop_empty_except(controls, tau, j + 1)
+    else:
+        raise SolverError(
+            f"time-optimal structural loop: no structure satisfied the maximum principle in "
+            f"{max_iter} iterations (last: {history[-1]})"
+        )
+    am = AffineModel.of(model)
+    f2 = am.beta * sw.u - am.phi(sw.x[:, 1], _branch(sw.x[:, 1]))[0]
+    H = psi[:, 0] * sw.x[:, 1] + psi[:, 1] * f2
+    scale = np.max(np.abs(psi[:, 1]))
+    psi2_switch = [np.interp(tj, sw.t, psi[:, 1]) for tj in sw.junctions[1:-1]]
+    residuals = {
+        "terminal": miss,
+        "max_condition": violation,
+        "switching": max((abs(p) / scale for p in psi2_switch), default=0.0),
+        "hamiltonian": float(np.max(np.abs(H - 1.0))),
+    }
+    return OptimalControl(
+        problem="time",
+        arcs=tuple(Arc(BANG_PLUS if u > 0 else BANG_MINUS) for u in controls),
+        switching_times=tuple(float(v) for v in sw.junctions[1:-1]),
+        T=float(sw.junctions[-1]),
+        S=float(sw.junctions[-1]),
+        t=sw.t,
+        x=sw.x,
+        u=sw.u,
+        psi=psi,
+        residuals=residuals,
+        iterations=it,
+        history=tuple(history),
+        solve_time=time.perf_counter() - start,
+    )
+
+
+def _drop_empty_except(controls: list[float], tau: Array, keep: int) -> tuple[list[float], Array]:
+    """Remove zero-length arcs other than the newly inserted one at index ``keep``."""
+    idx = [i for i, d in enumerate(tau) if d > 0.0 or i == keep]
+    return [controls[i] for i in idx], tau[idx]
+
+
+def time_optimal_sensitivities(
+    model: LinearServo | NonlinearServo,
+    result: OptimalControl,
+    params: Sequence[str],
+    x0: Sequence[float] = (0.0, 0.0),
+) -> dict[str, dict[str, float]]:
+    """Return dt_j/dp and dT/dp of a time-optimal solution by the implicit-function theorem.
+
+    The durations solve F(tau, p) = x(T) - xf = 0 (as many arcs as terminal conditions), so
+    d tau / dp = -(dF/dtau)^-1 dF/dp, with both Jacobians from one adjoint sweep
+    (dF/dp = int_0^T Lambda' df/dp dt). Keys of each entry: ``"t1"``, ``"t2"``, ... and ``"T"``.
+    """
+    controls = [a.u_bang for a in result.arcs]
+    tau = np.diff(np.concatenate(([0.0], result.switching_times, [result.T])))
+    if len(controls) != 2:
+        raise SolverError("sensitivities need a structure with as many arcs as terminal conditions")
+    sw = sweep(model, x0, controls, tau, params=params)
+    out = {}
+    for p in params:
+        dtau = np.linalg.solve(sw.jac, -sw.dparam[p])
+        times = np.cumsum(dtau)
+        out[p] = {
+            **{f"t{j + 1}": float(v) for j, v in enumerate(times[:-1])},
+            "T": float(times[-1]),
+        }
+    return out

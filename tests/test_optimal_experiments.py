@@ -1,0 +1,48 @@
+"""exp2 and exp5 through the runner, against independent sources."""
+
+import numpy as np
+import pytest
+from conftest import experiment
+from scipy.linalg import solve_continuous_are
+
+from servo_cli.runner import time_optimal
+from servo_cli.spec import load, spec_path
+
+pytestmark = pytest.mark.reproduction
+
+
+def test_exp2_structural_solution_agrees_with_quadrature_and_closed_form():
+    m = experiment("exp2").metrics
+    # the phase-plane quadrature (servo_cli.timeoptimal) is an independent method
+    assert m["nonlinear.T"] == pytest.approx(m["quadrature.T"], abs=1e-6)
+    assert m["nonlinear.t1"] == pytest.approx(m["quadrature.t1"], abs=1e-6)
+    assert m["linear.T"] == pytest.approx(m["closed_form.T"], abs=1e-6)
+    assert m["linear.t1"] == pytest.approx(m["closed_form.t1"], abs=1e-6)
+    assert m["nonlinear.n_switches"] == 1
+    assert m["nonlinear.residual.max_condition"] < 1e-8
+    assert m["nonlinear.residual.terminal"] < 1e-8
+
+
+def test_exp2_sensitivity_to_c_matches_finite_differences_of_the_quadrature():
+    m = experiment("exp2").metrics
+    h = 1e-3
+    up = time_optimal(load(spec_path("exp2"), [f"params.c={2.99 + h}"]), "nonlinear")
+    down = time_optimal(load(spec_path("exp2"), [f"params.c={2.99 - h}"]), "nonlinear")
+    assert m["sensitivity.c.T"] == pytest.approx((up.T - down.T) / (2 * h), rel=1e-4)
+    assert m["sensitivity.c.t1"] == pytest.approx((up.t1 - down.t1) / (2 * h), rel=1e-4)
+
+
+def test_exp5_lq_gain_cost_ordering_and_rig():
+    m = experiment("exp5").metrics
+    # K = R^-1 B' P from the Riccati equation of the linear model, u = -K (x - xf)
+    a, b = -1 / 1.3, 8 * 30 * 0.016 / 1.3
+    A, B = np.array([[0, 1], [0, a]]), np.array([[0], [b]])
+    P = solve_continuous_are(A, B, np.diag([50.0, 1.0]), np.array([[240.0]]))
+    K = (B.T @ P / 240.0).ravel()
+    assert [m["lq.K1"], m["lq.K2"]] == pytest.approx(K.tolist(), rel=1e-10)
+    # the optimum of Eq. (10) cannot cost more than the saturated LQ law on the same model
+    assert m["opt.S"] < m["lq.S"]
+    assert 1.0 < m["ratio"] < 1.0703  # below the paper's ratio (exp5 reason)
+    assert np.isfinite(m["rig_lq.S"]) and np.isfinite(m["rig_opt.S"])
+    readings = experiment("exp5").tables["readings"].set_index("reading")
+    assert readings.loc["Eq. (10) as printed", "S_lq"] == pytest.approx(m["lq.S"])
