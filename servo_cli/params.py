@@ -92,6 +92,17 @@ PAPER_A: MappingProxyType[str, Param] = MappingProxyType(
         "vmax": Param(8.0, "V", f"{_SEC2}: amplifier saturation, u = v / vmax"),
         "c": Param(2.99, "rad/s^2", "paper A, Sec. 2.2, Eq. (5): identified from step responses"),
         "alpha": Param(1000.0, "s/rad", "paper A, Sec. 3.2, Eq. (16): arctan smoothing of g"),
+        "a7p": Param(
+            A_PLUS[6],
+            "-",
+            "paper A, Table 1, a7+ with its sign corrected (see A_PLUS); a spec "
+            "may vary it alone, the other coefficients stay those of Table 1",
+        ),
+        "q1": Param(50.0, "1/rad^2", "paper A, Eq. (10): weight of (x1 - x1f)^2"),
+        "q2": Param(1.0, "s^2/rad^2", "paper A, Eq. (10): weight of x2^2"),
+        "R": Param(
+            240.0, "-", "paper A, Sec. 3.5: weight of u^2 in Eq. (10) (printed 'rad^2/s^2')"
+        ),
         "x1f": Param(10.0 * 3.141592653589793 / 9.0, "rad", "paper A, Eq. (9): target angle"),
         "x2f": Param(0.0, "rad/s", "paper A, Eq. (9): target velocity"),
     }

@@ -74,9 +74,14 @@ def linear_model(spec: ExperimentSpec) -> LinearServo:
 
 
 def nonlinear_model(spec: ExperimentSpec) -> NonlinearServo:
-    """Return the nonlinear model (Eqs. 15-16, corrected Table 1) with the spec's parameters."""
+    """Return the nonlinear model (Eqs. 15-16, corrected Table 1) with the spec's parameters.
+
+    a7+ comes from the parameter table (``a7p``) so that a spec can vary the corrected
+    coefficient; the rest of Table 1 is ``A_MINUS`` and ``A_PLUS``.
+    """
+    a_plus = (*A_PLUS[:6], spec.param("a7p"), *A_PLUS[7:])
     return NonlinearServo(
-        c=spec.param("c"), alpha=spec.param("alpha"), a_minus=A_MINUS, a_plus=A_PLUS
+        c=spec.param("c"), alpha=spec.param("alpha"), a_minus=A_MINUS, a_plus=a_plus
     )
 
 

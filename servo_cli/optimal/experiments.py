@@ -43,12 +43,15 @@ class TimeOptimalOptions(_Options):
 
 
 class QuadraticOptions(_Options):
-    """Options of ``quadratic_optimal`` (exp5): the weights of Eq. (10) and the horizons."""
+    """Options of ``quadratic_optimal`` (exp5): the horizons (the weights are parameters).
 
-    q1: Annotated[float, Field(gt=0)] = 50.0
-    q2: Annotated[float, Field(ge=0)] = 1.0
-    R: Annotated[float, Field(gt=0)] = 240.0
+    ``T`` splits the optimal control's integral (the rest is the linearised tail value);
+    ``T_lq`` is the horizon of the saturated LQ run, which sticks short of the target and
+    creeps back with a time constant of about 140 s, so its tail estimate needs a long run.
+    """
+
     T: Annotated[float, Field(gt=5, le=200)] = 30.0
+    T_lq: Annotated[float, Field(gt=5, le=5000)] = 1500.0
     rig: bool = True
 
 
@@ -124,10 +127,10 @@ def quadratic_optimal(spec: ExperimentSpec, options: QuadraticOptions, result: R
     from servo_cli.simulate import simulate
 
     x1f = spec.param("x1f")
-    index = QuadraticIndex(x1f=x1f, q1=options.q1, q2=options.q2, R=options.R)
+    index = QuadraticIndex(x1f=x1f, q1=spec.param("q1"), q2=spec.param("q2"), R=spec.param("R"))
     lin, nl = linear_model(spec), nonlinear_model(spec)
     K, _ = lq_gain(lin.a, lin.b, index)
-    lq = simulate_lq(nl, K, index, options.T)
+    lq = simulate_lq(nl, K, index, options.T_lq)
     opt = solve_quadratic(nl, index, options.T)
     S_lq, S_opt = lq.S + lq.remainder, opt.S + opt.remainder
     result.metrics |= {
