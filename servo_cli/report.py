@@ -139,9 +139,19 @@ def _labels(result: Result) -> dict[str, str]:
     return {r.name: r.label for r in result.spec.runs}
 
 
+def state_axes(title: str) -> tuple[plt.Figure, np.ndarray]:
+    """Return the papers' trajectory figure: x1, x2 and the applied u stacked against t."""
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7.0, 6.5))
+    for ax, label in zip(axes, ("x1 [rad]", "x2 [rad/s]", "u [-] (applied)"), strict=True):
+        ax.set_ylabel(label)
+    axes[2].set_xlabel("t [s]")
+    axes[0].set_title(title)
+    return fig, axes
+
+
 def plot_states(result: Result, plot: PlotSpec) -> plt.Figure:
     """Angle, velocity and control of the chosen runs against time (Figs. 4, 6, 7 of paper A)."""
-    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7.0, 6.5))
+    fig, axes = state_axes(plot.title)
     labels = _labels(result)
     x1f = result.spec.param("x1f")
     for name in plot.runs:
@@ -161,12 +171,7 @@ def plot_states(result: Result, plot: PlotSpec) -> plt.Figure:
         else:
             label = f"paper: {mark.quantity} = {rep.paper:g} % at {mark.t:g} s"
             axes[0].plot([mark.t], [x1f * (1 + rep.paper / 100)], "kx", ms=8, mew=1.5, label=label)
-    axes[0].set_ylabel("x1 [rad]")
-    axes[1].set_ylabel("x2 [rad/s]")
-    axes[2].set_ylabel("u [-] (applied)")
-    axes[2].set_xlabel("t [s]")
     axes[0].legend(loc="best")
-    axes[0].set_title(plot.title)
     return fig
 
 

@@ -39,8 +39,10 @@ def switching_function(result: Result, plot: PlotSpec) -> plt.Figure:
 
 def time_optimal_states(result: Result, plot: PlotSpec) -> plt.Figure:
     """x1, x2 and u of the nonlinear and linear time-optimal solutions side by side."""
+    from servo_cli.report import state_axes
+
     table = result.tables["optimal"]
-    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7.0, 6.5))
+    fig, axes = state_axes(plot.title)
     for name, grp in table.groupby("solution", sort=False):
         T = result.metrics[f"{name}.T"]
         label = f"{name} model, T = {T:.4f} s"
@@ -52,27 +54,19 @@ def time_optimal_states(result: Result, plot: PlotSpec) -> plt.Figure:
         if rep is not None:
             for ax in axes:
                 ax.axvline(rep.paper, color="0.5", ls=":", lw=1.0)
-    axes[0].set_ylabel("x1 [rad]")
-    axes[1].set_ylabel("x2 [rad/s]")
-    axes[2].set_ylabel("u [-]")
-    axes[2].set_xlabel("t [s]")
     axes[0].legend(loc="best")
-    axes[0].set_title(plot.title)
     return fig
 
 
 def _lq_opt(frames: dict, title: str) -> plt.Figure:
-    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7.0, 6.5))
+    from servo_cli.report import state_axes
+
+    fig, axes = state_axes(title)
     for label, (t, x1, x2, u, style) in frames.items():
         axes[0].plot(t, x1, style, label=label)
         axes[1].plot(t, x2, style, label=label)
         axes[2].step(t, u, style, where="post", label=label)
-    axes[0].set_ylabel("x1 [rad]")
-    axes[1].set_ylabel("x2 [rad/s]")
-    axes[2].set_ylabel("u [-]")
-    axes[2].set_xlabel("t [s]")
     axes[0].legend(loc="best")
-    axes[0].set_title(title)
     axes[0].set_xlim(0, 8)
     return fig
 
