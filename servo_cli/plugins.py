@@ -29,6 +29,10 @@ ANALYSES: dict[str, tuple[str, str]] = {
         "servo_cli.optimal.experiments:quadratic_optimal",
     ),
     # kind: ("module:OptionsModel", "module:function")
+    "datasheet": (
+        "servo_cli.paper_b.experiments:DatasheetOptions",
+        "servo_cli.paper_b.experiments:datasheet",
+    ),
     "discrete_models": (
         "servo_cli.paper_b.experiments:DiscreteModelsOptions",
         "servo_cli.paper_b.experiments:discrete_models",

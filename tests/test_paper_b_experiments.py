@@ -73,7 +73,8 @@ def test_sampling_period_and_substeps_are_checked_before_simulating():
 @pytest.mark.reproduction
 def test_comparison_statuses():
     expected = {
-        "exp6": {"eq22_more_accurate", "eq26_as_printed", "switching_degrades"},
+        "exp6": {"eq22_more_accurate", "eq26_as_printed", "switching_degrades",
+                 "datasheet_consistent"},
         "exp7": {"converge_ideal", "converge_rig", "gravity_coefficient_rig"},
         "exp8": {"transient_is_uncompensated_gravity"},
         "exp9": {"less_sensitive_noise_response", "less_sensitive_load_steady",
@@ -195,3 +196,15 @@ def test_same_spec_and_seed_give_byte_identical_csv_files(tmp_path):
     assert "rls_estimates.csv" in names and "identifiability.csv" in names
     for name in names:
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+
+
+def test_exp6_reports_the_datasheet_inconsistencies():
+    # tau_m = Jm Ra / (Ka Kb) = 25.7 ms against the printed 30 ms, and P_max with friction
+    # (T_stall omega_nl / 4) against the friction-free printed value: the two found by
+    # tests/test_paper_b_params.py from the Appendix
+    result = experiment("exp6")
+    table = result.tables["datasheet"].set_index("quantity")
+    assert sorted(table.index[~table.consistent]) == ["P_max (friction)", "tau_m"]
+    assert result.metrics["datasheet.tau_m.rel_dev"] == pytest.approx(-0.144, abs=0.001)
+    row = result.comparison.set_index("quantity").loc["datasheet_consistent"]
+    assert row.status == "deviation" and "-14.4%" in row.note

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Annotated, Literal
@@ -37,7 +38,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from servo_cli.errors import SpecError
 from servo_cli.paper_b.discrete import MODELS, eq24, exactness, one_step_errors, zoh_difference
 from servo_cli.paper_b.metrics import pulse_metrics
-from servo_cli.paper_b.params import design_coefficients
+from servo_cli.paper_b.params import datasheet_consistency, design_coefficients, inconsistent
 from servo_cli.paper_b.plants import LoadTorque, MotorArm2, MotorArm3, random_load_torque
 from servo_cli.paper_b.rls import (
     COMBINATIONS,
@@ -196,6 +197,41 @@ def kappa_of(q: Array) -> Array:
 
 
 # --- exp6: discrete models (Sec. 3) --------------------------------------------------------------
+
+
+class DatasheetOptions(_Options):
+    """Options of ``datasheet`` (exp6): the relative deviation the printed digits allow."""
+
+    rel_tol: Annotated[float, Field(gt=0, lt=1)] = 0.02
+
+
+def datasheet(spec: ExperimentSpec, options: DatasheetOptions, result: Result) -> None:
+    """The Appendix of paper B checked against itself (``params.datasheet_consistency``).
+
+    Adds the table ``datasheet`` (each entry recomputed from the others) and the metrics
+    ``datasheet.n_inconsistent``, ``datasheet.consistent`` (1 if every check is within
+    ``rel_tol``) and ``datasheet.<quantity>.rel_dev``.
+    """
+    checks = datasheet_consistency(parameters(spec))
+    bad = inconsistent(checks, options.rel_tol)
+    result.tables["datasheet"] = pd.DataFrame(
+        {
+            "quantity": [c.quantity for c in checks],
+            "printed [SI]": [c.printed for c in checks],
+            "computed [SI]": [c.computed for c in checks],
+            "formula": [c.formula for c in checks],
+            "rel_dev [-]": [c.rel_dev for c in checks],
+            "consistent": [c not in bad for c in checks],
+        }
+    )
+    result.metrics |= {
+        "datasheet.n_inconsistent": float(len(bad)),
+        "datasheet.consistent": float(not bad),
+    } | {f"datasheet.{_slug(c.quantity)}.rel_dev": c.rel_dev for c in checks}
+
+
+def _slug(quantity: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_]+", "_", quantity).strip("_")
 
 
 class DiscreteModelsOptions(_Options):
