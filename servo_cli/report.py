@@ -66,7 +66,7 @@ def write_csv(frame: pd.DataFrame, path: Path) -> None:
 
 
 def git_state() -> dict[str, object]:
-    """Return the git commit of the working tree and whether it has uncommitted changes."""
+    """Return the git commit of the working tree and whether its code has uncommitted changes."""
     root = Path(__file__).resolve().parent.parent
 
     def git(*args: str) -> str:
@@ -74,7 +74,9 @@ def git_state() -> dict[str, object]:
             ["git", *args], cwd=root, capture_output=True, text=True, check=False
         ).stdout.strip()
 
-    return {"commit": git("rev-parse", "HEAD") or None, "dirty": bool(git("status", "--porcelain"))}
+    # results/ is what a run writes, so only changes elsewhere make the code "dirty"
+    dirty = bool(git("status", "--porcelain", "--", ".", ":(exclude)results"))
+    return {"commit": git("rev-parse", "HEAD") or None, "dirty": dirty}
 
 
 def code_hash() -> str:
@@ -344,11 +346,10 @@ def summary_markdown(results_dir: Path, specs: list[ExperimentSpec]) -> str:
     for spec in specs:
         out = results_dir / spec.id
         m = read_manifest(out) or {}
-        commit = str((m.get("git") or {}).get("commit"))[:10]
         provenance = (
             f"Paper {spec.paper}, {spec.source}. Spec `experiments/{spec.id}.toml`, seed "
-            f"{m.get('seed', spec.seed)}, spec hash `{str(m.get('spec_hash', '?'))[:12]}`, "
-            f"git `{commit}`."
+            f"{m.get('seed', spec.seed)}, spec hash `{str(m.get('spec_hash', '?'))[:12]}`; "
+            f"git commit, versions and times in `{spec.id}/manifest.json`."
         )
         lines += ["", f"## {spec.id}: {spec.title}", "", provenance, "",
                   " ".join(spec.description.split()), ""]  # fmt: skip
