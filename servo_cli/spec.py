@@ -330,8 +330,13 @@ def _apply(data: dict[str, Any], path: list[str], value: Any, item: str) -> None
     for i, part in enumerate(path[:-1]):
         if isinstance(node, list):
             matches = [r for r in node if isinstance(r, dict) and r.get("name") == part]
+            if not matches:  # entries without names by kind (if unique): analyses.datasheet
+                matches = [r for r in node if isinstance(r, dict) and r.get("kind") == part]
+                if len(matches) > 1:
+                    raise SpecError(f"--set {item}: {len(matches)} entries of kind {part!r}; "
+                                    "use the index")  # fmt: skip
             if not matches and part.isdigit() and int(part) < len(node):
-                matches = [node[int(part)]]  # entries without names by index: analyses.0
+                matches = [node[int(part)]]  # or by index: analyses.0
             if not matches:
                 raise SpecError(f"--set {item}: no entry named {part!r} in {'.'.join(path[:i])}")
             node = matches[0]
@@ -380,7 +385,8 @@ def validate(
         Where the data came from, for error messages.
     overrides : list of str
         ``key.path=value`` items; a run is addressed by name (``runs.opt.controller.t1=1.6``),
-        an unnamed list entry by index (``analyses.0.options.band=0.05``).
+        an unnamed list entry by its kind if unique (``analyses.datasheet.options.rel_tol=0.05``)
+        or by index (``analyses.0.options.rel_tol=0.05``).
     seed : int, optional
         Replaces the spec's seed.
     """

@@ -110,3 +110,13 @@ def test_paper_b_parameters_are_checked_against_paper_bs_table():
         load(EXP3, ['paper="B"', "params.c=3.0"])
     spec = load(EXP3, ['paper="B"', f"params.{name}=1.0"])
     assert spec.param(name) == 1.0
+
+
+def test_overrides_reach_analyses_by_kind_or_index():
+    exp6 = EXPERIMENTS_DIR / "exp6.toml"
+    by_kind = load(exp6, ["analyses.datasheet.options.rel_tol=0.05"])
+    by_index = load(exp6, ["analyses.0.options.rel_tol=0.05"])
+    assert by_kind.analyses[0].options["rel_tol"] == 0.05
+    assert spec_hash(by_kind) == spec_hash(by_index)
+    with pytest.raises(SpecError, match=r"options of 'datasheet': rel_tol: .*less than 1"):
+        load(exp6, ["analyses.datasheet.options.rel_tol=2"])

@@ -104,12 +104,14 @@ def test_a_spec_without_runs_is_run_whole_at_each_point():
     # exp6 (paper B) does all its work in analyses: each point is a whole experiment, seeded
     # from SeedSequence(seed, spawn_key=(s,)), and records every metric of the experiment
     exp6 = spec_path("exp6")
-    plan = make_plan(read(exp6), str(exp6), [], ["analyses.1.options.input_voltage=2:3:2"], 1, 2)
+    plan = make_plan(
+        read(exp6), str(exp6), [], ["analyses.discrete_models.options.input_voltage=2:3:2"], 1, 2
+    )
     rows = run_batch(plan, 0)
     assert len(rows) == 2 and set(rows.run) == {"exp6"}
     spec = plan.spec_of((3.0,))
     seed = int(np.random.SeedSequence(spec.seed, spawn_key=(0,)).generate_state(1)[0])
     alone = runner.run(spec.model_copy(update={"seed": seed})).metrics
-    got = rows[rows["analyses.1.options.input_voltage"] == 3.0].iloc[0]
+    got = rows[rows["analyses.discrete_models.options.input_voltage"] == 3.0].iloc[0]
     for key, value in alone.items():
         np.testing.assert_allclose(got[key], value, rtol=1e-12, err_msg=key)
