@@ -60,7 +60,7 @@ def main() -> None:
     a, b = linear_coefficients(P["Ts"], P["n"], P["Ks"], P["vmax"])
     lin = LinearServo(a=a, b=b)
     nl = NonlinearServo(c=P["c"], alpha=P["alpha"], a_minus=A_MINUS, a_plus=A_PLUS)
-    index = QuadraticIndex(X1F, q1=50.0, q2=1.0, R=240.0)  # Eq. (10) and Sec. 3.5, paper A
+    index = QuadraticIndex(X1F, q1=P["q1"], q2=P["q2"], R=P["R"])  # Eq. (10), Sec. 3.5, paper A
     K, _ = lq_gain(a, b, index)
     rows = []
 

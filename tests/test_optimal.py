@@ -35,7 +35,7 @@ from servo_cli.timeoptimal import linear_time_optimal, nonlinear_time_optimal
 
 P = {k: v.value for k, v in PAPER_A.items()}
 X1F = P["x1f"]
-INDEX = QuadraticIndex(X1F, q1=50.0, q2=1.0, R=240.0)  # Eq. (10) and Sec. 3.5, paper A
+INDEX = QuadraticIndex(X1F, q1=P["q1"], q2=P["q2"], R=P["R"])  # Eq. (10), Sec. 3.5, paper A
 
 
 def _linear() -> LinearServo:
