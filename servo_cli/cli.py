@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import json
 import math
+import sys
+import tempfile
 import time
 import tomllib
 from datetime import UTC, datetime
@@ -17,23 +19,32 @@ from typing import Annotated
 import pandas as pd
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from servo_cli import runner
 from servo_cli.errors import ServoError
-from servo_cli.spec import EXPERIMENTS_DIR, ExperimentSpec, load, spec_path
+from servo_cli.spec import EXPERIMENTS_DIR, ExperimentSpec, load, spec_hash, spec_path
 
 app = typer.Typer(
     help="Reproduce two papers on DC servo-motor control on a simulated rig.",
     no_args_is_help=True,
     add_completion=False,
 )
-console = Console()
-err_console = Console(stderr=True)
+# a CI log or a pipe is no terminal: rich would fall back to 80 columns and cut the tables
+console = Console(width=None if sys.stdout.isatty() else 160)
+err_console = Console(stderr=True, width=None if sys.stderr.isatty() else 160)
 
 RESULTS_DIR = EXPERIMENTS_DIR.parent / "results"
-STATUS_STYLE = {"reproduced": "green", "deviation": "yellow", "fail": "bold red"}
+VARIANTS_DIR = RESULTS_DIR / "variants"
+STATUS_STYLE = {
+    "reproduced": "green",
+    "calibrated": "cyan",
+    "by_construction": "cyan",
+    "deviation": "yellow",
+    "fail": "bold red",
+}
 
 SetOption = Annotated[
     list[str] | None,
@@ -52,30 +63,92 @@ def _load(exp_id: str, overrides: list[str] | None, seed: int | None) -> Experim
     return load(spec_path(exp_id), overrides, seed)
 
 
+def _is_reference(spec: ExperimentSpec) -> bool:
+    """Whether ``spec`` is the shipped spec of its id as committed (or no shipped spec has it)."""
+    shipped = EXPERIMENTS_DIR / f"{spec.id}.toml"
+    if not shipped.is_file():
+        return True
+    try:
+        return spec_hash(load(shipped)) == spec_hash(spec)
+    except ServoError:
+        return False
+
+
+def _folder(spec: ExperimentSpec, out: Path | None) -> Path:
+    """Return the results folder of a run: ``--out``, the reference, or the variant's own.
+
+    The committed ``results/EXP/`` is written only by the spec as committed; a variant (any
+    ``--set`` or ``--seed`` that changes the resolved spec) goes to
+    ``results/variants/EXP/HASH/``, HASH the first 12 digits of its spec hash.
+    """
+    if out is not None:
+        return out
+    if _is_reference(spec):
+        return RESULTS_DIR / spec.id
+    return VARIANTS_DIR / spec.id / spec_hash(spec)[:12]
+
+
 def _fmt(value: float) -> str:
     return "nan" if not math.isfinite(value) else f"{value:.5g}"
 
 
-def _comparison_table(spec: ExperimentSpec, comparison: pd.DataFrame) -> Table:
+def _pct(rel: float) -> str:
+    if not math.isfinite(rel):
+        return ""
+    pct = 100 * rel
+    return f" ({pct:+.0f} %)" if abs(pct) >= 100 else f" ({pct:+.1f} %)"
+
+
+def _cells(row: object) -> list[str]:
+    """Return the paper, reproduced and deviation cells of a comparison row, claims as words."""
+    if row.unit == "claim":
+        words = {1.0: "holds", 0.0: "does not hold"}
+        return [words.get(row.paper, _fmt(row.paper)),
+                words.get(row.reproduced, _fmt(row.reproduced)), ""]  # fmt: skip
+    dev = "" if not math.isfinite(row.abs_dev) else f"{row.abs_dev:+.3g}{_pct(row.rel_dev)}"
+    return [_fmt(row.paper), _fmt(row.reproduced), dev]
+
+
+def _comparison_table(spec: ExperimentSpec, comparison: pd.DataFrame, folder: Path | None) -> Table:
     table = Table(title=f"{spec.id}: {spec.title}  (paper {spec.paper}, {spec.source})")
-    table.caption = f"full notes and reasons: {RESULTS_DIR.name}/{spec.id}/comparison.csv"
-    for col in ("quantity", "unit", "paper", "reproduced", "deviation", "status"):
-        table.add_column(col, no_wrap=True)
-    wide = console.width >= 110
-    if wide:
-        table.add_column("note", no_wrap=True, overflow="ellipsis", max_width=console.width - 90)
-    for row in comparison.itertuples(index=False):
-        dev = f"{row.abs_dev:+.3g} ({100 * row.rel_dev:+.2g} %)"
-        style = STATUS_STYLE[row.status]
-        cells = [row.quantity, row.unit, _fmt(row.paper), _fmt(row.reproduced), dev,
-                 f"[{style}]{row.status}[/{style}]"]  # fmt: skip
-        table.add_row(*cells, *([" ".join(row.note.split())] if wide else []))
+    if folder is not None:
+        table.caption = f"full notes and reasons: {folder / 'comparison.csv'}"
+    rows = [[escape(r.quantity), escape(r.unit), *_cells(r), r.status, escape(r.note)]
+            for r in comparison.itertuples(index=False)]  # fmt: skip
+    names = ("quantity", "unit", "paper", "reproduced", "deviation", "status")
+    used = 1
+    for i, col in enumerate(names):  # these columns are never cut: the note takes what is left
+        width = max([len(col), *(len(r[i]) for r in rows)])
+        table.add_column(col, no_wrap=True, min_width=width)
+        used += width + 3
+    table.add_column(
+        "note", no_wrap=True, overflow="ellipsis", max_width=max(console.width - used - 4, 4)
+    )
+    for r in rows:
+        style = STATUS_STYLE[r[5]]
+        table.add_row(*r[:5], f"[{style}]{r[5]}[/{style}]", r[6])
+    return table
+
+
+def _drift_table(moved: pd.DataFrame) -> Table:
+    table = Table(title="moved against the committed results")
+    for col in moved.columns:
+        table.add_column(col, no_wrap=col != "what")
+    for row in moved.itertuples(index=False):
+        table.add_row(*(escape(v if isinstance(v, str) else f"{v:.10g}") for v in row))
     return table
 
 
 def _fail(exc: ServoError) -> None:
-    err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+    err_console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
     raise typer.Exit(code=2)
+
+
+def _progress() -> Progress:
+    return Progress(
+        SpinnerColumn(), TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
+        console=console, transient=True,
+    )  # fmt: skip
 
 
 @app.command("list")
@@ -108,41 +181,18 @@ def show(
 
 def _run_one(
     exp_id: str, set_: list[str] | None, seed: int | None, out: Path | None, force: bool = True
-) -> tuple[ExperimentSpec, pd.DataFrame, bool]:
-    """Run one experiment unless its results are current; return spec, comparison, ran."""
+) -> tuple[ExperimentSpec, pd.DataFrame, Path, bool]:
+    """Run one experiment unless its results are current; return spec, comparison, folder, ran."""
     from servo_cli import report  # matplotlib is imported only by commands that draw
 
     spec = _load(exp_id, set_, seed)
-    folder = out or RESULTS_DIR / spec.id
+    folder = _folder(spec, out)
     if not force and report.is_current(folder, spec):
-        return spec, report.read_comparison(folder / "comparison.csv"), False
+        return spec, report.read_comparison(folder / "comparison.csv"), folder, False
     started = datetime.now(UTC)
     result = runner.run(spec)
-    report.write(result, folder, started)
-    return spec, result.comparison, True
-
-
-def _run_many(
-    ids: list[str], set_: list[str] | None, seed: int | None, out: Path | None, force: bool
-) -> list[tuple[ExperimentSpec, pd.DataFrame]]:
-    """Run experiments one after another with a progress display; one line per experiment."""
-    from servo_cli.report import experiment_status
-
-    done = []
-    with Progress(
-        SpinnerColumn(), TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
-        console=console, transient=True,
-    ) as progress:  # fmt: skip
-        task = progress.add_task("experiments", total=len(ids))
-        for exp_id in ids:
-            progress.update(task, description=f"running {exp_id}")
-            t0 = time.perf_counter()
-            spec, comparison, ran = _run_one(exp_id, set_, seed, out, force)
-            what = f"ran in {time.perf_counter() - t0:.1f} s" if ran else "up to date (skipped)"
-            progress.console.print(f"{exp_id}: {what}; {experiment_status(comparison)}")
-            progress.advance(task)
-            done.append((spec, comparison))
-    return done
+    report.write(result, folder, started, set_)
+    return spec, result.comparison, folder, True
 
 
 @app.command()
@@ -160,41 +210,110 @@ def run(
 ) -> None:
     """Run experiments, write results/EXP/, print the paper-versus-reproduced table.
 
-    An experiment whose results folder holds a finished run of the same spec (hash) with the
-    same code (hash of the package sources) is skipped unless --force is given.
+    A variant (--set or --seed changing the spec) writes to results/variants/EXP/HASH/ and never
+    over the committed results/EXP/. An experiment whose results folder holds a finished run of
+    the same spec (hash) with the same code (hash of the package sources) is skipped unless
+    --force is given.
     """
+    from servo_cli.report import experiment_status
+
     ids = _ids(exp_ids, all_)
     if out is not None and len(ids) > 1:
         _fail(ServoError("--out takes one experiment; got " + ", ".join(ids)))
     try:
-        for spec, comparison in _run_many(ids, set_, seed, out, force):
-            console.print(_comparison_table(spec, comparison))
+        with _progress() as progress:
+            task = progress.add_task("experiments", total=len(ids))
+            done = []
+            for exp_id in ids:
+                progress.update(task, description=f"running {exp_id}")
+                t0 = time.perf_counter()
+                spec, comparison, folder, ran = _run_one(exp_id, set_, seed, out, force)
+                what = f"ran in {time.perf_counter() - t0:.1f} s" if ran else "up to date (skipped)"
+                progress.console.print(
+                    f"{exp_id}: {what}; {experiment_status(comparison)}; {folder}", highlight=False
+                )
+                progress.advance(task)
+                done.append((spec, comparison, folder))
+        for spec, comparison, folder in done:
+            console.print(_comparison_table(spec, comparison, folder))
     except ServoError as exc:
         _fail(exc)
+
+
+def _lock_warnings() -> list[str]:
+    from servo_cli.environment import find_lock, lock_mismatches
+
+    lock = find_lock()
+    return [] if lock is None else lock_mismatches(lock)
 
 
 @app.command()
 def check(
     exp_ids: Annotated[list[str] | None, typer.Argument(metavar="EXP...")] = None,
     out: Annotated[
-        Path | None, typer.Option("--out", help="Folder for the results (default results/).")
+        Path | None,
+        typer.Option(
+            "--out", help="Keep the fresh results in OUT/EXP/ (default: a temporary folder)."
+        ),
     ] = None,
     set_: SetOption = None,
     seed: SeedOption = None,
 ) -> None:
-    """Run experiments; exit 1 if a reported number is outside tolerance with no reason."""
+    """Rerun experiments and check them against the paper and against the committed results.
+
+    Each experiment is run into a temporary folder (never into results/). Exit 1 if a reported
+    number fails (outside its tolerance with no reason, outside the band its reason explains,
+    or a calibrated or by-construction number that misses), or if any metric or reported row of
+    a shipped spec moved against the committed results/EXP/ (relative 1e-9). A variant (--set,
+    --seed) is checked against the paper only.
+    """
+    from servo_cli import report
+    from servo_cli.drift import drift
+
     failed: list[str] = []
+    moved: list[str] = []
     try:
-        for exp_id in _ids(exp_ids, False):
-            spec, comparison, _ = _run_one(exp_id, set_, seed, out / exp_id if out else None)
-            console.print(_comparison_table(spec, comparison))
-            failed += [f"{exp_id}.{q}" for q in comparison.quantity[comparison.status == "fail"]]
+        for warning in _lock_warnings():
+            err_console.print(f"[yellow]warning:[/] {escape(warning)} (requirements.lock)")
+        with tempfile.TemporaryDirectory(prefix="servo-check-") as tmp, _progress() as progress:
+            ids = _ids(exp_ids, False)
+            task = progress.add_task("check", total=len(ids))
+            for exp_id in ids:
+                progress.update(task, description=f"checking {exp_id}")
+                spec = _load(exp_id, set_, seed)
+                folder = (out or Path(tmp)) / spec.id
+                started = datetime.now(UTC)
+                result = runner.run(spec)
+                report.write(result, folder, started, set_, figures=False)
+                comparison = result.comparison
+                progress.console.print(_comparison_table(spec, comparison, out and folder))
+                for row in comparison[comparison.status == "fail"].itertuples():
+                    failed.append(f"{spec.id}.{row.quantity}")
+                    progress.console.print(
+                        f"[bold red]fail[/] {spec.id}.{escape(row.quantity)}: {escape(row.note)}"
+                    )
+                if _is_reference(spec):
+                    rows = drift(spec.id, RESULTS_DIR / spec.id, folder)
+                    if len(rows):
+                        progress.console.print(_drift_table(rows))
+                    moved += [f"{spec.id}:{w}" for w in rows["what"]]
+                else:
+                    progress.console.print(
+                        f"{spec.id}: a variant of the shipped spec; checked against the paper "
+                        "only, not against the committed results",
+                        highlight=False,
+                    )
+                progress.advance(task)
     except ServoError as exc:
         _fail(exc)
-    if failed:
-        err_console.print(f"[bold red]check failed:[/] {', '.join(failed)}")
+    if failed or moved:
+        if failed:
+            err_console.print(f"[bold red]check failed:[/] {escape(', '.join(failed))}")
+        if moved:
+            err_console.print(f"[bold red]moved against results/:[/] {escape(', '.join(moved))}")
         raise typer.Exit(code=1)
-    console.print("[green]check passed: every reported number is reproduced or explained[/]")
+    console.print("[green]check passed: every reported number is reproduced, calibrated, "
+                  "by construction or a deviation inside its band; nothing moved[/]")  # fmt: skip
 
 
 @app.command("report")
@@ -236,7 +355,11 @@ def sweep(
         list[str] | None, typer.Option("--metric", help="Metric to plot (default: reported ones).")
     ] = None,
     out: Annotated[
-        Path | None, typer.Option("--out", help="Default results/EXP/sweep[/SWEEP].")
+        Path | None,
+        typer.Option(
+            "--out",
+            help="Default: results/EXP/sweep, or results/EXP/sweep/SWEEP for a built-in sweep.",
+        ),
     ] = None,
     batch_size: Annotated[int, typer.Option("--batch-size", help="Points per batch.")] = 64,
     workers: Annotated[

@@ -5,6 +5,9 @@ Arrays in, plain values out. The definitions (also in the README):
 * ``rel_err_T`` [%]: relative angle error at the horizon T of a bang-bang run,
   100 (y1(T) - x1f) / x1f, from the measured (encoder) angle.
 * ``x2_T`` [rad/s]: measured velocity at T.
+* ``rel_err_rest`` [%]: the other reading of a bang-bang run's error, 100 (y1(t_final) - x1f) / x1f,
+  the measured angle once the motor has come to rest after the control is switched off at T
+  (``settled`` says whether it has).
 * ``steady_err`` [%]: steady-state error of x1, 100 |y1(t_final) - x1f| / x1f, the measured angle
   at the end of the run (long enough for the motor to have come to rest).
 * ``control_time`` [s]: the first sample time from which the control applied to the motor
@@ -18,11 +21,13 @@ Arrays in, plain values out. The definitions (also in the README):
 from __future__ import annotations
 
 import math
-import re
 
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
+
+from servo_cli.errors import SpecError
+from servo_cli.placeholders import fill, placeholders, unknown_metrics
 
 Array = NDArray[np.float64]
 
@@ -35,6 +40,7 @@ METRIC_UNITS = {
     "x1_T": "rad",
     "x2_T": "rad/s",
     "rel_err_T": "%",
+    "rel_err_rest": "%",
 }
 """Units of the per-run metrics (for axis labels and tables)."""
 
@@ -46,9 +52,14 @@ COMPARISON_COLUMNS = [
     "abs_dev",
     "rel_dev",
     "tolerance",
+    "relative",
+    "expected_lo",
+    "expected_hi",
     "status",
     "note",
 ]
+"""Columns of ``comparison.csv``: ``tolerance`` bounds |abs_dev| (|rel_dev| where ``relative``);
+``expected_lo``, ``expected_hi`` are the band a deviation's reason explains (empty if none)."""
 
 
 def first_time_from_which(t: Array, ok: NDArray[np.bool_]) -> float:
@@ -85,7 +96,8 @@ def run_metrics(
     u_off, band_x1, band_x2 : float
         Thresholds of ``control_time`` and ``arrival_time``.
     T : float, optional
-        Horizon of a bang-bang schedule; adds ``x1_T``, ``x2_T`` and ``rel_err_T``.
+        Horizon of a bang-bang schedule; adds ``x1_T``, ``x2_T``, ``rel_err_T`` and
+        ``rel_err_rest``.
     """
     inside = (np.abs(y[:, 0] - x1f) <= band_x1) & (np.abs(y[:, 1] - x2f) <= band_x2)
     hits = np.flatnonzero(inside)
@@ -103,25 +115,48 @@ def run_metrics(
             "x1_T": float(y[k, 0]),
             "x2_T": float(y[k, 1]),
             "rel_err_T": float(100.0 * (y[k, 0] - x1f) / x1f),
+            "rel_err_rest": float(100.0 * (y[-1, 0] - x1f) / x1f),
         }
     return out
 
 
-_FIELD = re.compile(r"\{([A-Za-z0-9_.]+)(?::([^{}]*))?\}")
+STATUSES = ("reproduced", "calibrated", "by_construction", "deviation", "fail")
+"""How a reported number was obtained (``compare``), in the order reports count them."""
 
 
-def fill(text: str, metrics: dict[str, float]) -> str:
-    """Replace ``{metric}`` and ``{metric:fmt}`` in a note or reason with measured values.
+def in_band(value: float, band: tuple[float, float] | None) -> bool:
+    """Whether ``value`` lies in the closed interval ``band`` (True without a band)."""
+    return band is None or (math.isfinite(value) and band[0] <= value <= band[1])
 
-    Lets a spec state the evidence of a claim in words with the numbers filled in at run time
-    (``"MV {mv.rms:.3g} rad against PP {pp.rms:.3g} rad"``); unknown names are left as they are.
-    """
 
-    def sub(m: re.Match[str]) -> str:
-        name, fmt = m.group(1), m.group(2) or ".4g"
-        return format(metrics[name], fmt) if name in metrics else m.group(0)
-
-    return _FIELD.sub(sub, text)
+def _status(rep, value: float, metrics: dict[str, float]) -> tuple[str, str]:
+    """Return the status and note of one reported number (rules in ``compare``)."""
+    measure = abs(value - rep.paper) / abs(rep.paper) if rep.relative else abs(value - rep.paper)
+    within = math.isfinite(measure) and measure <= rep.tolerance
+    text = fill(rep.reason or rep.note or "", metrics)
+    left = [
+        f"{name} = {metrics[name]:.6g} left [{lo:g}, {hi:g}]"
+        for name, (lo, hi) in rep.evidence.items()
+        if not in_band(metrics[name], (lo, hi))
+    ]
+    if not math.isfinite(value):
+        return "fail", "metric not finite"
+    if rep.calibrated or rep.by_construction:
+        what = "calibrated" if rep.calibrated else "by_construction"
+        how = rep.calibrated or rep.by_construction
+        if not within:
+            return "fail", f"{what} ({how}) yet outside the tolerance: the construction is broken"
+        return what, " ".join(f"{how}. {text}".split()) if text else how
+    if rep.expected is not None and not in_band(value, rep.expected):
+        lo, hi = rep.expected
+        left.insert(0, f"value {value:.6g} left [{lo:g}, {hi:g}], the band the reason explains")
+    if left:
+        return "fail", "; ".join(left)
+    if within:
+        return "reproduced", text
+    if rep.reason:
+        return "deviation", text
+    return "fail", "outside the tolerance and no reason given"
 
 
 def compare(metrics: dict[str, float], reported: dict) -> pd.DataFrame:
@@ -132,30 +167,35 @@ def compare(metrics: dict[str, float], reported: dict) -> pd.DataFrame:
     metrics : dict
         Metric name to value.
     reported : dict
-        Quantity name to a ``servo_cli.spec.Reported`` entry (``paper``, ``metric``,
-        ``tolerance``, ``relative``, ``unit``, ``reason``, ``note``).
+        Quantity name to a ``servo_cli.spec.Reported`` entry.
 
     Returns
     -------
     pandas.DataFrame
-        One row per quantity with ``COMPARISON_COLUMNS``. ``status`` is ``reproduced`` within
-        the tolerance, ``deviation`` outside it when the spec gives a reason, ``fail`` otherwise
-        (also when the metric is missing or not a number). ``{metric}`` fields in notes and
+        One row per quantity with ``COMPARISON_COLUMNS``. ``status``: a ``calibrated`` or
+        ``by_construction`` row within the tolerance has that status (outside it: ``fail``);
+        any other row is ``reproduced`` within the tolerance and ``deviation`` outside it when
+        the spec gives a reason; it is ``fail`` when there is none, when the value is not
+        finite, or when the value leaves ``expected`` or an ``evidence`` metric leaves its band
+        (the reason no longer describes what was measured). ``{metric}`` fields in notes and
         reasons are filled in (``fill``).
+
+    Raises
+    ------
+    SpecError
+        A reported metric, an evidence metric or a placeholder names no metric.
     """
     rows = []
     for name, rep in reported.items():
-        value = metrics.get(rep.metric, math.nan)
+        texts = f"{rep.reason or ''} {rep.note or ''}"
+        names = [rep.metric, *rep.evidence, *(n for n, _ in placeholders(texts))]
+        unknown = unknown_metrics(names, metrics)
+        if unknown:
+            raise SpecError(f"reported.{name}: no metric {unknown[0]}")
+        value = float(metrics[rep.metric])
+        status, note = _status(rep, value, metrics)
         abs_dev = value - rep.paper
-        rel_dev = abs_dev / rep.paper if rep.paper != 0 else math.nan
-        measure = abs(rel_dev) if rep.relative else abs(abs_dev)
-        if math.isfinite(measure) and measure <= rep.tolerance:
-            status, note = "reproduced", fill(rep.note or "", metrics)
-        elif rep.reason and math.isfinite(value):
-            status, note = "deviation", fill(rep.reason, metrics)
-        else:
-            status = "fail"
-            note = "metric missing or not finite" if not math.isfinite(value) else "no reason given"
+        lo, hi = rep.expected if rep.expected is not None else (math.nan, math.nan)
         rows.append(
             {
                 "quantity": name,
@@ -163,8 +203,11 @@ def compare(metrics: dict[str, float], reported: dict) -> pd.DataFrame:
                 "paper": rep.paper,
                 "reproduced": value,
                 "abs_dev": abs_dev,
-                "rel_dev": rel_dev,
-                "tolerance": f"{rep.tolerance:g}{' (relative)' if rep.relative else ''}",
+                "rel_dev": abs_dev / rep.paper if rep.paper != 0 else math.nan,
+                "tolerance": rep.tolerance,
+                "relative": rep.relative,
+                "expected_lo": lo,
+                "expected_hi": hi,
                 "status": status,
                 "note": note,
             }

@@ -27,7 +27,7 @@ import numpy as np
 import pandas as pd
 
 from servo_cli import __version__, plugins
-from servo_cli.metrics import METRIC_UNITS
+from servo_cli.metrics import METRIC_UNITS, STATUSES
 from servo_cli.params import A_MINUS, A_PLUS, A_PLUS_PRINTED
 from servo_cli.plants import g_static
 from servo_cli.runner import Result, linear_model
@@ -247,8 +247,18 @@ def metrics_frame(metrics: dict[str, float]) -> pd.DataFrame:
     return pd.DataFrame(sorted(metrics.items()), columns=["metric", "value"])
 
 
-def write(result: Result, out: Path, started: datetime) -> list[Path]:
-    """Write all files of one experiment into ``out`` and return their paths."""
+def write(
+    result: Result,
+    out: Path,
+    started: datetime,
+    overrides: list[str] | None = None,
+    figures: bool = True,
+) -> list[Path]:
+    """Write the files of one experiment into ``out`` and return their paths.
+
+    ``overrides`` (the ``--set`` items of a variant) are recorded in the manifest; without
+    ``figures`` only the CSV tables and the manifest are written (``servo check``).
+    """
     out.mkdir(parents=True, exist_ok=True)
     (out / "manifest.json").unlink(missing_ok=True)
     written = []
@@ -263,19 +273,28 @@ def write(result: Result, out: Path, started: datetime) -> list[Path]:
         write_csv(frame, path)
         written.append(path)
     with plt.rc_context(STYLE):
-        for plot in result.spec.plots:
+        for plot in result.spec.plots if figures else []:
             path = out / f"{plot.name}.png"
             plotter = PLOTTERS.get(plot.kind) or plugins.plot_function(plot.kind)
             _save(plotter(result, plot), path)
             written.append(path)
     path = out / "manifest.json"
-    text = json.dumps(manifest(result, started, datetime.now(UTC)), indent=2)
+    record = manifest(result, started, datetime.now(UTC)) | {"overrides": overrides or []}
+    text = json.dumps(record, indent=2)
     atomic_write(path, lambda p: p.write_text(text + "\n"))
     written.append(path)
     return written
 
 
-STATUSES = ("reproduced", "deviation", "fail")
+def _report_rows(comparison: pd.DataFrame) -> pd.DataFrame:
+    """Return a comparison as REPORT.md shows it: the band a reason explains as ``[lo, hi]``."""
+    band = [
+        "" if pd.isna(lo) else f"[{lo:g}, {hi:g}]"
+        for lo, hi in zip(comparison.expected_lo, comparison.expected_hi, strict=True)
+    ]
+    rows = comparison.drop(columns=["tolerance", "relative", "expected_lo", "expected_hi"])
+    rows.insert(rows.columns.get_loc("status"), "band", band)
+    return rows
 
 
 def read_comparison(path: Path) -> pd.DataFrame:
@@ -357,7 +376,7 @@ def summary_markdown(results_dir: Path, specs: list[ExperimentSpec]) -> str:
         if not path.is_file():
             lines.append("*Not run yet.*")
             continue
-        lines.append(_md_table(read_comparison(path).drop(columns=["tolerance"])))
+        lines.append(_md_table(_report_rows(read_comparison(path))))
         for plot in spec.plots:
             if (out / f"{plot.name}.png").is_file():
                 lines += ["", f"![{plot.title}]({spec.id}/{plot.name}.png)"]

@@ -27,6 +27,8 @@ from servo_cli.spec import (
     ExperimentSpec,
     ModelError,
     PluginAnalysis,
+    Reading,
+    Readings,
     RunSpec,
     SwitchingTimeSearch,
     TimeOptimalAnalysis,
@@ -85,9 +87,9 @@ def nonlinear_model(spec: ExperimentSpec) -> NonlinearServo:
     )
 
 
-def build_rig(spec: ExperimentSpec) -> Rig:
-    """Return the rig effects of the spec's ``[rig]`` section."""
-    r = spec.rig
+def build_rig(spec: ExperimentSpec, run: RunSpec | None = None) -> Rig:
+    """Return the rig effects of the spec's ``[rig]`` section, with a run's own overrides."""
+    r = spec.rig.model_copy(update=run.rig) if run is not None else spec.rig
     step = 2.0 * math.pi / r.encoder_counts if r.encoder_counts else 0.0
     return Rig(
         u_bound=r.u_bound,
@@ -103,7 +105,7 @@ def build_plant(spec: ExperimentSpec, run: RunSpec) -> tuple[Plant, Rig]:
     if run.plant == "linear":
         return linear_model(spec), Rig(u_bound=spec.rig.u_bound)
     plant = nonlinear_model(spec)
-    return plant, build_rig(spec) if run.plant == "rig" else Rig(u_bound=spec.rig.u_bound)
+    return plant, build_rig(spec, run) if run.plant == "rig" else Rig(u_bound=spec.rig.u_bound)
 
 
 def build_controller(spec: ExperimentSpec, run: RunSpec) -> Controller:
@@ -165,17 +167,21 @@ def time_optimal(spec: ExperimentSpec, model: str) -> BangBang:
         raise SolverError(f"nonlinear time-optimal quadrature found no solution: {exc}") from None
 
 
-def rel_err_at_T(spec: ExperimentSpec, run: RunSpec, t1s: np.ndarray) -> np.ndarray:
+def rel_err(
+    spec: ExperimentSpec, run: RunSpec, t1s: np.ndarray, reading: Reading = "at_T"
+) -> np.ndarray:
     """Simulate the bang-bang ``run`` once per switching time in ``t1s`` (one batch).
 
-    Returns the relative angle error at T [%] of each variant (``servo_cli.metrics``).
+    Returns the relative angle error [%] of each variant (``servo_cli.metrics``): at the horizon
+    T (``reading = "at_T"``, metric ``rel_err_T``) or at the end of the run, once the motor has
+    come to rest (``"at_rest"``, metric ``rel_err_rest``).
     """
     plant, rig = build_plant(spec, run)
     T = run.controller.T
     rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(spec.seed).spawn(len(t1s))]
     tr = simulate(plant, OpenLoopBangBang(t1=np.asarray(t1s), T=T), rig, np.asarray(run.x0),
                   spec.ts, run.t_final or spec.t_final, rngs, spec.substeps)  # fmt: skip
-    k = round(T / spec.ts)
+    k = round(T / spec.ts) if reading == "at_T" else -1
     x1f = spec.param("x1f")
     return 100.0 * (tr.y[:, k, 0] - x1f) / x1f
 
@@ -193,13 +199,20 @@ def analyse(spec: ExperimentSpec, result: Result) -> None:
     runs = {r.name: r for r in spec.runs}
     for a in spec.analyses:
         if isinstance(a, TimeOptimalAnalysis):
-            sol = time_optimal(spec, a.model)
-            result.metrics |= {f"{a.model}.t1": sol.t1, f"{a.model}.T": sol.T,
-                               f"{a.model}.x2_peak": sol.x2_peak}  # fmt: skip
+            variant = spec.model_copy(update={"params": spec.params | a.params})
+            sol = time_optimal(variant, a.model)
+            name = a.name or a.model
+            result.metrics |= {f"{name}.t1": sol.t1, f"{name}.T": sol.T,
+                               f"{name}.x2_peak": sol.x2_peak}  # fmt: skip
         elif isinstance(a, SwitchingTimeSearch):
             result.metrics |= switching_time_search(spec, runs[a.run], a.bracket)
         elif isinstance(a, Calibration):
-            result.metrics[f"calibration.{a.param}"] = calibrate(spec, runs[a.run], a)
+            suffix = "" if a.reading == "at_T" else f".{a.reading}"
+            result.metrics[f"calibration.{a.param}{suffix}"] = calibrate(spec, runs[a.run], a)
+        elif isinstance(a, Readings):
+            metrics, table = readings(spec, a)
+            result.metrics |= metrics
+            result.tables["readings"] = table
         elif isinstance(a, ModelError):
             result.tables["errors"] = model_errors(result, a)
         elif isinstance(a, PluginAnalysis):
@@ -219,7 +232,7 @@ def switching_time_search(
     """
     grid = np.arange(math.ceil(bracket[0] / spec.ts), math.floor(bracket[1] / spec.ts) + 1)
     t1s = grid * spec.ts
-    errs = rel_err_at_T(replace_encoder(spec), run, t1s)
+    errs = rel_err(replace_encoder(spec), run, t1s)
     sign_change = np.flatnonzero(np.sign(errs[:-1]) != np.sign(errs[1:]))
     if sign_change.size == 0:
         raise SolverError(
@@ -232,12 +245,12 @@ def switching_time_search(
     return {
         f"search.{run.name}.t1": best,
         f"search.{run.name}.t1_interpolated": float(t1_zero),
-        f"search.{run.name}.rel_err_T": float(rel_err_at_T(spec, run, np.array([best]))[0]),
+        f"search.{run.name}.rel_err_T": float(rel_err(spec, run, np.array([best]))[0]),
     }
 
 
 def calibrate(spec: ExperimentSpec, run: RunSpec, a: Calibration) -> float:
-    """Return the value of rig constant ``a.param`` that makes the run's error at T hit the target.
+    """Return the value of rig constant ``a.param`` giving the run's error ``a.target`` [%].
 
     The root is found on the true angle (no encoder, no noise), where the error is a smooth
     function of the constant; the encoder then reads it to within one increment.
@@ -246,10 +259,51 @@ def calibrate(spec: ExperimentSpec, run: RunSpec, a: Calibration) -> float:
     t1 = np.array([run.controller.t1])
 
     def miss(value: float) -> float:
-        variant = exact.model_copy(update={"rig": exact.rig.model_copy(update={a.param: value})})
-        return float(rel_err_at_T(variant, run, t1)[0]) - a.target
+        variant = with_rig(exact, **{a.param: value})
+        return float(rel_err(variant, run, t1, a.reading)[0]) - a.target
 
     return _root(miss, a.bracket, f"calibration of rig.{a.param} on run {run.name!r}")
+
+
+def with_rig(spec: ExperimentSpec, **changes: float) -> ExperimentSpec:
+    """Return the spec with some ``[rig]`` constants changed."""
+    return spec.model_copy(update={"rig": spec.rig.model_copy(update=changes)})
+
+
+def readings(spec: ExperimentSpec, a: Readings) -> tuple[dict[str, float], pd.DataFrame]:
+    """Both readings of a bang-bang angle error: calibrate on one run, predict another (exp3).
+
+    For each reading (``servo_cli.spec.Reading``) the rig constant is calibrated on run
+    ``a.calibrate`` alone (``calibrate``), then both runs are simulated on the full rig
+    (encoder, noise, the spec's seed) with that constant: the calibrated run hits the target to
+    within an encoder increment by construction, the other run is a prediction.
+
+    Returns
+    -------
+    metrics : dict
+        ``readings.READING.param`` (the calibrated constant) and ``readings.READING.RUN`` (the
+        run's error in that reading [%]) for both runs and readings.
+    table : pandas.DataFrame
+        One row per reading and run: the constant, the paper's value, the simulated value.
+    """
+    runs = {r.name: r for r in spec.runs}
+    metrics: dict[str, float] = {}
+    rows = []
+    for reading in ("at_T", "at_rest"):
+        calib = Calibration(kind="calibration", param=a.param, run=a.calibrate, target=a.target,
+                            bracket=a.bracket, reading=reading)  # fmt: skip
+        value = calibrate(spec, runs[a.calibrate], calib)
+        rig = with_rig(spec, **{a.param: value})
+        metrics[f"readings.{reading}.{a.param}"] = value
+        for name, paper, role in ((a.calibrate, a.target, "calibrated"),
+                                  (a.predict, a.paper_prediction, "predicted")):  # fmt: skip
+            run_spec = runs[name]
+            error = float(rel_err(rig, run_spec, np.array([run_spec.controller.t1]), reading)[0])
+            metrics[f"readings.{reading}.{name}"] = error
+            rows.append({"reading": reading, f"rig.{a.param}": value, "run": name, "role": role,
+                         "paper [%]": paper, "simulated [%]": error,
+                         "deviation [%]": error - paper})  # fmt: skip
+    return metrics, pd.DataFrame(rows)
 
 
 def replace_encoder(spec: ExperimentSpec) -> ExperimentSpec:
@@ -287,5 +341,6 @@ def run(spec: ExperimentSpec) -> Result:
         for key, value in metrics_of(spec, run_spec, tr).items():
             result.metrics[f"{run_spec.name}.{key}"] = value
     analyse(spec, result)
-    result.comparison = compare(result.metrics, spec.reported)
+    params = {f"params.{k}": v for k, v in spec.param_values().items()}
+    result.comparison = compare(result.metrics | params, spec.reported)
     return result

@@ -29,6 +29,7 @@ from servo_cli import plugins
 from servo_cli.errors import SpecError
 from servo_cli.paper_b.params import PAPER_B
 from servo_cli.params import PAPER_A, Param
+from servo_cli.placeholders import placeholders
 
 EXPERIMENTS_DIR = Path(__file__).resolve().parent.parent / "experiments"
 
@@ -85,13 +86,22 @@ class RunSpec(_Model):
     controller: ControllerSpec
     x0: tuple[float, float] = (0.0, 0.0)
     t_final: PositiveFloat | None = None
+    rig: dict[str, float] = Field(default_factory=dict)
+    """Overrides of ``[rig]`` for this run only (a variant beside the reference runs)."""
 
 
 class TimeOptimalAnalysis(_Model):
-    """The time-optimal t1 and T of a model: closed form (linear) or quadrature (nonlinear)."""
+    """The time-optimal t1 and T of a model: closed form (linear) or quadrature (nonlinear).
+
+    Metrics ``NAME.t1``, ``NAME.T``, ``NAME.x2_peak``; ``NAME`` is ``name`` or the model.
+    ``params`` overrides the spec's parameters for this analysis only (a variant such as
+    c = 3.05 computed beside the reference, so a reason can quote it as a placeholder).
+    """
 
     kind: Literal["time_optimal"]
     model: Literal["linear", "nonlinear"]
+    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")] | None = None
+    params: dict[str, float] = Field(default_factory=dict)
 
 
 class SwitchingTimeSearch(_Model):
@@ -102,13 +112,35 @@ class SwitchingTimeSearch(_Model):
     bracket: tuple[PositiveFloat, PositiveFloat] = (1.5, 1.75)
 
 
+Reading = Literal["at_T", "at_rest"]
+"""Where a bang-bang run's relative angle error is read: the encoder angle at the horizon T, or
+the angle once the motor has come to rest after the control is switched off (end of the run)."""
+
+
 class Calibration(_Model):
-    """Recompute a calibrated rig constant: the value giving a run's angle error at T [%]."""
+    """Recompute a calibrated rig constant: the value giving a run's angle error [%]."""
 
     kind: Literal["calibration"]
     param: Literal["dead_zone"]
     run: str
     target: float
+    bracket: tuple[float, float]
+    reading: Reading = "at_T"
+
+
+class Readings(_Model):
+    """Both readings of a bang-bang angle error (exp3): calibrate on one run, predict another.
+
+    For each reading the rig constant ``param`` is calibrated so that run ``calibrate`` gives
+    ``target`` [%]; run ``predict`` is then simulated on that rig (a prediction, not a fit).
+    """
+
+    kind: Literal["readings"]
+    param: Literal["dead_zone"]
+    calibrate: str
+    target: float
+    predict: str
+    paper_prediction: float
     bracket: tuple[float, float]
 
 
@@ -148,7 +180,13 @@ class PluginAnalysis(_Model):
         return plugins.options_model(self.kind).model_validate(self.options)
 
 
-BUILTIN_ANALYSES = ("time_optimal", "switching_time_search", "calibration", "model_error")
+BUILTIN_ANALYSES = (
+    "time_optimal",
+    "switching_time_search",
+    "calibration",
+    "readings",
+    "model_error",
+)
 
 
 def _analysis_tag(value: Any) -> str:
@@ -160,6 +198,7 @@ AnalysisSpec = Annotated[
     Annotated[TimeOptimalAnalysis, Tag("time_optimal")]
     | Annotated[SwitchingTimeSearch, Tag("switching_time_search")]
     | Annotated[Calibration, Tag("calibration")]
+    | Annotated[Readings, Tag("readings")]
     | Annotated[ModelError, Tag("model_error")]
     | Annotated[PluginAnalysis, Tag("plugin")],
     Discriminator(_analysis_tag),
@@ -204,8 +243,22 @@ class MetricsSpec(_Model):
     band_x2: PositiveFloat = 0.05
 
 
+Band = tuple[float, float]
+"""A closed interval ``[lo, hi]`` (``inf`` allowed) that a measured value must stay inside."""
+
+
 class Reported(_Model):
-    """A number the paper reports, and how it is compared (``[reported.NAME]``)."""
+    """A number the paper reports, and how it is compared (``[reported.NAME]``).
+
+    How the reproduced value was obtained decides its status (``servo_cli.metrics.compare``):
+    computed and within ``tolerance`` is ``reproduced``; ``calibrated`` names the constant that
+    was fitted to this very number (agreement by construction, status ``calibrated``);
+    ``by_construction`` says why the value is an input or follows from a definition (status
+    ``by_construction``). A value outside the tolerance is a ``deviation`` only with a
+    ``reason``, and a reason is a measured claim: ``expected`` is the band of the value it
+    explains, ``evidence`` the bands of further metrics its words rest on (a t statistic, an
+    effect size). A value or an evidence metric outside its band is ``fail``.
+    """
 
     paper: float
     unit: str
@@ -214,7 +267,25 @@ class Reported(_Model):
     tolerance: Annotated[float, Field(ge=0)]
     relative: bool = False
     reason: str | None = None
+    expected: Band | None = None
+    evidence: dict[str, Band] = Field(default_factory=dict)
+    calibrated: str | None = None
+    by_construction: str | None = None
     note: str | None = None
+
+    @model_validator(mode="after")
+    def _how_obtained(self) -> Reported:
+        ways = [k for k in ("reason", "calibrated", "by_construction") if getattr(self, k)]
+        if len(ways) > 1:
+            raise ValueError(f"give one of reason, calibrated, by_construction (got {ways})")
+        if self.reason and self.expected is None:
+            raise ValueError("a reason needs expected = [lo, hi], the band of what it explains")
+        for key in ("reason", "note"):
+            placeholders(getattr(self, key) or "")  # ValueError: malformed brace or format spec
+        for name, (lo, hi) in [("expected", self.expected or (0.0, 0.0)), *self.evidence.items()]:
+            if not lo <= hi:
+                raise ValueError(f"band {name} = [{lo}, {hi}] is empty (lo > hi)")
+        return self
 
 
 class ExperimentSpec(_Model):
@@ -246,8 +317,18 @@ class ExperimentSpec(_Model):
         names = [r.name for r in self.runs]
         if len(set(names)) != len(names):
             raise ValueError("run names must be unique")
+        for r in self.runs:
+            try:
+                RigSpec.model_validate(self.rig.model_dump() | r.rig)
+            except ValidationError as exc:
+                raise ValueError(_format_error(f"run {r.name!r}: rig", exc)) from None
         for a in self.analyses:
-            refs = [a.run] if hasattr(a, "run") else [n for p in getattr(a, "pairs", []) for n in p]
+            bad = sorted(set(getattr(a, "params", {})) - set(table))
+            if bad:
+                raise ValueError(f"analysis {a.kind!r}: unknown parameter {bad[0]!r}")
+        for a in self.analyses:
+            refs = [getattr(a, k) for k in ("run", "calibrate", "predict") if hasattr(a, k)]
+            refs += [n for p in getattr(a, "pairs", []) for n in p]
             for ref in refs:
                 if ref not in names:
                     raise ValueError(f"analysis {a.kind!r} names unknown run {ref!r}")
@@ -408,6 +489,11 @@ def load(path: Path, overrides: list[str] | None = None, seed: int | None = None
 
 
 def spec_hash(spec: ExperimentSpec) -> str:
-    """Return the SHA-256 of the resolved spec's canonical JSON."""
-    canon = json.dumps(spec.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+    """Return the SHA-256 of the resolved spec's canonical JSON.
+
+    The parameters enter as the paper's whole table with the spec's overrides applied, so an
+    override that restates a table value (``--set params.c=2.99``) leaves the hash as it is.
+    """
+    data = spec.model_dump(mode="json") | {"params": spec.param_values()}
+    canon = json.dumps(data, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(canon.encode()).hexdigest()

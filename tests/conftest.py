@@ -1,16 +1,63 @@
-"""Shared fixtures: the paper A models with the parameter table's values."""
+"""Shared fixtures: the paper A models, and one run per experiment spec per test session.
 
-from functools import cache
+``runner.run`` is wrapped for the whole session by a cache keyed on the spec hash, so the CLI
+tests (``servo check``, ``servo run``), the drift test and the reproduction tests share one run
+of each spec: no experiment is computed twice in one ``make test``. A test that must see two
+independent runs (determinism) calls ``fresh_run``, on a short variant.
+"""
+
+from datetime import UTC, datetime
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from servo_cli import runner
+from servo_cli import report, runner
 from servo_cli.params import A_MINUS, A_PLUS, PAPER_A, linear_coefficients
 from servo_cli.plants import LinearServo, NonlinearServo
-from servo_cli.spec import load, spec_path
+from servo_cli.spec import ExperimentSpec, load, spec_hash, spec_path
 
 P = {k: v.value for k, v in PAPER_A.items()}
+
+fresh_run = runner.run
+"""The runner itself, uncached: for tests that compare two independent runs."""
+
+_RESULTS: dict[str, runner.Result] = {}
+_FOLDERS: dict[str, Path] = {}
+
+
+def cached_run(spec: ExperimentSpec) -> runner.Result:
+    """Return the result of ``spec``, computed once per test session (keyed by its hash)."""
+    key = spec_hash(spec)
+    if key not in _RESULTS:
+        _RESULTS[key] = fresh_run(spec)
+    return _RESULTS[key]
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _one_run_per_spec():
+    runner.run = cached_run
+    yield
+    runner.run = fresh_run
+
+
+def experiment(exp_id: str) -> runner.Result:
+    """Return the result of a shipped experiment (the session's one run of it)."""
+    return cached_run(load(spec_path(exp_id)))
+
+
+@pytest.fixture(scope="session")
+def written(tmp_path_factory):
+    """Return a function ``exp_id -> folder`` holding the session's run written as files."""
+
+    def write(exp_id: str) -> Path:
+        if exp_id not in _FOLDERS:
+            folder = tmp_path_factory.mktemp("results") / exp_id
+            report.write(experiment(exp_id), folder, datetime.now(UTC), figures=False)
+            _FOLDERS[exp_id] = folder
+        return _FOLDERS[exp_id]
+
+    return write
 
 
 @pytest.fixture
@@ -27,9 +74,3 @@ def nonlinear() -> NonlinearServo:
 @pytest.fixture
 def x1f() -> float:
     return 10 * np.pi / 9
-
-
-@cache
-def experiment(exp_id: str) -> runner.Result:
-    """Run a shipped experiment once per test session (results are never written here)."""
-    return runner.run(load(spec_path(exp_id)))

@@ -11,6 +11,7 @@ from servo_cli.metrics import COMPARISON_COLUMNS
 from servo_cli.spec import EXPERIMENTS_DIR
 
 runner = CliRunner()
+RESULTS = EXPERIMENTS_DIR.parent / "results"
 
 
 def test_list_shows_every_experiment():
@@ -79,9 +80,73 @@ def test_check_fails_on_an_unexplained_deviation(tmp_path):
 
 
 @pytest.mark.reproduction
-def test_check_passes_on_the_shipped_specs(tmp_path):
-    result = runner.invoke(app, ["check", "--out", str(tmp_path)])
+def test_check_passes_on_the_shipped_specs_and_writes_nothing_into_results():
+    # the session's one run of each spec (conftest) against the committed results/
+    before = _tree(RESULTS)
+    result = runner.invoke(app, ["check"])
     assert result.exit_code == 0, result.output
+    assert "check passed" in result.output and "moved against" not in result.output
+    assert _tree(RESULTS) == before
+
+
+def _tree(folder):
+    return {p: p.stat().st_mtime_ns for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_check_of_a_variant_fails_naming_the_numbers_that_left_their_bands():
+    # c = 2.0 moves T by 21 % and t1 by 16 %: out of the bands their reasons explain
+    result = runner.invoke(app, ["check", "exp2", "--set", "params.c=2.0"])
+    assert result.exit_code == 1
+    assert "check failed: exp2.T, exp2.t1" in result.output
+    assert "exp2.T: value 2.754" in result.output and "exp2.t1: value 1.84" in result.output
+    result = runner.invoke(app, ["check", "exp4", "--set", "rig.dead_zone=0.3"])
+    assert result.exit_code == 1 and "exp4.steady_err_optimal" in result.output
+
+
+def test_check_names_what_moved_against_the_committed_results(tmp_path, monkeypatch):
+    # committed results of exp1 with one metric corrupted: check fails on the drift alone
+    import shutil
+
+    from servo_cli import cli
+
+    shutil.copytree(RESULTS / "exp1", tmp_path / "exp1")
+    path = tmp_path / "exp1" / "metrics.csv"
+    text = path.read_text()
+    line = next(x for x in text.splitlines() if x.startswith("linear.T,"))
+    value = float(line.split(",")[1])
+    path.write_text(text.replace(line, f"linear.T,{value * (1 + 1e-8):.17g}"))
+    monkeypatch.setattr(cli, "RESULTS_DIR", tmp_path)
+    result = runner.invoke(app, ["check", "exp1"])
+    assert result.exit_code == 1
+    assert "moved against results/: exp1:linear.T" in result.output
+
+
+def test_a_variant_gets_its_own_folder_and_the_reference_is_untouched(tmp_path, monkeypatch):
+    from servo_cli import cli
+
+    monkeypatch.setattr(cli, "RESULTS_DIR", tmp_path / "results")
+    monkeypatch.setattr(cli, "VARIANTS_DIR", tmp_path / "results" / "variants")
+    assert runner.invoke(app, ["run", "exp1"]).exit_code == 0
+    reference = tmp_path / "results" / "exp1" / "comparison.csv"
+    committed = reference.read_bytes()
+    result = runner.invoke(app, ["run", "exp1", "--set", "params.Ts=1.4"])
+    assert result.exit_code == 0, result.output
+    (variant,) = (tmp_path / "results" / "variants" / "exp1").iterdir()
+    assert len(variant.name) == 12 and (variant / "manifest.json").is_file()
+    manifest = json.loads((variant / "manifest.json").read_text())
+    assert manifest["overrides"] == ["params.Ts=1.4"]
+    assert reference.read_bytes() == committed
+    # an override that leaves the spec as committed is no variant
+    assert runner.invoke(app, ["run", "exp1", "--set", "params.Ts=1.3", "--force"]).exit_code == 0
+    assert len(list((tmp_path / "results" / "variants" / "exp1").iterdir())) == 1
+
+
+@pytest.mark.parametrize("command", [[], ["list"], ["show"], ["run"], ["check"], ["report"],
+                                     ["sweep"]])  # fmt: skip
+def test_every_command_has_help(command):
+    result = runner.invoke(app, [*command, "--help"])
+    assert result.exit_code == 0, result.output
+    assert "Usage" in result.output
 
 
 def test_solver_failure_is_one_line_and_exit_2(tmp_path):
@@ -98,3 +163,26 @@ def test_solver_failure_is_one_line_and_exit_2(tmp_path):
     lines = result.output.strip().splitlines()
     assert len(lines) == 1 and "calibration of rig.dead_zone" in lines[0]
     assert "no sign change" in lines[0]
+
+
+def test_an_unknown_placeholder_is_one_line_and_exit_2(tmp_path):
+    text = (EXPERIMENTS_DIR / "exp1.toml").read_text()
+    bad = tmp_path / "exp1.toml"
+    bad.write_text(text.replace('note = "closed form;', 'note = "{nosuch} closed form;'))
+    result = runner.invoke(app, ["run", str(bad), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2, result.output
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and "reported.t1: no metric 'nosuch'" in lines[0]
+    assert not (tmp_path / "out" / "comparison.csv").exists()
+
+
+def test_check_warns_when_the_running_versions_differ_from_the_lock(tmp_path, monkeypatch):
+    from importlib import metadata
+
+    from servo_cli import environment
+
+    lock = tmp_path / "requirements.lock"
+    lock.write_text(f"numpy=={metadata.version('numpy')}.post999\n")
+    monkeypatch.setattr(environment, "find_lock", lambda: lock)
+    result = runner.invoke(app, ["check", "exp1", "--set", "reported.t1.tolerance=0.02"])
+    assert "warning: numpy" in result.output and "locked" in result.output

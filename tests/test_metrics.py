@@ -4,8 +4,11 @@ import math
 
 import numpy as np
 import pytest
+from pydantic import ValidationError
 
+from servo_cli.errors import SpecError
 from servo_cli.metrics import COMPARISON_COLUMNS, compare, first_time_from_which, run_metrics
+from servo_cli.placeholders import fill
 from servo_cli.spec import Reported
 
 
@@ -43,10 +46,11 @@ def _rep(**kw):
 def test_compare_statuses():
     reported = {
         "inside": _rep(),
-        "outside_with_reason": _rep(reason="explained"),
+        "outside_with_reason": _rep(reason="explained", expected=(2.4, 2.6)),
         "outside": _rep(),
         "relative": _rep(tolerance=0.01, relative=True, metric="r"),
-        "missing": _rep(metric="nosuch", reason="explained"),
+        "calibrated": _rep(calibrated="rig.dead_zone fitted to it", metric="r"),
+        "by_construction": _rep(by_construction="an input", metric="r"),
     }
     metrics = {"m": 2.05, "r": 2.03}
     metrics_out = {"m": 2.5, "r": 2.03}
@@ -56,16 +60,60 @@ def test_compare_statuses():
     rows = compare(metrics_out, reported).set_index("quantity")
     assert rows.loc["outside_with_reason", "status"] == "deviation"
     assert rows.loc["outside_with_reason", "note"] == "explained"
+    assert rows.loc["outside_with_reason", ["expected_lo", "expected_hi"]].tolist() == [2.4, 2.6]
     assert rows.loc["outside", "status"] == "fail"
-    assert rows.loc["missing", "status"] == "fail"
+    assert rows.loc["calibrated", "status"] == "calibrated"
+    assert rows.loc["by_construction", "status"] == "by_construction"
     assert rows.loc["outside", "abs_dev"] == pytest.approx(0.5)
     assert rows.loc["outside", "rel_dev"] == pytest.approx(0.25)
+    assert rows.loc["relative", "tolerance"] == 0.01 and rows.loc["relative", "relative"]
+
+
+def test_a_calibrated_or_constructed_number_that_misses_fails():
+    reported = {"c": _rep(calibrated="fitted"), "b": _rep(by_construction="an input")}
+    rows = compare({"m": 2.5}, reported).set_index("quantity")
+    assert rows.status.tolist() == ["fail", "fail"]
+    assert "construction is broken" in rows.loc["c", "note"]
+
+
+def test_a_deviation_is_held_to_the_band_its_reason_explains():
+    rep = _rep(reason="T is {m:.3f} s", expected=(2.4, 2.6), evidence={"e": (0.0, 1.0)})
+    assert compare({"m": 2.5, "e": 0.5}, {"q": rep}).status[0] == "deviation"
+    # the value leaves its band: the reason no longer describes it
+    row = compare({"m": 2.7, "e": 0.5}, {"q": rep}).iloc[0]
+    assert row.status == "fail" and "value 2.7 left [2.4, 2.6]" in row.note
+    # an evidence metric leaves its band
+    row = compare({"m": 2.5, "e": 1.5}, {"q": rep}).iloc[0]
+    assert row.status == "fail" and "e = 1.5 left [0, 1]" in row.note
+    # back inside the paper's tolerance but outside the band: stale reason, fail as well
+    assert compare({"m": 2.05, "e": 0.5}, {"q": rep}).status[0] == "fail"
+
+
+def test_a_reason_without_its_band_or_with_two_ways_is_refused():
+    with pytest.raises(ValidationError, match="a reason needs expected"):
+        _rep(reason="explained")
+    with pytest.raises(ValidationError, match="give one of"):
+        _rep(reason="explained", expected=(0, 1), calibrated="fitted")
+    with pytest.raises(ValidationError, match="empty"):
+        _rep(reason="explained", expected=(1, 0))
+    with pytest.raises(ValidationError, match="format spec"):
+        _rep(note="{m:100000000}")
+    with pytest.raises(ValidationError, match="unbalanced"):
+        _rep(note="{m")
+
+
+def test_an_unknown_metric_or_placeholder_is_a_spec_error_naming_the_nearest():
+    with pytest.raises(SpecError, match=r"reported.q: no metric 'nosuch'"):
+        compare({"m": 2.0}, {"q": _rep(note="{nosuch}")})
+    with pytest.raises(SpecError, match=r"no metric 'fast.rel_error_T' \(nearest: fast.rel_err_T"):
+        compare({"fast.rel_err_T": 2.0}, {"q": _rep(metric="fast.rel_error_T")})
+    with pytest.raises(SpecError, match=r"no metric 'e'"):
+        compare({"m": 2.0}, {"q": _rep(reason="x", expected=(0, 3), evidence={"e": (0, 1)})})
 
 
 def test_fill_puts_measured_numbers_into_notes():
-    from servo_cli.metrics import fill
-
-    metrics = {"mv.rms": 0.0123456, "pp.rms": 2.0}
-    assert fill("MV {mv.rms:.3g} rad, PP {pp.rms} rad, {nosuch}", metrics) == (
-        "MV 0.0123 rad, PP 2 rad, {nosuch}"
-    )
+    metrics = {"mv.rms": 0.0123456, "pp.rms": 2.0, "sensitivity.a7+.T": 8.996}
+    text = "MV {mv.rms:.3g} rad,\n  PP {pp.rms} rad, dT/da7+ = {sensitivity.a7+.T:.2f}"
+    assert fill(text, metrics) == "MV 0.0123 rad, PP 2 rad, dT/da7+ = 9.00"
+    with pytest.raises(KeyError):
+        fill("{nosuch}", metrics)

@@ -4,7 +4,7 @@ from datetime import UTC, datetime
 
 import numpy as np
 import pytest
-from conftest import experiment
+from conftest import experiment, fresh_run
 
 from servo_cli import plugins, report, runner
 from servo_cli.errors import SpecError
@@ -190,8 +190,11 @@ def test_exp9_pairs_the_noise_and_recomputes_the_verdicts():
 @pytest.mark.reproduction
 def test_same_spec_and_seed_give_byte_identical_csv_files(tmp_path):
     # exp7 has encoder and angle noise: everything random comes from the seed
-    report.write(experiment("exp7"), tmp_path / "a", datetime.now(UTC))
-    report.write(runner.run(load(spec_path("exp7"))), tmp_path / "b", datetime.now(UTC))
+    # two independent runs (not the session's cache) of exp7 cut to 3 s
+    short = ["t_final=3.0", "plots=[]"]
+    for name in ("a", "b"):
+        result = fresh_run(load(spec_path("exp7"), short))
+        report.write(result, tmp_path / name, datetime.now(UTC))
     names = sorted(p.name for p in (tmp_path / "a").glob("*.csv"))
     assert "rls_estimates.csv" in names and "identifiability.csv" in names
     for name in names:

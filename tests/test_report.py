@@ -47,6 +47,7 @@ def test_summary_counts_every_status(tmp_path):
     specs = [load(EXPERIMENTS_DIR / "exp1.toml"), load(EXPERIMENTS_DIR / "exp3.toml")]
     text = summary_markdown(tmp_path, specs)
     # exp1 reports t1 (reproduced), T and T_regulator (deviations); exp3 has not been run here
-    assert "**3 reported quantities: 1 reproduced, 2 deviation, 0 fail.**" in text
+    expected = "1 reproduced, 0 calibrated, 0 by_construction, 2 deviation, 0 fail"
+    assert f"**3 reported quantities: {expected}.**" in text
     assert "| exp3 | A |" in text and "not run" in text
     assert "![Fig. 3" in text and "exp1/phase_plane.png" in text

@@ -3,16 +3,19 @@
 from datetime import UTC, datetime
 
 import pytest
-from conftest import experiment
+from conftest import experiment, fresh_run
 
-from servo_cli import report, runner
+from servo_cli import report
 from servo_cli.spec import load, spec_path
 
 pytestmark = pytest.mark.reproduction
 
+SHORT = ["t_final=2.5", "plots=[]"]
+"""exp4 cut to 2.5 s without figures: two independent runs of it stay cheap."""
 
-def _write(exp_id, out, **kw):
-    result = runner.run(load(spec_path(exp_id), **kw))
+
+def _write(exp_id, out, overrides, **kw):
+    result = fresh_run(load(spec_path(exp_id), overrides, **kw))  # not the session's cache
     report.write(result, out, datetime.now(UTC))
     return result
 
@@ -20,7 +23,7 @@ def _write(exp_id, out, **kw):
 def test_same_spec_and_seed_give_byte_identical_csv_files(tmp_path):
     # exp4 has tachogenerator noise and an encoder: everything random comes from the seed
     for i in (1, 2):
-        _write("exp4", tmp_path / str(i))
+        _write("exp4", tmp_path / str(i), SHORT)
     names = sorted(p.name for p in (tmp_path / "1").glob("*.csv"))
     assert names == ["comparison.csv", "metrics.csv", "trajectories.csv"]
     for name in names:
@@ -28,8 +31,8 @@ def test_same_spec_and_seed_give_byte_identical_csv_files(tmp_path):
 
 
 def test_another_seed_changes_the_noise(tmp_path):
-    _write("exp4", tmp_path / "a")
-    _write("exp4", tmp_path / "b", seed=99)
+    _write("exp4", tmp_path / "a", SHORT)
+    _write("exp4", tmp_path / "b", SHORT, seed=99)
     a = (tmp_path / "a" / "trajectories.csv").read_bytes()
     assert a != (tmp_path / "b" / "trajectories.csv").read_bytes()
 
@@ -55,7 +58,33 @@ def test_exp3_calibration_reproduces_the_spec_value_and_the_paper():
 
 
 def test_exp4_optimal_beats_suboptimal_as_the_paper_says():
-    m = experiment("exp4").metrics
-    assert m["optimal.control_time"] == pytest.approx(2.27, abs=1e-9)
+    result = experiment("exp4")
+    m = result.metrics
+    # the control time of the schedule is its horizon, typed in from the paper: not a result
+    status = result.comparison.set_index("quantity").status
+    assert status["control_time_optimal"] == "by_construction"
     assert m["optimal.settled"] == 1.0
     assert m["optimal.steady_err"] < m["suboptimal.steady_err"]
+
+
+def test_exp3_reports_both_readings_each_calibrated_then_predicted():
+    result = experiment("exp3")
+    table = result.tables["readings"]
+    assert sorted(zip(table.reading, table.role, strict=True)) == [
+        ("at_T", "calibrated"), ("at_T", "predicted"),
+        ("at_rest", "calibrated"), ("at_rest", "predicted"),
+    ]  # fmt: skip
+    m = result.metrics
+    # each reading's own calibration hits -1.31 % to within one encoder increment (0.09 %)
+    for reading in ("at_T", "at_rest"):
+        assert m[f"readings.{reading}.nl_t162"] == pytest.approx(-1.31, abs=0.09)
+    # reading A's calibration is the spec's dead zone (rounded to 3 digits)
+    assert m["readings.at_T.dead_zone"] == pytest.approx(result.spec.rig.dead_zone, abs=5e-5)
+    # reading B needs a larger dead zone and predicts -2.91 % within 0.3 points, reading A not
+    assert m["readings.at_rest.dead_zone"] > m["readings.at_T.dead_zone"]
+    assert (
+        abs(m["readings.at_rest.lin_t162"] + 2.91) < 0.3 < abs(m["readings.at_T.lin_t162"] + 2.91)
+    )
+    status = result.comparison.set_index("quantity").status
+    assert status["rel_err_nl"] == status["rel_err_nl_at_rest"] == "calibrated"
+    assert status["rel_err_lin"] == status["rel_err_lin_at_rest"] == "deviation"

@@ -145,6 +145,7 @@ def quadratic_optimal(spec: ExperimentSpec, options: QuadraticOptions, result: R
     rows = readings_table(index, lq.integrals, opt.integrals,
                           standard_readings(spec.param("vmax"), spec.param("n")))  # fmt: skip
     result.tables["readings"] = pd.DataFrame(rows)
+    result.metrics["max_ratio"] = float(rows[0]["max_ratio"])
     for row in rows:
         if row["reading"] == "u in volts (v = 8 u), no factor 1/2":
             result.metrics |= {"volts_no_half.S_lq": float(row["S_lq"]),

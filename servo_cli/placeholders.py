@@ -1,0 +1,64 @@
+"""Placeholders in notes and reasons: ``{metric}`` and ``{metric:fmt}`` filled with measured values.
+
+Kept apart from ``servo_cli.metrics`` (no numpy, no pandas) so that validating a spec stays cheap.
+"""
+
+from __future__ import annotations
+
+import difflib
+import re
+
+PLACEHOLDER = re.compile(r"\{([^{}:]+)(?::([^{}]*))?\}")
+"""``{metric}`` or ``{metric:fmt}`` in a note or reason; a metric name is anything but ``{}:``."""
+
+FORMAT_SPEC = re.compile(r"[+\- ]?#?0?\d{0,2}(\.\d{1,2})?[eEfFgG%]?")
+"""The format specs a placeholder may use: sign, width and precision of at most two digits."""
+
+
+def placeholders(text: str) -> list[tuple[str, str]]:
+    """Return the ``(metric, format spec)`` of every placeholder in ``text``, in order.
+
+    Raises
+    ------
+    ValueError
+        A brace that opens no well-formed placeholder, or a format spec outside
+        ``FORMAT_SPEC`` (a width of a million characters would write a file that size).
+    """
+    found = [(m.group(1).strip(), m.group(2) or ".4g") for m in PLACEHOLDER.finditer(text)]
+    rest = PLACEHOLDER.sub("", text)
+    if "{" in rest or "}" in rest:
+        raise ValueError(f"unbalanced brace in {' '.join(text.split())[:60]!r}")
+    for name, fmt in found:
+        if not FORMAT_SPEC.fullmatch(fmt):
+            raise ValueError(f"placeholder {{{name}:{fmt}}}: format spec {fmt!r} not allowed")
+    return found
+
+
+def unknown_metrics(names: list[str], metrics: dict[str, float]) -> list[str]:
+    """Return each name of ``names`` that is no metric, with the nearest metric names."""
+    out = []
+    for name in names:
+        if name not in metrics:
+            near = difflib.get_close_matches(name, list(metrics), n=3, cutoff=0.5)
+            out.append(f"{name!r}" + (f" (nearest: {', '.join(near)})" if near else ""))
+    return out
+
+
+def fill(text: str, metrics: dict[str, float]) -> str:
+    """Replace ``{metric}`` and ``{metric:fmt}`` in a note or reason with measured values.
+
+    Lets a spec state the evidence of a claim in words with the numbers filled in at run time
+    (``"MV {mv.rms:.3g} rad against PP {pp.rms:.3g} rad"``), so the words cannot go stale.
+    The result is one line (runs of white space, newlines included, become one space).
+
+    Raises
+    ------
+    KeyError
+        A placeholder names no metric (``unknown_metrics`` says which are near).
+    """
+
+    def sub(m: re.Match[str]) -> str:
+        return format(metrics[m.group(1).strip()], m.group(2) or ".4g")
+
+    placeholders(text)  # refuses malformed braces and format specs
+    return " ".join(PLACEHOLDER.sub(sub, text).split())
