@@ -170,7 +170,12 @@ def point_rng(seed: int, seed_index: int, run_index: int) -> np.random.Generator
 
 
 def run_batch(plan: SweepPlan, batch: int) -> pd.DataFrame:
-    """Simulate one batch of points; one row per point and spec run with its metrics."""
+    """Simulate one batch of points; one row per point and spec run with its metrics.
+
+    Points that share the sampling period, the run length, the substeps and the types of plant,
+    rig and controller advance in one vectorised simulation; the others (a sweep over ``ts`` or
+    ``t_final``) in their own, so a point's result never depends on the batch it falls in.
+    """
     first = batch * plan.batch_size
     points = plan.points[first : first + plan.batch_size]
     specs = [plan.spec_of(values) for values, _ in points]
@@ -193,21 +198,33 @@ def run_batch(plan: SweepPlan, batch: int) -> pd.DataFrame:
             continue
         runs = [next(r for r in s.runs if r.name == run.name) for s in specs]
         built = [build_plant(s, r) for s, r in zip(specs, runs, strict=True)]
-        plant = stack([b[0] for b in built])
-        rig = stack([b[1] for b in built])
-        controller = stack([build_controller(s, r) for s, r in zip(specs, runs, strict=True)])
-        x0 = np.array([r.x0 for r in runs])
-        rngs = [point_rng(s.seed, k, j) for s, (_, k) in zip(specs, points, strict=True)]
-        tr = simulate(plant, controller, rig, x0, base.ts, run.t_final or base.t_final, rngs,
-                      base.substeps)  # fmt: skip
-        for i, ((values, seed_index), spec, r) in enumerate(zip(points, specs, runs, strict=True)):
-            one = dataclasses.replace(tr, x=tr.x[i : i + 1], y=tr.y[i : i + 1],
-                                      u_cmd=tr.u_cmd[i : i + 1], u=tr.u[i : i + 1])  # fmt: skip
-            row = {
-                "point": first + i,
-                **{v.path: x for v, x in zip(plan.varies, values, strict=True)},
-            }
-            rows.append({**row, "seed": seed_index, "run": r.name, **metrics_of(spec, r, one)})
+        controllers = [build_controller(s, r) for s, r in zip(specs, runs, strict=True)]
+        # one simulation per group of points that share the sampling grid and the model types
+        groups: dict[tuple[Any, ...], list[int]] = {}
+        for i, (s, r) in enumerate(zip(specs, runs, strict=True)):
+            key = (s.ts, r.t_final or s.t_final, s.substeps, type(built[i][0]),
+                   type(built[i][1]), type(controllers[i]))  # fmt: skip
+            groups.setdefault(key, []).append(i)
+        for (ts, t_final, substeps, *_), members in groups.items():
+            tr = simulate(
+                stack([built[i][0] for i in members]),
+                stack([controllers[i] for i in members]),
+                stack([built[i][1] for i in members]),
+                np.array([runs[i].x0 for i in members]),
+                ts, t_final,
+                [point_rng(specs[i].seed, points[i][1], j) for i in members],
+                substeps,
+            )  # fmt: skip
+            for n, i in enumerate(members):
+                one = dataclasses.replace(tr, x=tr.x[n : n + 1], y=tr.y[n : n + 1],
+                                          u_cmd=tr.u_cmd[n : n + 1], u=tr.u[n : n + 1])  # fmt: skip
+                values, seed_index = points[i]
+                row = {
+                    "point": first + i,
+                    **{v.path: x for v, x in zip(plan.varies, values, strict=True)},
+                }
+                metrics = metrics_of(specs[i], runs[i], one)
+                rows.append({**row, "seed": seed_index, "run": run.name, **metrics})
     return pd.DataFrame(rows).sort_values(["point", "run"], kind="stable", ignore_index=True)
 
 

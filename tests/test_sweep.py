@@ -50,6 +50,46 @@ def test_each_batched_point_equals_the_single_run_simulator():
                                        err_msg=f"{run.name}.{key}")  # fmt: skip
 
 
+@pytest.mark.parametrize(
+    "vary",
+    [
+        "ts=0.01:0.02:2",  # the sampling grid
+        "t_final=2.4:2.5:2",  # the run length
+        "substeps=5:10:2",  # the integrator
+        "runs.optimal.controller.T=2.2:2.3:2",  # a horizon
+        "runs.optimal.controller.t1=1.6:1.64:2",  # a switching time
+        "runs.suboptimal.controller.M=0.05:0.15:2",  # a regulator's band
+        "rig.dead_zone=0:0.04:2",  # the rig
+        "rig.encoder_counts=1000:2000:2",
+        "params.c=2.9:3.1:2",  # the plant's parameters
+        "params.x1f=3.0:3.5:2",  # the target
+        "metrics.u_off=0.01:0.05:2",  # a metric's definition
+    ],
+)
+def test_every_sweepable_field_gives_each_point_its_single_run(vary):
+    # one batch holds both grid points and two seeds; each point must equal the single run of
+    # its own spec (a batch once gave every point the first point's ts and t_final)
+    only = ["suboptimal"] if "suboptimal" in vary else ["optimal"]
+    plan = make_plan(read(EXP4), str(EXP4), ["t_final=2.5"], [vary], 2, 4, only)
+    rows = run_batch(plan, 0)
+    assert len(set(rows.point)) == 4
+    for values, seed_index in plan.points:
+        spec = plan.spec_of(values)
+        for j, run in enumerate(spec.runs):
+            if run.name not in only:
+                continue
+            tr = runner.simulate_run(spec, run, point_rng(spec.seed, seed_index, j))
+            expected = runner.metrics_of(spec, run, tr)
+            key = plan.varies[0].path
+            got = rows[
+                (rows[key] == values[0]) & (rows.seed == seed_index) & (rows.run == run.name)
+            ]
+            assert len(got) == 1
+            for name, value in expected.items():
+                np.testing.assert_allclose(got.iloc[0][name], value, rtol=1e-12, atol=1e-12,
+                                           err_msg=f"{vary}: {run.name}.{name}")  # fmt: skip
+
+
 def test_batch_size_does_not_change_the_results():
     varies = ("rig.dead_zone=0:0.04:2",)
     a = _all(_plan(batch_size=1, varies=varies))
