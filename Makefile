@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 # Exact versions of everything installed (pip constraints; `make lock` regenerates it).
 LOCK   := requirements.lock
 
-.PHONY: install test test-fast reproduce sweeps check lint format bench lock clean
+.PHONY: install test test-fast test-slow reproduce sweeps check lint format bench lock clean
 
 $(STAMP): pyproject.toml $(LOCK)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -22,7 +22,10 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 test-fast: $(STAMP)
-	$(BIN)/python -m pytest -q -m "not reproduction"
+	$(BIN)/python -m pytest -q -m "not reproduction and not fuzz and not slow"
+
+test-slow: $(STAMP)
+	SERVO_FUZZ_EXAMPLES=2000 $(BIN)/python -m pytest -q -m "fuzz or slow"
 
 reproduce: $(STAMP)
 	$(BIN)/servo run --all --force

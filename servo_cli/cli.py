@@ -6,12 +6,14 @@ finds a reported number outside its tolerance without a documented reason exits 
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import sys
 import tempfile
 import time
 import tomllib
+from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Annotated
@@ -31,6 +33,8 @@ app = typer.Typer(
     help="Reproduce two papers on DC servo-motor control on a simulated rig.",
     no_args_is_help=True,
     add_completion=False,
+    rich_markup_mode=None,  # help text is plain: a path like [/SWEEP] is no markup
+    pretty_exceptions_enable=False,
 )
 # a CI log or a pipe is no terminal: rich would fall back to 80 columns and cut the tables
 console = Console(width=None if sys.stdout.isatty() else 160)
@@ -51,6 +55,10 @@ SetOption = Annotated[
     typer.Option("--set", help="Override a spec field: key.path=value (runs by name)."),
 ]
 SeedOption = Annotated[int | None, typer.Option("--seed", help="Replace the spec's seed.")]
+MaxSamplesOption = Annotated[
+    int,
+    typer.Option("--max-samples", min=1, help="Refuse trajectories longer than this (samples)."),
+]
 
 
 def _ids(ids: list[str] | None, all_: bool) -> list[str]:
@@ -110,9 +118,9 @@ def _cells(row: object) -> list[str]:
 
 
 def _comparison_table(spec: ExperimentSpec, comparison: pd.DataFrame, folder: Path | None) -> Table:
-    table = Table(title=f"{spec.id}: {spec.title}  (paper {spec.paper}, {spec.source})")
+    table = Table(title=escape(f"{spec.id}: {spec.title}  (paper {spec.paper}, {spec.source})"))
     if folder is not None:
-        table.caption = f"full notes and reasons: {folder / 'comparison.csv'}"
+        table.caption = escape(f"full notes and reasons: {folder / 'comparison.csv'}")
     rows = [[escape(r.quantity), escape(r.unit), *_cells(r), r.status, escape(r.note)]
             for r in comparison.itertuples(index=False)]  # fmt: skip
     names = ("quantity", "unit", "paper", "reproduced", "deviation", "status")
@@ -144,14 +152,34 @@ def _fail(exc: ServoError) -> None:
     raise typer.Exit(code=2)
 
 
+def _guarded(command: Callable[..., None]) -> Callable[..., None]:
+    """Turn every failure a user can cause into one line and an exit code (2; 130 on Ctrl-C)."""
+
+    @functools.wraps(command)
+    def wrapper(*args: object, **kwargs: object) -> None:
+        try:
+            command(*args, **kwargs)
+        except ServoError as exc:
+            _fail(exc)
+        except OSError as exc:
+            where = f"{exc.filename}: " if exc.filename else ""
+            _fail(ServoError(f"{where}{exc.strerror or exc}"))
+        except KeyboardInterrupt:
+            err_console.print("interrupted")
+            raise typer.Exit(code=130) from None
+
+    return wrapper
+
+
 def _progress() -> Progress:
     return Progress(
         SpinnerColumn(), TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
-        console=console, transient=True,
+        console=console, transient=True, disable=not console.is_terminal,
     )  # fmt: skip
 
 
 @app.command("list")
+@_guarded
 def list_() -> None:
     """List every experiment with its id, title and the paper section it reproduces."""
     table = Table(title="experiments")
@@ -166,6 +194,7 @@ def list_() -> None:
 
 
 @app.command()
+@_guarded
 def show(
     exp_id: Annotated[str, typer.Argument(metavar="EXP")],
     set_: SetOption = None,
@@ -180,7 +209,12 @@ def show(
 
 
 def _run_one(
-    exp_id: str, set_: list[str] | None, seed: int | None, out: Path | None, force: bool = True
+    exp_id: str,
+    set_: list[str] | None,
+    seed: int | None,
+    out: Path | None,
+    force: bool = True,
+    max_samples: int = runner.MAX_SAMPLES,
 ) -> tuple[ExperimentSpec, pd.DataFrame, Path, bool]:
     """Run one experiment unless its results are current; return spec, comparison, folder, ran."""
     from servo_cli import report  # matplotlib is imported only by commands that draw
@@ -190,12 +224,13 @@ def _run_one(
     if not force and report.is_current(folder, spec):
         return spec, report.read_comparison(folder / "comparison.csv"), folder, False
     started = datetime.now(UTC)
-    result = runner.run(spec)
+    result = runner.run(spec, max_samples)
     report.write(result, folder, started, set_)
     return spec, result.comparison, folder, True
 
 
 @app.command()
+@_guarded
 def run(
     exp_ids: Annotated[list[str] | None, typer.Argument(metavar="EXP...")] = None,
     all_: Annotated[bool, typer.Option("--all", help="Run every experiment.")] = False,
@@ -204,6 +239,7 @@ def run(
     ] = None,
     set_: SetOption = None,
     seed: SeedOption = None,
+    max_samples: MaxSamplesOption = runner.MAX_SAMPLES,
     force: Annotated[
         bool, typer.Option("--force", help="Run even if the results match spec and code.")
     ] = False,
@@ -227,7 +263,9 @@ def run(
             for exp_id in ids:
                 progress.update(task, description=f"running {exp_id}")
                 t0 = time.perf_counter()
-                spec, comparison, folder, ran = _run_one(exp_id, set_, seed, out, force)
+                spec, comparison, folder, ran = _run_one(
+                    exp_id, set_, seed, out, force, max_samples
+                )
                 what = f"ran in {time.perf_counter() - t0:.1f} s" if ran else "up to date (skipped)"
                 progress.console.print(
                     f"{exp_id}: {what}; {experiment_status(comparison)}; {folder}", highlight=False
@@ -248,6 +286,7 @@ def _lock_warnings() -> list[str]:
 
 
 @app.command()
+@_guarded
 def check(
     exp_ids: Annotated[list[str] | None, typer.Argument(metavar="EXP...")] = None,
     out: Annotated[
@@ -258,6 +297,7 @@ def check(
     ] = None,
     set_: SetOption = None,
     seed: SeedOption = None,
+    max_samples: MaxSamplesOption = runner.MAX_SAMPLES,
 ) -> None:
     """Rerun experiments and check them against the paper and against the committed results.
 
@@ -283,7 +323,7 @@ def check(
                 spec = _load(exp_id, set_, seed)
                 folder = (out or Path(tmp)) / spec.id
                 started = datetime.now(UTC)
-                result = runner.run(spec)
+                result = runner.run(spec, max_samples)
                 report.write(result, folder, started, set_, figures=False)
                 comparison = result.comparison
                 progress.console.print(_comparison_table(spec, comparison, out and folder))
@@ -317,6 +357,7 @@ def check(
 
 
 @app.command("report")
+@_guarded
 def report_(
     results: Annotated[
         Path, typer.Option("--results", help="Results folder to summarise.")
@@ -339,6 +380,7 @@ def report_(
 
 
 @app.command()
+@_guarded
 def sweep(
     name: Annotated[str, typer.Argument(metavar="EXP|SWEEP")],
     vary: Annotated[
@@ -347,7 +389,9 @@ def sweep(
             "--vary", help="A swept field: key.path=start:stop:count (repeat for a grid)."
         ),
     ] = None,
-    seeds: Annotated[int | None, typer.Option("--seeds", help="Noise seeds per point.")] = None,
+    seeds: Annotated[
+        int | None, typer.Option("--seeds", min=1, help="Noise seeds per point.")
+    ] = None,
     run: Annotated[
         list[str] | None, typer.Option("--run", help="Simulate only this run (repeatable).")
     ] = None,
@@ -361,13 +405,18 @@ def sweep(
             help="Default: results/EXP/sweep, or results/EXP/sweep/SWEEP for a built-in sweep.",
         ),
     ] = None,
-    batch_size: Annotated[int, typer.Option("--batch-size", help="Points per batch.")] = 64,
+    batch_size: Annotated[int, typer.Option("--batch-size", min=1, help="Points per batch.")] = 64,
     workers: Annotated[
-        int | None, typer.Option("--workers", help="Run on a Dask LocalCluster of N workers.")
+        int | None,
+        typer.Option("--workers", min=1, help="Run on a Dask LocalCluster of N workers."),
     ] = None,
     scheduler: Annotated[
-        str | None, typer.Option("--scheduler", help="Submit to a running Dask scheduler.")
+        str | None,
+        typer.Option("--scheduler", help="Submit to a running Dask scheduler (tcp://HOST:PORT)."),
     ] = None,
+    connect_timeout: Annotated[
+        float, typer.Option("--connect-timeout", min=0.1, help="Seconds to reach the scheduler.")
+    ] = 10.0,
     set_: SetOption = None,
 ) -> None:
     """Sweep spec fields over a grid and noise seeds; write runs, summary and plots.
@@ -378,6 +427,8 @@ def sweep(
     """
     from servo_cli import report
     from servo_cli import sweep as sw
+    from servo_cli.metrics import METRIC_UNITS
+    from servo_cli.placeholders import unknown_metrics
     from servo_cli.spec import SWEEPS_DIR, load_sweep, read
 
     try:
@@ -387,7 +438,7 @@ def sweep(
         plan = sw.make_plan(
             read(path), str(path), [*(builtin.set if builtin else []), *(set_ or [])],
             vary or (builtin.vary if builtin else []),
-            seeds or (builtin.seeds if builtin else 1), batch_size,
+            seeds if seeds is not None else (builtin.seeds if builtin else 1), batch_size,
             run or (builtin.runs if builtin else None),
         )  # fmt: skip
         spec = plan.spec_of(tuple(v.values[0] for v in plan.varies))
@@ -401,17 +452,31 @@ def sweep(
             wanted = wanted or [
                 m.split(".", 1)[1] for m in reported if m.split(".")[0] in simulated
             ]
+            unknown = unknown_metrics(sorted(set(wanted)), dict.fromkeys(METRIC_UNITS, 0.0))
+            if unknown:
+                raise ServoError(f"--metric: no per-run metric {unknown[0]}")
         else:
             simulated = {spec.id}  # run whole at each point: every metric of the experiment
             wanted = wanted or reported
+        samples = sum(
+            round((r.t_final or spec.t_final) / spec.ts) + 1
+            for r in spec.runs
+            if not plan.runs or r.name in plan.runs
+        ) or round(spec.t_final / spec.ts)
+        total = samples * len(plan.points) * (len(todo) / max(plan.n_batches, 1))
+        console.print(
+            f"sweep {escape(name)}: {len(plan.points)} points ({len(todo)} of "
+            f"{plan.n_batches} batches to run), {samples} samples per point; about "
+            f"{total * spec.substeps / sw.RK4_STEPS_PER_S:.0f} s on one core", highlight=False
+        )  # fmt: skip
         with Progress(
             SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
             TextColumn("{task.completed}/{task.total} batches"), TimeElapsedColumn(),
-            console=console, transient=True,
+            console=console, transient=True, disable=not console.is_terminal,
         ) as progress:  # fmt: skip
             task = progress.add_task(f"sweep {name}", total=plan.n_batches,
                                      completed=plan.n_batches - len(todo))  # fmt: skip
-            for b, rows in sw.iter_batches(plan, todo, workers, scheduler):
+            for b, rows in sw.iter_batches(plan, todo, workers, scheduler, connect_timeout):
                 report.write_csv(rows, report.batch_path(folder, b))
                 progress.advance(task)
         rows = report.collect_batches(folder, plan.n_batches)
@@ -430,5 +495,18 @@ def sweep(
 
 
 def main() -> None:
-    """Entry point for ``python -m servo_cli``."""
-    app()
+    """Entry point of ``servo`` and ``python -m servo_cli``: a usage error is one line, exit 2."""
+    # typer vendors click: find its exception base through a public subclass
+    click_exception = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException")
+    try:
+        code = app(standalone_mode=False)
+    except click_exception as exc:
+        if type(exc).__name__ == "NoArgsIsHelpError":  # plain `servo`: the help
+            exc.show()
+        else:
+            err_console.print(f"error: {escape(exc.format_message())}", highlight=False)
+        sys.exit(exc.exit_code)
+    except (typer.Abort, KeyboardInterrupt):
+        err_console.print("interrupted")
+        sys.exit(130)
+    sys.exit(code or 0)

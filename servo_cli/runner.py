@@ -16,7 +16,7 @@ from scipy.optimize import brentq
 from servo_cli import plugins
 from servo_cli.controllers import Controller, OpenLoopBangBang, SwitchingCurveRegulator
 from servo_cli.effects import Rig
-from servo_cli.errors import SolverError
+from servo_cli.errors import SolverError, SpecError
 from servo_cli.metrics import compare, run_metrics
 from servo_cli.params import A_MINUS, A_PLUS, linear_coefficients
 from servo_cli.plants import LinearServo, NonlinearServo, Plant
@@ -332,8 +332,38 @@ def model_errors(result: Result, a: ModelError) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)
 
 
-def run(spec: ExperimentSpec) -> Result:
-    """Execute an experiment: simulate its runs, compute metrics and analyses, compare."""
+MAX_SAMPLES = 5_000_000
+"""Default limit of samples per trajectory (5e6: 14 h of a 0.01 s rig, about 240 MB of arrays
+and 500 MB of CSV per run); ``servo run --max-samples`` changes it."""
+
+
+def check_size(spec: ExperimentSpec, max_samples: int = MAX_SAMPLES) -> None:
+    """Refuse, before anything is allocated, a spec whose trajectories would not fit.
+
+    Raises
+    ------
+    SpecError
+        Some run (or, for a spec without runs, ``t_final``) needs more than ``max_samples``
+        samples; the message gives the estimate in samples and bytes.
+    """
+    lengths = [r.t_final or spec.t_final for r in spec.runs] or [spec.t_final]
+    samples = [math.floor(t / spec.ts) + 1 for t in lengths]
+    if max(samples) > max_samples:
+        # x, y (2 each), u_cmd and u, float64, per sample and run; the CSV is about twice that
+        bytes_ = 6 * 8 * sum(samples)
+        raise SpecError(
+            f"{spec.id}: t_final / ts = {max(samples):.3g} samples per trajectory x "
+            f"{len(samples)} run(s), about {bytes_ / 2**30:.3g} GiB of arrays: over the limit of "
+            f"{max_samples:.3g} samples (--max-samples)"
+        )
+
+
+def run(spec: ExperimentSpec, max_samples: int = MAX_SAMPLES) -> Result:
+    """Execute an experiment: simulate its runs, compute metrics and analyses, compare.
+
+    The spec's size is checked first (``check_size``).
+    """
+    check_size(spec, max_samples)
     result = Result(spec=spec)
     for run_spec, rng in zip(spec.runs, seeds(spec), strict=True):
         tr = simulate_run(spec, run_spec, rng)

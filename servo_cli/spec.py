@@ -37,7 +37,7 @@ PositiveFloat = Annotated[float, Field(gt=0)]
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class RigSpec(_Model):
@@ -104,7 +104,16 @@ class TimeOptimalAnalysis(_Model):
     params: dict[str, float] = Field(default_factory=dict)
 
 
-class SwitchingTimeSearch(_Model):
+class _Bracketed(_Model):
+    @model_validator(mode="after")
+    def _ordered(self) -> _Bracketed:
+        lo, hi = self.bracket  # type: ignore[attr-defined]
+        if not lo < hi:
+            raise ValueError(f"bracket = [{lo}, {hi}] must have lo < hi")
+        return self
+
+
+class SwitchingTimeSearch(_Bracketed):
     """Search the switching time t1 of a bang-bang run that zeroes its angle error at T."""
 
     kind: Literal["switching_time_search"]
@@ -117,7 +126,7 @@ Reading = Literal["at_T", "at_rest"]
 the angle once the motor has come to rest after the control is switched off (end of the run)."""
 
 
-class Calibration(_Model):
+class Calibration(_Bracketed):
     """Recompute a calibrated rig constant: the value giving a run's angle error [%]."""
 
     kind: Literal["calibration"]
@@ -128,7 +137,7 @@ class Calibration(_Model):
     reading: Reading = "at_T"
 
 
-class Readings(_Model):
+class Readings(_Bracketed):
     """Both readings of a bang-bang angle error (exp3): calibrate on one run, predict another.
 
     For each reading the rig constant ``param`` is calibrated so that run ``calibrate`` gives
@@ -162,7 +171,7 @@ class PluginAnalysis(_Model):
     @classmethod
     def _known_kind(cls, data: Any) -> Any:
         kind = data.get("kind") if isinstance(data, dict) else None
-        if kind not in plugins.ANALYSES:
+        if not isinstance(kind, str) or kind not in plugins.ANALYSES:
             known = sorted([*BUILTIN_ANALYSES, *plugins.ANALYSES])
             raise ValueError(f"unknown analysis kind {kind!r}; known: {', '.join(known)}")
         return data
@@ -191,7 +200,7 @@ BUILTIN_ANALYSES = (
 
 def _analysis_tag(value: Any) -> str:
     kind = value.get("kind") if isinstance(value, dict) else getattr(value, "kind", None)
-    return kind if kind in BUILTIN_ANALYSES else "plugin"
+    return kind if isinstance(kind, str) and kind in BUILTIN_ANALYSES else "plugin"
 
 
 AnalysisSpec = Annotated[
@@ -243,8 +252,9 @@ class MetricsSpec(_Model):
     band_x2: PositiveFloat = 0.05
 
 
-Band = tuple[float, float]
-"""A closed interval ``[lo, hi]`` (``inf`` allowed) that a measured value must stay inside."""
+_BandEnd = Annotated[float, Field(allow_inf_nan=True)]
+Band = tuple[_BandEnd, _BandEnd]
+"""A closed interval ``[lo, hi]`` (``inf`` allowed, NaN not) that a measured value must stay in."""
 
 
 class Reported(_Model):
@@ -310,6 +320,8 @@ class ExperimentSpec(_Model):
 
     @model_validator(mode="after")
     def _consistent(self) -> ExperimentSpec:
+        if self.ts > self.t_final:
+            raise ValueError(f"ts = {self.ts} s exceeds t_final = {self.t_final} s")
         table = parameter_table(self.paper)
         unknown = sorted(set(self.params) - set(table))
         if unknown:
@@ -317,11 +329,22 @@ class ExperimentSpec(_Model):
         names = [r.name for r in self.runs]
         if len(set(names)) != len(names):
             raise ValueError("run names must be unique")
+        for name, value in self.params.items():
+            if table[name].value > 0 and not value > 0:
+                raise ValueError(f"params.{name} = {value}: must be > 0 (a physical constant)")
         for r in self.runs:
             try:
                 RigSpec.model_validate(self.rig.model_dump() | r.rig)
             except ValidationError as exc:
                 raise ValueError(_format_error(f"run {r.name!r}: rig", exc)) from None
+            t_final = r.t_final or self.t_final
+            if self.ts > t_final:
+                raise ValueError(f"ts = {self.ts} s exceeds run {r.name!r}'s t_final = {t_final} s")
+            T = getattr(r.controller, "T", None)
+            if T is not None and T > t_final:
+                raise ValueError(
+                    f"run {r.name!r}: horizon T = {T} s exceeds its t_final = {t_final} s"
+                )
         for a in self.analyses:
             bad = sorted(set(getattr(a, "params", {})) - set(table))
             if bad:
@@ -382,12 +405,19 @@ def load_sweep(name: str) -> SweepSpec:
         raise SpecError(_format_error(str(path), exc)) from None
 
 
+def _key(part: object) -> str:
+    """A key of an error location as the user wrote it, quoted if it is not plain text."""
+    text = str(part)
+    plain = text and text.isprintable() and text.strip() == text and "." not in text
+    return text if plain else repr(text)
+
+
 def _format_error(source: str, err: ValidationError) -> str:
     # a typo'd key also makes its correct spelling "missing": name the typo first
     errors = sorted(err.errors(), key=lambda e: e["type"] != "extra_forbidden")
     first = errors[0]
-    loc = ".".join(str(p) for p in first["loc"] if p != "plugin") or "(top level)"
-    msg = first["msg"].removeprefix("Value error, ")
+    loc = ".".join(_key(p) for p in first["loc"] if p != "plugin") or "(top level)"
+    msg = " ".join(first["msg"].removeprefix("Value error, ").split())
     if first["type"] == "extra_forbidden":
         msg = "unknown key (a typo?)"
     extra = f" (and {err.error_count() - 1} more)" if err.error_count() > 1 else ""
@@ -425,6 +455,9 @@ def _apply(data: dict[str, Any], path: list[str], value: Any, item: str) -> None
             node = node.setdefault(part, {})
             if not isinstance(node, dict | list):
                 raise SpecError(f"--set {item}: {'.'.join(path[: i + 1])} is not a section")
+    if not isinstance(node, dict):
+        where = ".".join(path[:-1])
+        raise SpecError(f"--set {item}: {where} is a list; name an entry ({where}.NAME.key=value)")
     node[path[-1]] = value
 
 
@@ -443,11 +476,31 @@ def spec_path(exp_id: str, directory: Path = EXPERIMENTS_DIR) -> Path:
 
 
 def read(path: Path) -> dict[str, Any]:
-    """Return the raw TOML data of a spec file (not yet validated)."""
+    """Return the raw TOML data of a spec file (not yet validated).
+
+    Raises
+    ------
+    SpecError
+        The file cannot be read, is not UTF-8 text, is not TOML, or nests too deeply.
+    """
     try:
-        return tomllib.loads(path.read_text())
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise SpecError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SpecError(
+            f"{path}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start})"
+        ) from None
+    if "\x00" in text:
+        raise SpecError(f"{path}: not a text file (it holds NUL bytes)")
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise SpecError(f"{path}: not valid TOML: arrays or tables nested too deeply") from None
 
 
 def validate(
@@ -471,16 +524,18 @@ def validate(
     seed : int, optional
         Replaces the spec's seed.
     """
-    data = copy.deepcopy(data)
-    for item in overrides or []:
-        key_path, value = parse_override(item)
-        _apply(data, key_path, value, item)
-    if seed is not None:
-        data["seed"] = seed
     try:
+        data = copy.deepcopy(data)
+        for item in overrides or []:
+            key_path, value = parse_override(item)
+            _apply(data, key_path, value, item)
+        if seed is not None:
+            data["seed"] = seed
         return ExperimentSpec.model_validate(data)
     except ValidationError as exc:
         raise SpecError(_format_error(source, exc)) from None
+    except RecursionError:
+        raise SpecError(f"{source}: values nested too deeply") from None
 
 
 def load(path: Path, overrides: list[str] | None = None, seed: int | None = None) -> ExperimentSpec:

@@ -27,13 +27,18 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from servo_cli.errors import SpecError
-from servo_cli.runner import build_controller, build_plant, metrics_of
+from servo_cli.errors import SolverError, SpecError
+from servo_cli.runner import MAX_SAMPLES, build_controller, build_plant, check_size, metrics_of
 from servo_cli.runner import run as run_experiment
 from servo_cli.simulate import simulate
 from servo_cli.spec import ExperimentSpec, parse_override, validate
 
 QUANTILES = (0.05, 0.5, 0.95)
+
+RK4_STEPS_PER_S = 5e6
+"""Plant RK4 steps per second of one core in a batched sweep (benchmarks/bench_simulate.py
+measures about 0.7 M samples/s at 10 substeps): the basis of the time estimate printed before a
+sweep starts."""
 
 
 @dataclass(frozen=True)
@@ -123,6 +128,7 @@ def make_plan(
     n_seeds: int,
     batch_size: int,
     runs: list[str] | None = None,
+    max_samples: int = MAX_SAMPLES,
 ) -> SweepPlan:
     """Parse and validate a sweep; every grid point's spec is validated here, before any run."""
     if n_seeds < 1 or batch_size < 1:
@@ -133,6 +139,7 @@ def make_plan(
                      n_seeds, batch_size, tuple(runs or ()))  # fmt: skip
     for values in itertools.product(*(v.values for v in plan.varies)):
         spec = plan.spec_of(values)
+        check_size(spec, max_samples)
     unknown = sorted(set(plan.runs) - {r.name for r in spec.runs})
     if unknown:
         raise SpecError(f"{source}: no run named {unknown[0]!r} to sweep")
@@ -229,7 +236,11 @@ def run_batch(plan: SweepPlan, batch: int) -> pd.DataFrame:
 
 
 def iter_batches(
-    plan: SweepPlan, batches: list[int], workers: int | None = None, scheduler: str | None = None
+    plan: SweepPlan,
+    batches: list[int],
+    workers: int | None = None,
+    scheduler: str | None = None,
+    connect_timeout: float = 10.0,
 ) -> Iterator[tuple[int, pd.DataFrame]]:
     """Yield ``(batch, rows)`` as batches finish: in-process, or on a Dask cluster.
 
@@ -243,6 +254,8 @@ def iter_batches(
         Start a Dask ``LocalCluster`` with this many single-threaded worker processes.
     scheduler : str, optional
         Address of a running Dask scheduler to submit to (a real cluster).
+    connect_timeout : float
+        Seconds to wait for the scheduler before giving up (``SolverError``).
     """
     if workers is None and scheduler is None:
         for b in batches:
@@ -254,7 +267,13 @@ def iter_batches(
     if scheduler is None:
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                dashboard_address=None)  # fmt: skip
-    client = Client(scheduler or cluster)
+    try:
+        client = Client(scheduler or cluster, timeout=connect_timeout)
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        if cluster is not None:
+            cluster.close()
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise SolverError(f"cannot reach the Dask scheduler {scheduler!r}: {first}") from None
     try:
         futures = {client.submit(run_batch, plan, b, pure=False): b for b in batches}
         for future in as_completed(futures):

@@ -26,11 +26,12 @@ _RESULTS: dict[str, runner.Result] = {}
 _FOLDERS: dict[str, Path] = {}
 
 
-def cached_run(spec: ExperimentSpec) -> runner.Result:
+def cached_run(spec: ExperimentSpec, max_samples: int = runner.MAX_SAMPLES) -> runner.Result:
     """Return the result of ``spec``, computed once per test session (keyed by its hash)."""
+    runner.check_size(spec, max_samples)
     key = spec_hash(spec)
     if key not in _RESULTS:
-        _RESULTS[key] = fresh_run(spec)
+        _RESULTS[key] = fresh_run(spec, max_samples)
     return _RESULTS[key]
 
 

@@ -186,3 +186,89 @@ def test_check_warns_when_the_running_versions_differ_from_the_lock(tmp_path, mo
     monkeypatch.setattr(environment, "find_lock", lambda: lock)
     result = runner.invoke(app, ["check", "exp1", "--set", "reported.t1.tolerance=0.02"])
     assert "warning: numpy" in result.output and "locked" in result.output
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["run", "exp1", "--out", "{file}"], "File exists"),
+        (["report", "--results", "{file}", "--no-readme"], "File exists"),
+        (["run", "exp1", "--out", "{tmp}/o", "--set", 'title="[/x] oops"'], None),
+        (["run", "exp4", "--set", "t_final=1e9", "--out", "{tmp}/o"], "1e+11 samples"),
+        (["run", "exp4", "--set", "ts=1e-300", "--out", "{tmp}/o"], "--max-samples"),
+        (["sweep", "exp4", "--vary", "t_final=10:1e8:2", "--out", "{tmp}/s"], "1e+10 samples"),
+        (
+            [
+                "sweep",
+                "exp3",
+                "--vary",
+                "params.c=2.9:3.1:2",
+                "--metric",
+                "rel_error_T",
+                "--out",
+                "{tmp}/s",
+            ],
+            "nearest: rel_err_T",
+        ),
+        (
+            [
+                "sweep",
+                "exp3",
+                "--vary",
+                "params.c=2.9:3.1:2",
+                "--scheduler",
+                "not a url",
+                "--out",
+                "{tmp}/s",
+            ],
+            "cannot reach the Dask scheduler",
+        ),
+    ],
+)
+def test_bad_command_lines_are_one_line_errors(tmp_path, args, expected):
+    afile = tmp_path / "afile"
+    afile.write_text("")
+    args = [a.format(file=afile, tmp=tmp_path) for a in args]
+    result = runner.invoke(app, args)
+    assert "Traceback" not in result.output
+    if expected is None:  # user text that looks like markup is shown as it is
+        assert result.exit_code == 0, result.output
+        assert "[/x] oops" in result.output
+        return
+    assert result.exit_code == 2, result.output
+    lines = result.output.strip().splitlines()
+    if args[0] == "sweep" and "--scheduler" in args:  # after the sweep's size, one line
+        lines = lines[1:]
+    assert len(lines) == 1 and expected in lines[0], result.output
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["sweep", "exp3", "--vary", "params.c=2.9:3.1:2", "--seeds", "0"],
+        ["sweep", "exp3", "--vary", "params.c=2.9:3.1:2", "--workers", "-1"],
+        ["run", "exp1", "--nosuch"],
+    ],
+)
+def test_usage_errors_of_the_installed_command_are_one_line(args):
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-m", "servo_cli", *args], capture_output=True,
+                          text=True, timeout=60, check=False)  # fmt: skip
+    assert done.returncode == 2
+    assert done.stdout == "" and len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert done.stderr.startswith("error: ")
+
+
+def test_an_unreachable_scheduler_is_one_line_within_the_connect_timeout(tmp_path):
+    import time
+
+    args = ["sweep", "exp3", "--vary", "params.c=2.9:3.1:2", "--scheduler",
+            "tcp://127.0.0.1:1", "--connect-timeout", "2", "--out", str(tmp_path)]  # fmt: skip
+    t0 = time.perf_counter()
+    result = runner.invoke(app, args)
+    assert time.perf_counter() - t0 < 15
+    assert result.exit_code == 2
+    lines = result.output.strip().splitlines()
+    assert "cannot reach the Dask scheduler 'tcp://127.0.0.1:1'" in lines[-1]

@@ -32,7 +32,7 @@ if TYPE_CHECKING:
 
 
 class _Options(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class TimeOptimalOptions(_Options):

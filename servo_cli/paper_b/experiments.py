@@ -79,7 +79,7 @@ UNITS = {
 
 
 class _Options(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 def metric_name(quantity: str) -> str:

@@ -1,0 +1,205 @@
+"""A fuzzed spec suite: any mutation of a shipped spec loads, or fails with one line.
+
+Hypothesis mutates every shipped spec (values of other types at any depth, deleted and added
+keys, flipped, inserted and truncated bytes) and ``spec.load`` must either return a valid spec
+or raise the project's ``SpecError`` with a one-line message, never another exception. The
+examples are derandomised, so CI runs the same cases every time: 9 specs x 60 = 540 examples
+by default, ``SERVO_FUZZ_EXAMPLES=N`` per spec in the marked tier (``pytest -m fuzz``).
+"""
+
+import math
+import os
+import re
+import tomllib
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from servo_cli.errors import SpecError
+from servo_cli.spec import EXPERIMENTS_DIR, ExperimentSpec, load
+
+SPECS = sorted(EXPERIMENTS_DIR.glob("*.toml"))
+EXAMPLES = 60
+
+SCALARS = st.one_of(
+    st.integers(min_value=-(2**63), max_value=2**63 - 1),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from([0, -1, 1e-300, 1e308, 0.5, 2.27, 1e9]),
+    st.text(max_size=20),
+    st.sampled_from(["[/x]", "{nosuch}", "{x:99999999}", "rig", "bang_bang", "switching_curve"]),
+    st.booleans(),
+)
+VALUES = st.recursive(
+    SCALARS,
+    lambda inner: st.one_of(
+        st.lists(inner, max_size=3), st.dictionaries(st.text(max_size=8), inner, max_size=3)
+    ),
+    max_leaves=6,
+)
+
+
+def _paths(node, prefix=()):
+    """Every path to a value in nested dicts and lists."""
+    yield prefix
+    if isinstance(node, dict):
+        for key, value in node.items():
+            yield from _paths(value, (*prefix, key))
+    elif isinstance(node, list):
+        for i, value in enumerate(node):
+            yield from _paths(value, (*prefix, i))
+
+
+def _parent(data, path):
+    node = data
+    for part in path[:-1]:
+        node = node[part]
+    return node
+
+
+def _toml(value) -> str:
+    """Serialise a value as a TOML inline value (enough for the mutations drawn here)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        return ("inf" if value > 0 else "-inf") if math.isinf(value) else repr(value)
+    if isinstance(value, str):
+        return '"' + value.encode("unicode_escape").decode().replace('"', '\\"') + '"'
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    return "{" + ", ".join(f"{_toml(str(k))} = {_toml(v)}" for k, v in value.items()) + "}"
+
+
+def _dump(data: dict) -> str:
+    """Write a spec back as TOML: every top-level key inline."""
+    return "\n".join(f"{_toml(str(k))} = {_toml(v)}" for k, v in data.items()) + "\n"
+
+
+def _check(path: Path) -> None:
+    try:
+        spec = load(path)
+    except SpecError as exc:
+        message = str(exc)
+        assert message and "\n" not in message, f"not one line: {message!r}"
+        return
+    assert isinstance(spec, ExperimentSpec)
+
+
+@st.composite
+def mutated_data(draw, path: Path):
+    """A shipped spec with one to three structural mutations."""
+    data = tomllib.loads(path.read_text())
+    for _ in range(draw(st.integers(1, 3))):
+        paths = [p for p in _paths(data) if p]
+        where = draw(st.sampled_from(paths))
+        kind = draw(st.sampled_from(["replace", "delete", "add"]))
+        parent = _parent(data, where)
+        if kind == "replace":
+            parent[where[-1]] = draw(VALUES)
+        elif kind == "delete":
+            del parent[where[-1]]
+        elif isinstance(parent, dict):
+            parent[draw(st.text(min_size=1, max_size=10))] = draw(VALUES)
+        else:
+            parent.append(draw(VALUES))
+    return data
+
+
+@st.composite
+def mutated_bytes(draw, path: Path):
+    """The bytes of a shipped spec, flipped, cut or with foreign bytes inserted."""
+    raw = bytearray(path.read_bytes())
+    for _ in range(draw(st.integers(1, 4))):
+        at = draw(st.integers(0, len(raw) - 1))
+        kind = draw(st.sampled_from(["flip", "insert", "truncate"]))
+        if kind == "flip":
+            raw[at] ^= 1 << draw(st.integers(0, 7))
+        elif kind == "insert":
+            raw[at:at] = draw(st.binary(min_size=1, max_size=4))
+        else:
+            raw = raw[: max(at, 1)]
+    return bytes(raw)
+
+
+FUZZ = settings(
+    max_examples=int(os.environ.get("SERVO_FUZZ_EXAMPLES", EXAMPLES)),
+    derandomize=True,
+    database=None,
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
+
+
+@pytest.mark.parametrize("spec_file", SPECS, ids=[p.stem for p in SPECS])
+@FUZZ
+@given(st.data())
+def test_a_mutated_spec_loads_or_fails_with_one_line(tmp_path, spec_file, data):
+    target = tmp_path / "mutated.toml"
+    if data.draw(st.booleans()):
+        target.write_text(_dump(data.draw(mutated_data(spec_file))))
+    else:
+        target.write_bytes(data.draw(mutated_bytes(spec_file)))
+    _check(target)
+
+
+@pytest.mark.parametrize(
+    ("name", "content"),
+    [
+        ("binary", b"\x00\x01\x02\xff"),
+        ("utf16", "id = 'x'\n".encode("utf-16")),
+        ("latin1_comment", b"id = 'x'\n# caf\xe9\n"),
+        ("deep_arrays", b"x = " + b"[" * 1000 + b"]" * 1000),
+        ("deep_tables", b"[" + b".".join([b"a"] * 3000) + b"]"),
+        ("list_for_scalar", (EXPERIMENTS_DIR / "exp1.toml").read_bytes() + b"\nrig = [1]\n"),
+        ("empty", b""),
+    ],
+)
+def test_hand_made_files_are_one_line_errors(tmp_path, name, content):
+    # the regression cases of the probe that fed the CLI 650 bad inputs (issue 12)
+    target = tmp_path / f"{name}.toml"
+    target.write_bytes(content)
+    with pytest.raises(SpecError) as info:
+        load(target)
+    assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("override", "expected"),
+    [
+        ("ts=inf", "ts: Input should be a finite number"),
+        ("ts=10", "exceeds t_final"),
+        ("t_final=inf", "t_final: Input should be a finite number"),
+        ("params.c=nan", "params.c: Input should be a finite number"),
+        ("params.c=-1", "params.c = -1.0: must be > 0"),
+        ("rig.u_bound=inf", "rig.u_bound: Input should be a finite number"),
+        ("runs.optimal.controller.T=9", "horizon T = 9.0 s exceeds its t_final"),
+        ("runs.x=1", "runs is a list"),
+        ("params.a7p=-0.2", None),  # a signed parameter may take any finite value
+    ],
+)
+def test_numbers_outside_their_domain_are_refused(override, expected):
+    if expected is None:
+        load(EXPERIMENTS_DIR / "exp4.toml", [override])
+        return
+    with pytest.raises(SpecError, match=re.escape(expected)):
+        load(EXPERIMENTS_DIR / "exp4.toml", [override])
+
+
+def test_a_paper_b_spec_refuses_paper_a_parameters():
+    with pytest.raises(SpecError, match="unknown parameter 'a7p'"):
+        load(EXPERIMENTS_DIR / "exp8.toml", ["params.a7p=1"])
+
+
+@pytest.mark.fuzz
+@pytest.mark.parametrize("spec_file", SPECS, ids=[p.stem for p in SPECS])
+@settings(FUZZ, max_examples=int(os.environ.get("SERVO_FUZZ_EXAMPLES", 1000)))
+@given(st.data())
+def test_many_mutations_load_or_fail_with_one_line(tmp_path, spec_file, data):
+    target = tmp_path / "mutated.toml"
+    target.write_text(_dump(data.draw(mutated_data(spec_file))))
+    _check(target)
