@@ -402,7 +402,7 @@ def sweep(
         Path | None,
         typer.Option(
             "--out",
-            help="Default: results/EXP/sweep, or results/EXP/sweep/SWEEP for a built-in sweep.",
+            help="Default: results/sweeps/SWEEP, or results/sweeps/EXP-HASH for --vary.",
         ),
     ] = None,
     batch_size: Annotated[int, typer.Option("--batch-size", min=1, help="Points per batch.")] = 64,
@@ -442,8 +442,9 @@ def sweep(
             run or (builtin.runs if builtin else None),
         )  # fmt: skip
         spec = plan.spec_of(tuple(v.values[0] for v in plan.varies))
-        default = RESULTS_DIR / spec.id / "sweep"
-        folder = out or (default / name if builtin else default)
+        # each sweep its own folder: a built-in one by name, an ad-hoc one by its arguments
+        adhoc = f"{spec.id}-{plan.key()[:12]}"
+        folder = out or RESULTS_DIR / "sweeps" / (name if builtin else adhoc)
         todo = report.pending_batches(folder, plan.key(), plan.n_batches)
         simulated = set(plan.runs) or {r.name for r in spec.runs}
         reported = [r.metric for r in spec.reported.values()]

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from servo_cli.files import is_complete
+
 RTOL = 1e-9
 """Relative drift allowed on any number (see the module docstring)."""
 
@@ -65,6 +67,8 @@ def drift(exp_id: str, committed: Path, fresh: Path) -> pd.DataFrame:
         rows.append({"experiment": exp_id, "what": what, "committed": old, "now": new,
                      "allowed": limit})  # fmt: skip
 
+    if not is_complete(committed):
+        add("manifest.json", "incomplete or missing", "", "a finished run")
     frames = {}
     for name in ("metrics", "comparison"):
         old, new = _read(committed / f"{name}.csv"), _read(fresh / f"{name}.csv")

@@ -10,10 +10,8 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import platform
 import subprocess
-import tempfile
 from collections.abc import Callable
 from datetime import UTC, datetime
 from importlib import metadata
@@ -27,6 +25,7 @@ import numpy as np
 import pandas as pd
 
 from servo_cli import __version__, plugins
+from servo_cli.files import atomic_write, is_complete, publish, sha256
 from servo_cli.metrics import METRIC_UNITS, STATUSES
 from servo_cli.params import A_MINUS, A_PLUS, A_PLUS_PRINTED
 from servo_cli.plants import g_static
@@ -45,19 +44,6 @@ STYLE = {
     "lines.linewidth": 1.4,
 }
 PACKAGES = ("numpy", "scipy", "pandas", "matplotlib", "pydantic", "typer", "rich")
-
-
-def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
-    """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it to ``path``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def write_csv(frame: pd.DataFrame, path: Path) -> None:
@@ -104,6 +90,7 @@ def is_current(out: Path, spec: ExperimentSpec) -> bool:
         m is not None
         and m.get("spec_hash") == spec_hash(spec)
         and m.get("code_hash") == code_hash()
+        and is_complete(out)
     )
 
 
@@ -254,36 +241,43 @@ def write(
     overrides: list[str] | None = None,
     figures: bool = True,
 ) -> list[Path]:
-    """Write the files of one experiment into ``out`` and return their paths.
+    """Write the files of one experiment as the folder ``out`` and return their paths.
 
+    The folder is replaced as a whole (``servo_cli.files.publish``): a reader, or a run that is
+    killed, sees either the complete old result or the complete new one. ``manifest.json``,
+    written last, lists every file with its SHA-256 (``is_complete`` checks them).
     ``overrides`` (the ``--set`` items of a variant) are recorded in the manifest; without
     ``figures`` only the CSV tables and the manifest are written (``servo check``).
     """
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "manifest.json").unlink(missing_ok=True)
-    written = []
-    tables = {
-        "trajectories": result.trajectory_frame(),
-        "metrics": metrics_frame(result.metrics),
-        "comparison": result.comparison,
-        **result.tables,
-    }
-    for name, frame in tables.items():
-        path = out / f"{name}.csv"
-        write_csv(frame, path)
-        written.append(path)
-    with plt.rc_context(STYLE):
-        for plot in result.spec.plots if figures else []:
-            path = out / f"{plot.name}.png"
-            plotter = PLOTTERS.get(plot.kind) or plugins.plot_function(plot.kind)
-            _save(plotter(result, plot), path)
+
+    def write_into(folder: Path) -> list[Path]:
+        written = []
+        tables = {
+            "trajectories": result.trajectory_frame(),
+            "metrics": metrics_frame(result.metrics),
+            "comparison": result.comparison,
+            **result.tables,
+        }
+        for name, frame in tables.items():
+            path = folder / f"{name}.csv"
+            write_csv(frame, path)
             written.append(path)
-    path = out / "manifest.json"
-    record = manifest(result, started, datetime.now(UTC)) | {"overrides": overrides or []}
-    text = json.dumps(record, indent=2)
-    atomic_write(path, lambda p: p.write_text(text + "\n"))
-    written.append(path)
-    return written
+        with plt.rc_context(STYLE):
+            for plot in result.spec.plots if figures else []:
+                path = folder / f"{plot.name}.png"
+                plotter = PLOTTERS.get(plot.kind) or plugins.plot_function(plot.kind)
+                _save(plotter(result, plot), path)
+                written.append(path)
+        path = folder / "manifest.json"
+        record = manifest(result, started, datetime.now(UTC)) | {
+            "overrides": overrides or [],
+            "files": {p.name: sha256(p) for p in written},
+        }
+        text = json.dumps(record, indent=2)
+        atomic_write(path, lambda p: p.write_text(text + "\n"))
+        return [*written, path]
+
+    return publish(out, write_into)
 
 
 def _report_rows(comparison: pd.DataFrame) -> pd.DataFrame:
@@ -328,7 +322,12 @@ def experiments_table(results_dir: Path, specs: list[ExperimentSpec]) -> str:
     rows = []
     for spec in specs:
         path = results_dir / spec.id / "comparison.csv"
-        status = experiment_status(read_comparison(path)) if path.is_file() else "not run"
+        if not path.is_file():
+            status = "not run"
+        elif not is_complete(results_dir / spec.id):
+            status = "incomplete (no finished manifest: run it again)"
+        else:
+            status = experiment_status(read_comparison(path))
         reproduces = f"{spec.source}: {spec.title}"
         rows.append(
             {"id": spec.id, "paper": spec.paper, "reproduces": reproduces, "status": status}

@@ -367,6 +367,12 @@ def run(spec: ExperimentSpec, max_samples: int = MAX_SAMPLES) -> Result:
     result = Result(spec=spec)
     for run_spec, rng in zip(spec.runs, seeds(spec), strict=True):
         tr = simulate_run(spec, run_spec, rng)
+        bad = ~np.isfinite(tr.x[0]).all(axis=1)
+        if bad.any():  # a diverged simulation is never a result: no metric, no figure
+            raise SolverError(
+                f"{spec.id}: run {run_spec.name!r}: the simulation diverged (state not finite "
+                f"from t = {tr.t[np.argmax(bad)]:.4g} s); a smaller ts or more substeps may help"
+            )
         result.trajectories[run_spec.name] = tr
         for key, value in metrics_of(spec, run_spec, tr).items():
             result.metrics[f"{run_spec.name}.{key}"] = value

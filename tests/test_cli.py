@@ -191,7 +191,7 @@ def test_check_warns_when_the_running_versions_differ_from_the_lock(tmp_path, mo
 @pytest.mark.parametrize(
     ("args", "expected"),
     [
-        (["run", "exp1", "--out", "{file}"], "File exists"),
+        (["run", "exp1", "--out", "{file}"], "exists and is not a folder"),
         (["report", "--results", "{file}", "--no-readme"], "File exists"),
         (["run", "exp1", "--out", "{tmp}/o", "--set", 'title="[/x] oops"'], None),
         (["run", "exp4", "--set", "t_final=1e9", "--out", "{tmp}/o"], "1e+11 samples"),

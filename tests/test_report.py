@@ -4,7 +4,8 @@ import pytest
 from typer.testing import CliRunner
 
 from servo_cli.cli import app
-from servo_cli.report import atomic_write, is_current, summary_markdown
+from servo_cli.files import atomic_write
+from servo_cli.report import is_current, summary_markdown
 from servo_cli.spec import EXPERIMENTS_DIR, load
 
 
