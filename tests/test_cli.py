@@ -118,7 +118,7 @@ def test_check_names_what_moved_against_the_committed_results(tmp_path, monkeypa
     monkeypatch.setattr(cli, "RESULTS_DIR", tmp_path)
     result = runner.invoke(app, ["check", "exp1"])
     assert result.exit_code == 1
-    assert "moved against results/: exp1:linear.T" in result.output
+    assert "moved against results/" in result.output and "exp1:linear.T" in result.output
 
 
 def test_a_variant_gets_its_own_folder_and_the_reference_is_untouched(tmp_path, monkeypatch):
