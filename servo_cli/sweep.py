@@ -265,8 +265,10 @@ def iter_batches(
 
     cluster = None
     if scheduler is None:
+        # dashboard_address=None does not disable the dashboard (dask/distributed#8136, open):
+        # bind it to a free loopback port instead of 8787 on every interface
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None)  # fmt: skip
+                               dashboard_address="127.0.0.1:0")  # fmt: skip
     try:
         client = Client(scheduler or cluster, timeout=connect_timeout)
     except (OSError, TimeoutError, ValueError, TypeError) as exc:

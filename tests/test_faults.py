@@ -126,3 +126,37 @@ def test_a_diverged_simulation_is_one_line_and_writes_nothing(tmp_path, monkeypa
     lines = result.output.strip().splitlines()
     assert len(lines) == 1 and "exp1: run 'reg_x0': the simulation diverged" in lines[0]
     assert "t = 0.5 s" in lines[0] and not (tmp_path / "o").exists()
+
+
+@pytest.mark.slow
+def test_a_worker_killed_mid_sweep_loses_nothing():
+    # a LocalCluster of two worker processes; after the first finished batch one worker is
+    # SIGKILLed: Dask reruns its tasks on the restarted worker, and the rows equal the
+    # in-process sweep's
+    import os
+
+    import pandas as pd
+
+    distributed = pytest.importorskip("dask.distributed")
+    from servo_cli.spec import read, spec_path
+    from servo_cli.sweep import iter_batches, make_plan
+
+    path = spec_path("exp4")
+    plan = make_plan(read(path), str(path), ["t_final=3.0"], ["rig.dead_zone=0:0.04:8"], 2, 2)
+    alone = dict(iter_batches(plan, list(range(plan.n_batches))))
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                       dashboard_address="127.0.0.1:0")  # fmt: skip
+    try:
+        got, killed = {}, False
+        for b, rows in iter_batches(plan, list(range(plan.n_batches)),
+                                    scheduler=cluster.scheduler_address):  # fmt: skip
+            got[b] = rows
+            if not killed:
+                nanny = next(iter(cluster.workers.values()))
+                os.kill(nanny.process.process.pid, signal.SIGKILL)
+                killed = True
+    finally:
+        cluster.close()
+    assert killed and sorted(got) == sorted(alone)
+    for b in alone:
+        pd.testing.assert_frame_equal(got[b], alone[b], rtol=0, atol=0)
