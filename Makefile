@@ -28,7 +28,7 @@ test-slow: $(STAMP)
 	SERVO_FUZZ_EXAMPLES=2000 $(BIN)/python -m pytest -q -m "fuzz or slow"
 
 reproduce: $(STAMP)
-	$(BIN)/servo run --all --force
+	$(BIN)/servo run --all --force --workers 2
 	$(BIN)/servo report
 
 sweeps: $(STAMP)

@@ -16,18 +16,21 @@ import tomllib
 from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
-import pandas as pd
 import typer
 from rich.console import Console
 from rich.markup import escape
-from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
-from rich.table import Table
 
-from servo_cli import runner
+from servo_cli.defaults import EXPERIMENTS_DIR, MAX_SAMPLES, RESULTS_DIR
 from servo_cli.errors import ServoError
-from servo_cli.spec import EXPERIMENTS_DIR, ExperimentSpec, load, spec_hash, spec_path
+
+if TYPE_CHECKING:  # the heavy libraries are imported where they are used: `servo --help` is fast
+    import pandas as pd
+    from rich.progress import Progress
+    from rich.table import Table
+
+    from servo_cli.spec import ExperimentSpec
 
 app = typer.Typer(
     help="Reproduce two papers on DC servo-motor control on a simulated rig.",
@@ -40,7 +43,6 @@ app = typer.Typer(
 console = Console(width=None if sys.stdout.isatty() else 160)
 err_console = Console(stderr=True, width=None if sys.stderr.isatty() else 160)
 
-RESULTS_DIR = EXPERIMENTS_DIR.parent / "results"
 VARIANTS_DIR = RESULTS_DIR / "variants"
 STATUS_STYLE = {
     "reproduced": "green",
@@ -68,11 +70,15 @@ def _ids(ids: list[str] | None, all_: bool) -> list[str]:
 
 
 def _load(exp_id: str, overrides: list[str] | None, seed: int | None) -> ExperimentSpec:
+    from servo_cli.spec import load, spec_path
+
     return load(spec_path(exp_id), overrides, seed)
 
 
 def _is_reference(spec: ExperimentSpec) -> bool:
     """Whether ``spec`` is the shipped spec of its id as committed (or no shipped spec has it)."""
+    from servo_cli.spec import load, spec_hash
+
     shipped = EXPERIMENTS_DIR / f"{spec.id}.toml"
     if not shipped.is_file():
         return True
@@ -82,18 +88,24 @@ def _is_reference(spec: ExperimentSpec) -> bool:
         return False
 
 
-def _folder(spec: ExperimentSpec, out: Path | None) -> Path:
+def _folder(spec: ExperimentSpec, out: Path | None, results: Path | None = None) -> Path:
     """Return the results folder of a run: ``--out``, the reference, or the variant's own.
 
     The committed ``results/EXP/`` is written only by the spec as committed; a variant (any
     ``--set`` or ``--seed`` that changes the resolved spec) goes to
     ``results/variants/EXP/HASH/``, HASH the first 12 digits of its spec hash.
     """
+    from servo_cli.spec import spec_hash
+
     if out is not None:
         return out
+    if results is not None:
+        root, variants = results, results / "variants"
+    else:
+        root, variants = RESULTS_DIR, VARIANTS_DIR
     if _is_reference(spec):
-        return RESULTS_DIR / spec.id
-    return VARIANTS_DIR / spec.id / spec_hash(spec)[:12]
+        return root / spec.id
+    return variants / spec.id / spec_hash(spec)[:12]
 
 
 def _fmt(value: float) -> str:
@@ -118,6 +130,8 @@ def _cells(row: object) -> list[str]:
 
 
 def _comparison_table(spec: ExperimentSpec, comparison: pd.DataFrame, folder: Path | None) -> Table:
+    from rich.table import Table
+
     table = Table(title=escape(f"{spec.id}: {spec.title}  (paper {spec.paper}, {spec.source})"))
     if folder is not None:
         table.caption = escape(f"full notes and reasons: {folder / 'comparison.csv'}")
@@ -139,6 +153,8 @@ def _comparison_table(spec: ExperimentSpec, comparison: pd.DataFrame, folder: Pa
 
 
 def _drift_table(moved: pd.DataFrame) -> Table:
+    from rich.table import Table
+
     table = Table(title="moved against the committed results")
     for col in moved.columns:
         table.add_column(col, no_wrap=col != "what")
@@ -172,6 +188,8 @@ def _guarded(command: Callable[..., None]) -> Callable[..., None]:
 
 
 def _progress() -> Progress:
+    from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
     return Progress(
         SpinnerColumn(), TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
         console=console, transient=True, disable=not console.is_terminal,
@@ -182,6 +200,8 @@ def _progress() -> Progress:
 @_guarded
 def list_() -> None:
     """List every experiment with its id, title and the paper section it reproduces."""
+    from rich.table import Table
+
     table = Table(title="experiments")
     for col in ("id", "paper", "source", "title"):
         table.add_column(col)
@@ -214,19 +234,39 @@ def _run_one(
     seed: int | None,
     out: Path | None,
     force: bool = True,
-    max_samples: int = runner.MAX_SAMPLES,
+    max_samples: int = MAX_SAMPLES,
+    results: Path | None = None,
 ) -> tuple[ExperimentSpec, pd.DataFrame, Path, bool]:
-    """Run one experiment unless its results are current; return spec, comparison, folder, ran."""
-    from servo_cli import report  # matplotlib is imported only by commands that draw
+    """Run one experiment unless its results are current; return spec, comparison, folder, ran.
+
+    ``results`` replaces the results root (a worker process of ``servo run --workers``).
+    """
+    from servo_cli import report, runner  # heavy: imported by the commands that need them
 
     spec = _load(exp_id, set_, seed)
-    folder = _folder(spec, out)
+    folder = _folder(spec, out, results)
     if not force and report.is_current(folder, spec):
         return spec, report.read_comparison(folder / "comparison.csv"), folder, False
     started = datetime.now(UTC)
     result = runner.run(spec, max_samples)
     report.write(result, folder, started, set_)
     return spec, result.comparison, folder, True
+
+
+def _timed_run_one(*args: object) -> tuple[ExperimentSpec, pd.DataFrame, Path, bool, float]:
+    """``_run_one`` with its wall time (the unit of work of ``servo run --workers``)."""
+    t0 = time.perf_counter()
+    return (*_run_one(*args), time.perf_counter() - t0)  # type: ignore[arg-type]
+
+
+def _last_wall_time(exp_id: str) -> float:
+    """The wall time of an experiment's committed run (0 if unknown): longest first."""
+    try:
+        return float(
+            json.loads((RESULTS_DIR / exp_id / "manifest.json").read_text())["wall_time_s"]
+        )
+    except (OSError, ValueError, KeyError, TypeError):
+        return 0.0
 
 
 @app.command()
@@ -237,9 +277,16 @@ def run(
     out: Annotated[
         Path | None, typer.Option("--out", help="Output folder (one experiment only).")
     ] = None,
+    results: Annotated[
+        Path | None,
+        typer.Option("--results", help="Root of the results folders (default: results/)."),
+    ] = None,
     set_: SetOption = None,
     seed: SeedOption = None,
-    max_samples: MaxSamplesOption = runner.MAX_SAMPLES,
+    max_samples: MaxSamplesOption = MAX_SAMPLES,
+    workers: Annotated[
+        int, typer.Option("--workers", min=1, help="Experiments run in parallel processes.")
+    ] = 1,
     force: Annotated[
         bool, typer.Option("--force", help="Run even if the results match spec and code.")
     ] = False,
@@ -249,33 +296,45 @@ def run(
     A variant (--set or --seed changing the spec) writes to results/variants/EXP/HASH/ and never
     over the committed results/EXP/. An experiment whose results folder holds a finished run of
     the same spec (hash) with the same code (hash of the package sources) is skipped unless
-    --force is given.
+    --force is given. With --workers N the experiments run in N processes (the same files
+    byte for byte: every random draw comes from the spec's seed).
     """
     from servo_cli.report import experiment_status
 
     ids = _ids(exp_ids, all_)
     if out is not None and len(ids) > 1:
         _fail(ServoError("--out takes one experiment; got " + ", ".join(ids)))
-    try:
-        with _progress() as progress:
-            task = progress.add_task("experiments", total=len(ids))
-            done = []
-            for exp_id in ids:
-                progress.update(task, description=f"running {exp_id}")
-                t0 = time.perf_counter()
-                spec, comparison, folder, ran = _run_one(
-                    exp_id, set_, seed, out, force, max_samples
-                )
-                what = f"ran in {time.perf_counter() - t0:.1f} s" if ran else "up to date (skipped)"
-                progress.console.print(
-                    f"{exp_id}: {what}; {experiment_status(comparison)}; {folder}", highlight=False
-                )
-                progress.advance(task)
-                done.append((spec, comparison, folder))
-        for spec, comparison, folder in done:
-            console.print(_comparison_table(spec, comparison, folder))
-    except ServoError as exc:
-        _fail(exc)
+    args = [(i, set_, seed, out, force, max_samples, results) for i in ids]
+    done = {}
+    with _progress() as progress:
+        task = progress.add_task("experiments", total=len(ids))
+
+        def finished(exp_id: str, outcome: tuple) -> None:
+            spec, comparison, folder, ran, seconds = outcome
+            what = f"ran in {seconds:.1f} s" if ran else "up to date (skipped)"
+            progress.console.print(
+                f"{exp_id}: {what}; {experiment_status(comparison)}; {folder}", highlight=False
+            )
+            progress.advance(task)
+            done[exp_id] = (spec, comparison, folder)
+
+        if workers == 1 or len(ids) == 1:
+            for a in args:
+                progress.update(task, description=f"running {a[0]}")
+                finished(a[0], _timed_run_one(*a))
+        else:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor, as_completed
+
+            context = multiprocessing.get_context("spawn")
+            progress.update(task, description=f"running {len(ids)} experiments on {workers}")
+            with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+                order = sorted(args, key=lambda a: -_last_wall_time(a[0]))
+                futures = {pool.submit(_timed_run_one, *a): a[0] for a in order}
+                for future in as_completed(futures):
+                    finished(futures[future], future.result())
+    for exp_id in ids:
+        console.print(_comparison_table(*done[exp_id]))
 
 
 def _lock_warnings() -> list[str]:
@@ -297,7 +356,7 @@ def check(
     ] = None,
     set_: SetOption = None,
     seed: SeedOption = None,
-    max_samples: MaxSamplesOption = runner.MAX_SAMPLES,
+    max_samples: MaxSamplesOption = MAX_SAMPLES,
 ) -> None:
     """Rerun experiments and check them against the paper and against the committed results.
 
@@ -307,7 +366,7 @@ def check(
     a shipped spec moved against the committed results/EXP/ (relative 1e-9). A variant (--set,
     --seed) is checked against the paper only.
     """
-    from servo_cli import report
+    from servo_cli import report, runner
     from servo_cli.drift import drift
 
     failed: list[str] = []
@@ -368,6 +427,7 @@ def report_(
 ) -> None:
     """Write results/REPORT.md from the results folders (and the README's experiment table)."""
     from servo_cli import report
+    from servo_cli.spec import load
 
     try:
         specs = [load(p) for p in sorted(EXPERIMENTS_DIR.glob("*.toml"))]
@@ -425,11 +485,13 @@ def sweep(
     whose options the command line can override. Finished batches are kept: a restarted sweep
     with the same arguments runs only the rest.
     """
+    from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
     from servo_cli import report
     from servo_cli import sweep as sw
     from servo_cli.metrics import METRIC_UNITS
     from servo_cli.placeholders import unknown_metrics
-    from servo_cli.spec import SWEEPS_DIR, load_sweep, read
+    from servo_cli.spec import SWEEPS_DIR, load_sweep, read, spec_path
 
     try:
         builtin = load_sweep(name) if (SWEEPS_DIR / f"{name}.toml").is_file() else None

@@ -6,15 +6,17 @@ paper; it does no I/O (``servo_cli.report`` writes the files).
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
-from scipy.optimize import brentq
 
 from servo_cli import plugins
 from servo_cli.controllers import Controller, OpenLoopBangBang, SwitchingCurveRegulator
+from servo_cli.defaults import MAX_SAMPLES
 from servo_cli.effects import Rig
 from servo_cli.errors import SolverError, SpecError
 from servo_cli.metrics import compare, run_metrics
@@ -186,14 +188,6 @@ def rel_err(
     return 100.0 * (tr.y[:, k, 0] - x1f) / x1f
 
 
-def _root(f, bracket: tuple[float, float], what: str) -> float:
-    lo, hi = bracket
-    f_lo, f_hi = f(lo), f(hi)
-    if not (math.isfinite(f_lo) and math.isfinite(f_hi)) or f_lo * f_hi > 0:
-        raise SolverError(f"{what}: no sign change on [{lo}, {hi}] (values {f_lo:.4g}, {f_hi:.4g})")
-    return brentq(f, lo, hi, xtol=1e-6)
-
-
 def analyse(spec: ExperimentSpec, result: Result) -> None:
     """Run the spec's analyses, adding their metrics and tables to ``result``."""
     runs = {r.name: r for r in spec.runs}
@@ -253,16 +247,57 @@ def calibrate(spec: ExperimentSpec, run: RunSpec, a: Calibration) -> float:
     """Return the value of rig constant ``a.param`` giving the run's error ``a.target`` [%].
 
     The root is found on the true angle (no encoder, no noise), where the error is a smooth
-    function of the constant; the encoder then reads it to within one increment.
+    function of the constant; the encoder then reads it to within one increment. Every round
+    simulates a grid of candidate values in one batch (``batched_root``).
     """
     exact = replace_encoder(spec)
-    t1 = np.array([run.controller.t1])
+    plant, rig = build_plant(exact, run)
+    c = run.controller
+    k = round(c.T / spec.ts) if a.reading == "at_T" else -1
+    x1f = spec.param("x1f")
 
-    def miss(value: float) -> float:
-        variant = with_rig(exact, **{a.param: value})
-        return float(rel_err(variant, run, t1, a.reading)[0]) - a.target
+    def miss(values: np.ndarray) -> np.ndarray:
+        rigs = dataclasses.replace(rig, **{a.param: values})
+        rngs = [np.random.default_rng(0) for _ in values]  # no noise: only the shape is used
+        tr = simulate(plant, OpenLoopBangBang(t1=c.t1, T=c.T), rigs, np.asarray(run.x0),
+                      spec.ts, run.t_final or spec.t_final, rngs, spec.substeps)  # fmt: skip
+        return 100.0 * (tr.x[:, k, 0] - x1f) / x1f - a.target
 
-    return _root(miss, a.bracket, f"calibration of rig.{a.param} on run {run.name!r}")
+    return batched_root(miss, a.bracket, f"calibration of rig.{a.param} on run {run.name!r}")
+
+
+def batched_root(
+    f: Callable[[np.ndarray], np.ndarray],
+    bracket: tuple[float, float],
+    what: str,
+    points: int = 33,
+    rounds: int = 3,
+) -> float:
+    """Return the first zero of ``f`` in ``bracket``, evaluating ``points`` values per call.
+
+    Each round narrows the bracket to the first sign change on a uniform grid (by a factor
+    ``points - 1``); the zero is then interpolated linearly in the last bracket (3 rounds of 33:
+    a bracket 3e-5 of the first, where the function is linear to far below the encoder's
+    resolution).
+
+    Raises
+    ------
+    SolverError
+        ``f`` is not finite or does not change sign on the grid.
+    """
+    lo, hi = bracket
+    for round_ in range(rounds):
+        xs = np.linspace(lo, hi, points)
+        fs = f(xs)
+        change = np.flatnonzero(np.sign(fs[:-1]) != np.sign(fs[1:]))
+        if not np.isfinite(fs).all() or change.size == 0:
+            where = f"[{bracket[0]}, {bracket[1]}]" if round_ == 0 else f"[{lo:.6g}, {hi:.6g}]"
+            raise SolverError(
+                f"{what}: no sign change on {where} (values {fs[0]:.4g} to {fs[-1]:.4g})"
+            )
+        j = int(change[0])
+        lo, hi, f_lo, f_hi = xs[j], xs[j + 1], fs[j], fs[j + 1]
+    return float(lo - f_lo * (hi - lo) / (f_hi - f_lo))
 
 
 def with_rig(spec: ExperimentSpec, **changes: float) -> ExperimentSpec:
@@ -330,11 +365,6 @@ def model_errors(result: Result, a: ModelError) -> pd.DataFrame:
             )
         )
     return pd.concat(frames, ignore_index=True)
-
-
-MAX_SAMPLES = 5_000_000
-"""Default limit of samples per trajectory (5e6: 14 h of a 0.01 s rig, about 240 MB of arrays
-and 500 MB of CSV per run); ``servo run --max-samples`` changes it."""
 
 
 def check_size(spec: ExperimentSpec, max_samples: int = MAX_SAMPLES) -> None:

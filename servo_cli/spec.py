@@ -26,12 +26,11 @@ from pydantic import (
 )
 
 from servo_cli import plugins
+from servo_cli.defaults import EXPERIMENTS_DIR, SWEEPS_DIR
 from servo_cli.errors import SpecError
 from servo_cli.paper_b.params import PAPER_B
 from servo_cli.params import PAPER_A, Param
 from servo_cli.placeholders import placeholders
-
-EXPERIMENTS_DIR = Path(__file__).resolve().parent.parent / "experiments"
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 
@@ -378,9 +377,6 @@ class ExperimentSpec(_Model):
 def parameter_table(paper: str) -> Mapping[str, Param]:
     """Return the parameter table of paper ``A`` or ``B``."""
     return PAPER_A if paper == "A" else PAPER_B
-
-
-SWEEPS_DIR = EXPERIMENTS_DIR / "sweeps"
 
 
 class SweepSpec(_Model):

@@ -41,7 +41,7 @@ def test_exp3_calibration_reproduces_the_spec_value_and_the_paper():
     result = experiment("exp3")
     spec_value = result.spec.rig.dead_zone
     # the dead zone in the spec is the calibration's result rounded to 3 significant digits
-    assert result.metrics["calibration.dead_zone"] == pytest.approx(spec_value, abs=5e-5)
+    assert result.metrics["readings.at_T.dead_zone"] == pytest.approx(spec_value, abs=5e-5)
     assert "dead_zone" in result.spec.rig.calibrated
     # the encoder reads the calibrated -1.31 % to within one increment (0.09 % of x1f)
     assert result.metrics["nl_t162.rel_err_T"] == pytest.approx(-1.31, abs=0.09)
