@@ -44,7 +44,7 @@ def test_misspelled_key_names_file_and_key(tmp_path):
         ("t1 = 1.62, T = 2.27", "t1 = 2.5, T = 2.27", r"T must exceed t1"),
         ('kind = "bang_bang", t1 = 1.60, T = 2.34', 'kind = "bang", t1 = 1.6, T = 2.34',
          r"runs\.0\.controller: Input tag 'bang' found using 'kind' does not match"),
-        ('run = "nl_t162"\ntarget', 'run = "nosuch"\ntarget', r"unknown run 'nosuch'"),
+        ('calibrate = "nl_t162"\ntarget', 'calibrate = "nosuch"\ntarget', r"unknown run 'nosuch'"),
     ],
 )  # fmt: skip
 def test_impossible_values_are_rejected(tmp_path, old, new, match):
