@@ -6,6 +6,7 @@ finds a reported number outside its tolerance without a documented reason exits 
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import math
@@ -489,10 +490,12 @@ def sweep(
 
     from servo_cli import report
     from servo_cli import sweep as sw
+    from servo_cli.files import folder_lock
     from servo_cli.metrics import METRIC_UNITS
     from servo_cli.placeholders import unknown_metrics
     from servo_cli.spec import SWEEPS_DIR, load_sweep, read, spec_path
 
+    lock = contextlib.ExitStack()
     try:
         builtin = load_sweep(name) if (SWEEPS_DIR / f"{name}.toml").is_file() else None
         exp_id = builtin.experiment if builtin else name
@@ -507,6 +510,7 @@ def sweep(
         # each sweep its own folder: a built-in one by name, an ad-hoc one by its arguments
         adhoc = f"{spec.id}-{plan.key()[:12]}"
         folder = out or RESULTS_DIR / "sweeps" / (name if builtin else adhoc)
+        lock.enter_context(folder_lock(folder))  # one process writes a sweep's folder
         todo = report.pending_batches(folder, plan.key(), plan.n_batches)
         simulated = set(plan.runs) or {r.name for r in spec.runs}
         reported = [r.metric for r in spec.reported.values()]
@@ -551,6 +555,8 @@ def sweep(
                                    sorted(set(wanted)), f"{name} sweep")  # fmt: skip
     except ServoError as exc:
         _fail(exc)
+    finally:
+        lock.close()
     console.print(f"{len(plan.points)} points x {len(simulated)} runs "
                   f"({plan.n_batches - len(todo)} batches reused); wrote {folder}:")  # fmt: skip
     for p in paths:

@@ -160,3 +160,11 @@ def test_a_worker_killed_mid_sweep_loses_nothing():
     assert killed and sorted(got) == sorted(alone)
     for b in alone:
         pd.testing.assert_frame_equal(got[b], alone[b], rtol=0, atol=0)
+
+
+def test_a_second_sweep_into_the_same_folder_is_refused(tmp_path):
+    args = ["sweep", "exp3", "--vary", "params.c=2.9:3.1:2", "--out", str(tmp_path / "s")]
+    with folder_lock(tmp_path / "s"):
+        result = CliRunner().invoke(app, args)
+    assert result.exit_code == 2
+    assert "another servo process is writing this folder" in result.output.splitlines()[-1]
