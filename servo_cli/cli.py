@@ -197,6 +197,24 @@ def _progress() -> Progress:
     )  # fmt: skip
 
 
+def _version(value: bool) -> None:
+    if value:
+        from servo_cli import __version__
+
+        console.print(f"servo {__version__}", highlight=False)
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_version, is_eager=True, help="Print the version."),
+    ] = False,
+) -> None:
+    """Reproduce two papers on DC servo-motor control on a simulated rig."""
+
+
 @app.command("list")
 @_guarded
 def list_() -> None:

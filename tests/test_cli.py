@@ -272,3 +272,10 @@ def test_an_unreachable_scheduler_is_one_line_within_the_connect_timeout(tmp_pat
     assert result.exit_code == 2
     lines = result.output.strip().splitlines()
     assert "cannot reach the Dask scheduler 'tcp://127.0.0.1:1'" in lines[-1]
+
+
+def test_version():
+    from servo_cli import __version__
+
+    result = runner.invoke(app, ["--version"])
+    assert result.exit_code == 0 and result.output.strip() == f"servo {__version__}"
