@@ -235,16 +235,22 @@ def list_() -> None:
 @app.command()
 @_guarded
 def show(
-    exp_id: Annotated[str, typer.Argument(metavar="EXP")],
+    exp_id: Annotated[str, typer.Argument(metavar="EXP", help="Experiment id or spec file.")],
     set_: SetOption = None,
     seed: SeedOption = None,
+    as_json: Annotated[bool, typer.Option("--json", help="JSON instead of TOML.")] = False,
 ) -> None:
-    """Print the fully resolved spec of an experiment (defaults filled in) as JSON."""
-    try:
-        spec = _load(exp_id, set_, seed)
-    except ServoError as exc:
-        _fail(exc)
-    console.print_json(json.dumps(spec.model_dump(mode="json")))
+    """Print the fully resolved spec: every default and every parameter used, as TOML.
+
+    The output is a spec file that servo run accepts back: servo show exp3 > x.toml.
+    """
+    from servo_cli.spec import resolved, to_toml
+
+    spec = _load(exp_id, set_, seed)
+    if as_json:
+        sys.stdout.write(json.dumps(resolved(spec), indent=2, default=list) + "\n")
+    else:
+        sys.stdout.write(to_toml(spec))
 
 
 def _run_one(

@@ -539,6 +539,22 @@ def load(path: Path, overrides: list[str] | None = None, seed: int | None = None
     return validate(read(path), str(path), overrides, seed)
 
 
+def resolved(spec: ExperimentSpec) -> dict[str, Any]:
+    """Return the spec as data with every default filled in and the whole parameter table.
+
+    Written as TOML (``to_toml``) it is a spec file that ``servo run`` accepts back and that
+    resolves to the same spec (``spec_hash``).
+    """
+    return spec.model_dump(mode="python", exclude_none=True) | {"params": spec.param_values()}
+
+
+def to_toml(spec: ExperimentSpec) -> str:
+    """Return the resolved spec (``resolved``) as a TOML document."""
+    import tomli_w
+
+    return tomli_w.dumps(resolved(spec), multiline_strings=True)
+
+
 def spec_hash(spec: ExperimentSpec) -> str:
     """Return the SHA-256 of the resolved spec's canonical JSON.
 

@@ -22,11 +22,23 @@ def test_list_shows_every_experiment():
 
 
 def test_show_prints_the_resolved_spec_with_overrides():
-    result = runner.invoke(app, ["show", "exp3", "--set", "params.c=3.05", "--seed", "9"])
+    result = runner.invoke(app, ["show", "exp3", "--set", "params.c=3.05", "--seed", "9", "--json"])
     assert result.exit_code == 0
     spec = json.loads(result.output)
     assert spec["params"]["c"] == 3.05 and spec["seed"] == 9
     assert spec["metrics"]["u_off"] == 0.01  # defaults are filled in
+    assert spec["params"]["alpha"] == 1000.0  # and every parameter of the table
+
+
+@pytest.mark.parametrize("exp_id", sorted(p.stem for p in EXPERIMENTS_DIR.glob("*.toml")))
+def test_show_writes_a_spec_that_loads_back_to_the_same_spec(tmp_path, exp_id):
+    from servo_cli.spec import load, spec_hash
+
+    result = runner.invoke(app, ["show", exp_id])
+    assert result.exit_code == 0
+    path = tmp_path / "shown.toml"
+    path.write_text(result.output)
+    assert spec_hash(load(path)) == spec_hash(load(EXPERIMENTS_DIR / f"{exp_id}.toml"))
 
 
 def test_unknown_experiment_is_one_line_and_exit_2():
