@@ -128,39 +128,87 @@ def _labels(result: Result) -> dict[str, str]:
     return {r.name: r.label for r in result.spec.runs}
 
 
-def state_axes(title: str) -> tuple[plt.Figure, np.ndarray]:
-    """Return the papers' trajectory figure: x1, x2 and the applied u stacked against t."""
+def state_axes(title: str, measured: bool = False) -> tuple[plt.Figure, np.ndarray]:
+    """Return the papers' trajectory figure: angle, velocity and the applied u against t.
+
+    ``measured`` labels the rows as the rig's readings y1 (encoder), y2 (tachogenerator)
+    rather than the states x1, x2.
+    """
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7.0, 6.5))
-    for ax, label in zip(axes, ("x1 [rad]", "x2 [rad/s]", "u [-] (applied)"), strict=True):
+    labels = (
+        ("y1 [rad] (encoder)", "y2 [rad/s] (tachogenerator)", "u [-] (applied)")
+        if measured
+        else ("x1 [rad]", "x2 [rad/s]", "u [-] (applied)")
+    )
+    for ax, label in zip(axes, labels, strict=True):
         ax.set_ylabel(label)
     axes[2].set_xlabel("t [s]")
     axes[0].set_title(title)
     return fig, axes
 
 
+MARK_STYLES = (("k", "X"), ("C3", "P"), ("C2", "D"), ("C4", "s"))
+"""Colour and marker of the paper's values on a figure, one per mark (distinct, in the legend)."""
+
+
 def plot_states(result: Result, plot: PlotSpec) -> plt.Figure:
-    """Angle, velocity and control of the chosen runs against time (Figs. 4, 6, 7 of paper A)."""
-    fig, axes = state_axes(plot.title)
+    """Measured angle, velocity and applied control of the chosen runs (Figs. 4, 6 of paper A).
+
+    The paper's values are drawn distinctly and named in the legend: a reported time as a
+    vertical line through all three rows, an angle error as a point at (t, x1f (1 + e / 100)),
+    a steady-state error as a level x1f (1 - e / 100) at the end. Where the figure marks angles,
+    an inset zooms on the final approach, where their difference is visible.
+    """
+    fig, axes = state_axes(plot.title, measured=True)
     labels = _labels(result)
     x1f = result.spec.param("x1f")
+    ends = []
     for name in plot.runs:
         tr = result.trajectories[name]
         keep = tr.t >= plot.t_from
         axes[0].plot(tr.t[keep], tr.y[0, keep, 0], label=labels[name])
         axes[1].plot(tr.t[keep], tr.y[0, keep, 1], label=labels[name])
         axes[2].step(tr.t[keep], tr.u[0, keep], where="post", label=labels[name])
+        ends.append(tr.t[-1])
     axes[0].axhline(x1f, color="k", lw=0.8, ls=":", label="target x1f = 10π/9 rad")
-    for mark in plot.marks:
+    points = []  # (t, angle, colour, marker, label) of the marks on the angle
+    for (colour, marker), mark in zip(MARK_STYLES, plot.marks, strict=False):
         rep = result.spec.reported[mark.quantity]
         if mark.kind == "time":
-            for ax in axes:
-                ax.axvline(rep.paper, color="0.4", lw=0.9, ls="--")
-            axes[2].annotate(f"paper: {mark.quantity} = {rep.paper:g} s", (rep.paper, 0.0),
-                             rotation=90, fontsize=7, va="center", ha="right")  # fmt: skip
-        else:
-            label = f"paper: {mark.quantity} = {rep.paper:g} % at {mark.t:g} s"
-            axes[0].plot([mark.t], [x1f * (1 + rep.paper / 100)], "kx", ms=8, mew=1.5, label=label)
-    axes[0].legend(loc="best")
+            for i, ax in enumerate(axes):
+                ax.axvline(
+                    rep.paper,
+                    color=colour,
+                    lw=1.0,
+                    ls="--",
+                    label=f"paper: {mark.quantity} = {rep.paper:g} s" if i == 0 else None,
+                )
+        elif mark.kind == "angle_error":
+            label = f"paper: {mark.quantity} = {rep.paper:g} % at t = {mark.t:g} s"
+            points.append((mark.t, x1f * (1 + rep.paper / 100), colour, marker, label))
+        else:  # steady_error: a magnitude, drawn short of the target
+            t_end = mark.t if mark.t is not None else max(ends)
+            label = f"paper: {mark.quantity} = {rep.paper:g} % (drawn short of x1f)"
+            points.append((t_end, x1f * (1 - rep.paper / 100), colour, marker, label))
+    for t, angle, colour, marker, label in points:
+        axes[0].plot([t], [angle], marker=marker, color=colour, ls="none", ms=8, label=label)
+    if points:
+        ts = [p[0] for p in points]
+        angles = [p[1] for p in points]
+        inset = axes[0].inset_axes([0.56, 0.08, 0.42, 0.55])
+        for line in axes[0].get_lines():
+            inset.plot(*line.get_data(), color=line.get_color(), ls=line.get_linestyle(),
+                       marker=line.get_marker(), ms=6, lw=line.get_linewidth())  # fmt: skip
+        span = max(abs(x1f - a) for a in angles) + 0.01 * x1f
+        steady = any(m.kind == "steady_error" for m in plot.marks)
+        inset.set_xlim(min(ts) - (1.5 if steady else 0.3), max(ts) + (0.1 if steady else 0.3))
+        inset.set_ylim(x1f - 1.3 * span, x1f + 0.6 * span)
+        inset.tick_params(labelsize=7)
+        inset.set_title("final approach", fontsize=7)
+        axes[0].indicate_inset_zoom(inset, edgecolor="0.5")
+    # the velocity row is empty at the top right once the motor slows down: the legend goes there
+    handles, names = axes[0].get_legend_handles_labels()
+    axes[1].legend(handles, names, loc="upper right", fontsize=7)
     return fig
 
 
@@ -188,14 +236,19 @@ def plot_errors(result: Result, plot: PlotSpec) -> plt.Figure:
     """eps1 and eps2, nominal simulation minus rig, for t >= t_from (Fig. 5 of paper A)."""
     fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7.0, 5.0))
     errors = result.tables["errors"]
+    labels = _labels(result)
     for pair, grp in errors.groupby("pair", sort=False):
         keep = grp["t [s]"] >= plot.t_from
-        axes[0].plot(grp["t [s]"][keep], grp["eps1 [rad]"][keep], label=pair)
-        axes[1].plot(grp["t [s]"][keep], grp["eps2 [rad/s]"][keep], label=pair)
-    axes[0].set_ylabel("ε1 [rad]")
-    axes[1].set_ylabel("ε2 [rad/s]")
+        rig = pair.split(" - ")[1]
+        label = f"model minus {labels.get(rig, rig)}"
+        axes[0].plot(grp["t [s]"][keep], grp["eps1 [rad]"][keep], label=label)
+        axes[1].plot(grp["t [s]"][keep], grp["eps2 [rad/s]"][keep], label=label)
+    for ax in axes:
+        ax.axhline(0.0, color="k", lw=0.8)
+    axes[0].set_ylabel("ε1 = x1 (model) - y1 (rig) [rad]")
+    axes[1].set_ylabel("ε2 = x2 (model) - y2 (rig) [rad/s]")
     axes[1].set_xlabel("t [s]")
-    axes[0].legend(loc="best")
+    axes[0].legend(loc="upper left", fontsize=7)
     axes[0].set_title(plot.title)
     return fig
 

@@ -215,10 +215,11 @@ AnalysisSpec = Annotated[
 
 class MarkSpec(_Model):
     """A paper value drawn on a figure: ``time`` as a vertical line at the reported time,
-    ``angle_error`` as a point at (t, x1f (1 + value / 100)) for a reported error in %."""
+    ``angle_error`` as a point at (t, x1f (1 + value / 100)) for a reported error in %,
+    ``steady_error`` as a point at x1f (1 - value / 100) at the end of the run (or at ``t``)."""
 
     quantity: str
-    kind: Literal["time", "angle_error"]
+    kind: Literal["time", "angle_error", "steady_error"]
     t: float | None = None
 
 
