@@ -514,8 +514,8 @@ def sweep(
 
     from servo_cli import report
     from servo_cli import sweep as sw
+    from servo_cli.defaults import METRIC_UNITS
     from servo_cli.files import folder_lock
-    from servo_cli.metrics import METRIC_UNITS
     from servo_cli.placeholders import unknown_metrics
     from servo_cli.spec import SWEEPS_DIR, load_sweep, read, spec_path
 

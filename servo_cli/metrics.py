@@ -31,18 +31,6 @@ from servo_cli.placeholders import fill, placeholders, unknown_metrics
 
 Array = NDArray[np.float64]
 
-METRIC_UNITS = {
-    "x1_final": "rad",
-    "steady_err": "%",
-    "control_time": "s",
-    "arrival_time": "s",
-    "settled": "-",
-    "x1_T": "rad",
-    "x2_T": "rad/s",
-    "rel_err_T": "%",
-    "rel_err_rest": "%",
-}
-"""Units of the per-run metrics (for axis labels and tables)."""
 
 COMPARISON_COLUMNS = [
     "quantity",

@@ -25,8 +25,9 @@ import numpy as np
 import pandas as pd
 
 from servo_cli import __version__, plugins
+from servo_cli.defaults import METRIC_UNITS
 from servo_cli.files import atomic_write, is_complete, publish, sha256
-from servo_cli.metrics import METRIC_UNITS, STATUSES
+from servo_cli.metrics import STATUSES
 from servo_cli.params import A_MINUS, A_PLUS, A_PLUS_PRINTED
 from servo_cli.plants import g_static
 from servo_cli.runner import Result, linear_model
@@ -484,6 +485,10 @@ def collect_batches(out: Path, n_batches: int) -> pd.DataFrame:
     return pd.concat([pd.read_csv(batch_path(out, b)) for b in range(n_batches)], ignore_index=True)
 
 
+def _short(value: object) -> str:
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
 def plot_sweep(summary: pd.DataFrame, x: str, metric: str, title: str) -> plt.Figure:
     """Metric against the first swept field, mean with a 5-95 % band over seeds, per run."""
     fig, ax = plt.subplots()
@@ -491,7 +496,7 @@ def plot_sweep(summary: pd.DataFrame, x: str, metric: str, title: str) -> plt.Fi
     for key, grp in summary.groupby(["run", *others], sort=False):
         key = key if isinstance(key, tuple) else (key,)
         pairs = zip(others, key[1:], strict=True)
-        label = ", ".join([str(key[0]), *(f"{o} = {v:.4g}" for o, v in pairs)])
+        label = ", ".join([str(key[0]), *(f"{o} = {_short(v)}" for o, v in pairs)])
         grp = grp.sort_values(x)
         line = ax.plot(grp[x], grp[f"{metric}.mean"], marker="o", ms=3, label=label)[0]
         if grp["n"].max() > 1:

@@ -8,6 +8,7 @@ same validation. The resolved spec is frozen; ``spec_hash`` identifies it.
 from __future__ import annotations
 
 import copy
+import difflib
 import hashlib
 import json
 import tomllib
@@ -26,7 +27,7 @@ from pydantic import (
 )
 
 from servo_cli import plugins
-from servo_cli.defaults import EXPERIMENTS_DIR, SWEEPS_DIR
+from servo_cli.defaults import BANG_BANG_METRICS, EXPERIMENTS_DIR, METRIC_UNITS, SWEEPS_DIR
 from servo_cli.errors import SpecError
 from servo_cli.paper_b.params import PAPER_B
 from servo_cli.params import PAPER_A, Param
@@ -355,6 +356,10 @@ class ExperimentSpec(_Model):
             for ref in refs:
                 if ref not in names:
                     raise ValueError(f"analysis {a.kind!r} names unknown run {ref!r}")
+        for name, rep in self.reported.items():
+            texts = f"{rep.reason or ''} {rep.note or ''}"
+            for metric in [rep.metric, *rep.evidence, *(m for m, _ in placeholders(texts))]:
+                self._check_run_metric(f"reported.{name}", metric)
         for p in self.plots:
             for ref in p.runs:
                 if ref not in names:
@@ -365,6 +370,22 @@ class ExperimentSpec(_Model):
                 if mark.kind == "angle_error" and mark.t is None:
                     raise ValueError(f"plot {p.name!r}: an angle_error mark needs t")
         return self
+
+    def _check_run_metric(self, where: str, metric: str) -> None:
+        """Refuse ``RUN.NAME`` where RUN is a run of this spec and NAME no per-run metric of it.
+
+        Metrics of analyses are known only once they have run (``metrics.compare`` checks them).
+        """
+        run_name, _, name = metric.partition(".")
+        runs = {r.name: r for r in self.runs}
+        if run_name not in runs:
+            return
+        bang_bang = isinstance(runs[run_name].controller, BangBangSpec)
+        known = [m for m in METRIC_UNITS if bang_bang or m not in BANG_BANG_METRICS]
+        if name not in known:
+            near = difflib.get_close_matches(name, known, n=2, cutoff=0.5)
+            hint = f" (nearest: {', '.join(f'{run_name}.{n}' for n in near)})" if near else ""
+            raise ValueError(f"{where}: run {run_name!r} has no metric {name!r}{hint}")
 
     def param(self, name: str) -> float:
         """Return parameter ``name`` of the paper's table, with this spec's override if any."""

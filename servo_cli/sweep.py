@@ -43,24 +43,53 @@ sweep starts."""
 
 @dataclass(frozen=True)
 class Vary:
-    """One swept spec field: ``path`` takes ``count`` values from ``start`` to ``stop``."""
+    """One swept spec field: ``path`` takes each of ``values`` in turn."""
 
     path: str
-    values: tuple[float, ...]
+    values: tuple[Any, ...]
 
     @classmethod
     def parse(cls, item: str) -> Vary:
-        """Parse ``key.path=start:stop:count`` (count >= 1; linearly spaced, ends included)."""
-        key, _, rng = item.partition("=")
+        """Parse ``key.path=RANGE``.
+
+        RANGE is ``start:stop:count`` (linearly spaced, ends included; integers stay integers
+        when every value is whole), ``start:stop:count:log`` (geometrically spaced, start and
+        stop > 0), or a list ``v1,v2,...`` of TOML values (numbers, ``true``, strings bare or
+        quoted: ``plant=rig,nonlinear``).
+        """
+        key, eq, rng = item.partition("=")
+        expected = "expected key.path=start:stop:count[:log] or key.path=v1,v2,..."
+        if not eq or not key.strip() or not rng:
+            raise SpecError(f"--vary {item!r}: {expected}")
+        parse_override(f"{key}=0")
+        if ":" not in rng:
+            values = tuple(_value(v) for v in rng.split(","))
+            return cls(path=key.strip(), values=values)
         parts = rng.split(":")
         try:
-            start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
-            if len(parts) != 3 or count < 1:
+            if len(parts) not in (3, 4) or (len(parts) == 4 and parts[3] != "log"):
                 raise ValueError
-        except (ValueError, IndexError):
-            raise SpecError(f"--vary {item!r}: expected key.path=start:stop:count") from None
-        parse_override(f"{key}=0")
-        return cls(path=key.strip(), values=tuple(np.linspace(start, stop, count).tolist()))
+            start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
+            if count < 1 or not (np.isfinite(start) and np.isfinite(stop)):
+                raise ValueError
+        except ValueError:
+            raise SpecError(f"--vary {item!r}: {expected}") from None
+        if len(parts) == 4:
+            if start <= 0 or stop <= 0:
+                raise SpecError(f"--vary {item!r}: a log range needs start and stop > 0")
+            grid = np.geomspace(start, stop, count)
+        else:
+            grid = np.linspace(start, stop, count)
+        values = tuple(grid.tolist())
+        if all(float(v).is_integer() for v in values) and not any("." in p for p in parts[:2]):
+            values = tuple(int(v) for v in values)
+        return cls(path=key.strip(), values=values)
+
+
+def _value(text: str) -> Any:
+    """One list item of ``--vary``: a TOML value, else the bare text as a string."""
+    _, value = parse_override(f"v={text.strip()}")
+    return value
 
 
 @dataclass(frozen=True)

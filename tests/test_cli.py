@@ -291,3 +291,12 @@ def test_version():
 
     result = runner.invoke(app, ["--version"])
     assert result.exit_code == 0 and result.output.strip() == f"servo {__version__}"
+
+
+def test_a_misspelled_run_metric_is_refused_at_load(tmp_path):
+    text = (EXPERIMENTS_DIR / "exp3.toml").read_text()
+    bad = tmp_path / "typo.toml"
+    bad.write_text(text.replace('metric = "nl_t162.rel_err_T"', 'metric = "nl_t162.rel_error_T"'))
+    result = runner.invoke(app, ["show", str(bad)])  # show loads, runs nothing
+    assert result.exit_code == 2
+    assert "run 'nl_t162' has no metric 'rel_error_T' (nearest: nl_t162.rel_err_T" in result.output

@@ -26,6 +26,16 @@ def _all(plan, **kw):
 
 def test_vary_parses_a_linear_range_and_rejects_nonsense():
     assert Vary.parse("rig.dead_zone=0:0.04:3").values == (0.0, 0.02, 0.04)
+    assert Vary.parse("rig.encoder_counts=0:2000:5").values == (0, 500, 1000, 1500, 2000)
+    assert Vary.parse("rig.tach_noise=0.0001:0.01:3:log").values == pytest.approx(
+        (1e-4, 1e-3, 1e-2)
+    )
+    assert Vary.parse("runs.optimal.plant=rig,nonlinear").values == ("rig", "nonlinear")
+    assert Vary.parse("rig.encoder_counts=500,1000").values == (500, 1000)
+    with pytest.raises(SpecError, match="a log range needs start and stop > 0"):
+        Vary.parse("rig.tach_noise=0:0.01:3:log")
+    with pytest.raises(SpecError, match=r"expected key\.path=start:stop:count"):
+        Vary.parse("rig.dead_zone=0:0.04:3:lin")
     with pytest.raises(SpecError, match=r"expected key\.path=start:stop:count"):
         Vary.parse("rig.dead_zone=0:0.04")
     with pytest.raises(SpecError, match=r"rig\.dead_zome: unknown key"):
@@ -88,6 +98,22 @@ def test_every_sweepable_field_gives_each_point_its_single_run(vary):
             for name, value in expected.items():
                 np.testing.assert_allclose(got.iloc[0][name], value, rtol=1e-12, atol=1e-12,
                                            err_msg=f"{vary}: {run.name}.{name}")  # fmt: skip
+
+
+def test_a_list_of_plants_sweeps_each_as_its_single_run():
+    # a categorical field: the rig and the nominal model in one sweep, each equal to its run
+    plan = make_plan(read(EXP4), str(EXP4), ["t_final=2.5"], ["runs.optimal.plant=rig,nonlinear"],
+                     1, 2, ["optimal"])  # fmt: skip
+    rows = run_batch(plan, 0)
+    for plant in ("rig", "nonlinear"):
+        spec = plan.spec_of((plant,))
+        run = spec.runs[0]
+        expected = runner.metrics_of(
+            spec, run, runner.simulate_run(spec, run, point_rng(spec.seed, 0, 0))
+        )
+        got = rows[rows["runs.optimal.plant"] == plant].iloc[0]
+        assert got["x1_final"] == pytest.approx(expected["x1_final"], rel=1e-12)
+    assert rows["x1_final"].nunique() == 2
 
 
 def test_batch_size_does_not_change_the_results():
