@@ -1,8 +1,12 @@
-"""Benchmark: batched rig simulation against a per-run solve_ivp loop (same run, same machine).
+"""Benchmark: batched rig simulation against the tools a user would pick, same runs, one process.
 
-The baseline integrates each run sample by sample with scipy's solve_ivp, the way
-python-control's input_output_response does; the batch advances all runs together with RK4.
-Prints plant-samples per second for both and their ratio, and the largest state difference.
+* the batch: all runs advance together with RK4, 10 steps per 0.01 s sample (servo_cli.simulate);
+* the peer: python-control's ``input_output_response`` on the same nonlinear plant, called once
+  per sample with the control held (a sampled loop written the way its documentation suggests),
+  skipped with a message when python-control is absent (``pip install -e '.[bench]'``);
+* the reference: scipy's LSODA at rtol 1e-11 per sample, for the accuracy of both.
+
+Prints plant-samples per second of each, the ratios, and the largest final-state differences.
 """
 
 from __future__ import annotations
@@ -29,17 +33,42 @@ def batch(model: NonlinearServo, t1s: np.ndarray) -> tuple[float, np.ndarray]:
     return time.perf_counter() - start, tr.x[:, -1]
 
 
+def _u(t: float, t1: float) -> float:
+    return 1.0 if t < t1 else (-1.0 if t < 2.27 else 0.0)
+
+
 def loop(model: NonlinearServo, t1s: np.ndarray) -> tuple[float, np.ndarray]:
+    """The reference: LSODA per sample at rtol 1e-11, the control held over the sample."""
     start = time.perf_counter()
     finals = []
     for t1 in t1s:
         x = np.zeros(2)
         for k in range(round(T_FINAL / TS)):
-            t = k * TS + 1e-9
-            u = np.array([1.0 if t < t1 else (-1.0 if t < 2.27 else 0.0)])
+            u = np.array([_u(k * TS + 1e-9, t1)])
             sol = solve_ivp(lambda _, z, u=u: model.rhs(z[None, :], u)[0], (0, TS), x,
-                            rtol=1e-8, atol=1e-10)  # fmt: skip
+                            method="LSODA", rtol=1e-11, atol=1e-13)  # fmt: skip
             x = sol.y[:, -1]
+        finals.append(x)
+    return time.perf_counter() - start, np.array(finals)
+
+
+def python_control(model: NonlinearServo, t1s: np.ndarray) -> tuple[float, np.ndarray] | None:
+    """The peer: python-control's input_output_response, one call per sample (ZOH)."""
+    try:
+        import control as ct
+    except ImportError:
+        return None
+    plant = ct.nlsys(lambda t, x, u, params: model.rhs(x[None, :], np.atleast_1d(u))[0],
+                     None, inputs=1, states=2, name="servo")  # fmt: skip
+    start = time.perf_counter()
+    finals = []
+    for t1 in t1s:
+        x = np.zeros(2)
+        for k in range(round(T_FINAL / TS)):
+            u = _u(k * TS + 1e-9, t1)
+            tol = {"rtol": 1e-8, "atol": 1e-10}
+            resp = ct.input_output_response(plant, [0.0, TS], [u, u], X0=x, solve_ivp_kwargs=tol)
+            x = resp.states[:, -1]
         finals.append(x)
     return time.perf_counter() - start, np.array(finals)
 
@@ -54,10 +83,23 @@ def main() -> None:
     t_loop, x_loop = loop(model, t1s[pick])
     rate_batch = N_BATCH * samples / t_batch
     rate_loop = N_LOOP * samples / t_loop
-    print(f"batched RK4 ({N_BATCH} runs x {samples} samples): {rate_batch:,.0f} plant-samples/s")
-    print(f"per-run solve_ivp loop ({N_LOOP} runs): {rate_loop:,.0f} plant-samples/s")
-    print(f"ratio batched / loop: {rate_batch / rate_loop:.1f}x  (target: >= 50x, >= 1e6/s)")
-    print(f"largest final-state difference: {np.abs(x_batch[pick] - x_loop).max():.2e}")
+    print(f"batched RK4 ({N_BATCH} runs x {samples} samples): {rate_batch:,.0f} plant-samples/s"
+          f"  (target >= 1,000,000)")  # fmt: skip
+    print(f"LSODA reference per run ({N_LOOP} runs): {rate_loop:,.0f} plant-samples/s")
+    print(f"ratio batched / LSODA loop: {rate_batch / rate_loop:.1f}x")
+    print(f"batched RK4 against LSODA, largest final-state difference: "
+          f"{np.abs(x_batch[pick] - x_loop).max():.2e}  (target <= 4e-7)")  # fmt: skip
+    peer = python_control(model, t1s[pick])
+    if peer is None:
+        print("python-control: not installed (pip install -e '.[bench]'): peer skipped")
+        return
+    t_peer, x_peer = peer
+    rate_peer = N_LOOP * samples / t_peer
+    print(f"python-control input_output_response per run ({N_LOOP} runs): "
+          f"{rate_peer:,.0f} plant-samples/s")  # fmt: skip
+    print(f"ratio batched / python-control: {rate_batch / rate_peer:.1f}x")
+    print(f"python-control against LSODA, largest final-state difference: "
+          f"{np.abs(x_peer - x_loop).max():.2e}")  # fmt: skip
 
 
 if __name__ == "__main__":
