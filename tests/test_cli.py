@@ -300,3 +300,17 @@ def test_a_misspelled_run_metric_is_refused_at_load(tmp_path):
     result = runner.invoke(app, ["show", str(bad)])  # show loads, runs nothing
     assert result.exit_code == 2
     assert "run 'nl_t162' has no metric 'rel_error_T' (nearest: nl_t162.rel_err_T" in result.output
+
+
+@pytest.mark.reproduction
+def test_workers_give_the_files_of_one_process_byte_for_byte(tmp_path, written):
+    # exp1 and exp6 in two spawned processes against the session's in-process runs
+    args = ["run", "exp1", "exp6", "--workers", "2", "--results", str(tmp_path)]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    for exp_id in ("exp1", "exp6"):
+        names = sorted(p.name for p in written(exp_id).glob("*.csv"))
+        assert names and names == sorted(p.name for p in (tmp_path / exp_id).glob("*.csv"))
+        for name in names:
+            a, b = (written(exp_id) / name).read_bytes(), (tmp_path / exp_id / name).read_bytes()
+            assert a == b, f"{exp_id}/{name}"
