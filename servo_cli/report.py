@@ -26,6 +26,7 @@ import pandas as pd
 
 from servo_cli import __version__, plugins
 from servo_cli.defaults import METRIC_UNITS
+from servo_cli.errors import ServoError
 from servo_cli.files import atomic_write, is_complete, publish, sha256
 from servo_cli.metrics import STATUSES
 from servo_cli.params import A_MINUS, A_PLUS, A_PLUS_PRINTED
@@ -283,9 +284,30 @@ PLOTTERS: dict[str, Callable[[Result, PlotSpec], plt.Figure]] = {
 }
 
 
-def metrics_frame(metrics: dict[str, float]) -> pd.DataFrame:
-    """Return the metrics as a two-column table, sorted by name."""
-    return pd.DataFrame(sorted(metrics.items()), columns=["metric", "value"])
+def metrics_frame(metrics: dict[str, float], with_units: bool = False) -> pd.DataFrame:
+    """Return the metrics as a table sorted by name; ``with_units`` adds the unit where known.
+
+    The unit of a per-run metric ``RUN.NAME`` is that of ``NAME`` (``METRIC_UNITS``); analyses'
+    metrics have none recorded (empty).
+    """
+    frame = pd.DataFrame(sorted(metrics.items()), columns=["metric", "value"])
+    if with_units:
+        frame["unit"] = [METRIC_UNITS.get(m.rpartition(".")[2], "") for m in frame["metric"]]
+    return frame
+
+
+def draw_figures(result: Result, name: str | None = None) -> dict[str, plt.Figure]:
+    """Return the spec's figures by name (``[[plots]]``), or only the one called ``name``."""
+    chosen = [p for p in result.spec.plots if name is None or p.name == name]
+    if name is not None and not chosen:
+        known = ", ".join(p.name for p in result.spec.plots)
+        raise ServoError(f"{result.spec.id}: no figure {name!r} (figures: {known})")
+    with plt.rc_context(STYLE):
+        out = {}
+        for plot in chosen:
+            plotter = PLOTTERS.get(plot.kind) or plugins.plot_function(plot.kind)
+            out[plot.name] = plotter(result, plot)
+    return out
 
 
 def write(
@@ -316,11 +338,10 @@ def write(
             path = folder / f"{name}.csv"
             write_csv(frame, path)
             written.append(path)
-        with plt.rc_context(STYLE):
-            for plot in result.spec.plots if figures else []:
-                path = folder / f"{plot.name}.png"
-                plotter = PLOTTERS.get(plot.kind) or plugins.plot_function(plot.kind)
-                _save(plotter(result, plot), path)
+        with plt.rc_context(STYLE):  # the style holds for the layout and the saving too
+            for name, fig in (draw_figures(result) if figures else {}).items():
+                path = folder / f"{name}.png"
+                _save(fig, path)
                 written.append(path)
         path = folder / "manifest.json"
         record = manifest(result, started, datetime.now(UTC)) | {

@@ -1,0 +1,167 @@
+"""The Python API: the same experiments as the ``servo`` command, for notebooks and scripts.
+
+>>> import servo_cli
+>>> spec = servo_cli.load("exp4", overrides=["rig.dead_zone=0"])
+>>> result = servo_cli.run("exp4", overrides=["rig.dead_zone=0"], seed=7)
+>>> result.comparison            # paper against reproduced, with statuses
+>>> result.metrics               # metric, value, unit
+>>> result.trajectories.to_pandas()          # every run, long format
+>>> result.trajectories["optimal"].to_pandas()  # one run
+>>> figures = result.plot()      # the spec's figures, name -> matplotlib Figure
+>>> result.write("out/exp4")     # the files ``servo run --out out/exp4`` writes
+
+The command line is a thin layer over the same functions (``servo_cli.spec``,
+``servo_cli.runner``, ``servo_cli.report``); nothing here prints.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import pandas as pd
+    from matplotlib.figure import Figure
+
+    from servo_cli.runner import Result
+    from servo_cli.simulate import Trajectory
+    from servo_cli.spec import ExperimentSpec
+
+
+def load(
+    experiment: str | Path, overrides: list[str] | None = None, seed: int | None = None
+) -> ExperimentSpec:
+    """Load and validate a spec: a shipped experiment id (``"exp4"``) or a TOML file.
+
+    Parameters
+    ----------
+    experiment : str or pathlib.Path
+        Experiment id or path to a spec file.
+    overrides : list of str, optional
+        ``key.path=value`` items, as ``servo run --set``.
+    seed : int, optional
+        Replaces the spec's seed.
+
+    Raises
+    ------
+    servo_cli.errors.SpecError
+        The spec or an override is invalid (one-line message).
+    """
+    from servo_cli.spec import load as load_spec
+    from servo_cli.spec import spec_path
+
+    return load_spec(spec_path(str(experiment)), overrides, seed)
+
+
+def run(
+    experiment: str | Path | ExperimentSpec,
+    overrides: list[str] | None = None,
+    seed: int | None = None,
+) -> RunResult:
+    """Run an experiment (an id, a spec file or a loaded spec) and return its results.
+
+    Nothing is written; ``RunResult.write`` writes the files.
+    """
+    from servo_cli import runner
+    from servo_cli.spec import ExperimentSpec
+
+    spec = (
+        experiment if isinstance(experiment, ExperimentSpec) else load(experiment, overrides, seed)
+    )
+    return RunResult(runner.run(spec))
+
+
+@dataclass(frozen=True)
+class RunTrajectory:
+    """One run's sampled trajectory: arrays without the batch dimension, and a table."""
+
+    name: str
+    trajectory: Trajectory
+    u_unit: str
+
+    @property
+    def t(self):
+        """Sample times (K + 1,) [s]."""
+        return self.trajectory.t
+
+    @property
+    def x(self):
+        """True states (K + 1, nx): x1 [rad], x2 [rad/s], ..."""
+        return self.trajectory.x[0]
+
+    @property
+    def y(self):
+        """Measured outputs (K + 1, 2): y1 [rad] (encoder), y2 [rad/s]."""
+        return self.trajectory.y[0]
+
+    @property
+    def u(self):
+        """Control applied to the plant (K + 1,)."""
+        return self.trajectory.u[0]
+
+    def to_pandas(self) -> pd.DataFrame:
+        """Return the run as a table with units in the headers (as ``trajectories.csv``)."""
+        return self.trajectory.to_frame([self.name], self.u_unit)
+
+
+class Trajectories(Mapping[str, RunTrajectory]):
+    """The runs of an experiment by name, and all of them as one table (``to_pandas``)."""
+
+    def __init__(self, result: Result) -> None:
+        u_unit = "-" if result.spec.paper == "A" else "V"
+        self._runs = {n: RunTrajectory(n, tr, u_unit) for n, tr in result.trajectories.items()}
+        self._result = result
+
+    def __getitem__(self, name: str) -> RunTrajectory:
+        return self._runs[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._runs)
+
+    def __len__(self) -> int:
+        return len(self._runs)
+
+    def to_pandas(self) -> pd.DataFrame:
+        """Return every run in long format: ``run, t [s], x1 [rad], ...`` (``trajectories.csv``)."""
+        return self._result.trajectory_frame()
+
+
+class RunResult:
+    """What an experiment produced: comparison, metrics, trajectories, tables, figures."""
+
+    def __init__(self, result: Result) -> None:
+        self._result = result
+        self.spec = result.spec
+        self.trajectories = Trajectories(result)
+        self.tables: dict[str, pd.DataFrame] = dict(result.tables)
+
+    @property
+    def comparison(self) -> pd.DataFrame:
+        """Paper against reproduced, one row per reported number (``comparison.csv``)."""
+        return self._result.comparison
+
+    @property
+    def metrics(self) -> pd.DataFrame:
+        """Every metric with its unit where known (``metric, value, unit``)."""
+        from servo_cli.report import metrics_frame
+
+        return metrics_frame(self._result.metrics, with_units=True)
+
+    def plot(self, name: str | None = None) -> dict[str, Figure]:
+        """Return the spec's figures (``[[plots]]``) by name, or only figure ``name``."""
+        from servo_cli.report import draw_figures
+
+        return draw_figures(self._result, name)
+
+    def write(self, folder: str | Path) -> list[Path]:
+        """Write the files of ``servo run --out FOLDER`` and return their paths."""
+        from servo_cli.report import write
+
+        return write(self._result, Path(folder), datetime.now(UTC))
+
+    def __repr__(self) -> str:
+        counts = self.comparison["status"].value_counts().to_dict()
+        return f"<RunResult {self.spec.id}: {counts}>"

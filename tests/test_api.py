@@ -1,0 +1,35 @@
+"""The Python API as the README uses it: load, run, comparison, metrics, trajectories, plot."""
+
+import pytest
+
+import servo_cli
+from servo_cli.errors import SpecError
+
+
+def test_the_readme_example(tmp_path):
+    spec = servo_cli.load("exp1", overrides=["params.Ts=1.3"])
+    assert spec.id == "exp1" and spec.param("Ts") == 1.3
+    result = servo_cli.run("exp1")
+    # the closed-form T of the printed parameters (Eq. 14, paper A): a deviation from 2.34 s
+    row = result.comparison.set_index("quantity").loc["T"]
+    assert row.status == "deviation" and row.reproduced == pytest.approx(2.302775, abs=1e-6)
+    metrics = result.metrics.set_index("metric")
+    assert list(result.metrics.columns) == ["metric", "value", "unit"]
+    assert metrics.loc["reg_x0.arrival_time", "unit"] == "s"
+    one = result.trajectories["reg_x0"]
+    assert one.x.shape == (301, 2) and one.t.shape == (301,)  # no batch dimension
+    assert one.to_pandas()["x1 [rad]"].iloc[-1] == pytest.approx(one.x[-1, 0])
+    table = result.trajectories.to_pandas()
+    assert set(table.run) == set(result.trajectories) == {"reg_x0", "reg_a", "reg_b", "reg_c"}
+    figures = result.plot()
+    assert list(figures) == ["phase_plane", "regulator", "g_characteristic"]
+    assert result.plot("regulator")["regulator"].axes
+    paths = result.write(tmp_path / "exp1")
+    assert (tmp_path / "exp1" / "manifest.json") in paths
+
+
+def test_a_bad_override_is_the_same_one_line_error_as_on_the_command_line():
+    with pytest.raises(SpecError, match="ts: Input should be greater than 0"):
+        servo_cli.load("exp1", overrides=["ts=-1"])
+    with pytest.raises(AttributeError):
+        servo_cli.nosuch  # noqa: B018
