@@ -106,6 +106,26 @@ def rls_errors(result: Result, plot: PlotSpec) -> plt.Figure:
     return fig
 
 
+LAWS = {"mv": "MV (minimum variance)", "pp": "PP (pole placement)"}
+CASES = {
+    "clean": "no disturbance",
+    "noise": "angle noise",
+    "load": "load torque",
+    "gravity_known": "gravity term known",
+    "linear_known": "linear part known",
+}
+
+
+def run_label(name: str) -> str:
+    """The name of a self-tuner run in a legend (``pp_noise``: ``PP, angle noise``)."""
+    law, _, case = name.partition("_")
+    if law not in LAWS:
+        return name
+    if not case:
+        return LAWS[law]
+    return f"{law.upper()}, {CASES.get(case, case.replace('_', ' '))}"
+
+
 def _style(k: int) -> dict[str, object]:
     """Line style of the k-th run: the first (the paper's case) bold and on top."""
     return {"color": f"C{k}", "lw": 1.8 if k == 0 else 0.9, "zorder": 3 if k == 0 else 2}
@@ -119,8 +139,8 @@ def _angle_and_voltage(axes: np.ndarray, result: Result, table: pd.DataFrame) ->
     for k, run in enumerate(dict.fromkeys(table["run"])):
         tr = result.trajectories[run]
         style = _style(k)
-        axes[0].plot(tr.t, np.degrees(tr.x[0, :, 0]), label=run, **style)
-        axes[1].step(tr.t, tr.u[0], where="post", label=run, **style)
+        axes[0].plot(tr.t, np.degrees(tr.x[0, :, 0]), label=run_label(run), **style)
+        axes[1].step(tr.t, tr.u[0], where="post", label=run_label(run), **style)
     first = table[table["run"] == table["run"].iloc[0]]
     axes[0].step(first["t [s]"], np.degrees(first["u_c [rad]"]), "k:", where="post", lw=1.0,
                  label="reference u_c")  # fmt: skip
@@ -143,13 +163,13 @@ def tracking(result: Result, plot: PlotSpec) -> plt.Figure:
         d = design_coefficients(p)
         true = d.gamma * p["m"] * p["l"] / d.beta
         for k, (run, grp) in enumerate(table.groupby("run", sort=False)):
-            axes[2].plot(grp["t [s]"], grp[kappa[0]], label=run, **_style(k))
+            axes[2].plot(grp["t [s]"], grp[kappa[0]], label=run_label(run), **_style(k))
         axes[2].axhline(true, color="k", ls="--", lw=0.9, label="true γ m l / β")
         axes[2].set_ylim(true - 4.0 * abs(true), true + 4.0 * abs(true))
         axes[2].set_ylabel(f"κ (Eq. 33) [{UNITS['kappa']}]")
         axes[2].legend(loc="lower right", fontsize=7)
     axes[-1].set_xlabel("t [s]")
-    axes[0].legend(loc="upper right", fontsize=7)
+    axes[0].legend(loc="lower left", fontsize=7)  # t < 2 s, theta < 0: empty
     axes[0].set_title(plot.title)
     return fig
 
@@ -162,7 +182,7 @@ def disturbed(result: Result, plot: PlotSpec) -> plt.Figure:
         _angle_and_voltage(axes[:, j], result, table[table["run"].str.endswith(f"_{cond}")])
         axes[0, j].set_title({"noise": "sensor noise", "load": "load torque"}[cond])
         axes[1, j].set_xlabel("t [s]")
-    axes[0, 0].legend(loc="upper right", fontsize=7)
+    axes[0, 0].legend(loc="lower left", fontsize=7)
     fig.suptitle(plot.title)
     return fig
 
