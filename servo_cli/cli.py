@@ -36,7 +36,7 @@ if TYPE_CHECKING:  # the heavy libraries are imported where they are used: `serv
 app = typer.Typer(
     help="Reproduce two papers on DC servo-motor control on a simulated rig.",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,  # servo --install-completion
     rich_markup_mode=None,  # help text is plain: a path like [/SWEEP] is no markup
     pretty_exceptions_enable=False,
 )
@@ -218,7 +218,14 @@ def _main(
 @app.command("list")
 @_guarded
 def list_() -> None:
-    """List every experiment with its id, title and the paper section it reproduces."""
+    """List every experiment with its id, title and the paper section it reproduces.
+
+    Examples:
+
+    \b
+      servo list
+      servo list | grep "paper B"
+    """
     from rich.table import Table
 
     table = Table(title="experiments")
@@ -243,6 +250,12 @@ def show(
     """Print the fully resolved spec: every default and every parameter used, as TOML.
 
     The output is a spec file that servo run accepts back: servo show exp3 > x.toml.
+
+    Examples:
+
+    \b
+      servo show exp3 > mine.toml        # then edit and: servo run mine.toml
+      servo show exp4 --set rig.dead_zone=0 --json
     """
     from servo_cli.spec import resolved, to_toml
 
@@ -297,7 +310,10 @@ def _last_wall_time(exp_id: str) -> float:
 @app.command()
 @_guarded
 def run(
-    exp_ids: Annotated[list[str] | None, typer.Argument(metavar="EXP...")] = None,
+    exp_ids: Annotated[
+        list[str] | None,
+        typer.Argument(metavar="EXP...", help="Experiment ids (servo list) or spec files."),
+    ] = None,
     all_: Annotated[bool, typer.Option("--all", help="Run every experiment.")] = False,
     out: Annotated[
         Path | None, typer.Option("--out", help="Output folder (one experiment only).")
@@ -323,6 +339,14 @@ def run(
     the same spec (hash) with the same code (hash of the package sources) is skipped unless
     --force is given. With --workers N the experiments run in N processes (the same files
     byte for byte: every random draw comes from the spec's seed).
+
+    Examples:
+
+    \b
+      servo run exp4
+      servo run --all --workers 2
+      servo run exp3 --set rig.dead_zone=0 --seed 7     # a variant: results/variants/
+      servo run exp1 --out /tmp/exp1
     """
     from servo_cli.report import experiment_status
 
@@ -372,7 +396,10 @@ def _lock_warnings() -> list[str]:
 @app.command()
 @_guarded
 def check(
-    exp_ids: Annotated[list[str] | None, typer.Argument(metavar="EXP...")] = None,
+    exp_ids: Annotated[
+        list[str] | None,
+        typer.Argument(metavar="EXP...", help="Experiment ids (servo list) or spec files."),
+    ] = None,
     out: Annotated[
         Path | None,
         typer.Option(
@@ -390,6 +417,12 @@ def check(
     or a calibrated or by-construction number that misses), or if any metric or reported row of
     a shipped spec moved against the committed results/EXP/ (relative 1e-9). A variant (--set,
     --seed) is checked against the paper only.
+
+    Examples:
+
+    \b
+      servo check                              # every experiment, about a minute
+      servo check exp2 --set params.c=2.0      # a variant: exits 1, T and t1 fail
     """
     from servo_cli import report, runner
     from servo_cli.drift import drift
@@ -509,6 +542,14 @@ def sweep(
     NAME is an experiment (then --vary is required) or a built-in sweep of experiments/sweeps/,
     whose options the command line can override. Finished batches are kept: a restarted sweep
     with the same arguments runs only the rest.
+
+    Examples:
+
+    \b
+      servo sweep exp4_M                                        # a built-in sweep
+      servo sweep exp3 --vary rig.dead_zone=0:0.05:11 --seeds 20
+      servo sweep exp4 --vary runs.optimal.plant=rig,nonlinear --run optimal
+      servo sweep exp4 --vary rig.tach_noise=1e-4:1e-2:5:log --workers 2
     """
     from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 

@@ -330,7 +330,7 @@ def write(
         written = []
         tables = {
             "trajectories": result.trajectory_frame(),
-            "metrics": metrics_frame(result.metrics),
+            "metrics": metrics_frame(result.metrics, with_units=True),
             "comparison": result.comparison,
             **result.tables,
         }

@@ -159,6 +159,8 @@ def test_every_command_has_help(command):
     result = runner.invoke(app, [*command, "--help"])
     assert result.exit_code == 0, result.output
     assert "Usage" in result.output
+    if command and command[0] != "report":
+        assert "Examples:" in result.output
 
 
 def test_solver_failure_is_one_line_and_exit_2(tmp_path):
