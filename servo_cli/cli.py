@@ -41,8 +41,8 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 # a CI log or a pipe is no terminal: rich would fall back to 80 columns and cut the tables
-console = Console(width=None if sys.stdout.isatty() else 160)
-err_console = Console(stderr=True, width=None if sys.stderr.isatty() else 160)
+console = Console(width=None if sys.stdout.isatty() else 160, emoji=False)
+err_console = Console(stderr=True, width=None if sys.stderr.isatty() else 160, emoji=False)
 
 VARIANTS_DIR = RESULTS_DIR / "variants"
 STATUS_STYLE = {
@@ -564,6 +564,12 @@ def sweep(
     try:
         builtin = load_sweep(name) if (SWEEPS_DIR / f"{name}.toml").is_file() else None
         exp_id = builtin.experiment if builtin else name
+        if builtin is None and not (EXPERIMENTS_DIR / f"{name}.toml").is_file():
+            sweeps = ", ".join(sorted(p.stem for p in SWEEPS_DIR.glob("*.toml")))
+            experiments = ", ".join(sorted(p.stem for p in EXPERIMENTS_DIR.glob("*.toml")))
+            if not name.endswith(".toml"):
+                raise ServoError(f"unknown experiment or sweep {name!r} (experiments: "
+                                 f"{experiments}; built-in sweeps: {sweeps})")  # fmt: skip
         path = spec_path(exp_id)
         plan = sw.make_plan(
             read(path), str(path), [*(builtin.set if builtin else []), *(set_ or [])],
@@ -595,11 +601,11 @@ def sweep(
             for r in spec.runs
             if not plan.runs or r.name in plan.runs
         ) or round(spec.t_final / spec.ts)
-        total = samples * len(plan.points) * (len(todo) / max(plan.n_batches, 1))
+        seconds = sw.estimate_seconds(plan, samples, spec.substeps, len(todo))
         console.print(
             f"sweep {escape(name)}: {len(plan.points)} points ({len(todo)} of "
             f"{plan.n_batches} batches to run), {samples} samples per point; about "
-            f"{total * spec.substeps / sw.RK4_STEPS_PER_S:.0f} s on one core", highlight=False
+            f"{seconds:.0f} s on one core", highlight=False
         )  # fmt: skip
         with Progress(
             SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),

@@ -447,6 +447,10 @@ def parse_override(item: str) -> tuple[list[str], Any]:
     if "=" not in item:
         raise SpecError(f"--set {item!r}: expected key.path=value")
     key, raw = item.split("=", 1)
+    if "\n" in raw or "\r" in raw:
+        raise SpecError(f"--set {item!r}: one value per --set (no line breaks)")
+    if key.strip() == "id":
+        raise SpecError("--set id=...: a variant keeps its experiment's id; write a spec file")
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
@@ -483,6 +487,8 @@ def spec_path(exp_id: str, directory: Path = EXPERIMENTS_DIR) -> Path:
     """Return the spec file of experiment ``exp_id`` (or a path to a .toml file) or raise."""
     if exp_id.endswith(".toml"):
         path = Path(exp_id)
+        if path.exists() and not path.is_file():
+            raise SpecError(f"{exp_id!r} is not a regular file")
         if not path.is_file():
             raise SpecError(f"no spec file {exp_id!r}")
         return path

@@ -20,6 +20,7 @@ import dataclasses
 import hashlib
 import itertools
 import json
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
@@ -34,6 +35,13 @@ from servo_cli.simulate import simulate
 from servo_cli.spec import ExperimentSpec, parse_override, validate
 
 QUANTILES = (0.05, 0.5, 0.95)
+
+MAX_POINTS = 100_000
+"""The most points (grid x seeds) a sweep may have: each is validated before anything runs."""
+
+SEPARATE_SIMULATION_S = 1.25e-4
+"""Seconds per RK4 step of a simulation of its own, whatever its width (numpy's overhead on
+small arrays; exp3's single runs: 0.5 s for 400 samples x 10 substeps)."""
 
 RK4_STEPS_PER_S = 5e6
 """Plant RK4 steps per second of one core in a batched sweep (benchmarks/bench_simulate.py
@@ -74,6 +82,10 @@ class Vary:
                 raise ValueError
         except ValueError:
             raise SpecError(f"--vary {item!r}: {expected}") from None
+        if count > MAX_POINTS:
+            raise SpecError(
+                f"--vary {item!r}: {count:,} values, over the {MAX_POINTS:,} a sweep may have"
+            )
         if len(parts) == 4:
             if start <= 0 or stop <= 0:
                 raise SpecError(f"--vary {item!r}: a log range needs start and stop > 0")
@@ -149,6 +161,20 @@ class SweepPlan:
         return hashlib.sha256(text.encode()).hexdigest()
 
 
+def estimate_seconds(plan: SweepPlan, samples: int, substeps: int, batches: int) -> float:
+    """Estimated time of ``batches`` batches on one core: per separate simulation, per lane.
+
+    A field that changes the sampling grid, the run length, the substeps or the plant gives
+    every point its own simulation (``run_batch``); other fields share one per batch.
+    """
+    separate = {"ts", "t_final", "substeps"}
+    alone = any(v.path in separate or v.path.endswith((".t_final", ".plant")) for v in plan.varies)
+    points = min(len(plan.points), batches * plan.batch_size)
+    simulations = points if alone else batches
+    steps = samples * substeps
+    return simulations * steps * SEPARATE_SIMULATION_S + points * steps / RK4_STEPS_PER_S
+
+
 def make_plan(
     data: dict[str, Any],
     source: str,
@@ -164,8 +190,16 @@ def make_plan(
         raise SpecError("--seeds and --batch-size must be at least 1")
     if not varies:
         raise SpecError("a sweep needs at least one --vary key.path=start:stop:count")
-    plan = SweepPlan(data, source, tuple(overrides), tuple(Vary.parse(v) for v in varies),
-                     n_seeds, batch_size, tuple(runs or ()))  # fmt: skip
+    parsed = tuple(Vary.parse(v) for v in varies)
+    paths = [v.path for v in parsed]
+    if len(set(paths)) != len(paths):
+        twice = next(p for p in paths if paths.count(p) > 1)
+        raise SpecError(f"--vary {twice}: given twice; give one range or list per field")
+    size = math.prod(len(v.values) for v in parsed) * n_seeds
+    if size > MAX_POINTS:
+        raise SpecError(f"the sweep has {size:.3g} points (grid x seeds), over {MAX_POINTS:,}")
+    plan = SweepPlan(data, source, tuple(overrides), parsed, n_seeds, batch_size,
+                     tuple(runs or ()))  # fmt: skip
     for values in itertools.product(*(v.values for v in plan.varies)):
         spec = plan.spec_of(values)
         check_size(spec, max_samples)

@@ -203,3 +203,31 @@ def test_many_mutations_load_or_fail_with_one_line(tmp_path, spec_file, data):
     target = tmp_path / "mutated.toml"
     target.write_text(_dump(data.draw(mutated_data(spec_file))))
     _check(target)
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["--vary", "t_final=3:6:2", "--vary", "t_final=4:5:2"], "--vary t_final: given twice"),
+        (["--vary", "t_final=3:6:100000000"], "over the 100,000 a sweep may have"),
+        (["--vary", "rig.dead_zone=0:0.01:1000", "--seeds", "1000"], "points (grid x seeds)"),
+    ],
+)
+def test_sweeps_that_cannot_run_are_refused_before_anything_runs(tmp_path, args, expected):
+    # found by a fresh-clone probe: a duplicate field crashed after the sweep, a huge count hung
+    from typer.testing import CliRunner
+
+    from servo_cli.cli import app
+
+    result = CliRunner().invoke(app, ["sweep", "exp4", *args, "--out", str(tmp_path / "s")])
+    assert result.exit_code == 2 and expected in result.output, result.output
+    assert not (tmp_path / "s").exists()
+
+
+@pytest.mark.parametrize(
+    ("override", "expected"),
+    [("ts=0.01\nseed=5", "no line breaks"), ("id=exp2", "keeps its experiment's id")],
+)
+def test_overrides_that_would_be_silently_odd_are_refused(override, expected):
+    with pytest.raises(SpecError, match=expected):
+        load(EXPERIMENTS_DIR / "exp1.toml", [override])
