@@ -402,9 +402,11 @@ def check(
     ] = None,
     out: Annotated[
         Path | None,
-        typer.Option(
-            "--out", help="Keep the fresh results in OUT/EXP/ (default: a temporary folder)."
-        ),
+        typer.Option("--out", help="Keep the fresh results in OUT (one experiment only)."),
+    ] = None,
+    results: Annotated[
+        Path | None,
+        typer.Option("--results", help="Keep the fresh results in RESULTS/EXP/."),
     ] = None,
     set_: SetOption = None,
     seed: SeedOption = None,
@@ -412,7 +414,8 @@ def check(
 ) -> None:
     """Rerun experiments and check them against the paper and against the committed results.
 
-    Each experiment is run into a temporary folder (never into results/). Exit 1 if a reported
+    Each experiment is run into a temporary folder (never into results/; --out and --results
+    as for servo run keep the files elsewhere). Exit 1 if a reported
     number fails (outside its tolerance with no reason, outside the band its reason explains,
     or a calibrated or by-construction number that misses), or if any metric or reported row of
     a shipped spec moved against the committed results/EXP/ (relative 1e-9). A variant (--set,
@@ -429,21 +432,25 @@ def check(
 
     failed: list[str] = []
     moved: list[str] = []
+    ids = _ids(exp_ids, False)
+    if out is not None and len(ids) > 1:
+        _fail(ServoError("--out takes one experiment (--results DIR keeps several); got "
+                         + ", ".join(ids)))  # fmt: skip
     try:
         for warning in _lock_warnings():
             err_console.print(f"[yellow]warning:[/] {escape(warning)} (requirements.lock)")
         with tempfile.TemporaryDirectory(prefix="servo-check-") as tmp, _progress() as progress:
-            ids = _ids(exp_ids, False)
             task = progress.add_task("check", total=len(ids))
             for exp_id in ids:
                 progress.update(task, description=f"checking {exp_id}")
                 spec = _load(exp_id, set_, seed)
-                folder = (out or Path(tmp)) / spec.id
+                folder = out or (results or Path(tmp)) / spec.id
+                shown = folder if out is not None or results is not None else None
                 started = datetime.now(UTC)
                 result = runner.run(spec, max_samples)
                 report.write(result, folder, started, set_, figures=False)
                 comparison = result.comparison
-                progress.console.print(_comparison_table(spec, comparison, out and folder))
+                progress.console.print(_comparison_table(spec, comparison, shown))
                 for row in comparison[comparison.status == "fail"].itertuples():
                     failed.append(f"{spec.id}.{row.quantity}")
                     progress.console.print(

@@ -85,10 +85,11 @@ def test_run_writes_every_file(tmp_path):
 def test_check_fails_on_an_unexplained_deviation(tmp_path):
     # exp1's t1 is reproduced within 0.01 s; shrinking the tolerance without a reason must fail
     result = runner.invoke(
-        app, ["check", "exp1", "--out", str(tmp_path), "--set", "reported.t1.tolerance=0.001"]
+        app, ["check", "exp1", "--out", str(tmp_path / "e"), "--set", "reported.t1.tolerance=0.001"]
     )
     assert result.exit_code == 1
     assert "exp1.t1" in result.output
+    assert (tmp_path / "e" / "comparison.csv").is_file()  # --out: the experiment's folder
 
 
 @pytest.mark.reproduction
