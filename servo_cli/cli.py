@@ -565,7 +565,7 @@ def sweep(
     from servo_cli.defaults import METRIC_UNITS
     from servo_cli.files import folder_lock
     from servo_cli.placeholders import unknown_metrics
-    from servo_cli.spec import SWEEPS_DIR, load_sweep, read, spec_path
+    from servo_cli.spec import SWEEPS_DIR, load_sweep, read, spec_path, validate
 
     lock = contextlib.ExitStack()
     try:
@@ -629,8 +629,9 @@ def sweep(
         if unknown:
             raise ServoError(f"no metric {unknown[0]!r}; metrics: {', '.join(rows.columns[3:])}")
         summary = sw.summarise(rows, plan.varies)
+        committed = validate(plan.data, plan.source, list(plan.overrides))
         paths = report.write_sweep(folder, rows, summary, plan.varies[0].path,
-                                   sorted(set(wanted)), f"{name} sweep")  # fmt: skip
+                                   sorted(set(wanted)), f"{name} sweep", committed)  # fmt: skip
     except ServoError as exc:
         _fail(exc)
     finally:

@@ -510,28 +510,85 @@ def _short(value: object) -> str:
     return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
-def plot_sweep(summary: pd.DataFrame, x: str, metric: str, title: str) -> plt.Figure:
-    """Metric against the first swept field, mean with a 5-95 % band over seeds, per run."""
+FIELD_UNITS = {
+    "ts": "s", "t_final": "s", "substeps": "-", "rig.dead_zone": "-", "rig.u_bound": "-",
+    "rig.encoder_counts": "counts/rev", "rig.tach_noise": "of full scale",
+    "rig.tach_full_scale": "rad/s", "rig.angle_noise": "rad", "controller.t1": "s",
+    "controller.T": "s", "controller.M": "rad",
+}  # fmt: skip
+"""Units of the spec fields a sweep varies (``params.NAME`` take the parameter table's)."""
+
+
+def field_unit(spec: ExperimentSpec, path: str) -> str:
+    """Return the unit of spec field ``path`` for an axis label ("" if none is known)."""
+    if path.startswith("params."):
+        entry = _parameter_table(spec).get(path.removeprefix("params."))
+        return entry.unit if entry is not None else ""
+    for key, unit in FIELD_UNITS.items():
+        if path == key or path.endswith("." + key):
+            return unit
+    return ""
+
+
+def _parameter_table(spec: ExperimentSpec) -> dict:
+    from servo_cli.spec import parameter_table
+
+    return dict(parameter_table(spec.paper))
+
+
+def plot_sweep(
+    summary: pd.DataFrame, x: str, metric: str, title: str, spec: ExperimentSpec | None = None
+) -> plt.Figure:
+    """Metric against the first swept field: mean with a 5-95 % band over seeds, per run.
+
+    With the spec (as committed, without the swept values), runs are named by their labels,
+    the axes carry units, the paper's value of a reported quantity on this metric is a dashed
+    line in the run's colour, and a calibrated rig constant on the x-axis is marked at its
+    calibrated value. A point whose metric is not finite is a cross at 0, not dropped.
+    """
     fig, ax = plt.subplots()
+    labels = {r.name: r.label for r in spec.runs} if spec is not None else {}
     others = [c for c in summary.columns[: summary.columns.get_loc("n")] if c not in (x, "run")]
+    colours: dict[str, str] = {}
     for key, grp in summary.groupby(["run", *others], sort=False):
         key = key if isinstance(key, tuple) else (key,)
         pairs = zip(others, key[1:], strict=True)
-        label = ", ".join([str(key[0]), *(f"{o} = {_short(v)}" for o, v in pairs)])
+        run = labels.get(str(key[0]), str(key[0]))
+        label = ", ".join([run, *(f"{o} = {_short(v)}" for o, v in pairs)])
         grp = grp.sort_values(x)
-        line = ax.plot(grp[x], grp[f"{metric}.mean"], marker="o", ms=3, label=label)[0]
+        mean = grp[f"{metric}.mean"]
+        line = ax.plot(grp[x], mean, marker="o", ms=3, label=label)[0]
+        colours.setdefault(str(key[0]), line.get_color())
+        missing = grp[x][~np.isfinite(mean.to_numpy(dtype=float))]
+        if len(missing):
+            ax.plot(missing, np.zeros(len(missing)), "x", color=line.get_color(), ms=7,
+                    label=f"{run}: not finite (drawn at 0)")  # fmt: skip
         if grp["n"].max() > 1:
             ax.fill_between(grp[x], grp[f"{metric}.q05"], grp[f"{metric}.q95"],
                             color=line.get_color(), alpha=0.2)  # fmt: skip
-    ax.set_xlabel(x)
-    ax.set_ylabel(f"{metric} [{METRIC_UNITS.get(metric, '?')}]")
+    unit = METRIC_UNITS.get(metric, "")
+    if spec is not None:
+        runs_shown = set(summary["run"])
+        for name, rep in spec.reported.items():
+            run_name, _, metric_name = rep.metric.partition(".")
+            if metric_name == metric and run_name in runs_shown:
+                ax.axhline(rep.paper, color=colours.get(run_name, "k"), ls="--", lw=1.0,
+                           label=f"paper: {name} = {rep.paper:g} {rep.unit}")  # fmt: skip
+        constant = x.removeprefix("rig.")
+        if x.startswith("rig.") and constant in spec.rig.calibrated:
+            ax.axvline(getattr(spec.rig, constant), color="0.3", ls=":", lw=1.2,
+                       label=f"calibrated {x} = {getattr(spec.rig, constant):g}")  # fmt: skip
+    x_unit = field_unit(spec, x) if spec is not None else ""
+    ax.set_xlabel(f"{x} [{x_unit}]" if x_unit else x)
+    ax.set_ylabel(f"{metric} [{unit}]" if unit else metric)
     ax.set_title(title)
-    ax.legend(loc="best")
+    ax.legend(loc="best", fontsize=7)
     return fig
 
 
 def write_sweep(out: Path, rows: pd.DataFrame, summary: pd.DataFrame, x: str,
-                metrics: list[str], title: str) -> list[Path]:  # fmt: skip
+                metrics: list[str], title: str,
+                spec: ExperimentSpec | None = None) -> list[Path]:  # fmt: skip
     """Write a sweep's run table, summary and plots into ``out``; return the paths."""
     paths = [out / "runs.csv", out / "summary.csv"]
     write_csv(rows, paths[0])
@@ -539,6 +596,6 @@ def write_sweep(out: Path, rows: pd.DataFrame, summary: pd.DataFrame, x: str,
     with plt.rc_context(STYLE):
         for metric in metrics:
             path = out / f"{metric}.png"
-            _save(plot_sweep(summary, x, metric, f"{title}: {metric}"), path)
+            _save(plot_sweep(summary, x, metric, f"{title}: {metric}", spec), path)
             paths.append(path)
     return paths
