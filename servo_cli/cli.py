@@ -609,6 +609,8 @@ def sweep(
             if not plan.runs or r.name in plan.runs
         ) or round(spec.t_final / spec.ts)
         seconds = sw.estimate_seconds(plan, samples, spec.substeps, len(todo))
+        if not spec.runs:  # each point is the whole experiment: its committed run's wall time
+            seconds = min(len(plan.points), len(todo) * plan.batch_size) * _last_wall_time(spec.id)
         console.print(
             f"sweep {escape(name)}: {len(plan.points)} points ({len(todo)} of "
             f"{plan.n_batches} batches to run), {samples} samples per point; about "

@@ -544,10 +544,15 @@ def plot_sweep(
     With the spec (as committed, without the swept values), runs are named by their labels,
     the axes carry units, the paper's value of a reported quantity on this metric is a dashed
     line in the run's colour, and a calibrated rig constant on the x-axis is marked at its
-    calibrated value. A point whose metric is not finite is a cross at 0, not dropped.
+    calibrated value. A point whose metric is not finite is a cross at 0, not dropped; a
+    verdict (only 0 and 1) is drawn as markers on two named levels.
     """
     fig, ax = plt.subplots()
     labels = {r.name: r.label for r in spec.runs} if spec is not None else {}
+    if spec is not None and not spec.runs:
+        labels = {spec.id: f"{spec.id}, the whole experiment at each point"}
+    means = summary[f"{metric}.mean"].to_numpy(dtype=float)
+    boolean = bool(np.isin(means[np.isfinite(means)], (0.0, 1.0)).all())
     others = [c for c in summary.columns[: summary.columns.get_loc("n")] if c not in (x, "run")]
     colours: dict[str, str] = {}
     for key, grp in summary.groupby(["run", *others], sort=False):
@@ -557,13 +562,14 @@ def plot_sweep(
         label = ", ".join([run, *(f"{o} = {_short(v)}" for o, v in pairs)])
         grp = grp.sort_values(x)
         mean = grp[f"{metric}.mean"]
-        line = ax.plot(grp[x], mean, marker="o", ms=3, label=label)[0]
+        style = {"ls": "none", "marker": "s", "ms": 6} if boolean else {"marker": "o", "ms": 3}
+        line = ax.plot(grp[x], mean, label=label, **style)[0]
         colours.setdefault(str(key[0]), line.get_color())
         missing = grp[x][~np.isfinite(mean.to_numpy(dtype=float))]
         if len(missing):
             ax.plot(missing, np.zeros(len(missing)), "x", color=line.get_color(), ms=7,
                     label=f"{run}: not finite (drawn at 0)")  # fmt: skip
-        if grp["n"].max() > 1:
+        if grp["n"].max() > 1 and not boolean:
             ax.fill_between(grp[x], grp[f"{metric}.q05"], grp[f"{metric}.q95"],
                             color=line.get_color(), alpha=0.2)  # fmt: skip
     unit = METRIC_UNITS.get(metric, "")
@@ -578,6 +584,10 @@ def plot_sweep(
         if x.startswith("rig.") and constant in spec.rig.calibrated:
             ax.axvline(getattr(spec.rig, constant), color="0.3", ls=":", lw=1.2,
                        label=f"calibrated {x} = {getattr(spec.rig, constant):g}")  # fmt: skip
+    if boolean:  # a verdict (holds, settled): two levels, named
+        ax.set_yticks([0.0, 1.0], ["no (0)", "yes (1)"])
+        ax.set_ylim(-0.25, 1.25)
+        unit = ""
     x_unit = field_unit(spec, x) if spec is not None else ""
     ax.set_xlabel(f"{x} [{x_unit}]" if x_unit else x)
     ax.set_ylabel(f"{metric} [{unit}]" if unit else metric)

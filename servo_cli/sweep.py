@@ -359,4 +359,4 @@ def summarise(rows: pd.DataFrame, varies: tuple[Vary, ...]) -> pd.DataFrame:
         parts[f"q{round(100 * q):02d}"] = grouped.quantile(q)
     out = pd.concat(parts, axis=1)
     out.columns = [f"{metric}.{stat}" for stat, metric in out.columns]
-    return pd.concat([grouped.size().rename("n"), out], axis=1).reset_index()
+    return pd.concat([grouped.size().rename("n"), out], axis=1).copy().reset_index()
