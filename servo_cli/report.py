@@ -577,9 +577,12 @@ def plot_sweep(
         runs_shown = set(summary["run"])
         for name, rep in spec.reported.items():
             run_name, _, metric_name = rep.metric.partition(".")
-            if metric_name == metric and run_name in runs_shown:
-                ax.axhline(rep.paper, color=colours.get(run_name, "k"), ls="--", lw=1.0,
+            whole = not spec.runs and rep.metric == metric  # a spec without runs: full names
+            if whole or (metric_name == metric and run_name in runs_shown):
+                colour = colours.get(spec.id if whole else run_name, "k")
+                ax.axhline(rep.paper, color=colour, ls="--", lw=1.0,
                            label=f"paper: {name} = {rep.paper:g} {rep.unit}")  # fmt: skip
+                unit = unit or ("" if rep.unit == "claim" else rep.unit)
         constant = x.removeprefix("rig.")
         if x.startswith("rig.") and constant in spec.rig.calibrated:
             ax.axvline(getattr(spec.rig, constant), color="0.3", ls=":", lw=1.2,
