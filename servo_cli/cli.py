@@ -9,7 +9,6 @@ from __future__ import annotations
 import contextlib
 import functools
 import json
-import math
 import sys
 import tempfile
 import time
@@ -25,11 +24,11 @@ from rich.markup import escape
 
 from servo_cli.defaults import EXPERIMENTS_DIR, MAX_SAMPLES, RESULTS_DIR
 from servo_cli.errors import ServoError
+from servo_cli.tables import comparison_table, drift_table
 
 if TYPE_CHECKING:  # the heavy libraries are imported where they are used: `servo --help` is fast
     import pandas as pd
     from rich.progress import Progress
-    from rich.table import Table
 
     from servo_cli.spec import ExperimentSpec
 
@@ -45,13 +44,6 @@ console = Console(width=None if sys.stdout.isatty() else 160, emoji=False)
 err_console = Console(stderr=True, width=None if sys.stderr.isatty() else 160, emoji=False)
 
 VARIANTS_DIR = RESULTS_DIR / "variants"
-STATUS_STYLE = {
-    "reproduced": "green",
-    "calibrated": "cyan",
-    "by_construction": "cyan",
-    "deviation": "yellow",
-    "fail": "bold red",
-}
 
 SetOption = Annotated[
     list[str] | None,
@@ -107,61 +99,6 @@ def _folder(spec: ExperimentSpec, out: Path | None, results: Path | None = None)
     if _is_reference(spec):
         return root / spec.id
     return variants / spec.id / spec_hash(spec)[:12]
-
-
-def _fmt(value: float) -> str:
-    return "nan" if not math.isfinite(value) else f"{value:.5g}"
-
-
-def _pct(rel: float) -> str:
-    if not math.isfinite(rel):
-        return ""
-    pct = 100 * rel
-    return f" ({pct:+.0f} %)" if abs(pct) >= 100 else f" ({pct:+.1f} %)"
-
-
-def _cells(row: object) -> list[str]:
-    """Return the paper, reproduced and deviation cells of a comparison row, claims as words."""
-    if row.unit == "claim":
-        words = {1.0: "holds", 0.0: "does not hold"}
-        return [words.get(row.paper, _fmt(row.paper)),
-                words.get(row.reproduced, _fmt(row.reproduced)), ""]  # fmt: skip
-    dev = "" if not math.isfinite(row.abs_dev) else f"{row.abs_dev:+.3g}{_pct(row.rel_dev)}"
-    return [_fmt(row.paper), _fmt(row.reproduced), dev]
-
-
-def _comparison_table(spec: ExperimentSpec, comparison: pd.DataFrame, folder: Path | None) -> Table:
-    from rich.table import Table
-
-    table = Table(title=escape(f"{spec.id}: {spec.title}  (paper {spec.paper}, {spec.source})"))
-    if folder is not None:
-        table.caption = escape(f"full notes and reasons: {folder / 'comparison.csv'}")
-    rows = [[escape(r.quantity), escape(r.unit), *_cells(r), r.status, escape(r.note)]
-            for r in comparison.itertuples(index=False)]  # fmt: skip
-    names = ("quantity", "unit", "paper", "reproduced", "deviation", "status")
-    used = 1
-    for i, col in enumerate(names):  # these columns are never cut: the note takes what is left
-        width = max([len(col), *(len(r[i]) for r in rows)])
-        table.add_column(col, no_wrap=True, min_width=width)
-        used += width + 3
-    table.add_column(
-        "note", no_wrap=True, overflow="ellipsis", max_width=max(console.width - used - 4, 4)
-    )
-    for r in rows:
-        style = STATUS_STYLE[r[5]]
-        table.add_row(*r[:5], f"[{style}]{r[5]}[/{style}]", r[6])
-    return table
-
-
-def _drift_table(moved: pd.DataFrame) -> Table:
-    from rich.table import Table
-
-    table = Table(title="moved against the committed results")
-    for col in moved.columns:
-        table.add_column(col, no_wrap=col != "what")
-    for row in moved.itertuples(index=False):
-        table.add_row(*(escape(v if isinstance(v, str) else f"{v:.10g}") for v in row))
-    return table
 
 
 def _fail(exc: ServoError) -> None:
@@ -383,7 +320,7 @@ def run(
                 for future in as_completed(futures):
                     finished(futures[future], future.result())
     for exp_id in ids:
-        console.print(_comparison_table(*done[exp_id]))
+        console.print(comparison_table(*done[exp_id], console.width))
 
 
 def _lock_warnings() -> list[str]:
@@ -450,7 +387,7 @@ def check(
                 result = runner.run(spec, max_samples)
                 report.write(result, folder, started, set_, figures=False)
                 comparison = result.comparison
-                progress.console.print(_comparison_table(spec, comparison, shown))
+                progress.console.print(comparison_table(spec, comparison, shown, console.width))
                 for row in comparison[comparison.status == "fail"].itertuples():
                     failed.append(f"{spec.id}.{row.quantity}")
                     progress.console.print(
@@ -459,7 +396,7 @@ def check(
                 if _is_reference(spec):
                     rows = drift(spec.id, RESULTS_DIR / spec.id, folder)
                     if len(rows):
-                        progress.console.print(_drift_table(rows))
+                        progress.console.print(drift_table(rows))
                     moved += [f"{spec.id}:{w}" for w in rows["what"]]
                 else:
                     progress.console.print(

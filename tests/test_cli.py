@@ -317,3 +317,21 @@ def test_workers_give_the_files_of_one_process_byte_for_byte(tmp_path, written):
         for name in names:
             a, b = (written(exp_id) / name).read_bytes(), (tmp_path / exp_id / name).read_bytes()
             assert a == b, f"{exp_id}/{name}"
+
+
+def test_a_table_piped_into_a_file_keeps_every_status_word_and_the_notes():
+    # stdout that is no terminal gets a 160-column layout: nothing essential is cut
+    import io
+
+    from conftest import experiment
+    from rich.console import Console
+
+    from servo_cli.tables import comparison_table
+
+    res = experiment("exp4")
+    console = Console(width=160, record=True, file=io.StringIO())
+    console.print(comparison_table(res.spec, res.comparison, None, 160))
+    text = console.export_text()
+    for status in ("by_construction", "deviation"):
+        assert status in text
+    assert "A prediction, not a calibration: the dead zone" in text
