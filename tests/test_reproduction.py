@@ -88,3 +88,26 @@ def test_exp3_reports_both_readings_each_calibrated_then_predicted():
     status = result.comparison.set_index("quantity").status
     assert status["rel_err_nl"] == status["rel_err_nl_at_rest"] == "calibrated"
     assert status["rel_err_lin"] == status["rel_err_lin_at_rest"] == "deviation"
+
+
+def test_the_calibration_analysis_recomputes_the_spec_constant_in_either_reading():
+    # the analysis kind a user's spec can name: the same fit as exp3's readings, one at a time
+    from servo_cli import runner
+    from servo_cli.spec import read, validate
+
+    data = read(spec_path("exp3"))
+    data["reported"], data["plots"] = {}, []
+    data["analyses"] = [
+        {"kind": "calibration", "param": "dead_zone", "run": "nl_t162", "target": -1.31,
+         "bracket": [0.0, 0.1], "reading": reading}
+        for reading in ("at_T", "at_rest")
+    ]  # fmt: skip
+    spec = validate(data, "exp3 with calibrations")
+    result = runner.Result(spec=spec)
+    runner.analyse(spec, result)
+    readings = experiment("exp3").metrics
+    # the spec's 0.0229 is reading A's fit rounded to 3 digits; reading B needs more (0.0274)
+    assert result.metrics["calibration.dead_zone"] == pytest.approx(spec.rig.dead_zone, abs=5e-5)
+    assert result.metrics["calibration.dead_zone.at_rest"] == pytest.approx(
+        readings["readings.at_rest.dead_zone"], rel=1e-12
+    )
