@@ -26,10 +26,10 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from servo_cli.optimal import QuadraticIndex, solve_quadratic, solve_time_optimal  # noqa: E402
-from servo_cli.params import A_MINUS, A_PLUS, PAPER_A  # noqa: E402
-from servo_cli.plants import NonlinearServo  # noqa: E402
-from servo_cli.timeoptimal import nonlinear_time_optimal  # noqa: E402
+from servo_cli.papers.gorczyca.mse import QuadraticIndex, solve_quadratic, solve_time_optimal  # noqa: E402
+from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS, PAPER_A  # noqa: E402
+from servo_cli.papers.gorczyca.phase_plane import nonlinear_time_optimal  # noqa: E402
+from servo_cli.papers.gorczyca.plants import NonlinearServo  # noqa: E402
 
 P = {k: v.value for k, v in PAPER_A.items()}
 X1F = P["x1f"]
@@ -48,7 +48,8 @@ def casadi_model(ca, model: NonlinearServo):
             out = c + x2 * out
         return out
 
-    # Eq. (8) and Eq. (6) of paper A (a7+ sign corrected, as servo_cli.plants.g_static)
+    # Eq. (8) and Eq. (6) of paper A (a7+ sign corrected, as
+    # servo_cli.papers.gorczyca.plants.g_static)
     g_plus = (
         ap[0] * x2 + horner(ap[1:5]) * ca.exp(ap[5] * x2) + horner(ap[6:10]) * ca.exp(ap[10] * x2)
     )

@@ -3,8 +3,8 @@
 Run ``python benchmarks/bench_optimal.py``. For each problem both methods are timed in the same
 run and their errors measured against a reference:
 
-* time-optimal, linear model: the closed form of Sec. 3.1 (servo_cli.timeoptimal);
-* time-optimal, nonlinear model: the phase-plane quadrature (servo_cli.timeoptimal);
+* time-optimal, linear model: the closed form of Sec. 3.1 (servo_cli.papers.gorczyca.phase_plane);
+* time-optimal, nonlinear model: the phase-plane quadrature (servo_cli.papers.gorczyca.phase_plane);
 * quadratic index, linear model: the saturated LQ control integrated as an initial-value
   problem (on the linear model it is the bounded optimum, see tests/test_optimal.py);
 * quadratic index, nonlinear model: the structural solver itself with the infinite integral split
@@ -26,7 +26,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from servo_cli.optimal import (  # noqa: E402
+from servo_cli.papers.gorczyca.mse import (  # noqa: E402
     QuadraticIndex,
     direct_quadratic,
     direct_time_optimal,
@@ -35,9 +35,9 @@ from servo_cli.optimal import (  # noqa: E402
     solve_quadratic,
     solve_time_optimal,
 )
-from servo_cli.params import A_MINUS, A_PLUS, PAPER_A, linear_coefficients  # noqa: E402
-from servo_cli.plants import LinearServo, NonlinearServo  # noqa: E402
-from servo_cli.timeoptimal import linear_time_optimal, nonlinear_time_optimal  # noqa: E402
+from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS, PAPER_A, linear_coefficients  # noqa: E402
+from servo_cli.papers.gorczyca.phase_plane import linear_time_optimal, nonlinear_time_optimal  # noqa: E402
+from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo  # noqa: E402
 
 P = {k: v.value for k, v in PAPER_A.items()}
 X1F = P["x1f"]

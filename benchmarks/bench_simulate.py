@@ -16,10 +16,10 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from servo_cli.controllers import OpenLoopBangBang
 from servo_cli.effects import Rig
-from servo_cli.params import A_MINUS, A_PLUS, PAPER_A
-from servo_cli.plants import NonlinearServo
+from servo_cli.papers.gorczyca.controllers import OpenLoopBangBang
+from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS, PAPER_A
+from servo_cli.papers.gorczyca.plants import NonlinearServo
 from servo_cli.simulate import simulate
 
 TS, T_FINAL = 0.01, 3.0

@@ -50,8 +50,8 @@ def load(
     servo_cli.errors.SpecError
         The spec or an override is invalid (one-line message).
     """
-    from servo_cli.spec import load as load_spec
-    from servo_cli.spec import spec_path
+    from servo_cli.loading import load as load_spec
+    from servo_cli.loading import spec_path
 
     return load_spec(spec_path(str(experiment)), overrides, seed)
 
@@ -103,15 +103,20 @@ class RunTrajectory:
         return self.trajectory.u[0]
 
     def to_pandas(self) -> pd.DataFrame:
-        """Return the run as a table with units in the headers (as ``trajectories.csv``)."""
-        return self.trajectory.to_frame([self.name], self.u_unit)
+        """Return the run as a table with units in the headers (as ``trajectories.csv``).
+
+        A run with replicates gives its first (``trajectory`` holds them all).
+        """
+        return self.trajectory.lane(0).to_frame([self.name], self.u_unit)
 
 
 class Trajectories(Mapping[str, RunTrajectory]):
     """The runs of an experiment by name, and all of them as one table (``to_pandas``)."""
 
     def __init__(self, result: Result) -> None:
-        u_unit = "-" if result.spec.paper == "A" else "V"
+        from servo_cli import registry
+
+        u_unit = registry.paper(result.spec.paper).u_unit
         self._runs = {n: RunTrajectory(n, tr, u_unit) for n, tr in result.trajectories.items()}
         self._result = result
 

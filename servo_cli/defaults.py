@@ -1,31 +1,47 @@
 """Locations and limits known before any heavy import (the CLI starts without numpy or pandas).
 
-``EXPERIMENTS_DIR`` holds the shipped specs, ``RESULTS_DIR`` the committed results of the source
-tree; ``MAX_SAMPLES`` bounds one trajectory (``servo_cli.runner.check_size``).
+Specs: the folder given by ``--experiments`` (or ``SERVO_EXPERIMENTS``), else ``experiments/`` in
+the working directory if there is one, else the specs shipped inside the package. Results: the
+folder given by ``--results`` (or ``SERVO_RESULTS``), else ``results/`` in the working directory.
+``MAX_SAMPLES`` bounds one trajectory (``servo_cli.runner.check_size``).
 """
 
+from __future__ import annotations
+
+import os
 from pathlib import Path
 
-EXPERIMENTS_DIR = Path(__file__).resolve().parent.parent / "experiments"
-SWEEPS_DIR = EXPERIMENTS_DIR / "sweeps"
-RESULTS_DIR = EXPERIMENTS_DIR.parent / "results"
+_PACKAGE = Path(__file__).resolve().parent
 
 MAX_SAMPLES = 5_000_000
 """Default limit of samples per trajectory (5e6: 14 h of a 0.01 s rig, about 240 MB of arrays
 and 500 MB of CSV per run); ``servo run --max-samples`` changes it."""
 
-METRIC_UNITS = {
-    "x1_final": "rad",
-    "steady_err": "%",
-    "control_time": "s",
-    "arrival_time": "s",
-    "settled": "-",
-    "x1_T": "rad",
-    "x2_T": "rad/s",
-    "rel_err_T": "%",
-    "rel_err_rest": "%",
-}
-"""Units of the per-run metrics (for axis labels and tables)."""
 
-BANG_BANG_METRICS = ("x1_T", "x2_T", "rel_err_T", "rel_err_rest")
-"""The per-run metrics that only a bang-bang schedule (with its horizon T) has."""
+def shipped_experiments() -> Path:
+    """Return the folder of the specs that come with the package.
+
+    An installed wheel holds them as package data (``servo_cli/experiments``); a source checkout
+    (an editable install) has them at the top level, ``experiments/`` beside the package.
+    """
+    inside = _PACKAGE / "experiments"
+    return inside if inside.is_dir() else _PACKAGE.parent / "experiments"
+
+
+def experiments_dir() -> Path:
+    """Return the folder the CLI reads specs from (see the module docstring)."""
+    given = os.environ.get("SERVO_EXPERIMENTS")
+    if given:
+        return Path(given)
+    here = Path("experiments")
+    return here if here.is_dir() and any(here.glob("*.toml")) else shipped_experiments()
+
+
+def sweeps_dir() -> Path:
+    """Return the folder of the built-in sweeps (``sweeps/`` inside the specs folder)."""
+    return experiments_dir() / "sweeps"
+
+
+def results_dir() -> Path:
+    """Return the folder results are written to (see the module docstring)."""
+    return Path(os.environ.get("SERVO_RESULTS") or "results")

@@ -2,8 +2,9 @@
 
 Each effect is a small pure function; ``Rig`` composes them in the order of the real signal path:
 controller command -> saturation (amplifier, |u| <= 1, Eq. 1 of paper A) -> dead zone (the
-amplifier and motor do not move for small voltages) -> plant; plant -> incremental encoder
-(quantised angle) and tachogenerator (velocity with Gaussian noise) -> controller.
+amplifier and motor do not move for small voltages) -> plant, with an optional random load
+torque on the shaft; plant -> incremental encoder (quantised angle) and tachogenerator
+(velocity with Gaussian noise) -> controller.
 Every random draw takes an explicit ``numpy.random.Generator``. Each field of ``Rig`` may be a
 scalar or an array with one value per run (a batch of runs with different rigs).
 """
@@ -62,6 +63,29 @@ def add_noise(x: Array, std: float | Array, e: Array) -> Array:
 
 
 @dataclass(frozen=True)
+class LoadSchedule:
+    """A piecewise-constant load torque, one level sequence per run.
+
+    The torque on run i is ``levels[i, j]`` on ``[t_switch[j-1], t_switch[j])`` (with
+    ``t_switch[-1] = -inf`` and ``t_switch[M] = +inf``).
+
+    Attributes
+    ----------
+    t_switch : numpy.ndarray
+        Increasing switch times, shape (M,) [s].
+    levels : numpy.ndarray
+        Torque levels, shape (N, M + 1) [N m].
+    """
+
+    t_switch: Array
+    levels: Array
+
+    def at(self, t: float) -> Array:
+        """Return the torque of every run at time ``t`` [N m], shape (N,)."""
+        return self.levels[:, int(np.searchsorted(self.t_switch, t, side="right"))]
+
+
+@dataclass(frozen=True)
 class Rig:
     """The rig's imperfections, as set in a spec's ``[rig]`` section.
 
@@ -78,6 +102,13 @@ class Rig:
     angle_noise_std : float
         Standard deviation of noise on the angle reading, after the encoder [rad] (paper B's
         "environmental noise" on the measured output); 0 switches it off.
+    load_torque : float
+        Amplitude of a random load torque on the shaft [N m] (paper B's load disturbance): a new
+        level, uniform in [-load_torque, load_torque], every ``load_interval`` seconds from
+        ``load_interval + load_offset`` on; 0 switches it off.
+    load_interval, load_offset : float
+        Seconds between level changes, and the shift of the switch times (off the sampling
+        grid: changes asynchronous with the controller).
     """
 
     u_bound: float | Array = 1.0
@@ -85,6 +116,9 @@ class Rig:
     encoder_step: float | Array = 0.0
     tach_noise_std: float | Array = 0.0
     angle_noise_std: float | Array = 0.0
+    load_torque: float | Array = 0.0
+    load_interval: float = 0.5
+    load_offset: float = 0.0
 
     def actuate(self, u_cmd: Array) -> Array:
         """Return the control reaching the plant for the commanded ``u_cmd``."""
@@ -93,12 +127,31 @@ class Rig:
     def noise_draws(self, rngs: list[np.random.Generator], n_samples: int) -> Array:
         """Return standard-normal draws (len(rngs), n_samples, 2): angle and velocity noise.
 
-        Each generator fills its own run's draws, so a run's noise does not depend on its batch;
-        nothing is drawn when no noise is switched on.
+        Each generator fills its own run's draws, and only if that run has noise switched on, so
+        a run's draws (and what its generator draws next, a load torque) do not depend on its
+        batch; the other runs get zeros.
         """
-        if np.all(self.tach_noise_std == 0.0) and np.all(self.angle_noise_std == 0.0):
-            return np.zeros((len(rngs), n_samples, 2))
-        return np.stack([rng.standard_normal((n_samples, 2)) for rng in rngs])
+        n = len(rngs)
+        noisy = (np.broadcast_to(self.tach_noise_std, (n,)) != 0.0) | (
+            np.broadcast_to(self.angle_noise_std, (n,)) != 0.0
+        )
+        out = np.zeros((n, n_samples, 2))
+        for i in np.flatnonzero(noisy):
+            out[i] = rngs[i].standard_normal((n_samples, 2))
+        return out
+
+    def load_schedule(self, rngs: list[np.random.Generator], t_final: float) -> LoadSchedule | None:
+        """Return the load torque of each run, drawn from its generator after its noise draws.
+
+        ``None`` when no run has a load torque. Each run's levels come from its own generator
+        (``rng.uniform(-1, 1)`` scaled by its ``load_torque``), so they do not depend on the batch.
+        """
+        if np.all(self.load_torque == 0.0):
+            return None
+        t_switch = np.arange(self.load_interval, t_final, self.load_interval) + self.load_offset
+        unit = np.stack([rng.uniform(-1.0, 1.0, len(t_switch) + 1) for rng in rngs])
+        amplitude = np.broadcast_to(np.asarray(self.load_torque, dtype=float), (len(rngs),))
+        return LoadSchedule(t_switch=t_switch, levels=amplitude[:, None] * unit)
 
     def measure(self, x: Array, e: Array) -> Array:
         """Return the measured ``(y1, y2)`` rows for states ``x`` (N, nx) and draws ``e`` (N, 2)."""

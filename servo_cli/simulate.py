@@ -9,17 +9,50 @@ call simulates one run or thousands.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from servo_cli.controllers import Controller
-from servo_cli.effects import Rig
-from servo_cli.plants import Plant
+from servo_cli.effects import LoadSchedule, Rig
+from servo_cli.errors import SpecError
 
 Array = NDArray[np.float64]
+
+
+class Plant(Protocol):
+    """A continuous model: state rows ``x`` (angle, velocity, ...), one control per run.
+
+    ``rhs(x, u)`` takes ``x`` of shape (N, nx) and ``u`` of shape (N,) and returns dx/dt of shape
+    (N, nx); the same code serves one run and a batch. A plant that can carry an external load
+    torque (``Rig.load_torque``) also has ``rhs_torque(x, u, T_ext)``.
+    """
+
+    nx: int
+
+    def rhs(self, x: Array, u: Array) -> Array:
+        """Return dx/dt for states ``x`` of shape (N, nx) and controls ``u`` of shape (N,)."""
+        ...
+
+
+class Controller(Protocol):
+    """A sampled controller: ``reset(n_runs)`` before a simulation, then ``u = controller(t, y)``
+    at each sample with the measured outputs ``y`` (N, 2) (angle, velocity); ``u`` has shape (N,).
+
+    A controller with internal signals worth keeping (a reference, estimates) also has
+    ``signals() -> dict[str, Array]``, arrays (N, K + 1, ...) over the samples of the last run.
+    """
+
+    def reset(self, n_runs: int) -> None:
+        """Clear the internal state for a simulation of ``n_runs`` runs."""
+        ...
+
+    def __call__(self, t: float, y: Array) -> Array:
+        """Return the commanded control at time ``t`` for measurements ``y`` (N, 2)."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -45,6 +78,22 @@ class Trajectory:
     y: Array
     u_cmd: Array
     u: Array
+    signals: dict[str, Array] = field(default_factory=dict)
+
+    @property
+    def n_runs(self) -> int:
+        """Number of runs (lanes) in the batch."""
+        return int(self.u.shape[0])
+
+    def lanes(self, start: int, n: int) -> Trajectory:
+        """Return runs ``start`` to ``start + n`` of the batch (signals included)."""
+        sl = slice(start, start + n)
+        return Trajectory(t=self.t, x=self.x[sl], y=self.y[sl], u_cmd=self.u_cmd[sl], u=self.u[sl],
+                          signals={k: v[sl] for k, v in self.signals.items()})  # fmt: skip
+
+    def lane(self, i: int) -> Trajectory:
+        """Return run ``i`` of the batch as a one-run trajectory (signals included)."""
+        return self.lanes(i, 1)
 
     def to_frame(self, run_names: list[str], u_unit: str = "-") -> pd.DataFrame:
         """Return a long-format table, one row per sample and run, units in the headers.
@@ -73,6 +122,22 @@ def rk4_step(plant: Plant, x: Array, u: Array, h: float) -> Array:
     k2 = plant.rhs(x + 0.5 * h * k1, u)
     k3 = plant.rhs(x + 0.5 * h * k2, u)
     k4 = plant.rhs(x + h * k3, u)
+    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def rk4_step_loaded(
+    plant: Any, x: Array, u: Array, h: float, t: float, load: LoadSchedule
+) -> Array:
+    """``rk4_step`` with the load torque of ``load`` at each stage's time (t, t + h/2, t + h).
+
+    The torque jumps at switch times off the sampling grid; RK4 then steps across one jump per
+    switch (first-order local error on that substep only).
+    """
+    T0, Th, T1 = load.at(t), load.at(t + 0.5 * h), load.at(t + h)
+    k1 = plant.rhs_torque(x, u, T0)
+    k2 = plant.rhs_torque(x + 0.5 * h * k1, u, Th)
+    k3 = plant.rhs_torque(x + 0.5 * h * k2, u, Th)
+    k4 = plant.rhs_torque(x + h * k3, u, T1)
     return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
@@ -116,7 +181,18 @@ def simulate(
     u_cmds = np.empty((n_runs, n_steps + 1))
     us = np.empty((n_runs, n_steps + 1))
     e = rig.noise_draws(rngs, n_steps + 1)
+    load = rig.load_schedule(rngs, t_final)
+    if load is not None and not hasattr(plant, "rhs_torque"):
+        raise SpecError(f"{type(plant).__name__} takes no load torque (rig.load_torque > 0)")
     h = ts / substeps
+    max_step = getattr(plant, "max_step", None)
+    if max_step is not None and h > max_step:
+        need = math.ceil(ts / max_step * (1.0 - 1e-12))
+        raise SpecError(
+            f"substeps = {substeps} gives RK4 steps of {1e3 * h:.3g} ms, above the "
+            f"{1e3 * max_step:.3g} ms that keep RK4 stable on {type(plant).__name__}; "
+            f"it needs substeps >= {need}"
+        )
     controller.reset(n_runs)
     for k in range(n_steps + 1):
         y = rig.measure(x, e[:, k])
@@ -124,6 +200,10 @@ def simulate(
         u = rig.actuate(u_cmd)
         xs[:, k], ys[:, k], u_cmds[:, k], us[:, k] = x, y, u_cmd, u
         if k < n_steps:
-            for _ in range(substeps):
-                x = rk4_step(plant, x, u, h)
-    return Trajectory(t=t, x=xs, y=ys, u_cmd=u_cmds, u=us)
+            for i in range(substeps):
+                if load is None:
+                    x = rk4_step(plant, x, u, h)
+                else:
+                    x = rk4_step_loaded(plant, x, u, h, t[k] + i * h, load)
+    signals = controller.signals() if hasattr(controller, "signals") else {}
+    return Trajectory(t=t, x=xs, y=ys, u_cmd=u_cmds, u=us, signals=signals)

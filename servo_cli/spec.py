@@ -1,39 +1,35 @@
-"""The experiment spec: schema, TOML loading and ``--set`` overrides.
+"""The experiment spec: its schema, resolved form and hash (``servo_cli.loading`` reads files).
 
 A spec is validated when it is loaded: unknown keys, wrong types and impossible values are
-rejected with the file, the key and what was expected (``SpecError``). Overrides go through the
-same validation. The resolved spec is frozen; ``spec_hash`` identifies it.
+rejected with the file, the key and what was expected (``SpecError``). The kinds a spec names
+(plants, controllers, analyses, figures) and its parameter table come from the papers'
+registry (``servo_cli.registry``); the schema here knows no paper. The resolved spec is frozen;
+``spec_hash`` identifies it.
 """
 
 from __future__ import annotations
 
-import copy
 import difflib
 import hashlib
 import json
-import tomllib
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import (
     BaseModel,
     ConfigDict,
-    Discriminator,
     Field,
-    Tag,
     ValidationError,
+    field_validator,
     model_validator,
 )
 
-from servo_cli import plugins
-from servo_cli.defaults import BANG_BANG_METRICS, EXPERIMENTS_DIR, METRIC_UNITS, SWEEPS_DIR
-from servo_cli.errors import SpecError
-from servo_cli.paper_b.params import PAPER_B
-from servo_cli.params import PAPER_A, Param
+from servo_cli import registry
 from servo_cli.placeholders import placeholders
+from servo_cli.registry import Param
 
 PositiveFloat = Annotated[float, Field(gt=0)]
+Name = Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")]
 
 
 class _Model(BaseModel):
@@ -49,169 +45,95 @@ class RigSpec(_Model):
     tach_noise: Annotated[float, Field(ge=0, le=0.5)] = 0.0
     tach_full_scale: PositiveFloat = 4.0
     angle_noise: Annotated[float, Field(ge=0)] = 0.0
+    load_torque: Annotated[float, Field(ge=0)] = 0.0
+    load_interval: PositiveFloat = 0.5
+    load_offset: Annotated[float, Field(ge=0)] = 0.0
     calibrated: dict[str, str] = Field(default_factory=dict)
 
 
-class BangBangSpec(_Model):
-    """Open-loop schedule +1 on [0, t1), -1 on [t1, T), 0 afterwards."""
-
-    kind: Literal["bang_bang"]
-    t1: PositiveFloat
-    T: PositiveFloat
-
-    @model_validator(mode="after")
-    def _order(self) -> BangBangSpec:
-        if self.T <= self.t1:
-            raise ValueError(f"T must exceed t1 (got t1 = {self.t1}, T = {self.T})")
-        return self
+def format_error(source: str, err: ValidationError) -> str:
+    """Return a pydantic error as one line: the source, the key path and what was expected."""
+    loc, msg, extra = _first_error(err)
+    if msg.startswith(_SUBPATH):  # a nested table's own path (``_registered``) continues the key
+        sub, _, msg = msg[1:].partition(": ")
+        loc = f"{loc}.{sub}" if loc != "(top level)" else sub
+    return f"{source}: {loc}: {msg}{extra}"
 
 
-class SwitchingCurveSpec(_Model):
-    """The regulator of Eq. (14); with ``M`` the time-suboptimal variant of Sec. 3.1."""
-
-    kind: Literal["switching_curve"]
-    M: PositiveFloat | None = None
-    decay: Literal["compound", "proportional"] = "compound"
+_SUBPATH = "@"
+"""Marks a message that starts with the key path inside the value that failed."""
 
 
-ControllerSpec = Annotated[BangBangSpec | SwitchingCurveSpec, Field(discriminator="kind")]
+def _first_error(err: ValidationError) -> tuple[str, str, str]:
+    # a typo'd key also makes its correct spelling "missing": name the typo first
+    errors = sorted(err.errors(), key=lambda e: e["type"] != "extra_forbidden")
+    first = errors[0]
+    loc = ".".join(_key(p) for p in first["loc"]) or "(top level)"
+    msg = " ".join(first["msg"].removeprefix("Value error, ").split())
+    if first["type"] == "extra_forbidden":
+        msg = "unknown key (a typo?)"
+    extra = f" (and {err.error_count() - 1} more)" if err.error_count() > 1 else ""
+    return loc, msg, extra
+
+
+def _key(part: object) -> str:
+    """A key of an error location as the user wrote it, quoted if it is not plain text."""
+    text = str(part)
+    plain = text and text.isprintable() and text.strip() == text and "." not in text
+    return text if plain else repr(text)
+
+
+def _registered(group: str, data: Any, prefix: str = "") -> BaseModel:
+    """Validate a ``kind = ...`` table against the options model its kind registered.
+
+    An error names the key inside the table (``_SUBPATH``), with the kind.
+    """
+    if isinstance(data, BaseModel):
+        return data
+    kind = data.get("kind") if isinstance(data, dict) else None
+    if not isinstance(kind, str):
+        raise ValueError(f'{_SUBPATH}{prefix}kind: missing (kind = "..." names what it is)')
+    try:
+        model = registry.options_model(group, kind)
+    except ValueError as exc:
+        raise ValueError(f"{_SUBPATH}{prefix}kind: {exc}") from None
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        loc, msg, extra = _first_error(exc)
+        raise ValueError(f"{_SUBPATH}{prefix}{loc}: {msg} (kind {kind!r}){extra}") from None
 
 
 class RunSpec(_Model):
-    """One simulated run (``[[runs]]``)."""
+    """One simulated run (``[[runs]]``): a plant, a controller, the rig.
 
-    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")]
+    ``replicates`` runs the same loop that many times in one batch, each with its own noise and
+    load draws (a Monte Carlo run: its per-run metrics are the means over the replicates).
+    Runs that name the same ``stream`` draw the same noise and loads (paired comparisons).
+    """
+
+    name: Name
     label: str
-    plant: Literal["rig", "nonlinear", "linear"]
-    controller: ControllerSpec
-    x0: tuple[float, float] = (0.0, 0.0)
+    plant: str
+    controller: Any
+    x0: tuple[float, ...] = ()
+    """Initial state; empty for the plant's state of rest at zero."""
     t_final: PositiveFloat | None = None
     rig: dict[str, float] = Field(default_factory=dict)
     """Overrides of ``[rig]`` for this run only (a variant beside the reference runs)."""
+    replicates: Annotated[int, Field(ge=1, le=10_000)] = 1
+    stream: Name | None = None
 
-
-class TimeOptimalAnalysis(_Model):
-    """The time-optimal t1 and T of a model: closed form (linear) or quadrature (nonlinear).
-
-    Metrics ``NAME.t1``, ``NAME.T``, ``NAME.x2_peak``; ``NAME`` is ``name`` or the model.
-    ``params`` overrides the spec's parameters for this analysis only (a variant such as
-    c = 3.05 computed beside the reference, so a reason can quote it as a placeholder).
-    """
-
-    kind: Literal["time_optimal"]
-    model: Literal["linear", "nonlinear"]
-    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")] | None = None
-    params: dict[str, float] = Field(default_factory=dict)
-
-
-class _Bracketed(_Model):
-    @model_validator(mode="after")
-    def _ordered(self) -> _Bracketed:
-        lo, hi = self.bracket  # type: ignore[attr-defined]
-        if not lo < hi:
-            raise ValueError(f"bracket = [{lo}, {hi}] must have lo < hi")
-        return self
-
-
-class SwitchingTimeSearch(_Bracketed):
-    """Search the switching time t1 of a bang-bang run that zeroes its angle error at T."""
-
-    kind: Literal["switching_time_search"]
-    run: str
-    bracket: tuple[PositiveFloat, PositiveFloat] = (1.5, 1.75)
-
-
-Reading = Literal["at_T", "at_rest"]
-"""Where a bang-bang run's relative angle error is read: the encoder angle at the horizon T, or
-the angle once the motor has come to rest after the control is switched off (end of the run)."""
-
-
-class Calibration(_Bracketed):
-    """Recompute a calibrated rig constant: the value giving a run's angle error [%]."""
-
-    kind: Literal["calibration"]
-    param: Literal["dead_zone"]
-    run: str
-    target: float
-    bracket: tuple[float, float]
-    reading: Reading = "at_T"
-
-
-class Readings(_Bracketed):
-    """Both readings of a bang-bang angle error (exp3): calibrate on one run, predict another.
-
-    For each reading the rig constant ``param`` is calibrated so that run ``calibrate`` gives
-    ``target`` [%]; run ``predict`` is then simulated on that rig (a prediction, not a fit).
-    """
-
-    kind: Literal["readings"]
-    param: Literal["dead_zone"]
-    calibrate: str
-    target: float
-    predict: str
-    paper_prediction: float
-    bracket: tuple[float, float]
-
-
-class ModelError(_Model):
-    """Errors eps = nominal-model simulation minus rig (Fig. 5 of paper A)."""
-
-    kind: Literal["model_error"]
-    pairs: list[tuple[str, str]]
-    t_from: float = 0.0
-
-
-class PluginAnalysis(_Model):
-    """An analysis registered in ``servo_cli.plugins.ANALYSES``; ``options`` per its model."""
-
-    kind: str
-    options: dict[str, Any] = Field(default_factory=dict)
-
-    @model_validator(mode="before")
+    @field_validator("plant")
     @classmethod
-    def _known_kind(cls, data: Any) -> Any:
-        kind = data.get("kind") if isinstance(data, dict) else None
-        if not isinstance(kind, str) or kind not in plugins.ANALYSES:
-            known = sorted([*BUILTIN_ANALYSES, *plugins.ANALYSES])
-            raise ValueError(f"unknown analysis kind {kind!r}; known: {', '.join(known)}")
-        return data
+    def _known_plant(cls, value: str) -> str:
+        registry.kind("plants", value)
+        return value
 
-    @model_validator(mode="after")
-    def _valid_options(self) -> PluginAnalysis:
-        try:
-            plugins.options_model(self.kind).model_validate(self.options)
-        except ValidationError as exc:
-            raise ValueError(_format_error(f"options of {self.kind!r}", exc)) from None
-        return self
-
-    def validated_options(self) -> BaseModel:
-        """Return the options as their registered model."""
-        return plugins.options_model(self.kind).model_validate(self.options)
-
-
-BUILTIN_ANALYSES = (
-    "time_optimal",
-    "switching_time_search",
-    "calibration",
-    "readings",
-    "model_error",
-)
-
-
-def _analysis_tag(value: Any) -> str:
-    kind = value.get("kind") if isinstance(value, dict) else getattr(value, "kind", None)
-    return kind if isinstance(kind, str) and kind in BUILTIN_ANALYSES else "plugin"
-
-
-AnalysisSpec = Annotated[
-    Annotated[TimeOptimalAnalysis, Tag("time_optimal")]
-    | Annotated[SwitchingTimeSearch, Tag("switching_time_search")]
-    | Annotated[Calibration, Tag("calibration")]
-    | Annotated[Readings, Tag("readings")]
-    | Annotated[ModelError, Tag("model_error")]
-    | Annotated[PluginAnalysis, Tag("plugin")],
-    Discriminator(_analysis_tag),
-]
+    @field_validator("controller", mode="before")
+    @classmethod
+    def _controller(cls, value: Any) -> BaseModel:
+        return _registered("controllers", value)
 
 
 class MarkSpec(_Model):
@@ -234,23 +156,11 @@ class PlotSpec(_Model):
     t_from: float = 0.0
     marks: list[MarkSpec] = Field(default_factory=list)
 
-    @model_validator(mode="after")
-    def _known(self) -> PlotSpec:
-        if self.kind not in BUILTIN_PLOTS and self.kind not in plugins.PLOTS:
-            known = sorted([*BUILTIN_PLOTS, *plugins.PLOTS])
-            raise ValueError(f"unknown plot kind {self.kind!r}; known: {', '.join(known)}")
-        return self
-
-
-BUILTIN_PLOTS = ("phase_plane", "states", "errors", "g_characteristic")
-
-
-class MetricsSpec(_Model):
-    """Definitions behind the per-run metrics (``servo_cli.metrics``)."""
-
-    u_off: PositiveFloat = 0.01
-    band_x1: PositiveFloat = 0.01
-    band_x2: PositiveFloat = 0.05
+    @field_validator("kind")
+    @classmethod
+    def _known(cls, value: str) -> str:
+        registry.kind("figures", value)
+        return value
 
 
 _BandEnd = Annotated[float, Field(allow_inf_nan=True)]
@@ -300,11 +210,16 @@ class Reported(_Model):
 
 
 class ExperimentSpec(_Model):
-    """A whole experiment, as written in ``experiments/EXP.toml``."""
+    """A whole experiment, as written in ``experiments/EXP.toml``.
 
-    id: Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")]
+    ``paper`` is the key of a registered paper (``servo_cli.registry``): ``[params]`` overrides
+    its parameter table. ``[metrics]`` sets the definitions behind the per-run metrics (each
+    controller kind names the settings it reads and their defaults).
+    """
+
+    id: Name
     title: str
-    paper: Literal["A", "B"]
+    paper: str
     source: str
     description: str = ""
     seed: Annotated[int, Field(ge=0)]
@@ -313,17 +228,31 @@ class ExperimentSpec(_Model):
     substeps: Annotated[int, Field(ge=1, le=1000)] = 10
     params: dict[str, float] = Field(default_factory=dict)
     rig: RigSpec = RigSpec()
-    metrics: MetricsSpec = MetricsSpec()
+    metrics: dict[str, float] = Field(default_factory=dict)
     runs: list[RunSpec] = Field(default_factory=list)
-    analyses: list[AnalysisSpec] = Field(default_factory=list)
+    analyses: list[Any] = Field(default_factory=list)
     plots: list[PlotSpec] = Field(default_factory=list)
     reported: dict[str, Reported] = Field(default_factory=dict)
+
+    @field_validator("paper")
+    @classmethod
+    def _known_paper(cls, value: str) -> str:
+        if value not in registry.papers():
+            raise ValueError(f"unknown paper {value!r}; known: {', '.join(registry.papers())}")
+        return value
+
+    @field_validator("analyses", mode="before")
+    @classmethod
+    def _analyses(cls, value: Any) -> Any:
+        if not isinstance(value, list):
+            return value
+        return [_registered("analyses", item, f"{i}.") for i, item in enumerate(value)]
 
     @model_validator(mode="after")
     def _consistent(self) -> ExperimentSpec:
         if self.ts > self.t_final:
             raise ValueError(f"ts = {self.ts} s exceeds t_final = {self.t_final} s")
-        table = parameter_table(self.paper)
+        table = self.parameter_table()
         unknown = sorted(set(self.params) - set(table))
         if unknown:
             raise ValueError(f"unknown parameter {unknown[0]!r}; known: {', '.join(table)}")
@@ -334,25 +263,13 @@ class ExperimentSpec(_Model):
             if table[name].value > 0 and not value > 0:
                 raise ValueError(f"params.{name} = {value}: must be > 0 (a physical constant)")
         for r in self.runs:
-            try:
-                RigSpec.model_validate(self.rig.model_dump() | r.rig)
-            except ValidationError as exc:
-                raise ValueError(_format_error(f"run {r.name!r}: rig", exc)) from None
-            t_final = r.t_final or self.t_final
-            if self.ts > t_final:
-                raise ValueError(f"ts = {self.ts} s exceeds run {r.name!r}'s t_final = {t_final} s")
-            T = getattr(r.controller, "T", None)
-            if T is not None and T > t_final:
-                raise ValueError(
-                    f"run {r.name!r}: horizon T = {T} s exceeds its t_final = {t_final} s"
-                )
+            self._check_run(r)
+        self._check_metric_settings()
         for a in self.analyses:
             bad = sorted(set(getattr(a, "params", {})) - set(table))
             if bad:
                 raise ValueError(f"analysis {a.kind!r}: unknown parameter {bad[0]!r}")
-        for a in self.analyses:
-            refs = [getattr(a, k) for k in ("run", "calibrate", "predict") if hasattr(a, k)]
-            refs += [n for p in getattr(a, "pairs", []) for n in p]
+            refs = a.runs_named() if hasattr(a, "runs_named") else []
             for ref in refs:
                 if ref not in names:
                     raise ValueError(f"analysis {a.kind!r} names unknown run {ref!r}")
@@ -371,6 +288,50 @@ class ExperimentSpec(_Model):
                     raise ValueError(f"plot {p.name!r}: an angle_error mark needs t")
         return self
 
+    def _check_run(self, r: RunSpec) -> None:
+        try:
+            RigSpec.model_validate(self.rig.model_dump() | r.rig)
+        except ValidationError as exc:
+            raise ValueError(format_error(f"run {r.name!r}: rig", exc)) from None
+        t_final = r.t_final or self.t_final
+        if self.ts > t_final:
+            raise ValueError(f"ts = {self.ts} s exceeds run {r.name!r}'s t_final = {t_final} s")
+        T = getattr(r.controller, "T", None)
+        if T is not None and T > t_final:
+            raise ValueError(f"run {r.name!r}: horizon T = {T} s exceeds its t_final = {t_final} s")
+
+    def _check_metric_settings(self) -> None:
+        known: dict[str, Any] = {}
+        for r in self.runs:
+            known |= registry.kind("controllers", r.controller.kind)[1].settings
+        for key, value in self.metrics.items():
+            if key not in known:
+                near = difflib.get_close_matches(key, known, n=2, cutoff=0.5)
+                hint = f" (nearest: {', '.join(near)})" if near else ""
+                raise ValueError(
+                    f"metrics.{key}: no controller of this spec reads it{hint}; "
+                    f"known: {', '.join(sorted(known)) or 'none'}"
+                )
+            if not value >= 0:
+                raise ValueError(f"metrics.{key} = {value}: must be >= 0")
+
+    def metric_settings(self, controller_kind: str) -> dict[str, Any]:
+        """Return the metric settings a controller kind reads: its defaults, then ``[metrics]``."""
+        defaults = registry.kind("controllers", controller_kind)[1].settings
+        return {k: self.metrics.get(k, v) for k, v in defaults.items()}
+
+    def metric_values(self) -> dict[str, float]:
+        """Return every ``[metrics]`` setting the spec's controllers read, defaults filled in.
+
+        Settings whose default is ``None`` (computed when not given) appear only if set.
+        """
+        out: dict[str, float] = {}
+        for r in self.runs:
+            out |= {
+                k: v for k, v in self.metric_settings(r.controller.kind).items() if v is not None
+            }
+        return dict(sorted(out.items()))
+
     def _check_run_metric(self, where: str, metric: str) -> None:
         """Refuse ``RUN.NAME`` where RUN is a run of this spec and NAME no per-run metric of it.
 
@@ -380,25 +341,36 @@ class ExperimentSpec(_Model):
         runs = {r.name: r for r in self.runs}
         if run_name not in runs:
             return
-        bang_bang = isinstance(runs[run_name].controller, BangBangSpec)
-        known = [m for m in METRIC_UNITS if bang_bang or m not in BANG_BANG_METRICS]
+        controller = runs[run_name].controller
+        names_of = registry.function(registry.kind("controllers", controller.kind)[1].metric_names)
+        known = list(names_of(controller))
         if name not in known:
             near = difflib.get_close_matches(name, known, n=2, cutoff=0.5)
             hint = f" (nearest: {', '.join(f'{run_name}.{n}' for n in near)})" if near else ""
             raise ValueError(f"{where}: run {run_name!r} has no metric {name!r}{hint}")
 
+    def parameter_table(self) -> Mapping[str, Param]:
+        """Return the parameter table of the spec's paper."""
+        return registry.paper(self.paper).params
+
     def param(self, name: str) -> float:
         """Return parameter ``name`` of the paper's table, with this spec's override if any."""
-        return self.params.get(name, parameter_table(self.paper)[name].value)
+        return self.params.get(name, self.parameter_table()[name].value)
 
     def param_values(self) -> dict[str, float]:
         """Return the paper's whole parameter table with this spec's overrides applied."""
-        return {k: self.param(k) for k in parameter_table(self.paper)}
+        return {k: self.param(k) for k in self.parameter_table()}
 
+    def params_of(self, paper_key: str) -> dict[str, float]:
+        """Return the parameters a kind of paper ``paper_key`` sees.
 
-def parameter_table(paper: str) -> Mapping[str, Param]:
-    """Return the parameter table of paper ``A`` or ``B``."""
-    return PAPER_A if paper == "A" else PAPER_B
+        The spec's own paper: its table with the spec's overrides. Another paper (a kind
+        borrowed across papers): that paper's table as printed, since ``[params]`` overrides only
+        the spec's own table.
+        """
+        if paper_key == self.paper:
+            return self.param_values()
+        return {k: p.value for k, p in registry.paper(paper_key).params.items()}
 
 
 class SweepSpec(_Model):
@@ -414,166 +386,16 @@ class SweepSpec(_Model):
     metrics: list[str] = Field(default_factory=list)
 
 
-def load_sweep(name: str) -> SweepSpec:
-    """Load and validate the built-in sweep ``name`` or raise ``SpecError``."""
-    path = SWEEPS_DIR / f"{name}.toml"
-    try:
-        return SweepSpec.model_validate(read(path))
-    except ValidationError as exc:
-        raise SpecError(_format_error(str(path), exc)) from None
-
-
-def _key(part: object) -> str:
-    """A key of an error location as the user wrote it, quoted if it is not plain text."""
-    text = str(part)
-    plain = text and text.isprintable() and text.strip() == text and "." not in text
-    return text if plain else repr(text)
-
-
-def _format_error(source: str, err: ValidationError) -> str:
-    # a typo'd key also makes its correct spelling "missing": name the typo first
-    errors = sorted(err.errors(), key=lambda e: e["type"] != "extra_forbidden")
-    first = errors[0]
-    loc = ".".join(_key(p) for p in first["loc"] if p != "plugin") or "(top level)"
-    msg = " ".join(first["msg"].removeprefix("Value error, ").split())
-    if first["type"] == "extra_forbidden":
-        msg = "unknown key (a typo?)"
-    extra = f" (and {err.error_count() - 1} more)" if err.error_count() > 1 else ""
-    return f"{source}: {loc}: {msg}{extra}"
-
-
-def parse_override(item: str) -> tuple[list[str], Any]:
-    """Split ``key.path=value`` into its path and a TOML-typed value (string as fallback)."""
-    if "=" not in item:
-        raise SpecError(f"--set {item!r}: expected key.path=value")
-    key, raw = item.split("=", 1)
-    if "\n" in raw or "\r" in raw:
-        raise SpecError(f"--set {item!r}: one value per --set (no line breaks)")
-    if key.strip() == "id":
-        raise SpecError("--set id=...: a variant keeps its experiment's id; write a spec file")
-    try:
-        value = tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = raw
-    return key.strip().split("."), value
-
-
-def _apply(data: dict[str, Any], path: list[str], value: Any, item: str) -> None:
-    node: Any = data
-    for i, part in enumerate(path[:-1]):
-        if isinstance(node, list):
-            matches = [r for r in node if isinstance(r, dict) and r.get("name") == part]
-            if not matches:  # entries without names by kind (if unique): analyses.datasheet
-                matches = [r for r in node if isinstance(r, dict) and r.get("kind") == part]
-                if len(matches) > 1:
-                    raise SpecError(f"--set {item}: {len(matches)} entries of kind {part!r}; "
-                                    "use the index")  # fmt: skip
-            if not matches and part.isdigit() and int(part) < len(node):
-                matches = [node[int(part)]]  # or by index: analyses.0
-            if not matches:
-                raise SpecError(f"--set {item}: no entry named {part!r} in {'.'.join(path[:i])}")
-            node = matches[0]
-        else:
-            node = node.setdefault(part, {})
-            if not isinstance(node, dict | list):
-                raise SpecError(f"--set {item}: {'.'.join(path[: i + 1])} is not a section")
-    if not isinstance(node, dict):
-        where = ".".join(path[:-1])
-        raise SpecError(f"--set {item}: {where} is a list; name an entry ({where}.NAME.key=value)")
-    node[path[-1]] = value
-
-
-def spec_path(exp_id: str, directory: Path = EXPERIMENTS_DIR) -> Path:
-    """Return the spec file of experiment ``exp_id`` (or a path to a .toml file) or raise."""
-    if exp_id.endswith(".toml"):
-        path = Path(exp_id)
-        if path.exists() and not path.is_file():
-            raise SpecError(f"{exp_id!r} is not a regular file")
-        if not path.is_file():
-            raise SpecError(f"no spec file {exp_id!r}")
-        return path
-    path = directory / f"{exp_id}.toml"
-    if not path.is_file():
-        known = ", ".join(sorted(p.stem for p in directory.glob("*.toml")))
-        raise SpecError(f"unknown experiment {exp_id!r} (known: {known})")
-    return path
-
-
-def read(path: Path) -> dict[str, Any]:
-    """Return the raw TOML data of a spec file (not yet validated).
-
-    Raises
-    ------
-    SpecError
-        The file cannot be read, is not UTF-8 text, is not TOML, or nests too deeply.
-    """
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise SpecError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise SpecError(
-            f"{path}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start})"
-        ) from None
-    if "\x00" in text:
-        raise SpecError(f"{path}: not a text file (it holds NUL bytes)")
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SpecError(f"{path}: not valid TOML: {exc}") from None
-    except RecursionError:
-        raise SpecError(f"{path}: not valid TOML: arrays or tables nested too deeply") from None
-
-
-def validate(
-    data: dict[str, Any],
-    source: str,
-    overrides: list[str] | None = None,
-    seed: int | None = None,
-) -> ExperimentSpec:
-    """Apply ``key.path=value`` overrides and a seed to raw spec data, then validate it.
-
-    Parameters
-    ----------
-    data : dict
-        Raw spec data (``read``); it is not modified.
-    source : str
-        Where the data came from, for error messages.
-    overrides : list of str
-        ``key.path=value`` items; a run is addressed by name (``runs.opt.controller.t1=1.6``),
-        an unnamed list entry by its kind if unique (``analyses.datasheet.options.rel_tol=0.05``)
-        or by index (``analyses.0.options.rel_tol=0.05``).
-    seed : int, optional
-        Replaces the spec's seed.
-    """
-    try:
-        data = copy.deepcopy(data)
-        for item in overrides or []:
-            key_path, value = parse_override(item)
-            _apply(data, key_path, value, item)
-        if seed is not None:
-            data["seed"] = seed
-        return ExperimentSpec.model_validate(data)
-    except ValidationError as exc:
-        raise SpecError(_format_error(source, exc)) from None
-    except RecursionError:
-        raise SpecError(f"{source}: values nested too deeply") from None
-
-
-def load(path: Path, overrides: list[str] | None = None, seed: int | None = None) -> ExperimentSpec:
-    """Load, override and validate a spec file (``read`` then ``validate``)."""
-    return validate(read(path), str(path), overrides, seed)
-
-
 def resolved(spec: ExperimentSpec) -> dict[str, Any]:
     """Return the spec as data with every default filled in and the whole parameter table.
 
     Written as TOML (``to_toml``) it is a spec file that ``servo run`` accepts back and that
     resolves to the same spec (``spec_hash``).
     """
-    return spec.model_dump(mode="python", exclude_none=True) | {"params": spec.param_values()}
+    return spec.model_dump(mode="python", exclude_none=True) | {
+        "params": spec.param_values(),
+        "metrics": spec.metric_values(),
+    }
 
 
 def to_toml(spec: ExperimentSpec) -> str:
@@ -586,9 +408,13 @@ def to_toml(spec: ExperimentSpec) -> str:
 def spec_hash(spec: ExperimentSpec) -> str:
     """Return the SHA-256 of the resolved spec's canonical JSON.
 
-    The parameters enter as the paper's whole table with the spec's overrides applied, so an
-    override that restates a table value (``--set params.c=2.99``) leaves the hash as it is.
+    The parameters enter as the paper's whole table with the spec's overrides applied, and the
+    metric settings with their defaults, so an override that restates a default
+    (``--set params.c=2.99``) leaves the hash as it is.
     """
-    data = spec.model_dump(mode="json") | {"params": spec.param_values()}
+    data = spec.model_dump(mode="json") | {
+        "params": spec.param_values(),
+        "metrics": spec.metric_values(),
+    }
     canon = json.dumps(data, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(canon.encode()).hexdigest()

@@ -1,15 +1,17 @@
 """Parameter and Monte Carlo sweeps: a grid of spec overrides times a number of noise seeds.
 
 A sweep point is one set of grid values and one seed index. Points are simulated in batches: for
-each run of the spec, all points of a batch advance together in one call of
-``servo_cli.simulate.simulate``, with per-point parameters stacked into arrays. Point ``(grid, s)``
-draws its noise for spec run ``j`` from ``SeedSequence(spec.seed, spawn_key=(s, j))``, so a
-point gives the same result alone, in any batch, or on another worker, and all grid points share
-the noise of their seed index (common random numbers: differences along the grid are not noise).
+each run of the spec, all points of a batch (and all replicates of the run) advance together in
+one call of ``servo_cli.simulate.simulate``, with per-point parameters stacked into arrays. Point
+``(grid, s)`` draws its noise for spec run ``j`` from ``SeedSequence(spec.seed, spawn_key=(s, j))``
+(``(s, j, r)`` for replicate r; ``servo_cli.build.seed_sequences``), so a point gives the same
+result alone, in any batch, or on another worker, and all grid points share the noise of their
+seed index (common random numbers: differences along the grid are not noise).
 
-For a spec with ``[[runs]]`` only the per-run metrics (``servo_cli.metrics.run_metrics``) are
-computed; the spec's analyses (calibrations, searches) are not repeated per point. A spec without
-runs (paper B's experiments, all of whose work is in analyses) is run whole at each point, with
+For a spec with ``[[runs]]`` only the per-run metrics (each controller kind's, means over a run's
+replicates) are computed; the spec's analyses (calibrations, searches, claims) are not repeated
+per point. A spec without runs (all of whose work is in analyses: exp2, exp5-exp7) is run whole
+at each point, with
 its seed replaced by one drawn from ``SeedSequence(spec.seed, spawn_key=(s,))``, and every metric
 of the experiment is recorded. Nothing here writes files.
 """
@@ -28,11 +30,22 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from servo_cli.build import (
+    build_controller,
+    build_plant,
+    generators,
+    initial_state,
+    run_metrics,
+    seed_sequences,
+    stack,
+)
+from servo_cli.defaults import MAX_SAMPLES
 from servo_cli.errors import SolverError, SpecError
-from servo_cli.runner import MAX_SAMPLES, build_controller, build_plant, check_size, metrics_of
+from servo_cli.loading import parse_override, validate
+from servo_cli.runner import check_size
 from servo_cli.runner import run as run_experiment
 from servo_cli.simulate import simulate
-from servo_cli.spec import ExperimentSpec, parse_override, validate
+from servo_cli.spec import ExperimentSpec
 
 QUANTILES = (0.05, 0.5, 0.95)
 
@@ -209,42 +222,13 @@ def make_plan(
     return plan
 
 
-def stack(objects: list[Any]) -> Any:
-    """Return one dataclass whose fields are arrays over ``objects`` where their values differ.
-
-    All objects must be of one dataclass type; fields that agree stay as they are. Only the
-    ``init`` fields are stacked (controller state is rebuilt by ``reset``).
-    """
-    first = objects[0]
-    kwargs = {}
-    for f in dataclasses.fields(first):
-        if not f.init:
-            continue
-        values = [getattr(o, f.name) for o in objects]
-        if all(_same(v, values[0]) for v in values):
-            kwargs[f.name] = values[0]
-        elif all(isinstance(v, int | float) for v in values):
-            kwargs[f.name] = np.asarray(values, dtype=float)
-        else:
-            raise SpecError(f"cannot sweep {type(first).__name__}.{f.name}: it is not a number")
-    return type(first)(**kwargs)
-
-
-def _same(a: Any, b: Any) -> bool:
-    return a == b if not isinstance(a, np.ndarray) else bool(np.array_equal(a, b))
-
-
-def point_rng(seed: int, seed_index: int, run_index: int) -> np.random.Generator:
-    """Return the generator of spec run ``run_index`` at seed index ``seed_index``."""
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(seed_index, run_index)))
-
-
 def run_batch(plan: SweepPlan, batch: int) -> pd.DataFrame:
     """Simulate one batch of points; one row per point and spec run with its metrics.
 
     Points that share the sampling period, the run length, the substeps and the types of plant,
-    rig and controller advance in one vectorised simulation; the others (a sweep over ``ts`` or
-    ``t_final``) in their own, so a point's result never depends on the batch it falls in.
+    rig and controller advance in one vectorised simulation, each point with its run's
+    replicates side by side; the others (a sweep over ``ts`` or ``t_final``) in their own, so a
+    point's result never depends on the batch it falls in.
     """
     first = batch * plan.batch_size
     points = plan.points[first : first + plan.batch_size]
@@ -263,7 +247,7 @@ def run_batch(plan: SweepPlan, batch: int) -> pd.DataFrame:
             }
             rows.append({**row, "seed": seed_index, "run": spec.id, **metrics})
         return pd.DataFrame(rows)
-    for j, run in enumerate(base.runs):
+    for run in base.runs:
         if plan.runs and run.name not in plan.runs:
             continue
         runs = [next(r for r in s.runs if r.name == run.name) for s in specs]
@@ -272,28 +256,28 @@ def run_batch(plan: SweepPlan, batch: int) -> pd.DataFrame:
         # one simulation per group of points that share the sampling grid and the model types
         groups: dict[tuple[Any, ...], list[int]] = {}
         for i, (s, r) in enumerate(zip(specs, runs, strict=True)):
-            key = (s.ts, r.t_final or s.t_final, s.substeps, type(built[i][0]),
+            key = (s.ts, r.t_final or s.t_final, s.substeps, r.replicates, type(built[i][0]),
                    type(built[i][1]), type(controllers[i]))  # fmt: skip
             groups.setdefault(key, []).append(i)
-        for (ts, t_final, substeps, *_), members in groups.items():
+        for (ts, t_final, substeps, n_rep, *_), members in groups.items():
+            lanes = [i for i in members for _ in range(n_rep)]
             tr = simulate(
-                stack([built[i][0] for i in members]),
-                stack([controllers[i] for i in members]),
-                stack([built[i][1] for i in members]),
-                np.array([runs[i].x0 for i in members]),
+                stack([built[i][0] for i in lanes]),
+                stack([controllers[i] for i in lanes]),
+                stack([built[i][1] for i in lanes]),
+                np.array([initial_state(runs[i], built[i][0]) for i in lanes]),
                 ts, t_final,
-                [point_rng(specs[i].seed, points[i][1], j) for i in members],
+                [g for i in members
+                 for g in generators(seed_sequences(specs[i], runs[i], points[i][1]))],
                 substeps,
             )  # fmt: skip
             for n, i in enumerate(members):
-                one = dataclasses.replace(tr, x=tr.x[n : n + 1], y=tr.y[n : n + 1],
-                                          u_cmd=tr.u_cmd[n : n + 1], u=tr.u[n : n + 1])  # fmt: skip
                 values, seed_index = points[i]
                 row = {
                     "point": first + i,
                     **{v.path: x for v, x in zip(plan.varies, values, strict=True)},
                 }
-                metrics = metrics_of(specs[i], runs[i], one)
+                metrics = run_metrics(specs[i], runs[i], tr.lanes(n * n_rep, n_rep))
                 rows.append({**row, "seed": seed_index, "run": run.name, **metrics})
     return pd.DataFrame(rows).sort_values(["point", "run"], kind="stable", ignore_index=True)
 

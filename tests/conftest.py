@@ -13,9 +13,10 @@ import numpy as np
 import pytest
 
 from servo_cli import report, runner
-from servo_cli.params import A_MINUS, A_PLUS, PAPER_A, linear_coefficients
-from servo_cli.plants import LinearServo, NonlinearServo
-from servo_cli.spec import ExperimentSpec, load, spec_hash, spec_path
+from servo_cli.loading import load, spec_path
+from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS, PAPER_A, linear_coefficients
+from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo
+from servo_cli.spec import ExperimentSpec, spec_hash
 
 P = {k: v.value for k, v in PAPER_A.items()}
 

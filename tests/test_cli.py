@@ -7,8 +7,10 @@ import pytest
 from typer.testing import CliRunner
 
 from servo_cli.cli import app
+from servo_cli.defaults import shipped_experiments
 from servo_cli.metrics import COMPARISON_COLUMNS
-from servo_cli.spec import EXPERIMENTS_DIR
+
+EXPERIMENTS_DIR = shipped_experiments()
 
 runner = CliRunner()
 RESULTS = EXPERIMENTS_DIR.parent / "results"
@@ -32,7 +34,8 @@ def test_show_prints_the_resolved_spec_with_overrides():
 
 @pytest.mark.parametrize("exp_id", sorted(p.stem for p in EXPERIMENTS_DIR.glob("*.toml")))
 def test_show_writes_a_spec_that_loads_back_to_the_same_spec(tmp_path, exp_id):
-    from servo_cli.spec import load, spec_hash
+    from servo_cli.loading import load
+    from servo_cli.spec import spec_hash
 
     result = runner.invoke(app, ["show", exp_id])
     assert result.exit_code == 0
@@ -120,25 +123,20 @@ def test_check_names_what_moved_against_the_committed_results(tmp_path, monkeypa
     # committed results of exp1 with one metric corrupted: check fails on the drift alone
     import shutil
 
-    from servo_cli import cli
-
     shutil.copytree(RESULTS / "exp1", tmp_path / "exp1")
     path = tmp_path / "exp1" / "metrics.csv"
     text = path.read_text()
     line = next(x for x in text.splitlines() if x.startswith("linear.T,"))
     value = float(line.split(",")[1])
     path.write_text(text.replace(line, f"linear.T,{value * (1 + 1e-8):.17g}"))
-    monkeypatch.setattr(cli, "RESULTS_DIR", tmp_path)
+    monkeypatch.setenv("SERVO_RESULTS", str(tmp_path))
     result = runner.invoke(app, ["check", "exp1"])
     assert result.exit_code == 1
     assert "moved against results/" in result.output and "exp1:linear.T" in result.output
 
 
 def test_a_variant_gets_its_own_folder_and_the_reference_is_untouched(tmp_path, monkeypatch):
-    from servo_cli import cli
-
-    monkeypatch.setattr(cli, "RESULTS_DIR", tmp_path / "results")
-    monkeypatch.setattr(cli, "VARIANTS_DIR", tmp_path / "results" / "variants")
+    monkeypatch.setenv("SERVO_RESULTS", str(tmp_path / "results"))
     assert runner.invoke(app, ["run", "exp1"]).exit_code == 0
     reference = tmp_path / "results" / "exp1" / "comparison.csv"
     committed = reference.read_bytes()

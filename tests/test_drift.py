@@ -9,9 +9,12 @@ import shutil
 import pandas as pd
 import pytest
 
+from servo_cli.defaults import shipped_experiments
 from servo_cli.drift import RTOL, drift
-from servo_cli.report import README_END, README_START, experiments_table
-from servo_cli.spec import EXPERIMENTS_DIR, load
+from servo_cli.loading import load
+from servo_cli.summary import README_END, README_START, experiments_table
+
+EXPERIMENTS_DIR = shipped_experiments()
 
 RESULTS = EXPERIMENTS_DIR.parent / "results"
 IDS = sorted(p.stem for p in EXPERIMENTS_DIR.glob("*.toml"))

@@ -112,14 +112,14 @@ def test_a_diverged_simulation_is_one_line_and_writes_nothing(tmp_path, monkeypa
 
     from servo_cli import runner
 
-    real = runner.simulate_run
+    real = runner.simulate_runs
 
-    def diverging(spec, run, rng):
-        tr = real(spec, run, rng)
-        tr.x[0, 50:] = np.inf
-        return tr
+    def diverging(spec):
+        out = real(spec)
+        next(iter(out.values())).x[0, 50:] = np.inf  # the first run
+        return out
 
-    monkeypatch.setattr(runner, "simulate_run", diverging)
+    monkeypatch.setattr(runner, "simulate_runs", diverging)
     args = ["run", "exp1", "--out", str(tmp_path / "o"), "--seed", "77"]  # not in the cache
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 2
@@ -138,7 +138,7 @@ def test_a_worker_killed_mid_sweep_loses_nothing():
     import pandas as pd
 
     distributed = pytest.importorskip("dask.distributed")
-    from servo_cli.spec import read, spec_path
+    from servo_cli.loading import read, spec_path
     from servo_cli.sweep import iter_batches, make_plan
 
     path = spec_path("exp4")

@@ -17,8 +17,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from servo_cli.defaults import shipped_experiments
 from servo_cli.errors import SpecError
-from servo_cli.spec import EXPERIMENTS_DIR, ExperimentSpec, load
+from servo_cli.loading import load
+from servo_cli.spec import ExperimentSpec
+
+EXPERIMENTS_DIR = shipped_experiments()
 
 SPECS = sorted(EXPERIMENTS_DIR.glob("*.toml"))
 EXAMPLES = 60

@@ -1,7 +1,9 @@
-"""Optimal control of paper A (servo_cli.optimal): structural solver, adjoints, direct method.
+"""Optimal control of paper A (servo_cli.papers.gorczyca.mse): structural solver, adjoints,
+direct method.
 
 Every asserted number has a source named next to it: a closed form, the phase-plane quadrature
-of servo_cli.timeoptimal, finite differences, the independent direct method, or paper A with a
+of servo_cli.papers.gorczyca.phase_plane, finite differences, the independent direct method, or
+paper A with a
 stated tolerance.
 """
 
@@ -10,7 +12,7 @@ import pytest
 from scipy.linalg import solve_continuous_are
 
 from servo_cli.errors import SolverError
-from servo_cli.optimal import (
+from servo_cli.papers.gorczyca.mse import (
     AffineModel,
     Arc,
     QuadraticIndex,
@@ -26,12 +28,12 @@ from servo_cli.optimal import (
     solve_structure,
     solve_time_optimal,
     standard_readings,
-    sweep,
+    state_adjoint_sweep,
     time_optimal_sensitivities,
 )
-from servo_cli.params import A_MINUS, A_PLUS, PAPER_A, linear_coefficients
-from servo_cli.plants import LinearServo, NonlinearServo, g_static
-from servo_cli.timeoptimal import linear_time_optimal, nonlinear_time_optimal
+from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS, PAPER_A, linear_coefficients
+from servo_cli.papers.gorczyca.phase_plane import linear_time_optimal, nonlinear_time_optimal
+from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo, g_static
 
 P = {k: v.value for k, v in PAPER_A.items()}
 X1F = P["x1f"]
@@ -49,7 +51,8 @@ def _nonlinear(**changes: float) -> NonlinearServo:
 
 
 def _quadrature(model: NonlinearServo):
-    """The phase-plane quadrature of servo_cli.timeoptimal (independent of the adjoint solver)."""
+    """The phase-plane quadrature of servo_cli.papers.gorczyca.phase_plane (independent of the
+    adjoint solver)."""
 
     def accel(x2: float, u: float) -> float:
         return float(model.rhs(np.array([[0.0, x2]]), np.array([u]))[0, 1])
@@ -140,7 +143,7 @@ def test_linear_time_optimal_matches_the_closed_form():
 
 
 def test_nonlinear_time_optimal_matches_the_quadrature(time_nl):
-    ref = _quadrature(_nonlinear())  # phase-plane quadrature, servo_cli.timeoptimal
+    ref = _quadrature(_nonlinear())  # phase-plane quadrature, servo_cli.papers.gorczyca.phase_plane
     assert time_nl.structure == ("+1", "-1")
     assert time_nl.t1 == pytest.approx(ref.t1, abs=1e-6)
     assert time_nl.T == pytest.approx(ref.T, abs=1e-6)
@@ -166,13 +169,13 @@ def test_time_optimal_necessary_conditions_hold(time_nl):
 @pytest.mark.parametrize("model", [_linear(), _nonlinear()], ids=["linear", "nonlinear"])
 def test_adjoint_gradient_of_the_terminal_state_against_finite_differences(model):
     tau = np.array([1.4, 0.9])  # a generic point, not the optimum
-    sw = sweep(model, (0.0, 0.0), [1.0, -1.0], tau)
+    sw = state_adjoint_sweep(model, (0.0, 0.0), [1.0, -1.0], tau)
     h = 1e-6
     for k in range(2):
         e = np.zeros(2)
         e[k] = h
-        xp = sweep(model, (0.0, 0.0), [1.0, -1.0], tau + e, adjoint=False).x_end
-        xm = sweep(model, (0.0, 0.0), [1.0, -1.0], tau - e, adjoint=False).x_end
+        xp = state_adjoint_sweep(model, (0.0, 0.0), [1.0, -1.0], tau + e, adjoint=False).x_end
+        xm = state_adjoint_sweep(model, (0.0, 0.0), [1.0, -1.0], tau - e, adjoint=False).x_end
         np.testing.assert_allclose(sw.jac[:, k], (xp - xm) / (2 * h), rtol=1e-6, atol=1e-8)
 
 

@@ -5,15 +5,15 @@ import pytest
 from conftest import experiment
 from scipy.linalg import solve_continuous_are
 
-from servo_cli.runner import time_optimal
-from servo_cli.spec import load, spec_path
+from servo_cli.loading import load, spec_path
+from servo_cli.papers.gorczyca.analyses import solve_time_optimal_phase_plane
 
 pytestmark = pytest.mark.reproduction
 
 
 def test_exp2_structural_solution_agrees_with_quadrature_and_closed_form():
     m = experiment("exp2").metrics
-    # the phase-plane quadrature (servo_cli.timeoptimal) is an independent method
+    # the phase-plane quadrature (servo_cli.papers.gorczyca.phase_plane) is an independent method
     assert m["nonlinear.T"] == pytest.approx(m["quadrature.T"], abs=1e-6)
     assert m["nonlinear.t1"] == pytest.approx(m["quadrature.t1"], abs=1e-6)
     assert m["linear.T"] == pytest.approx(m["closed_form.T"], abs=1e-6)
@@ -26,8 +26,12 @@ def test_exp2_structural_solution_agrees_with_quadrature_and_closed_form():
 def test_exp2_sensitivity_to_c_matches_finite_differences_of_the_quadrature():
     m = experiment("exp2").metrics
     h = 1e-3
-    up = time_optimal(load(spec_path("exp2"), [f"params.c={2.99 + h}"]), "nonlinear")
-    down = time_optimal(load(spec_path("exp2"), [f"params.c={2.99 - h}"]), "nonlinear")
+    up = solve_time_optimal_phase_plane(
+        load(spec_path("exp2"), [f"params.c={2.99 + h}"]).param_values(), "nonlinear"
+    )
+    down = solve_time_optimal_phase_plane(
+        load(spec_path("exp2"), [f"params.c={2.99 - h}"]).param_values(), "nonlinear"
+    )
     assert m["sensitivity.c.T"] == pytest.approx((up.T - down.T) / (2 * h), rel=1e-4)
     assert m["sensitivity.c.t1"] == pytest.approx((up.t1 - down.t1) / (2 * h), rel=1e-4)
 

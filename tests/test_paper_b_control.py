@@ -6,11 +6,11 @@ from scipy import signal
 
 from servo_cli.effects import Rig
 from servo_cli.errors import SolverError
-from servo_cli.paper_b.metrics import pulse_metrics
-from servo_cli.paper_b.params import design_coefficients, nominal
-from servo_cli.paper_b.plants import MotorArm2, MotorArm3
-from servo_cli.paper_b.rls import parameters_of, prior_without_arm
-from servo_cli.paper_b.selftuning import (
+from servo_cli.papers.mirsalim.metrics import pulse_metrics
+from servo_cli.papers.mirsalim.params import design_coefficients, nominal
+from servo_cli.papers.mirsalim.plants import MotorArm2, MotorArm3
+from servo_cli.papers.mirsalim.rls import parameters_of, prior_without_arm
+from servo_cli.papers.mirsalim.selftuning import (
     MinimumVarianceSelfTuner,
     PolePlacementSelfTuner,
     PulseReference,

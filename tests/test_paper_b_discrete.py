@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from servo_cli.paper_b.discrete import (
+from servo_cli.papers.mirsalim.discrete import (
     eq18,
     eq22,
     eq23,
@@ -14,7 +14,7 @@ from servo_cli.paper_b.discrete import (
     zoh_difference,
     zoh_state_space,
 )
-from servo_cli.paper_b.params import design_coefficients, nominal
+from servo_cli.papers.mirsalim.params import design_coefficients, nominal
 
 ALPHA = design_coefficients(nominal()).alpha  # -1.815 1/s
 DELTAS = [0.005, 0.01, 0.02, 0.05, 0.1]

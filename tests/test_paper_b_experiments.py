@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 from conftest import experiment, fresh_run
 
-from servo_cli import plugins, report, runner
+from servo_cli import registry, report, runner
 from servo_cli.errors import SpecError
-from servo_cli.paper_b.experiments import CLAIMS, CONDITIONS
-from servo_cli.paper_b.params import design_coefficients, nominal
-from servo_cli.paper_b.rls import parameters_of
-from servo_cli.spec import load, spec_path
+from servo_cli.loading import load, spec_path
+from servo_cli.papers.mirsalim.claims import CLAIMS, CONDITIONS
+from servo_cli.papers.mirsalim.params import design_coefficients, nominal
+from servo_cli.papers.mirsalim.rls import parameters_of
 
 P = nominal()
 D = design_coefficients(P)
@@ -23,10 +23,10 @@ ENCODER = 2 * np.pi / 2048  # the specs' 2048-count encoder
 def test_spec_loads_with_registered_analyses_and_plots(exp_id):
     spec = load(spec_path(exp_id))
     assert spec.paper == "B" and spec.reported
-    assert all(a.kind in plugins.ANALYSES for a in spec.analyses)
-    assert all(p.kind in plugins.PLOTS for p in spec.plots)
-    for a in spec.analyses:
-        a.validated_options()  # every option validates against its model
+    paper = registry.paper("B")
+    assert all(a.kind in paper.analyses for a in spec.analyses)
+    assert all(p.kind in paper.figures for p in spec.plots)
+    assert all(r.controller.kind in paper.controllers for r in spec.runs)
     # the specs write the chosen values they rely on explicitly
     assert spec.params["Delta"] == spec.ts == P["Delta"]
 
@@ -50,9 +50,10 @@ def test_misspelled_option_is_one_line_naming_it(tmp_path):
 @pytest.mark.parametrize(
     ("exp_id", "old", "new", "key"),
     [
-        ("exp8", "band = 0.02", "band = 1.5", "band"),
-        ("exp8", 'controller = "mv"', 'controller = "lqr"', "controller"),
-        ("exp9", "n_seeds = 20", "n_seeds = 1", "n_seeds"),
+        ("exp8", "band = 0.02", "bandwidth = 0.02", "nearest: band"),
+        ("exp8", 'law = "mv", prior = "motor_only"', 'law = "lqr", prior = "motor_only"', "law"),
+        ("exp8", 'prior = "motor_only"', 'prior = "none"', "prior"),
+        ("exp9", "replicates = 20", "replicates = 0", "replicates"),
         ("exp6", "Deltas = [0.005, 0.01,", "Deltas = [0.01, 0.005,", "Deltas must increase"),
     ],
 )
@@ -151,11 +152,12 @@ def test_exp8_minimum_variance_tracking():
 
 @pytest.mark.reproduction
 def test_exp9_clean_minimum_variance_run_is_exp8s():
-    # same plant, reference, prior, encoder and no disturbance: the batch of exp9 (load-torque
-    # plant with zero load, stacked controllers, zero noise) reproduces exp8's run
+    # same plant, reference, prior, encoder and no disturbance: exp9's clean run (batched with
+    # the pole-placement runs and the disturbed ones) reproduces exp8's run (batched with its
+    # diagnostic runs)
     a = experiment("exp9").trajectories["mv_clean"]
     b = experiment("exp8").trajectories["mv"]
-    assert np.allclose(a.x[0, :, :3], b.x[0], rtol=0.0, atol=1e-12)
+    assert np.allclose(a.x[0], b.x[0], rtol=0.0, atol=1e-12)
     assert np.array_equal(a.u, b.u)
 
 
@@ -167,12 +169,13 @@ def test_exp9_pairs_the_noise_and_recomputes_the_verdicts():
     noise = {}
     for kind in ("mv", "pp"):
         tr = result.trajectories[f"{kind}_noise"]
-        noise[kind] = tr.y[0, :, 0] - np.floor(tr.x[0, :, 0] / step) * step
+        noise[kind] = tr.y[:, :, 0] - np.floor(tr.x[:, :, 0] / step) * step
     # both self-tuners read the same angle noise, of the spec's standard deviation
     assert np.allclose(noise["mv"], noise["pp"], atol=1e-12)
     assert np.std(noise["mv"]) == pytest.approx(spec.rig.angle_noise, rel=0.1)
     per_seed, m = result.tables["per_seed"], result.metrics
-    options = spec.analyses[0].validated_options()
+    options = spec.analyses[0]
+    n_seeds = next(r.replicates for r in spec.runs if r.name == "mv_noise")
     for name, claim in CLAIMS.items():
         for cond in CONDITIONS:
             sel = per_seed[(per_seed.condition == cond) & (per_seed.pulse == claim.pulse)]
@@ -180,7 +183,7 @@ def test_exp9_pairs_the_noise_and_recomputes_the_verdicts():
             pp = sel[sel.controller == "pp"].sort_values("seed")[claim.measure].to_numpy()
             d = mv - pp
             t = d.mean() / (d.std(ddof=1) / np.sqrt(len(d)))
-            assert len(d) == options.n_seeds
+            assert len(d) == n_seeds == 20
             assert m[f"{name}.{cond}.t"] == pytest.approx(t, rel=1e-12)
             holds = t <= -options.z and -d.mean() / pp.mean() >= options.min_effect
             assert m[f"{name}.{cond}.holds"] == float(holds)

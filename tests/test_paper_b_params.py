@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from servo_cli.effects import Rig
-from servo_cli.paper_b.params import (
+from servo_cli.effects import LoadSchedule, Rig
+from servo_cli.papers.mirsalim.params import (
     OZ_IN,
     PAPER_B,
     RPM,
@@ -15,8 +15,8 @@ from servo_cli.paper_b.params import (
     inconsistent,
     nominal,
 )
-from servo_cli.paper_b.plants import LoadTorque, MotorArm2, MotorArm3
-from servo_cli.paper_b.timescales import (
+from servo_cli.papers.mirsalim.plants import MotorArm2, MotorArm3
+from servo_cli.papers.mirsalim.timescales import (
     compare_time_scales,
     parasitic_voltage,
     sine_input,
@@ -132,11 +132,27 @@ def test_two_time_scales_smooth_against_switching_input():
 
 def test_load_torque_adds_to_gravity_by_interval():
     m2 = MotorArm2.from_params(P)
-    plant = LoadTorque(m2, t_switch=np.array([0.5]), levels=np.array([[0.0, 0.01], [0.02, 0.0]]))
-    x = np.array([[0.3, 1.0, 0.7], [0.3, 1.0, 0.2]])  # run 0 after the switch, run 1 before it
-    f = plant.rhs(x, np.array([1.0, 1.0]))
-    expected = m2.rhs_torque(x[:, :2], np.array([1.0, 1.0]), np.array([0.01, 0.02]))
-    assert np.allclose(f[:, :2], expected) and np.all(f[:, 2] == 1.0)
+    load = LoadSchedule(t_switch=np.array([0.5]), levels=np.array([[0.0, 0.01], [0.02, 0.0]]))
+    assert np.array_equal(load.at(0.7), [0.01, 0.0]) and np.array_equal(load.at(0.2), [0.0, 0.02])
+    assert np.array_equal(load.at(0.5), [0.01, 0.0])  # the new level from the switch on
+    x = np.array([[0.3, 1.0], [0.3, 1.0]])
+    f = m2.rhs_torque(x, np.array([1.0, 1.0]), load.at(0.7))
+    # Eq. (12) with T_d = m g l sin(theta) + T_ext (Eq. 13): the load torque enters like gravity
+    gravity = m2.rhs_torque(x, np.array([1.0, 1.0]), 0.0)
+    assert np.allclose(f[:, 1] - gravity[:, 1], m2.gamma * np.array([0.01, 0.0]))
+
+
+def test_rig_draws_each_runs_load_from_its_own_generator():
+    rig = Rig(u_bound=6.0, load_torque=np.array([0.003, 0.0, 0.003]), load_interval=0.5,
+              load_offset=0.005)  # fmt: skip
+    rngs = [np.random.default_rng(s) for s in (1, 2, 1)]
+    load = rig.load_schedule(rngs, 2.0)
+    assert np.allclose(load.t_switch, [0.505, 1.005, 1.505])
+    assert np.array_equal(load.levels[0], load.levels[2]) and np.all(load.levels[1] == 0.0)
+    assert np.all(np.abs(load.levels[0]) <= 0.003) and len(set(load.levels[0])) == 4
+    alone = Rig(u_bound=6.0, load_torque=0.003, load_interval=0.5, load_offset=0.005)
+    assert np.array_equal(alone.load_schedule([np.random.default_rng(1)], 2.0).levels[0],
+                          load.levels[0])  # fmt: skip
 
 
 def test_angle_noise_rig():

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from servo_cli.effects import Rig
-from servo_cli.paper_b.discrete import eq24
-from servo_cli.paper_b.params import design_coefficients, nominal
-from servo_cli.paper_b.plants import MotorArm2
-from servo_cli.paper_b.rls import (
+from servo_cli.papers.mirsalim.discrete import eq24
+from servo_cli.papers.mirsalim.params import design_coefficients, nominal
+from servo_cli.papers.mirsalim.plants import MotorArm2
+from servo_cli.papers.mirsalim.rls import (
     RLS,
     identifiability,
     parameters_of,

@@ -7,9 +7,15 @@ import pytest
 from scipy.integrate import cumulative_trapezoid
 from scipy.optimize import brentq
 
-from servo_cli.params import A_MINUS, A_PLUS, A_PLUS_PRINTED, PAPER_A, linear_coefficients
-from servo_cli.plants import NonlinearServo, g_static
-from servo_cli.timeoptimal import nonlinear_time_optimal
+from servo_cli.papers.gorczyca.params import (
+    A_MINUS,
+    A_PLUS,
+    A_PLUS_PRINTED,
+    PAPER_A,
+    linear_coefficients,
+)
+from servo_cli.papers.gorczyca.phase_plane import nonlinear_time_optimal
+from servo_cli.papers.gorczyca.plants import NonlinearServo, g_static
 
 
 def test_linear_coefficients_match_the_papers_rounded_values():

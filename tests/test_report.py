@@ -4,9 +4,13 @@ import pytest
 from typer.testing import CliRunner
 
 from servo_cli.cli import app
+from servo_cli.defaults import shipped_experiments
 from servo_cli.files import atomic_write
-from servo_cli.report import is_current, summary_markdown
-from servo_cli.spec import EXPERIMENTS_DIR, load
+from servo_cli.loading import load
+from servo_cli.report import is_current
+from servo_cli.summary import summary_markdown
+
+EXPERIMENTS_DIR = shipped_experiments()
 
 
 def test_an_interrupted_write_leaves_no_file(tmp_path):

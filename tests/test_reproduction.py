@@ -6,7 +6,7 @@ import pytest
 from conftest import experiment, fresh_run
 
 from servo_cli import report
-from servo_cli.spec import load, spec_path
+from servo_cli.loading import load, spec_path
 
 pytestmark = pytest.mark.reproduction
 
@@ -93,7 +93,7 @@ def test_exp3_reports_both_readings_each_calibrated_then_predicted():
 def test_the_calibration_analysis_recomputes_the_spec_constant_in_either_reading():
     # the analysis kind a user's spec can name: the same fit as exp3's readings, one at a time
     from servo_cli import runner
-    from servo_cli.spec import read, validate
+    from servo_cli.loading import read, validate
 
     data = read(spec_path("exp3"))
     data["reported"], data["plots"] = {}, []

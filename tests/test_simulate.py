@@ -5,8 +5,8 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-from servo_cli.controllers import OpenLoopBangBang, SwitchingCurveRegulator
 from servo_cli.effects import Rig
+from servo_cli.papers.gorczyca.controllers import OpenLoopBangBang, SwitchingCurveRegulator
 from servo_cli.simulate import simulate
 
 
@@ -91,7 +91,7 @@ def test_measurements_carry_the_rig_effects(nonlinear):
 
 
 def test_state_feedback_and_schedule_controllers():
-    from servo_cli.controllers import OpenLoopSchedule, StateFeedback
+    from servo_cli.papers.gorczyca.controllers import OpenLoopSchedule, StateFeedback
 
     fb = StateFeedback(K=(0.5, 0.25), x1f=2.0)
     fb.reset(2)

@@ -4,8 +4,12 @@ from pathlib import Path
 
 import pytest
 
+from servo_cli.defaults import shipped_experiments
 from servo_cli.errors import SpecError
-from servo_cli.spec import EXPERIMENTS_DIR, load, spec_hash, spec_path
+from servo_cli.loading import load, spec_path
+from servo_cli.spec import spec_hash
+
+EXPERIMENTS_DIR = shipped_experiments()
 
 EXP3 = EXPERIMENTS_DIR / "exp3.toml"
 
@@ -43,7 +47,7 @@ def test_misspelled_key_names_file_and_key(tmp_path):
         ("dead_zone = 0.0229", "dead_zone = 1.5", r"rig\.dead_zone: Input should be less than 1"),
         ("t1 = 1.62, T = 2.27", "t1 = 2.5, T = 2.27", r"T must exceed t1"),
         ('kind = "bang_bang", t1 = 1.60, T = 2.34', 'kind = "bang", t1 = 1.6, T = 2.34',
-         r"runs\.0\.controller: Input tag 'bang' found using 'kind' does not match"),
+         r"runs\.0\.controller\.kind: unknown controller kind 'bang' \(nearest: bang_bang\)"),
         ('calibrate = "nl_t162"\ntarget', 'calibrate = "nosuch"\ntarget', r"unknown run 'nosuch'"),
     ],
 )  # fmt: skip
@@ -55,7 +59,7 @@ def test_impossible_values_are_rejected(tmp_path, old, new, match):
 def test_suboptimal_bound_must_be_positive(tmp_path):
     path = EXPERIMENTS_DIR / "exp4.toml"
     with pytest.raises(
-        SpecError, match=r"runs\.1\.controller\.switching_curve\.M: .*greater than 0"
+        SpecError, match=r"runs\.1\.controller\.M: .*greater than 0 \(kind 'switching_curve'\)"
     ):
         load(path, ["runs.suboptimal.controller.M=0"])
 
@@ -94,7 +98,8 @@ def test_invalid_toml_is_one_error(tmp_path):
 def test_unknown_analysis_and_plot_kinds_are_rejected(tmp_path):
     path = _exp3_with(tmp_path, 'kind = "model_error"', 'kind = "model_eror"')
     with pytest.raises(
-        SpecError, match=r"unknown analysis kind 'model_eror'; known: .*model_error"
+        SpecError,
+        match=r"analyses\.\d\.kind: unknown analysis kind 'model_eror' \(nearest: model_error\)",
     ):
         load(path)
     path = _exp3_with(tmp_path, 'kind = "errors"', 'kind = "erors"')
@@ -103,7 +108,7 @@ def test_unknown_analysis_and_plot_kinds_are_rejected(tmp_path):
 
 
 def test_paper_b_parameters_are_checked_against_paper_bs_table():
-    from servo_cli.paper_b.params import PAPER_B
+    from servo_cli.papers.mirsalim.params import PAPER_B
 
     name = next(iter(PAPER_B))
     with pytest.raises(SpecError, match=r"unknown parameter 'c'"):
@@ -114,9 +119,11 @@ def test_paper_b_parameters_are_checked_against_paper_bs_table():
 
 def test_overrides_reach_analyses_by_kind_or_index():
     exp6 = EXPERIMENTS_DIR / "exp6.toml"
-    by_kind = load(exp6, ["analyses.datasheet.options.rel_tol=0.05"])
-    by_index = load(exp6, ["analyses.0.options.rel_tol=0.05"])
-    assert by_kind.analyses[0].options["rel_tol"] == 0.05
+    by_kind = load(exp6, ["analyses.datasheet.rel_tol=0.05"])
+    by_index = load(exp6, ["analyses.0.rel_tol=0.05"])
+    assert by_kind.analyses[0].rel_tol == 0.05
     assert spec_hash(by_kind) == spec_hash(by_index)
-    with pytest.raises(SpecError, match=r"options of 'datasheet': rel_tol: .*less than 1"):
-        load(exp6, ["analyses.datasheet.options.rel_tol=2"])
+    with pytest.raises(
+        SpecError, match=r"analyses\.0\.rel_tol: .*less than 1 \(kind 'datasheet'\)"
+    ):
+        load(exp6, ["analyses.datasheet.rel_tol=2"])

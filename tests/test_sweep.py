@@ -6,10 +6,11 @@ import pytest
 from typer.testing import CliRunner
 
 from servo_cli import runner
+from servo_cli.build import generators, run_metrics, seed_sequences
 from servo_cli.cli import app
 from servo_cli.errors import SpecError
-from servo_cli.spec import read, spec_path
-from servo_cli.sweep import Vary, iter_batches, make_plan, point_rng, run_batch, summarise
+from servo_cli.loading import read, spec_path
+from servo_cli.sweep import Vary, iter_batches, make_plan, run_batch, summarise
 
 EXP4 = spec_path("exp4")
 SHORT = ["t_final=3.0"]  # keeps the tests quick; the physics is the same
@@ -50,9 +51,9 @@ def test_each_batched_point_equals_the_single_run_simulator():
     plan = _plan(batch_size=6)
     rows = run_batch(plan, 0)
     spec = plan.spec_of((0.02,))
-    for j, run in enumerate(spec.runs):
-        tr = runner.simulate_run(spec, run, point_rng(spec.seed, 1, j))
-        expected = runner.metrics_of(spec, run, tr)
+    for run in spec.runs:
+        tr = runner.simulate_run(spec, run, generators(seed_sequences(spec, run, 1)))
+        expected = run_metrics(spec, run, tr)
         got = rows[(rows["rig.dead_zone"] == 0.02) & (rows.seed == 1) & (rows.run == run.name)]
         assert len(got) == 1
         for key, value in expected.items():
@@ -85,11 +86,11 @@ def test_every_sweepable_field_gives_each_point_its_single_run(vary):
     assert len(set(rows.point)) == 4
     for values, seed_index in plan.points:
         spec = plan.spec_of(values)
-        for j, run in enumerate(spec.runs):
+        for run in spec.runs:
             if run.name not in only:
                 continue
-            tr = runner.simulate_run(spec, run, point_rng(spec.seed, seed_index, j))
-            expected = runner.metrics_of(spec, run, tr)
+            tr = runner.simulate_run(spec, run, generators(seed_sequences(spec, run, seed_index)))
+            expected = run_metrics(spec, run, tr)
             key = plan.varies[0].path
             got = rows[
                 (rows[key] == values[0]) & (rows.seed == seed_index) & (rows.run == run.name)
@@ -108,8 +109,8 @@ def test_a_list_of_plants_sweeps_each_as_its_single_run():
     for plant in ("rig", "nonlinear"):
         spec = plan.spec_of((plant,))
         run = spec.runs[0]
-        expected = runner.metrics_of(
-            spec, run, runner.simulate_run(spec, run, point_rng(spec.seed, 0, 0))
+        expected = run_metrics(
+            spec, run, runner.simulate_run(spec, run, generators(seed_sequences(spec, run, 0)))
         )
         got = rows[rows["runs.optimal.plant"] == plant].iloc[0]
         assert got["x1_final"] == pytest.approx(expected["x1_final"], rel=1e-12)
@@ -171,13 +172,13 @@ def test_a_spec_without_runs_is_run_whole_at_each_point():
     # from SeedSequence(seed, spawn_key=(s,)), and records every metric of the experiment
     exp6 = spec_path("exp6")
     plan = make_plan(
-        read(exp6), str(exp6), [], ["analyses.discrete_models.options.input_voltage=2:3:2"], 1, 2
+        read(exp6), str(exp6), [], ["analyses.discrete_models.input_voltage=2:3:2"], 1, 2
     )
     rows = run_batch(plan, 0)
     assert len(rows) == 2 and set(rows.run) == {"exp6"}
     spec = plan.spec_of((3.0,))
     seed = int(np.random.SeedSequence(spec.seed, spawn_key=(0,)).generate_state(1)[0])
     alone = runner.run(spec.model_copy(update={"seed": seed})).metrics
-    got = rows[rows["analyses.discrete_models.options.input_voltage"] == 3.0].iloc[0]
+    got = rows[rows["analyses.discrete_models.input_voltage"] == 3.0].iloc[0]
     for key, value in alone.items():
         np.testing.assert_allclose(got[key], value, rtol=1e-12, err_msg=key)

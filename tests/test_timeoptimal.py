@@ -4,15 +4,15 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from servo_cli.controllers import SwitchingCurveRegulator
 from servo_cli.effects import Rig
-from servo_cli.simulate import simulate
-from servo_cli.timeoptimal import (
+from servo_cli.papers.gorczyca.controllers import SwitchingCurveRegulator
+from servo_cli.papers.gorczyca.phase_plane import (
     linear_time_optimal,
     nonlinear_time_optimal,
     regulator,
     switching_curve,
 )
+from servo_cli.simulate import simulate
 
 
 def _ivp(model, u, z0, t_span):

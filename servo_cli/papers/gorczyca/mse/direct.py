@@ -7,7 +7,8 @@ needs no tiny steps); the interval maps and their exact derivatives (tangent-lin
 the stage equations) are computed for all intervals at once. The nonlinear programme, with the
 continuity conditions s_{k+1} = Phi(s_k, u_k) as equality constraints and |u_k| <= 1 as bounds,
 is solved by SLSQP (``scipy.optimize.minimize``). Nothing is shared with the structural solver but
-the model (``servo_cli.plants`` through ``AffineModel``): no adjoint, no structure, no BVP.
+the model (``servo_cli.papers.gorczyca.plants`` through ``AffineModel``): no adjoint, no
+structure, no BVP.
 """
 
 from __future__ import annotations
@@ -21,9 +22,9 @@ from numpy.typing import NDArray
 from scipy.optimize import minimize
 
 from servo_cli.errors import SolverError
-from servo_cli.optimal.dynamics import AffineModel
-from servo_cli.optimal.quadratic import QuadraticIndex, tail_riccati
-from servo_cli.plants import LinearServo, NonlinearServo
+from servo_cli.papers.gorczyca.mse.dynamics import AffineModel
+from servo_cli.papers.gorczyca.mse.quadratic import QuadraticIndex, tail_riccati
+from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo
 
 Array = NDArray[np.float64]
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from servo_cli.plants import LinearServo, NonlinearServo
+from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo
 
 Array = NDArray[np.float64]
 
@@ -93,7 +93,7 @@ class AffineModel:
 
     @classmethod
     def of(cls, model: LinearServo | NonlinearServo) -> AffineModel:
-        """Return the control-affine form of a plant of ``servo_cli.plants``."""
+        """Return the control-affine form of a plant of ``servo_cli.papers.gorczyca.plants``."""
         if isinstance(model, LinearServo):
             return cls(model=model, beta=model.b)
         return cls(model=model, beta=model.c)

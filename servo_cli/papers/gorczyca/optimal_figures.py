@@ -39,7 +39,7 @@ def switching_function(result: Result, plot: PlotSpec) -> plt.Figure:
 
 def time_optimal_states(result: Result, plot: PlotSpec) -> plt.Figure:
     """x1, x2 and u of the nonlinear and linear time-optimal solutions side by side."""
-    from servo_cli.report import state_axes
+    from servo_cli.papers.gorczyca.figures import state_axes
 
     table = result.tables["optimal"]
     fig, axes = state_axes(plot.title)
@@ -59,7 +59,7 @@ def time_optimal_states(result: Result, plot: PlotSpec) -> plt.Figure:
 
 
 def _lq_opt(frames: dict, title: str) -> plt.Figure:
-    from servo_cli.report import state_axes
+    from servo_cli.papers.gorczyca.figures import state_axes
 
     fig, axes = state_axes(title)
     for label, (t, x1, x2, u, style) in frames.items():

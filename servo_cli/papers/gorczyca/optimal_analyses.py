@@ -1,20 +1,26 @@
-"""Paper A's optimal-control experiments as analysis plugins (exp2, exp5; ``servo_cli.plugins``).
+"""Paper A's optimal-control experiments as analysis plugins (exp2, exp5).
 
-Each function takes the spec, its validated options and the runner's ``Result`` and adds
-metrics, tables and rig trajectories; it neither prints nor writes files. Solve times are not
+Each function takes its validated options and the analysis context and returns metrics, tables
+and rig trajectories (``servo_cli.context.Output``); it neither prints nor writes files. Solve
+times are not
 metrics (the same spec must give the same CSV files); ``benchmarks/bench_optimal.py`` times them.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Annotated
-
 import numpy as np
 import pandas as pd
-from pydantic import BaseModel, ConfigDict, Field
 
-from servo_cli.controllers import OpenLoopSchedule, StateFeedback
-from servo_cli.optimal.quadratic import (
+from servo_cli.build import build_rig
+from servo_cli.context import AnalysisContext, Output
+from servo_cli.papers.gorczyca.analyses import solve_time_optimal_phase_plane
+from servo_cli.papers.gorczyca.controllers import OpenLoopSchedule, StateFeedback
+from servo_cli.papers.gorczyca.kinds import QuadraticOptions, TimeOptimalOptions
+from servo_cli.papers.gorczyca.mse.minimum_time import (
+    solve_time_optimal,
+    time_optimal_sensitivities,
+)
+from servo_cli.papers.gorczyca.mse.quadratic import (
     QuadraticIndex,
     cost,
     lq_gain,
@@ -23,36 +29,9 @@ from servo_cli.optimal.quadratic import (
     solve_quadratic,
     standard_readings,
 )
-from servo_cli.optimal.result import OptimalControl
-from servo_cli.optimal.time_optimal import solve_time_optimal, time_optimal_sensitivities
-
-if TYPE_CHECKING:
-    from servo_cli.runner import Result
-    from servo_cli.spec import ExperimentSpec
-
-
-class _Options(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
-
-
-class TimeOptimalOptions(_Options):
-    """Options of ``time_optimal_mse`` (exp2)."""
-
-    sensitivities: list[str] = Field(default_factory=lambda: ["c", "a7+"])
-    tol: Annotated[float, Field(gt=0, lt=1e-3)] = 1e-9
-
-
-class QuadraticOptions(_Options):
-    """Options of ``quadratic_optimal`` (exp5): the horizons (the weights are parameters).
-
-    ``T`` splits the optimal control's integral (the rest is the linearised tail value);
-    ``T_lq`` is the horizon of the saturated LQ run, which sticks short of the target and
-    creeps back with a time constant of about 140 s, so its tail estimate needs a long run.
-    """
-
-    T: Annotated[float, Field(gt=5, le=200)] = 30.0
-    T_lq: Annotated[float, Field(gt=5, le=5000)] = 1500.0
-    rig: bool = True
+from servo_cli.papers.gorczyca.mse.solution import OptimalControl
+from servo_cli.papers.gorczyca.plants import linear_model, nonlinear_model
+from servo_cli.simulate import simulate
 
 
 def _solution_table(name: str, sol: OptimalControl) -> pd.DataFrame:
@@ -82,38 +61,39 @@ def _solver_metrics(prefix: str, sol: OptimalControl) -> dict[str, float]:
     return out
 
 
-def time_optimal_mse(spec: ExperimentSpec, options: TimeOptimalOptions, result: Result) -> None:
+def time_optimal_mse(options: TimeOptimalOptions, ctx: AnalysisContext) -> Output:
     """Sec. 3.2 of paper A: the nonlinear time-optimal control by the structural solver.
 
     Adds ``nonlinear.*`` and ``linear.*`` (switching times, horizon, residuals of the maximum
     principle, iterations), ``quadrature.*`` (the independent phase-plane quadrature of
-    ``servo_cli.timeoptimal``) and ``sensitivity.<param>.T`` / ``.t1`` (dT/dp, dt1/dp by the
+    ``servo_cli.papers.gorczyca.phase_plane``) and ``sensitivity.<param>.T`` / ``.t1`` (dT/dp,
+    dt1/dp by the
     implicit-function theorem), and the table ``optimal`` (states, control and adjoint).
     """
-    from servo_cli.runner import linear_model, nonlinear_model, time_optimal
-
-    x1f, x2f = spec.param("x1f"), spec.param("x2f")
-    nl = solve_time_optimal(nonlinear_model(spec), x1f, x2f, tol=options.tol)
-    lin = solve_time_optimal(linear_model(spec), x1f, x2f, tol=options.tol)
-    result.metrics |= _solver_metrics("nonlinear", nl) | _solver_metrics("linear", lin)
-    quad = time_optimal(spec, "nonlinear")
-    closed = time_optimal(spec, "linear")
-    result.metrics |= {
+    p = ctx.params
+    out = Output()
+    x1f, x2f = p["x1f"], p["x2f"]
+    nl = solve_time_optimal(nonlinear_model(p), x1f, x2f, tol=options.tol)
+    lin = solve_time_optimal(linear_model(p), x1f, x2f, tol=options.tol)
+    out.metrics |= _solver_metrics("nonlinear", nl) | _solver_metrics("linear", lin)
+    quad = solve_time_optimal_phase_plane(p, "nonlinear")
+    closed = solve_time_optimal_phase_plane(p, "linear")
+    out.metrics |= {
         "quadrature.t1": quad.t1,
         "quadrature.T": quad.T,
         "closed_form.t1": closed.t1,
         "closed_form.T": closed.T,
     }
-    for p, d in time_optimal_sensitivities(
-        nonlinear_model(spec), nl, options.sensitivities
-    ).items():
-        result.metrics |= {f"sensitivity.{p}.{k}": v for k, v in d.items()}
-    result.tables["optimal"] = pd.concat(
+    sensitivities = time_optimal_sensitivities(nonlinear_model(p), nl, options.sensitivities)
+    for name, d in sensitivities.items():
+        out.metrics |= {f"sensitivity.{name}.{k}": v for k, v in d.items()}
+    out.tables["optimal"] = pd.concat(
         [_solution_table("nonlinear", nl), _solution_table("linear", lin)], ignore_index=True
     )
+    return out
 
 
-def quadratic_optimal(spec: ExperimentSpec, options: QuadraticOptions, result: Result) -> None:
+def quadratic_optimal(options: QuadraticOptions, ctx: AnalysisContext) -> Output:
     """Sec. 3.5 of paper A: LQ gain, saturated LQ control and optimal bounded control, Eq. (10).
 
     On the nominal nonlinear model (Fig. 7): ``lq.K1``, ``lq.K2``; ``lq.S`` and ``opt.S``, Eq.
@@ -123,17 +103,16 @@ def quadratic_optimal(spec: ExperimentSpec, options: QuadraticOptions, result: R
     open loop, their costs ``rig_lq.S`` and ``rig_opt.S`` (on [0, t_final] of the spec, sampled
     states by the trapezoidal rule, the held control exactly).
     """
-    from servo_cli.runner import build_rig, linear_model, nonlinear_model
-    from servo_cli.simulate import simulate
-
-    x1f = spec.param("x1f")
-    index = QuadraticIndex(x1f=x1f, q1=spec.param("q1"), q2=spec.param("q2"), R=spec.param("R"))
-    lin, nl = linear_model(spec), nonlinear_model(spec)
+    spec, p = ctx.spec, ctx.params
+    out = Output()
+    x1f = p["x1f"]
+    index = QuadraticIndex(x1f=x1f, q1=p["q1"], q2=p["q2"], R=p["R"])
+    lin, nl = linear_model(p), nonlinear_model(p)
     K, _ = lq_gain(lin.a, lin.b, index)
     lq = simulate_lq(nl, K, index, options.T_lq)
     opt = solve_quadratic(nl, index, options.T)
     S_lq, S_opt = lq.S + lq.remainder, opt.S + opt.remainder
-    result.metrics |= {
+    out.metrics |= {
         "lq.K1": float(K[0]),
         "lq.K2": float(K[1]),
         "lq.S": S_lq,
@@ -143,15 +122,15 @@ def quadratic_optimal(spec: ExperimentSpec, options: QuadraticOptions, result: R
         "ratio": S_lq / S_opt,
     } | {f"opt.{k}": v for k, v in _solver_metrics("s", opt).items() if "residual" in k}
     rows = readings_table(index, lq.integrals, opt.integrals,
-                          standard_readings(spec.param("vmax"), spec.param("n")))  # fmt: skip
-    result.tables["readings"] = pd.DataFrame(rows)
-    result.metrics["max_ratio"] = float(rows[0]["max_ratio"])
+                          standard_readings(p["vmax"], p["n"]))  # fmt: skip
+    out.tables["readings"] = pd.DataFrame(rows)
+    out.metrics["max_ratio"] = float(rows[0]["max_ratio"])
     for row in rows:
         if row["reading"] == "u in volts (v = 8 u), no factor 1/2":
-            result.metrics |= {"volts_no_half.S_lq": float(row["S_lq"]),
+            out.metrics |= {"volts_no_half.S_lq": float(row["S_lq"]),
                                "volts_no_half.S_opt": float(row["S_opt"]),
                                "volts_no_half.ratio": float(row["ratio"])}  # fmt: skip
-    result.tables["nominal"] = pd.concat(
+    out.tables["nominal"] = pd.concat(
         [
             pd.DataFrame({"solution": "lq", "t [s]": lq.t, "x1 [rad]": lq.x[:, 0],
                           "x2 [rad/s]": lq.x[:, 1], "u [-]": lq.u}),
@@ -160,7 +139,7 @@ def quadratic_optimal(spec: ExperimentSpec, options: QuadraticOptions, result: R
         ignore_index=True,
     )  # fmt: skip
     if not options.rig:
-        return
+        return out
     rig = build_rig(spec)
     children = np.random.SeedSequence(spec.seed).spawn(2)
     controllers = {
@@ -170,6 +149,7 @@ def quadratic_optimal(spec: ExperimentSpec, options: QuadraticOptions, result: R
     for (name, ctrl), child in zip(controllers.items(), children, strict=True):
         tr = simulate(nl, ctrl, rig, np.zeros(2), spec.ts, spec.t_final,
                       [np.random.default_rng(child)], spec.substeps)  # fmt: skip
-        result.trajectories[name] = tr
-        result.metrics[f"{name}.S"] = cost(tr.t, tr.x[0], tr.u[0], index)
-    result.metrics["rig_ratio"] = result.metrics["rig_lq.S"] / result.metrics["rig_opt.S"]
+        out.trajectories[name] = tr
+        out.metrics[f"{name}.S"] = cost(tr.t, tr.x[0], tr.u[0], index)
+    out.metrics["rig_ratio"] = out.metrics["rig_lq.S"] / out.metrics["rig_opt.S"]
+    return out

@@ -1,8 +1,8 @@
-"""Figures of paper B's experiments (``servo_cli.plugins.PLOTS``), drawn from a run's tables.
+"""Figures of paper B's experiments (``servo_cli.registry.PLOTS``), drawn from a run's tables.
 
 Each function takes the ``servo_cli.runner.Result`` and the ``[[plots]]`` entry and returns a
 matplotlib figure; ``servo_cli.report`` applies its style and saves it. They only draw what the
-analyses of ``servo_cli.paper_b.experiments`` put into ``result.tables`` and
+analyses of ``servo_cli.papers.mirsalim.experiments`` put into ``result.tables`` and
 ``result.metrics``.
 """
 
@@ -12,9 +12,11 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from servo_cli.paper_b.experiments import CLAIMS, CONDITIONS, UNITS, combination_history
-from servo_cli.paper_b.params import design_coefficients
-from servo_cli.paper_b.rls import NAMES
+from servo_cli.papers.mirsalim.claims import CLAIMS, CONDITIONS
+from servo_cli.papers.mirsalim.common import UNITS
+from servo_cli.papers.mirsalim.params import design_coefficients
+from servo_cli.papers.mirsalim.rls import NAMES
+from servo_cli.papers.mirsalim.rls_analysis import combination_history
 from servo_cli.runner import Result
 from servo_cli.spec import PlotSpec
 

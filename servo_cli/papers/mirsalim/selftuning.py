@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from servo_cli.errors import SolverError
-from servo_cli.paper_b.rls import RLS, regressor
+from servo_cli.papers.mirsalim.rls import RLS, regressor
 
 Array = NDArray[np.float64]
 
@@ -232,6 +232,8 @@ class SelfTuner(ABC):
         RLS forgetting factor.
     """
 
+    PER_RUN_ARRAYS = ("q0",)  # servo_cli.build.stack: q0 may hold one estimate per run
+
     reference: PulseReference
     q0: Array
     P0: float
@@ -240,6 +242,7 @@ class SelfTuner(ABC):
     lam: float = 1.0
     _k: int = field(default=0, init=False, repr=False)
     _hist: list[Array] = field(default_factory=list, init=False, repr=False)
+    _uc_hist: list[Array] = field(default_factory=list, init=False, repr=False)
 
     @abstractmethod
     def design(self, q: Array) -> Design:
@@ -249,6 +252,7 @@ class SelfTuner(ABC):
         """Start every run from ``q0`` with an empty history."""
         self._k = 0
         self._hist = []
+        self._uc_hist = []
         self._rls = RLS(self.q0, self.P0, n_runs, self.lam)
         self._q_used = self._rls.q.copy()
         if not np.all(self._valid(self._q_used)):
@@ -271,6 +275,10 @@ class SelfTuner(ABC):
         """Return q_hat after each sample of the last simulation, shape (N, K + 1, 6)."""
         return np.stack(self._hist, axis=1)
 
+    def signals(self) -> dict[str, Array]:
+        """Return the command ``u_c`` (N, K + 1) [rad] and the estimates ``q`` (N, K + 1, 6)."""
+        return {"u_c": np.stack(self._uc_hist, axis=1), "q": self.estimates}
+
     def __call__(self, t: float, y: Array) -> Array:
         """Return the armature voltage Va_k [V] for the measured angles ``y[:, 0]``."""
         theta = y[:, 0]
@@ -291,6 +299,7 @@ class SelfTuner(ABC):
             self._kappa = self._coupling(self._q_used)
         self._uc = np.roll(self._uc, 1, axis=1)
         self._uc[:, 0] = self.reference(t)
+        self._uc_hist.append(self._uc[:, 0].copy())
         d = self._design
         Var = -d.r0 * self._Var + np.einsum("ni,ni->n", d.t, self._uc)
         Var -= d.s1 * theta + d.s2 * self._theta[:, 0]

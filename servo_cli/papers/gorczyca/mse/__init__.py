@@ -7,9 +7,18 @@
 * ``direct_time_optimal``, ``direct_quadratic``: a plain direct method for the same problems.
 """
 
-from servo_cli.optimal.direct import DirectSolution, direct_quadratic, direct_time_optimal
-from servo_cli.optimal.dynamics import AffineModel, dg_smoothed, dg_static
-from servo_cli.optimal.quadratic import (
+from servo_cli.papers.gorczyca.mse.direct import (
+    DirectSolution,
+    direct_quadratic,
+    direct_time_optimal,
+)
+from servo_cli.papers.gorczyca.mse.dynamics import AffineModel, dg_smoothed, dg_static
+from servo_cli.papers.gorczyca.mse.minimum_time import (
+    solve_time_optimal,
+    state_adjoint_sweep,
+    time_optimal_sensitivities,
+)
+from servo_cli.papers.gorczyca.mse.quadratic import (
     ClosedLoop,
     QuadraticIndex,
     Reading,
@@ -23,8 +32,7 @@ from servo_cli.optimal.quadratic import (
     tail_integrals,
     tail_value,
 )
-from servo_cli.optimal.result import Arc, OptimalControl
-from servo_cli.optimal.time_optimal import solve_time_optimal, sweep, time_optimal_sensitivities
+from servo_cli.papers.gorczyca.mse.solution import Arc, OptimalControl
 
 __all__ = [
     "AffineModel",
@@ -46,7 +54,7 @@ __all__ = [
     "solve_structure",
     "solve_time_optimal",
     "standard_readings",
-    "sweep",
+    "state_adjoint_sweep",
     "tail_integrals",
     "tail_value",
     "time_optimal_sensitivities",

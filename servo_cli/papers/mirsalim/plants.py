@@ -2,9 +2,9 @@
 
 State columns: 0 the angle theta [rad] from the downward vertical (Fig. 1), 1 the velocity
 omega [rad/s], and for the third-order model 2 the armature current I [A]. The gravity torque is
-T_d = m g l sin(theta) (Eq. 13). ``LoadTorque`` adds an external load-torque disturbance;
-``servo_cli.effects.Rig(angle_noise_std=...)`` adds sensor noise to the angle reading (noise
-to the velocity reading only).
+T_d = m g l sin(theta) (Eq. 13). An external load torque comes from the rig
+(``servo_cli.effects.Rig.load_torque``, through ``rhs_torque``), as does the noise on the angle
+reading.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from servo_cli.paper_b.params import design_coefficients
+from servo_cli.papers.mirsalim.params import design_coefficients
 
 Array = NDArray[np.float64]
 
@@ -51,9 +51,14 @@ class MotorArm3:
     mgl: float
     nx: int = 3
 
+    @property
+    def max_step(self) -> float:
+        """The largest RK4 step that stays well inside its stability limit: 2 mu [s]."""
+        return 2.0 * self.mu
+
     @classmethod
     def from_params(cls, p: Mapping[str, float]) -> MotorArm3:
-        """Build the model from a parameter mapping (``servo_cli.paper_b.params``)."""
+        """Build the model from a parameter mapping (``servo_cli.papers.mirsalim.params``)."""
         d = design_coefficients(p)
         return cls(Ra=p["Ra"], Ka=p["Ka"], Kb=p["Kb"], B=p["B"], J=d.J, mu=d.mu, mgl=d.mgl)
 
@@ -85,7 +90,7 @@ class MotorArm2:
 
     @classmethod
     def from_params(cls, p: Mapping[str, float]) -> MotorArm2:
-        """Build the model from a parameter mapping (``servo_cli.paper_b.params``)."""
+        """Build the model from a parameter mapping (``servo_cli.papers.mirsalim.params``)."""
         d = design_coefficients(p)
         return cls(alpha=d.alpha, beta=d.beta, gamma=d.gamma, mgl=d.mgl)
 
@@ -100,47 +105,11 @@ class MotorArm2:
         return self.rhs_torque(x, u, 0.0)
 
 
-@dataclass(frozen=True)
-class LoadTorque:
-    """A plant with a piecewise-constant external load torque, one level sequence per run.
-
-    The state gains a last column, the time t [s] (dt/dt = 1, integrated exactly by RK4), so
-    ``x0`` needs one more entry (0). The torque on run i is ``levels[i, j]`` on
-    ``[t_switch[j-1], t_switch[j])`` (``t_switch[-1] = -inf``, ``t_switch[M] = +inf``). Switch
-    times off the sampling grid are load changes asynchronous with the controller; RK4 then
-    steps across one jump per switch (first-order local error on that substep only).
-
-    Attributes
-    ----------
-    plant : TorquePlant
-        ``MotorArm3`` or ``MotorArm2``.
-    t_switch : numpy.ndarray
-        Increasing switch times, shape (M,) [s].
-    levels : numpy.ndarray
-        Torque levels, shape (N, M + 1) [N m].
-    """
-
-    plant: TorquePlant
-    t_switch: Array
-    levels: Array
-
-    @property
-    def nx(self) -> int:
-        """State dimension: the plant's plus the clock."""
-        return self.plant.nx + 1
-
-    def rhs(self, x: Array, u: Array) -> Array:
-        """Return dx/dt of the plant with its load torque, and dt/dt = 1."""
-        j = np.searchsorted(self.t_switch, x[:, -1], side="right")
-        T_ext = self.levels[np.arange(x.shape[0]), j]
-        dx = self.plant.rhs_torque(x[:, :-1], u, T_ext)
-        return np.column_stack((dx, np.ones(x.shape[0])))
+def third_order_plant(p: Mapping[str, float]) -> MotorArm3:
+    """Plant kind ``third_order``: Eq. (3) with the arm (``MotorArm3``)."""
+    return MotorArm3.from_params(p)
 
 
-def random_load_torque(rngs: list[np.random.Generator], t_switch: Array, amplitude: float) -> Array:
-    """Return torque levels (N, M + 1) drawn uniformly from [-amplitude, amplitude] per run.
-
-    One generator per run, as for the rig's sensor noise, so a run's disturbance does not depend
-    on the other runs of its batch.
-    """
-    return np.stack([amplitude * rng.uniform(-1.0, 1.0, len(t_switch) + 1) for rng in rngs])
+def design_plant(p: Mapping[str, float]) -> MotorArm2:
+    """Plant kind ``design``: Eqs. (12)-(13), the reduced model (``MotorArm2``)."""
+    return MotorArm2.from_params(p)

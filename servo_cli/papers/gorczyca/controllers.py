@@ -1,37 +1,25 @@
 """Discrete controllers acting at the sample instants of the rig.
 
-One protocol: ``reset(n_runs)`` before a simulation, then ``u = controller(t, y)`` at each
-sample, with ``y`` the measured outputs of shape (N, 2) (angle, velocity) and ``u`` the commanded
-control of shape (N,). Controllers hold only the state their law needs.
+Each follows ``servo_cli.simulate.Controller``: ``reset(n_runs)`` before a simulation, then
+``u = controller(t, y)`` at each sample, with ``y`` the measured outputs of shape (N, 2) (angle,
+velocity) and ``u`` the commanded control of shape (N,). Controllers hold only the state their
+law needs.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-from servo_cli.timeoptimal import regulator
+from servo_cli.papers.gorczyca.phase_plane import regulator
 
 Array = NDArray[np.float64]
 
 # Sample instants are k * ts in floating point; a switching time given on the sampling grid
 # (1.62 s) must count as reached at k = 162 although 162 * 0.01 = 1.6199999999999999.
 _GRID_EPS = 1e-9
-
-
-class Controller(Protocol):
-    """A sampled controller."""
-
-    def reset(self, n_runs: int) -> None:
-        """Clear the internal state for a simulation of ``n_runs`` runs."""
-        ...
-
-    def __call__(self, t: float, y: Array) -> Array:
-        """Return the commanded control at time ``t`` for measurements ``y`` (N, 2)."""
-        ...
 
 
 @dataclass

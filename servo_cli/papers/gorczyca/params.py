@@ -1,6 +1,6 @@
-"""The parameter tables of the papers, in SI units, each value with its source.
+"""Paper A's parameter table, in SI units, each value with its source.
 
-This module is the one place where a paper's numbers enter the code. Experiments change them
+This module is the one place where paper A's numbers enter the code. Experiments change them
 through the ``[params]`` section of their spec (``servo run exp3 --set params.c=3.05``); nothing
 else in the package holds a model constant.
 
@@ -9,28 +9,9 @@ Paper A: Gorczyca, Hajduk, Kolek, "Optimal Control of a Laboratory DC Servo Moto
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from types import MappingProxyType
 
-
-@dataclass(frozen=True)
-class Param:
-    """One entry of a parameter table.
-
-    Attributes
-    ----------
-    value : float
-        The value in SI units (angles in rad, time in s).
-    unit : str
-        Unit of ``value``.
-    source : str
-        Where the value comes from (paper, equation, table) or how it was chosen.
-    """
-
-    value: float
-    unit: str
-    source: str
-
+from servo_cli.registry import Param
 
 # Table 1 of paper A, column a_i^- (x2 < 0, Eq. 6), as printed.
 A_MINUS: tuple[float, ...] = (

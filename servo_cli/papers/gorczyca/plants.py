@@ -1,4 +1,4 @@
-"""Right-hand sides of paper A's servo models (Sec. 2).
+"""Right-hand sides of paper A's servo models (Sec. 2), and the builders of its plant kinds.
 
 Each plant is a small frozen dataclass with ``rhs(x, u)``: ``x`` has shape ``(N, nx)`` (one row
 per run, column 0 the angle x1 [rad], column 1 the velocity x2 [rad/s]) and ``u`` shape ``(N,)``;
@@ -7,23 +7,15 @@ it returns dx/dt of shape ``(N, nx)``. The same code serves one run and a batch 
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS, linear_coefficients
+
 Array = NDArray[np.float64]
-
-
-class Plant(Protocol):
-    """A servo model: state rows ``x`` (x1 angle, x2 velocity, ...), one control per run."""
-
-    nx: int
-
-    def rhs(self, x: Array, u: Array) -> Array:
-        """Return dx/dt for states ``x`` of shape (N, nx) and controls ``u`` of shape (N,)."""
-        ...
 
 
 def g_static(x2: ArrayLike, a_minus: tuple[float, ...], a_plus: tuple[float, ...]) -> Array:
@@ -108,3 +100,19 @@ class NonlinearServo:
         """Return ``(x2, c (u - g_smoothed(x2)))`` row by row."""
         x2 = x[:, 1]
         return np.column_stack((x2, self.c * (u - self.g(x2))))
+
+
+def linear_model(p: Mapping[str, float]) -> LinearServo:
+    """Return the linear model (Eqs. 2-3, paper A) of a parameter table (``PAPER_A``)."""
+    a, b = linear_coefficients(p["Ts"], p["n"], p["Ks"], p["vmax"])
+    return LinearServo(a=a, b=b)
+
+
+def nonlinear_model(p: Mapping[str, float]) -> NonlinearServo:
+    """Return the nonlinear model (Eqs. 15-16, corrected Table 1) of a parameter table.
+
+    a7+ comes from the table (``a7p``) so that a spec can vary the corrected coefficient; the
+    rest of Table 1 is ``A_MINUS`` and ``A_PLUS``.
+    """
+    a_plus = (*A_PLUS[:6], p["a7p"], *A_PLUS[7:])
+    return NonlinearServo(c=p["c"], alpha=p["alpha"], a_minus=A_MINUS, a_plus=a_plus)

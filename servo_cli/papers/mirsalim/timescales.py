@@ -25,8 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from servo_cli.paper_b.plants import MotorArm2, MotorArm3
-from servo_cli.plants import Plant
+from servo_cli.papers.mirsalim.plants import MotorArm2, MotorArm3
+from servo_cli.simulate import Plant, rk4_step
 
 Array = NDArray[np.float64]
 
@@ -61,17 +61,16 @@ def square_input(amplitude: float, frequency: float) -> Callable[[Array], Array]
 
 
 def _integrate(plant: Plant, x0: Array, Va: Array, h: float) -> Array:
-    """RK4 with Va[n] held on [n h, (n + 1) h); returns the states at 0, h, ..., shape (K+1, nx)."""
+    """The simulator's RK4 step (``simulate.rk4_step``) with Va[n] held on [n h, (n + 1) h).
+
+    Returns the states at 0, h, ..., shape (K + 1, nx). (No sampled loop here: the input is a
+    function of time, and the step is a tenth of mu, far finer than a sampling period.)
+    """
     x = np.asarray(x0, dtype=float)[None, :]
     out = np.empty((len(Va) + 1, x.shape[1]))
     out[0] = x[0]
     for n, v in enumerate(Va):
-        u = np.array([v])
-        k1 = plant.rhs(x, u)
-        k2 = plant.rhs(x + 0.5 * h * k1, u)
-        k3 = plant.rhs(x + 0.5 * h * k2, u)
-        k4 = plant.rhs(x + h * k3, u)
-        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        x = rk4_step(plant, x, np.array([v]), h)
         out[n + 1] = x[0]
     return out
 

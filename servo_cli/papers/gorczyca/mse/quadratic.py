@@ -1,7 +1,8 @@
 """Quadratic-optimal control of paper A, Sec. 3.5: LQ gain, saturated LQ, optimal bounded control.
 
 Index, Eq. (10): S = (1/2) int_0^inf (q1 (x1 - x1f)^2 + q2 x2^2 + R u^2) dt, q1 = 50, q2 = 1,
-R = 240, x0 = 0. Models: dx1 = x2, dx2 = beta u - phi(x2) (``servo_cli.optimal.dynamics``).
+R = 240, x0 = 0. Models: dx1 = x2, dx2 = beta u - phi(x2)
+(``servo_cli.papers.gorczyca.mse.dynamics``).
 
 Hamiltonian and adjoint (derived here; u maximises H):
 H = psi1 x2 + psi2 (beta u - phi(x2)) - (q1/2) (x1 - x1f)^2 - (1/2) (q2 x2^2 + R u^2),
@@ -31,9 +32,15 @@ from scipy.integrate import solve_bvp, solve_ivp
 from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov
 
 from servo_cli.errors import SolverError
-from servo_cli.optimal.dynamics import AffineModel
-from servo_cli.optimal.result import BANG_MINUS, BANG_PLUS, INTERIOR, Arc, OptimalControl
-from servo_cli.plants import LinearServo, NonlinearServo
+from servo_cli.papers.gorczyca.mse.dynamics import AffineModel
+from servo_cli.papers.gorczyca.mse.solution import (
+    BANG_MINUS,
+    BANG_PLUS,
+    INTERIOR,
+    Arc,
+    OptimalControl,
+)
+from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo
 
 Array = NDArray[np.float64]
 Model = LinearServo | NonlinearServo

@@ -19,8 +19,8 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import NDArray
 
-from servo_cli.paper_b.discrete import eq24
-from servo_cli.paper_b.params import design_coefficients
+from servo_cli.papers.mirsalim.discrete import eq24
+from servo_cli.papers.mirsalim.params import design_coefficients
 
 Array = NDArray[np.float64]
 
@@ -51,7 +51,7 @@ def regression_parameters(alpha: float, beta: float, gamma_ml: float, Delta: flo
 
 
 def parameters_of(p: Mapping[str, float]) -> Array:
-    """Return q of Eq. (26) for a parameter mapping (``servo_cli.paper_b.params``)."""
+    """Return q of Eq. (26) for a parameter mapping (``servo_cli.papers.mirsalim.params``)."""
     d = design_coefficients(p)
     return regression_parameters(d.alpha, d.beta, d.gamma * p["m"] * p["l"], p["Delta"])
 

@@ -1,7 +1,8 @@
 """Time-optimal control of paper A by switching-time optimisation and structural evolution.
 
 Problem (Secs. 3.1-3.2, paper A): steer dx1 = x2, dx2 = beta u - phi(x2) (Eqs. 2-3 or 15-16, see
-``servo_cli.optimal.dynamics``) from x0 to xf = (x1f, x2f) in minimum time with |u| <= 1 (Eq. 1).
+``servo_cli.papers.gorczyca.mse.dynamics``) from x0 to xf = (x1f, x2f) in minimum time with
+|u| <= 1 (Eq. 1).
 
 A structure is a sequence of bang arcs u = +1 / -1; the decision variables are the arc durations
 tau_k (so the switching times t_j = tau_1 + ... + tau_j and the horizon T = sum tau_k). The
@@ -35,9 +36,9 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import least_squares, minimize
 
 from servo_cli.errors import SolverError
-from servo_cli.optimal.dynamics import AffineModel
-from servo_cli.optimal.result import BANG_MINUS, BANG_PLUS, Arc, OptimalControl
-from servo_cli.plants import LinearServo, NonlinearServo
+from servo_cli.papers.gorczyca.mse.dynamics import AffineModel
+from servo_cli.papers.gorczyca.mse.solution import BANG_MINUS, BANG_PLUS, Arc, OptimalControl
+from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo
 
 Array = NDArray[np.float64]
 
@@ -46,7 +47,7 @@ _N_PLOT = 200  # stored points per arc besides the integrator's own steps
 
 
 @dataclass(frozen=True)
-class Sweep:
+class StateAdjointSweep:
     """State and adjoint sweeps of one bang-bang control (fixed durations).
 
     Attributes
@@ -81,14 +82,14 @@ def _branch(x2: Array) -> Array:
     return np.where(x2 < 0.0, -1, 1)
 
 
-def sweep(
+def state_adjoint_sweep(
     model: LinearServo | NonlinearServo,
     x0: Sequence[float],
     controls: Sequence[float],
     durations: Sequence[float],
     adjoint: bool = True,
     params: Sequence[str] = (),
-) -> Sweep:
+) -> StateAdjointSweep:
     """Integrate the state forward and the adjoint matrix backward for a bang-bang control.
 
     Parameters
@@ -188,7 +189,7 @@ def sweep(
         lams = [np.zeros((t.size, 2, 2)) for t in ts]
     if not ts:
         ts, xs, lams, us = [np.zeros(1)], [x_end[None, :]], [np.zeros((1, 2, 2))], [np.zeros(1)]
-    return Sweep(
+    return StateAdjointSweep(
         junctions=junctions,
         x_end=x_end,
         jac=jac,
@@ -209,10 +210,10 @@ def _df2_dp(am: AffineModel, x2: Array, branch: Array, u: float, name: str) -> A
 def _newton(model, x0, xf, controls, tau, tol, max_iter=60) -> Array:
     """Solve x(T; tau) = xf for as many durations as terminal conditions (damped Newton)."""
 
-    def miss(sw: Sweep) -> float:
+    def miss(sw: StateAdjointSweep) -> float:
         return float(np.linalg.norm(sw.x_end - xf))
 
-    sw = sweep(model, x0, controls, tau)
+    sw = state_adjoint_sweep(model, x0, controls, tau)
     for _ in range(max_iter):
         F = sw.x_end - xf
         if np.linalg.norm(F) < tol:
@@ -224,11 +225,14 @@ def _newton(model, x0, xf, controls, tau, tol, max_iter=60) -> Array:
         alpha, base = 1.0, miss(sw)
         while alpha > 1e-6:
             trial = np.maximum(tau + alpha * step, 0.0)
-            if miss(sweep(model, x0, controls, trial, adjoint=False)) < (1 - 0.5 * alpha) * base:
+            if (
+                miss(state_adjoint_sweep(model, x0, controls, trial, adjoint=False))
+                < (1 - 0.5 * alpha) * base
+            ):
                 break
             alpha *= 0.5
         tau = trial
-        sw = sweep(model, x0, controls, tau)
+        sw = state_adjoint_sweep(model, x0, controls, tau)
     raise SolverError(f"time-optimal Newton did not reach the target (miss {miss(sw):.3g})")
 
 
@@ -242,9 +246,9 @@ def _fixed_structure(model, x0, xf, controls, tau, tol) -> Array:
     m = len(controls)
     if m < 2:
         res = least_squares(
-            lambda t: sweep(model, x0, controls, t, adjoint=False).x_end - xf,
+            lambda t: state_adjoint_sweep(model, x0, controls, t, adjoint=False).x_end - xf,
             tau,
-            jac=lambda t: sweep(model, x0, controls, t).jac,
+            jac=lambda t: state_adjoint_sweep(model, x0, controls, t).jac,
             bounds=(0.0, np.inf),
             xtol=1e-14,
             ftol=1e-14,
@@ -253,12 +257,12 @@ def _fixed_structure(model, x0, xf, controls, tau, tol) -> Array:
         return res.x
     if m == 2:
         return _newton(model, x0, xf, controls, tau, tol)
-    cache: dict[bytes, Sweep] = {}
+    cache: dict[bytes, StateAdjointSweep] = {}
 
-    def sw(t: Array) -> Sweep:
+    def sw(t: Array) -> StateAdjointSweep:
         key = t.tobytes()
         if key not in cache:
-            cache[key] = sweep(model, x0, controls, t)
+            cache[key] = state_adjoint_sweep(model, x0, controls, t)
         return cache[key]
 
     res = minimize(
@@ -275,7 +279,7 @@ def _fixed_structure(model, x0, xf, controls, tau, tol) -> Array:
     return res.x
 
 
-def _multiplier(sw: Sweep, tau: Array, xf: Array, feasible: bool) -> Array:
+def _multiplier(sw: StateAdjointSweep, tau: Array, xf: Array, feasible: bool) -> Array:
     """Return psi(T) = -nu: the KKT multiplier of x(T) = xf, or -(x(T) - xf) in phase 1."""
     if not feasible:
         return -(sw.x_end - xf)
@@ -284,7 +288,7 @@ def _multiplier(sw: Sweep, tau: Array, xf: Array, feasible: bool) -> Array:
     return -nu
 
 
-def _mp_check(sw: Sweep, psi_T: Array) -> tuple[Array, float, int]:
+def _mp_check(sw: StateAdjointSweep, psi_T: Array) -> tuple[Array, float, int]:
     """Return psi(t), the worst relative violation of u = sgn psi2 and where it occurs."""
     psi = np.einsum("kij,j->ki", sw.lam, psi_T)
     scale = np.max(np.abs(psi[:, 1])) or 1.0
@@ -342,7 +346,7 @@ def solve_time_optimal(
         tau = _fixed_structure(model, x0a, xf, controls, tau, tol)
         controls, tau = _simplify(controls, tau, 1e-12)
         feasible = feasible and len(controls) >= 2
-        sw = sweep(model, x0a, controls, tau)
+        sw = state_adjoint_sweep(model, x0a, controls, tau)
         psi, violation, k = _mp_check(sw, _multiplier(sw, tau, xf, feasible))
         label = ", ".join(f"{u:+.0f}" for u in controls)
         miss = float(np.max(np.abs(sw.x_end - xf)))
@@ -414,7 +418,7 @@ def time_optimal_sensitivities(
     tau = np.diff(np.concatenate(([0.0], result.switching_times, [result.T])))
     if len(controls) != 2:
         raise SolverError("sensitivities need a structure with as many arcs as terminal conditions")
-    sw = sweep(model, x0, controls, tau, params=params)
+    sw = state_adjoint_sweep(model, x0, controls, tau, params=params)
     out = {}
     for p in params:
         dtau = np.linalg.solve(sw.jac, -sw.dparam[p])

@@ -1,0 +1,136 @@
+"""What every ``servo`` command shares: consoles, options, spec loading, results folders, errors.
+
+The commands (``servo_cli.cli``, ``servo_cli.cli_sweep``) parse and display; nothing here
+computes physics.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated
+
+import typer
+from rich.console import Console
+from rich.markup import escape
+
+from servo_cli.defaults import experiments_dir, results_dir
+from servo_cli.errors import ServoError
+
+if TYPE_CHECKING:  # the heavy libraries are imported where they are used: `servo --help` is fast
+    from rich.progress import Progress
+
+    from servo_cli.spec import ExperimentSpec
+
+# a CI log or a pipe is no terminal: rich would fall back to 80 columns and cut the tables
+console = Console(width=None if sys.stdout.isatty() else 160, emoji=False)
+err_console = Console(stderr=True, width=None if sys.stderr.isatty() else 160, emoji=False)
+
+SetOption = Annotated[
+    list[str] | None,
+    typer.Option("--set", help="Override a spec field: key.path=value (runs by name)."),
+]
+SeedOption = Annotated[int | None, typer.Option("--seed", help="Replace the spec's seed.")]
+MaxSamplesOption = Annotated[
+    int,
+    typer.Option("--max-samples", min=1, help="Refuse trajectories longer than this (samples)."),
+]
+
+
+def experiment_ids(ids: list[str] | None, all_: bool) -> list[str]:
+    if all_ or not ids:
+        return sorted(p.stem for p in experiments_dir().glob("*.toml"))
+    return ids
+
+
+def load_spec(exp_id: str, overrides: list[str] | None, seed: int | None) -> ExperimentSpec:
+    from servo_cli.loading import load, spec_path
+
+    return load(spec_path(exp_id), overrides, seed)
+
+
+def is_reference(spec: ExperimentSpec) -> bool:
+    """Whether ``spec`` is the spec of its id in the specs folder (or that folder has none)."""
+    from servo_cli.loading import load
+    from servo_cli.spec import spec_hash
+
+    shipped = experiments_dir() / f"{spec.id}.toml"
+    if not shipped.is_file():
+        return True
+    try:
+        return spec_hash(load(shipped)) == spec_hash(spec)
+    except ServoError:
+        return False
+
+
+def results_folder(spec: ExperimentSpec, out: Path | None, results: Path | None = None) -> Path:
+    """Return the results folder of a run: ``--out``, the reference, or the variant's own.
+
+    The committed ``results/EXP/`` is written only by the spec as committed; a variant (any
+    ``--set`` or ``--seed`` that changes the resolved spec) goes to
+    ``results/variants/EXP/HASH/``, HASH the first 12 digits of its spec hash.
+    """
+    from servo_cli.spec import spec_hash
+
+    if out is not None:
+        return out
+    if results is not None:
+        root, variants = results, results / "variants"
+    else:
+        root, variants = results_dir(), results_dir() / "variants"
+    if is_reference(spec):
+        return root / spec.id
+    return variants / spec.id / spec_hash(spec)[:12]
+
+
+def fail(exc: ServoError) -> None:
+    err_console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
+    raise typer.Exit(code=2)
+
+
+def guarded(command: Callable[..., None]) -> Callable[..., None]:
+    """Turn every failure a user can cause into one line and an exit code (2; 130 on Ctrl-C)."""
+
+    @functools.wraps(command)
+    def wrapper(*args: object, **kwargs: object) -> None:
+        try:
+            command(*args, **kwargs)
+        except ServoError as exc:
+            fail(exc)
+        except OSError as exc:
+            where = f"{exc.filename}: " if exc.filename else ""
+            fail(ServoError(f"{where}{exc.strerror or exc}"))
+        except KeyboardInterrupt:
+            err_console.print("interrupted")
+            raise typer.Exit(code=130) from None
+
+    return wrapper
+
+
+def progress_bar() -> Progress:
+    from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    return Progress(
+        SpinnerColumn(), TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
+        console=console, transient=True, disable=not console.is_terminal,
+    )  # fmt: skip
+
+
+def last_wall_time(exp_id: str) -> float:
+    """The wall time of an experiment's committed run (0 if unknown): longest first."""
+    try:
+        return float(
+            json.loads((results_dir() / exp_id / "manifest.json").read_text())["wall_time_s"]
+        )
+    except (OSError, ValueError, KeyError, TypeError):
+        return 0.0
+
+
+def lock_warnings() -> list[str]:
+    from servo_cli.environment import find_lock, lock_mismatches
+
+    lock = find_lock()
+    return [] if lock is None else lock_mismatches(lock)

@@ -1,0 +1,80 @@
+"""Paper A: Gorczyca, Hajduk, Kolek, "Optimal Control of a Laboratory DC Servo Motor".
+
+The package registers, as ``PAPER`` (entry point ``servo.papers``, key ``A``): the parameter
+table (``params``), the plants (``plants``: linear, nonlinear, rig), the controllers
+(``controllers``: bang-bang, switching curve), the analyses (``analyses``: time-optimal
+solutions, switching-time search, calibration of the dead zone, model errors;
+``optimal_analyses``: the structural (MSE) solvers of Secs. 3.2 and 3.5 in ``mse``) and the
+figures (``figures``, ``optimal_figures``).
+"""
+
+from servo_cli.papers.gorczyca.kinds import METRIC_UNITS, SETTINGS
+from servo_cli.papers.gorczyca.params import PAPER_A
+from servo_cli.registry import AnalysisKind, ControllerKind, Paper, PlantKind
+
+_M = "servo_cli.papers.gorczyca"
+
+PAPER = Paper(
+    key="A",
+    title="Gorczyca, Hajduk, Kolek: Optimal Control of a Laboratory DC Servo Motor",
+    params=PAPER_A,
+    u_unit="-",
+    plants={
+        "linear": PlantKind(
+            f"{_M}.loops:linear_plant",
+            rig=False,
+            description="linear model, Eqs. (2)-(3), ideal sensors",
+        ),
+        "nonlinear": PlantKind(
+            f"{_M}.loops:nonlinear_plant",
+            rig=False,
+            description="nonlinear model, Eqs. (15)-(16), ideal sensors",
+        ),
+        "rig": PlantKind(
+            f"{_M}.loops:nonlinear_plant",
+            rig=True,
+            description="nonlinear model behind the rig's effects ([rig])",
+        ),
+    },
+    controllers={
+        kind: ControllerKind(
+            options=f"{_M}.kinds:{model}",
+            build=f"{_M}.loops:{kind}",
+            metrics=f"{_M}.loops:set_point_metrics",
+            metric_names=f"{_M}.kinds:metric_names",
+            settings=SETTINGS,
+        )
+        for kind, model in (
+            ("bang_bang", "BangBangSpec"),
+            ("switching_curve", "SwitchingCurveSpec"),
+        )
+    },
+    analyses={
+        "time_optimal": AnalysisKind(
+            f"{_M}.kinds:TimeOptimalAnalysis", f"{_M}.analyses:time_optimal"
+        ),
+        "switching_time_search": AnalysisKind(
+            f"{_M}.kinds:SwitchingTimeSearch", f"{_M}.analyses:switching_time_search"
+        ),
+        "calibration": AnalysisKind(f"{_M}.kinds:Calibration", f"{_M}.analyses:calibration"),
+        "readings": AnalysisKind(f"{_M}.kinds:Readings", f"{_M}.analyses:readings"),
+        "model_error": AnalysisKind(f"{_M}.kinds:ModelError", f"{_M}.analyses:model_error"),
+        "time_optimal_mse": AnalysisKind(
+            f"{_M}.kinds:TimeOptimalOptions", f"{_M}.optimal_analyses:time_optimal_mse"
+        ),
+        "quadratic_optimal": AnalysisKind(
+            f"{_M}.kinds:QuadraticOptions", f"{_M}.optimal_analyses:quadratic_optimal"
+        ),
+    },
+    figures={
+        "phase_plane": f"{_M}.figures:plot_phase_plane",
+        "states": f"{_M}.figures:plot_states",
+        "errors": f"{_M}.figures:plot_errors",
+        "g_characteristic": f"{_M}.figures:plot_g",
+        "switching_function": f"{_M}.optimal_figures:switching_function",
+        "time_optimal_states": f"{_M}.optimal_figures:time_optimal_states",
+        "quadratic_nominal": f"{_M}.optimal_figures:quadratic_nominal",
+        "quadratic_rig": f"{_M}.optimal_figures:quadratic_rig",
+    },
+    metric_units=METRIC_UNITS,
+)

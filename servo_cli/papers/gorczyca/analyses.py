@@ -1,0 +1,254 @@
+"""Paper A's analyses of its runs (``servo_cli.registry``): each returns a ``context.Output``.
+
+* ``time_optimal``: t1 and T of the linear model in closed form and of the nonlinear model by
+  phase-plane quadrature (Secs. 3.1-3.2).
+* ``switching_time_search``: the switching time that zeroes the rig's angle error (Sec. 3.3).
+* ``calibration``, ``readings``: the dead zone that gives a run's angle error, in both
+  readings of the error, and the prediction of another run (exp3).
+* ``model_error``: eps = nominal model minus rig (Fig. 5).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Mapping
+
+import numpy as np
+import pandas as pd
+
+from servo_cli.build import build_plant, initial_state
+from servo_cli.context import AnalysisContext, Output
+from servo_cli.errors import SolverError
+from servo_cli.papers.gorczyca.controllers import OpenLoopBangBang
+from servo_cli.papers.gorczyca.kinds import (
+    Calibration,
+    ModelError,
+    Reading,
+    Readings,
+    SwitchingTimeSearch,
+    TimeOptimalAnalysis,
+)
+from servo_cli.papers.gorczyca.phase_plane import (
+    BangBang,
+    linear_time_optimal,
+    nonlinear_time_optimal,
+)
+from servo_cli.papers.gorczyca.plants import linear_model, nonlinear_model
+from servo_cli.simulate import simulate
+from servo_cli.spec import ExperimentSpec, RunSpec
+
+
+def solve_time_optimal_phase_plane(p: Mapping[str, float], model: str) -> BangBang:
+    """Return the rest-to-rest time-optimal solution of the linear or nonlinear model.
+
+    Closed form for the linear model (Sec. 3.1), phase-plane quadrature for the nonlinear one
+    (Sec. 3.2, ``phase_plane.nonlinear_time_optimal``).
+
+    Raises
+    ------
+    SolverError
+        The quadrature found no solution.
+    """
+    x1f = p["x1f"]
+    if model == "linear":
+        lin = linear_model(p)
+        return linear_time_optimal(lin.a, lin.b, x1f)
+    nl = nonlinear_model(p)
+
+    def accel(x2: float, u: float) -> float:
+        return float(nl.rhs(np.array([[0.0, x2]]), np.array([u]))[0, 1])
+
+    try:
+        return nonlinear_time_optimal(accel, x1f)
+    except ValueError as exc:
+        raise SolverError(f"nonlinear time-optimal quadrature found no solution: {exc}") from None
+
+
+def time_optimal(a: TimeOptimalAnalysis, ctx: AnalysisContext) -> Output:
+    """Metrics ``NAME.t1``, ``NAME.T``, ``NAME.x2_peak`` (``solve_time_optimal_phase_plane``)."""
+    sol = solve_time_optimal_phase_plane({**ctx.params, **a.params}, a.model)
+    name = a.name or a.model
+    return Output(metrics={f"{name}.t1": sol.t1, f"{name}.T": sol.T,
+                           f"{name}.x2_peak": sol.x2_peak})  # fmt: skip
+
+
+def _run(spec: ExperimentSpec, name: str) -> RunSpec:
+    return next(r for r in spec.runs if r.name == name)
+
+
+def rel_err(
+    spec: ExperimentSpec, run: RunSpec, t1s: np.ndarray, reading: Reading = "at_T"
+) -> np.ndarray:
+    """Simulate the bang-bang ``run`` once per switching time in ``t1s`` (one batch).
+
+    Returns the relative angle error [%] of each variant (``metrics``): at the horizon T
+    (``reading = "at_T"``, metric ``rel_err_T``) or at the end of the run, once the motor has
+    come to rest (``"at_rest"``, metric ``rel_err_rest``).
+    """
+    plant, rig = build_plant(spec, run)
+    T = run.controller.T
+    rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(spec.seed).spawn(len(t1s))]
+    tr = simulate(plant, OpenLoopBangBang(t1=np.asarray(t1s), T=T), rig, initial_state(run, plant),
+                  spec.ts, run.t_final or spec.t_final, rngs, spec.substeps)  # fmt: skip
+    k = round(T / spec.ts) if reading == "at_T" else -1
+    x1f = spec.param("x1f")
+    return 100.0 * (tr.y[:, k, 0] - x1f) / x1f
+
+
+def ideal_sensors(spec: ExperimentSpec) -> ExperimentSpec:
+    """Return the spec with an ideal encoder and no tachogenerator noise (smooth metrics)."""
+    return spec.model_copy(
+        update={"rig": spec.rig.model_copy(update={"encoder_counts": 0, "tach_noise": 0.0})}
+    )
+
+
+def with_rig(spec: ExperimentSpec, **changes: float) -> ExperimentSpec:
+    """Return the spec with some ``[rig]`` constants changed."""
+    return spec.model_copy(update={"rig": spec.rig.model_copy(update=changes)})
+
+
+def switching_time_search(a: SwitchingTimeSearch, ctx: AnalysisContext) -> Output:
+    """Find the switching time that zeroes the rig's angle error at T (after Sec. 3.3).
+
+    The rig switches at a sample, so t1 lives on the grid k ts: every grid value in
+    ``bracket`` is simulated (true angle, no sensor effects, so the error varies smoothly
+    with t1) and the one with the smallest |error| is returned, with the zero of the error
+    interpolated between grid values (the t1 a faster sampler would use) and the measured
+    error at the grid t1.
+    """
+    spec, run = ctx.spec, _run(ctx.spec, a.run)
+    grid = np.arange(math.ceil(a.bracket[0] / spec.ts), math.floor(a.bracket[1] / spec.ts) + 1)
+    t1s = grid * spec.ts
+    errs = rel_err(ideal_sensors(spec), run, t1s)
+    sign_change = np.flatnonzero(np.sign(errs[:-1]) != np.sign(errs[1:]))
+    if sign_change.size == 0:
+        raise SolverError(
+            f"switching-time search on run {run.name!r}: the error at T does not change sign "
+            f"for t1 in [{t1s[0]:.2f}, {t1s[-1]:.2f}] s (from {errs[0]:.3g} % to {errs[-1]:.3g} %)"
+        )
+    j = sign_change[0]
+    t1_zero = t1s[j] - errs[j] * (t1s[j + 1] - t1s[j]) / (errs[j + 1] - errs[j])
+    best = float(t1s[np.argmin(np.abs(errs))])
+    return Output(
+        metrics={
+            f"search.{run.name}.t1": best,
+            f"search.{run.name}.t1_interpolated": float(t1_zero),
+            f"search.{run.name}.rel_err_T": float(rel_err(spec, run, np.array([best]))[0]),
+        }
+    )
+
+
+def calibrate(spec: ExperimentSpec, run: RunSpec, a: Calibration) -> float:
+    """Return the value of rig constant ``a.param`` giving the run's error ``a.target`` [%].
+
+    The root is found on the true angle (no encoder, no noise), where the error is a smooth
+    function of the constant; the encoder then reads it to within one increment. Every round
+    simulates a grid of candidate values in one batch (``batched_root``).
+    """
+    exact = ideal_sensors(spec)
+    plant, rig = build_plant(exact, run)
+    c = run.controller
+    k = round(c.T / spec.ts) if a.reading == "at_T" else -1
+    x1f = spec.param("x1f")
+
+    def miss(values: np.ndarray) -> np.ndarray:
+        rigs = dataclasses.replace(rig, **{a.param: values})
+        rngs = [np.random.default_rng(0) for _ in values]  # no noise: only the shape is used
+        tr = simulate(plant, OpenLoopBangBang(t1=c.t1, T=c.T), rigs, initial_state(run, plant),
+                      spec.ts, run.t_final or spec.t_final, rngs, spec.substeps)  # fmt: skip
+        return 100.0 * (tr.x[:, k, 0] - x1f) / x1f - a.target
+
+    return batched_root(miss, a.bracket, f"calibration of rig.{a.param} on run {run.name!r}")
+
+
+def calibration(a: Calibration, ctx: AnalysisContext) -> Output:
+    """Metric ``calibration.PARAM`` (``.at_rest`` for that reading): ``calibrate``."""
+    suffix = "" if a.reading == "at_T" else f".{a.reading}"
+    value = calibrate(ctx.spec, _run(ctx.spec, a.run), a)
+    return Output(metrics={f"calibration.{a.param}{suffix}": value})
+
+
+def batched_root(
+    f: Callable[[np.ndarray], np.ndarray],
+    bracket: tuple[float, float],
+    what: str,
+    points: int = 33,
+    rounds: int = 3,
+) -> float:
+    """Return the first zero of ``f`` in ``bracket``, evaluating ``points`` values per call.
+
+    Each round narrows the bracket to the first sign change on a uniform grid (by a factor
+    ``points - 1``); the zero is then interpolated linearly in the last bracket (3 rounds of 33:
+    a bracket 3e-5 of the first, where the function is linear to far below the encoder's
+    resolution).
+
+    Raises
+    ------
+    SolverError
+        ``f`` is not finite or does not change sign on the grid.
+    """
+    lo, hi = bracket
+    for round_ in range(rounds):
+        xs = np.linspace(lo, hi, points)
+        fs = f(xs)
+        change = np.flatnonzero(np.sign(fs[:-1]) != np.sign(fs[1:]))
+        if not np.isfinite(fs).all() or change.size == 0:
+            where = f"[{bracket[0]}, {bracket[1]}]" if round_ == 0 else f"[{lo:.6g}, {hi:.6g}]"
+            raise SolverError(
+                f"{what}: no sign change on {where} (values {fs[0]:.4g} to {fs[-1]:.4g})"
+            )
+        j = int(change[0])
+        lo, hi, f_lo, f_hi = xs[j], xs[j + 1], fs[j], fs[j + 1]
+    return float(lo - f_lo * (hi - lo) / (f_hi - f_lo))
+
+
+def readings(a: Readings, ctx: AnalysisContext) -> Output:
+    """Both readings of a bang-bang angle error: calibrate on one run, predict another (exp3).
+
+    For each reading (``kinds.Reading``) the rig constant is calibrated on run ``a.calibrate``
+    alone (``calibrate``), then both runs are simulated on the full rig (encoder, noise, the
+    spec's seed) with that constant: the calibrated run hits the target to within an encoder
+    increment by construction, the other run is a prediction.
+
+    Metrics ``readings.READING.param`` (the calibrated constant) and ``readings.READING.RUN`` (the
+    run's error in that reading [%]) for both runs and readings; the table ``readings``, one row
+    per reading and run: the constant, the paper's value, the simulated value.
+    """
+    spec = ctx.spec
+    metrics: dict[str, float] = {}
+    rows = []
+    for reading in ("at_T", "at_rest"):
+        calib = Calibration(kind="calibration", param=a.param, run=a.calibrate, target=a.target,
+                            bracket=a.bracket, reading=reading)  # fmt: skip
+        value = calibrate(spec, _run(spec, a.calibrate), calib)
+        rig = with_rig(spec, **{a.param: value})
+        metrics[f"readings.{reading}.{a.param}"] = value
+        for name, paper, role in ((a.calibrate, a.target, "calibrated"),
+                                  (a.predict, a.paper_prediction, "predicted")):  # fmt: skip
+            run_spec = _run(spec, name)
+            error = float(rel_err(rig, run_spec, np.array([run_spec.controller.t1]), reading)[0])
+            metrics[f"readings.{reading}.{name}"] = error
+            rows.append({"reading": reading, f"rig.{a.param}": value, "run": name, "role": role,
+                         "paper [%]": paper, "simulated [%]": error,
+                         "deviation [%]": error - paper})  # fmt: skip
+    return Output(metrics=metrics, tables={"readings": pd.DataFrame(rows)})
+
+
+def model_error(a: ModelError, ctx: AnalysisContext) -> Output:
+    """Table ``errors``: eps1, eps2 = nominal simulation minus rig for each pair (Fig. 5)."""
+    frames = []
+    for nominal, rig in a.pairs:
+        tn, tr = ctx.trajectories[nominal], ctx.trajectories[rig]
+        keep = tn.t >= a.t_from - 1e-9
+        frames.append(
+            pd.DataFrame(
+                {
+                    "pair": f"{nominal} - {rig}",
+                    "t [s]": tn.t[keep],
+                    "eps1 [rad]": (tn.y[0, :, 0] - tr.y[0, :, 0])[keep],
+                    "eps2 [rad/s]": (tn.y[0, :, 1] - tr.y[0, :, 1])[keep],
+                }
+            )
+        )
+    return Output(tables={"errors": pd.concat(frames, ignore_index=True)})

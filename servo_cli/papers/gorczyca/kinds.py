@@ -1,0 +1,182 @@
+"""Paper A's kinds as a spec writes them: the option models of its controllers and analyses.
+
+Light on purpose (pydantic only): validating a spec imports this module and nothing numeric.
+The functions behind the kinds are in ``loops`` (plants, controllers, per-run metrics),
+``analyses`` and ``optimal_analyses``; the registry (``servo_cli.papers.gorczyca.PAPER``) ties
+each kind to its functions.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+PositiveFloat = Annotated[float, Field(gt=0)]
+Name = Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")]
+
+METRIC_UNITS = {
+    "x1_final": "rad",
+    "steady_err": "%",
+    "control_time": "s",
+    "arrival_time": "s",
+    "settled": "-",
+    "x1_T": "rad",
+    "x2_T": "rad/s",
+    "rel_err_T": "%",
+    "rel_err_rest": "%",
+}
+"""Units of the per-run metrics of a set-point run (``servo_cli.papers.gorczyca.metrics``)."""
+
+BANG_BANG_METRICS = ("x1_T", "x2_T", "rel_err_T", "rel_err_rest")
+"""The per-run metrics that only a bang-bang schedule (with its horizon T) has."""
+
+SETTINGS: dict[str, float | None] = {"u_off": 0.01, "band_x1": 0.01, "band_x2": 0.05}
+"""The ``[metrics]`` settings of a set-point run and their defaults (``metrics.run_metrics``)."""
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+# --- controllers ---------------------------------------------------------------------------------
+
+
+class BangBangSpec(_Model):
+    """Open-loop schedule +1 on [0, t1), -1 on [t1, T), 0 afterwards (Sec. 3.3, paper A)."""
+
+    kind: Literal["bang_bang"]
+    t1: PositiveFloat
+    T: PositiveFloat
+
+    @model_validator(mode="after")
+    def _order(self) -> BangBangSpec:
+        if self.T <= self.t1:
+            raise ValueError(f"T must exceed t1 (got t1 = {self.t1}, T = {self.T})")
+        return self
+
+
+class SwitchingCurveSpec(_Model):
+    """The regulator of Eq. (14); with ``M`` the time-suboptimal variant of Sec. 3.1."""
+
+    kind: Literal["switching_curve"]
+    M: PositiveFloat | None = None
+    decay: Literal["compound", "proportional"] = "compound"
+
+
+def metric_names(controller: BaseModel) -> tuple[str, ...]:
+    """Return the per-run metrics of a set-point run: all of them for a bang-bang schedule."""
+    bang_bang = isinstance(controller, BangBangSpec)
+    return tuple(m for m in METRIC_UNITS if bang_bang or m not in BANG_BANG_METRICS)
+
+
+# --- analyses ------------------------------------------------------------------------------------
+
+
+class TimeOptimalAnalysis(_Model):
+    """The time-optimal t1 and T of a model: closed form (linear) or quadrature (nonlinear).
+
+    Metrics ``NAME.t1``, ``NAME.T``, ``NAME.x2_peak``; ``NAME`` is ``name`` or the model.
+    ``params`` overrides the spec's parameters for this analysis only (a variant such as
+    c = 3.05 computed beside the reference, so a reason can quote it as a placeholder).
+    """
+
+    kind: Literal["time_optimal"]
+    model: Literal["linear", "nonlinear"]
+    name: Name | None = None
+    params: dict[str, float] = Field(default_factory=dict)
+
+
+class _Bracketed(_Model):
+    bracket: tuple[float, float]
+
+    @model_validator(mode="after")
+    def _ordered(self) -> _Bracketed:
+        lo, hi = self.bracket
+        if not lo < hi:
+            raise ValueError(f"bracket = [{lo}, {hi}] must have lo < hi")
+        return self
+
+
+class SwitchingTimeSearch(_Bracketed):
+    """Search the switching time t1 of a bang-bang run that zeroes its angle error at T."""
+
+    kind: Literal["switching_time_search"]
+    run: str
+    bracket: tuple[PositiveFloat, PositiveFloat] = (1.5, 1.75)
+
+    def runs_named(self) -> list[str]:
+        """Return the runs this analysis reads."""
+        return [self.run]
+
+
+Reading = Literal["at_T", "at_rest"]
+"""Where a bang-bang run's relative angle error is read: the encoder angle at the horizon T, or
+the angle once the motor has come to rest after the control is switched off (end of the run)."""
+
+
+class Calibration(_Bracketed):
+    """Recompute a calibrated rig constant: the value giving a run's angle error [%]."""
+
+    kind: Literal["calibration"]
+    param: Literal["dead_zone"]
+    run: str
+    target: float
+    reading: Reading = "at_T"
+
+    def runs_named(self) -> list[str]:
+        """Return the runs this analysis reads."""
+        return [self.run]
+
+
+class Readings(_Bracketed):
+    """Both readings of a bang-bang angle error (exp3): calibrate on one run, predict another.
+
+    For each reading the rig constant ``param`` is calibrated so that run ``calibrate`` gives
+    ``target`` [%]; run ``predict`` is then simulated on that rig (a prediction, not a fit).
+    """
+
+    kind: Literal["readings"]
+    param: Literal["dead_zone"]
+    calibrate: str
+    target: float
+    predict: str
+    paper_prediction: float
+
+    def runs_named(self) -> list[str]:
+        """Return the runs this analysis reads."""
+        return [self.calibrate, self.predict]
+
+
+class ModelError(_Model):
+    """Errors eps = nominal-model simulation minus rig (Fig. 5 of paper A)."""
+
+    kind: Literal["model_error"]
+    pairs: list[tuple[str, str]]
+    t_from: float = 0.0
+
+    def runs_named(self) -> list[str]:
+        """Return the runs this analysis reads."""
+        return [n for pair in self.pairs for n in pair]
+
+
+class TimeOptimalOptions(_Model):
+    """Options of ``time_optimal_mse`` (exp2)."""
+
+    kind: Literal["time_optimal_mse"]
+    sensitivities: list[str] = Field(default_factory=lambda: ["c", "a7+"])
+    tol: Annotated[float, Field(gt=0, lt=1e-3)] = 1e-9
+
+
+class QuadraticOptions(_Model):
+    """Options of ``quadratic_optimal`` (exp5): the horizons (the weights are parameters).
+
+    ``T`` splits the optimal control's integral (the rest is the linearised tail value);
+    ``T_lq`` is the horizon of the saturated LQ run, which sticks short of the target and
+    creeps back with a time constant of about 140 s, so its tail estimate needs a long run.
+    """
+
+    kind: Literal["quadratic_optimal"]
+    T: Annotated[float, Field(gt=5, le=200)] = 30.0
+    T_lq: Annotated[float, Field(gt=5, le=5000)] = 1500.0
+    rig: bool = True

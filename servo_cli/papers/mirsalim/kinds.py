@@ -1,0 +1,203 @@
+"""Paper B's kinds as a spec writes them: the option models of its controller and analyses.
+
+Light on purpose (pydantic only): validating a spec imports this module and nothing numeric.
+The registry (``servo_cli.papers.mirsalim.PAPER``) ties each kind to its functions.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+PositiveFloat = Annotated[float, Field(gt=0)]
+Fraction = Annotated[float, Field(gt=0, lt=1)]
+
+TRACKING_UNITS = {
+    "settling_mean": "s", "settling_max": "s", "rise_mean": "s", "rise_max": "s",
+    "overshoot_mean": "%", "overshoot_max": "%", "unsettled": "-", "rms_error": "rad",
+    "steady_rms": "rad", "saturated": "-", "first.settling": "s", "first.rise": "s",
+    "first.overshoot": "%", "kappa_err": "-", "kappa_err_first": "-", "kappa_err_late": "-",
+}  # fmt: skip
+"""Units of a self-tuner run's per-run metrics (``tracking.tracking_metrics``)."""
+
+SETTINGS: dict[str, float | None] = {"t_from": None, "band": 0.02}
+"""``[metrics]`` of a pulse-tracking run: the end of the first transient [s] (one pulse period
+by default) and the settling band (a fraction of the step)."""
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class SelfTunerSpec(_Model):
+    """The self-tuners of Secs. 5-7 with feedback linearisation (Eq. 33) and RLS (Eq. 29).
+
+    Attributes
+    ----------
+    law : {"mv", "pp"}
+        Minimum variance (Eqs. 38-40, the paper's) or pole placement (the comparison of Sec. 6).
+    prior : {"motor_only", "gravity_known", "linear_known"} or list of 6 floats
+        The initial estimate q0 of Eq. (25): the motor without the arm (chosen, the paper gives
+        none), the two diagnostic priors of exp8 (``tracking.variant_priors``), or explicit
+        [a1, a2, b1, b2, c1, c2].
+    period, amplitude : float, optional
+        The pulse reference of Sec. 6 [s, rad]; the parameter table's by default.
+    """
+
+    kind: Literal["self_tuner"]
+    law: Literal["mv", "pp"] = "mv"
+    prior: (
+        Literal["motor_only", "gravity_known", "linear_known"]
+        | tuple[float, float, float, float, float, float]
+    ) = "motor_only"
+    period: PositiveFloat | None = None
+    amplitude: PositiveFloat | None = None
+
+
+def tracking_metric_names(controller: BaseModel) -> tuple[str, ...]:
+    """Return the per-run metrics of a self-tuner run (``tracking.tracking_metrics``)."""
+    return tuple(TRACKING_UNITS)
+
+
+class DatasheetOptions(_Model):
+    """Options of ``datasheet`` (exp6): the relative deviation the printed digits allow."""
+
+    kind: Literal["datasheet"]
+    rel_tol: Annotated[float, Field(gt=0, lt=1)] = 0.02
+
+
+class DiscreteModelsOptions(_Model):
+    """Options of ``discrete_models``.
+
+    Attributes
+    ----------
+    Deltas : list of float
+        Sampling periods to check [s], increasing.
+    input_voltage : float
+        Amplitude of the sinusoidal armature voltage of the one-step check [V].
+    input_frequency : float
+        Its frequency [Hz].
+    duration : float
+        Length of the one-step check [s].
+    exact_tol : float
+        Largest relative coefficient error that counts as exact (round-off; below Delta = 5 ms
+        ``cont2discrete`` itself carries more than 1e-12 in the O(Delta^2) input coefficients).
+    """
+
+    kind: Literal["discrete_models"]
+    Deltas: Annotated[list[PositiveFloat], Field(min_length=2)] = [
+        0.005, 0.01, 0.02, 0.05, 0.1, 0.2,
+    ]  # fmt: skip
+    input_voltage: PositiveFloat = 3.0
+    input_frequency: PositiveFloat = 1.0
+    duration: PositiveFloat = 10.0
+    exact_tol: PositiveFloat = 1e-12
+
+    @model_validator(mode="after")
+    def _increasing(self) -> DiscreteModelsOptions:
+        if any(b <= a for a, b in zip(self.Deltas, self.Deltas[1:], strict=False)):
+            raise ValueError("Deltas must increase")
+        return self
+
+
+class TimeScalesOptions(_Model):
+    """Options of ``time_scales``.
+
+    Attributes
+    ----------
+    amplitude : float
+        Amplitude of both inputs [V].
+    smooth_frequency : float
+        Frequency of the sinusoidal input [Hz].
+    switching_frequency : float
+        Frequency of the square wave (sign of a sine) [Hz].
+    duration : float
+        Length of each response [s].
+    steps_per_mu : int
+        Integration steps per mu = La / Ra.
+    excitation_ratio : float
+        How many times larger the relative parasitic voltage must be under the switching input
+        than under the smooth one for the claim "excites the unmodeled dynamics" (10: an order of
+        magnitude).
+    agreement : float
+        Largest model difference in velocity, relative to the largest velocity, up to which the
+        design model counts as agreeing with the third-order one (1 %).
+    """
+
+    kind: Literal["time_scales"]
+    amplitude: PositiveFloat = 3.0
+    smooth_frequency: PositiveFloat = 2.0
+    switching_frequency: PositiveFloat = 50.0
+    duration: PositiveFloat = 0.04
+    steps_per_mu: Annotated[int, Field(ge=2, le=1000)] = 10
+    excitation_ratio: Annotated[float, Field(gt=1)] = 10.0
+    agreement: Fraction = 0.01
+
+
+class RLSOptions(_Model):
+    """Options of ``rls_convergence``.
+
+    Attributes
+    ----------
+    controller : {"mv", "pp"}
+        The self-tuner whose loop provides the data (the paper's Fig. 4: minimum variance).
+    plant : {"third_order", "design"}
+        Eq. (3) or Eq. (12) as the simulated motor.
+    tol : float
+        Relative band of "converged" (1 %).
+    """
+
+    kind: Literal["rls_convergence"]
+    controller: Literal["mv", "pp"] = "mv"
+    plant: Literal["third_order", "design"] = "third_order"
+    tol: Fraction = 0.01
+
+
+class TrackingClaimsOptions(_Model):
+    """Options of ``tracking_claims`` (exp8, Sec. 6): the runs and the transient's threshold.
+
+    Attributes
+    ----------
+    run : str
+        The paper's run (the motor-only prior).
+    gravity_known, linear_known : str
+        The diagnostic runs whose priors each know one part of the plant.
+    transient_overshoot : float
+        Overshoot of the first step above which it counts as a transient [%].
+    """
+
+    kind: Literal["tracking_claims"]
+    run: str = "mv"
+    gravity_known: str = "mv_gravity_known"
+    linear_known: str = "mv_linear_known"
+    transient_overshoot: PositiveFloat = 1.0
+
+    def runs_named(self) -> list[str]:
+        """Return the runs this analysis reads."""
+        return [self.run, self.gravity_known, self.linear_known]
+
+
+class PairedClaimsOptions(_Model):
+    """Options of ``paired_claims`` (exp9, Sec. 7): MV against PP, paired over replicates.
+
+    The runs are named ``LAW_CONDITION`` and ``LAW_CONDITION_fast`` for LAW in (mv, pp) and
+    CONDITION in (clean, noise, load); the ``_fast`` runs track the faster pulse. MV and PP runs
+    of a condition share their noise and load draws (``stream``).
+
+    Attributes
+    ----------
+    z : float
+        Standard errors by which MV must be better for a claim to hold.
+    min_effect : float
+        The least relative advantage for a claim to hold.
+    """
+
+    kind: Literal["paired_claims"]
+    z: PositiveFloat = 2.0
+    min_effect: Annotated[float, Field(ge=0, lt=1)] = 0.05
+
+    def runs_named(self) -> list[str]:
+        """Return the runs this analysis reads."""
+        return [f"{law}_{cond}{pulse}" for law in ("mv", "pp")
+                for cond in ("clean", "noise", "load") for pulse in ("", "_fast")]  # fmt: skip

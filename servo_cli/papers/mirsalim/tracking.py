@@ -1,0 +1,171 @@
+"""exp8 (paper B, Secs. 5-6, Fig. 2): the self-tuner as a controller kind, its per-run metrics
+and the claims of Sec. 6.
+
+``self_tuner`` builds the minimum-variance or pole-placement self-tuner of a run
+(``kinds.SelfTunerSpec``); ``tracking_metrics`` measures a run on the true angle; the analysis
+``tracking_claims`` tests the claims of Sec. 6 on the runs' metrics and writes the table the
+figures draw the command and kappa from.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from servo_cli import registry
+from servo_cli.build import RunContext
+from servo_cli.context import AnalysisContext, Output
+from servo_cli.papers.mirsalim import common
+from servo_cli.papers.mirsalim.common import UNITS, kappa_of
+from servo_cli.papers.mirsalim.kinds import SelfTunerSpec, TrackingClaimsOptions
+from servo_cli.papers.mirsalim.metrics import pulse_metrics
+from servo_cli.papers.mirsalim.params import design_coefficients
+from servo_cli.papers.mirsalim.rls import parameters_of, prior_without_arm
+from servo_cli.papers.mirsalim.selftuning import PulseReference, SelfTuner
+from servo_cli.simulate import Trajectory
+
+Array = NDArray[np.float64]
+
+
+def variant_priors(p: Mapping[str, float]) -> dict[str, Array]:
+    """Return the two diagnostic initial estimates of exp8 (``SelfTunerSpec.prior``).
+
+    ``gravity_known``: the motor-only prior (``prior_without_arm``) with c_i = (gamma m l / beta)
+    b_i (Eq. 26 gives c_i / b_i = gamma m l / beta), so that the feedback linearisation of
+    Eq. (33) starts exact and only the linear part (J without the arm) has to be learnt.
+    ``linear_known``: the true a's and b's of Eq. (26) with c1 = c2 = 0, so that only the
+    nonlinear part has to be learnt.
+    """
+    d = design_coefficients(p)
+    gravity = prior_without_arm(p)
+    gravity[4:6] = d.gamma * p["m"] * p["l"] / d.beta * gravity[2:4]
+    linear = parameters_of(p)
+    linear[4:6] = 0.0
+    return {"gravity_known": gravity, "linear_known": linear}
+
+
+def pulse_and_first_step(
+    t: Array,
+    theta: Array,
+    u_c: Array,
+    Va: Array,
+    V_max: float,
+    t_from: float,
+    band: float,
+    theta0: float,
+) -> dict[str, float]:
+    """Return ``pulse_metrics`` after ``t_from`` and ``first.*`` of the first step from theta0."""
+    out = pulse_metrics(t, theta, u_c, Va, V_max, t_from, band)
+    first = np.flatnonzero(np.diff(u_c) != 0.0)
+    end = first[0] + 1 if first.size else len(t)
+    head = pulse_metrics(t[:end], theta[:end], u_c[:end], Va[:end], V_max, 0.0, band, theta0)
+    for key in ("settling", "rise", "overshoot"):
+        out[f"first.{key}"] = head[f"{key}_max"]
+    return out
+
+
+def prior(options: SelfTunerSpec, p: Mapping[str, float]) -> Array:
+    """Return the initial estimate q0 a run's options name (``SelfTunerSpec.prior``)."""
+    if isinstance(options.prior, tuple):
+        return np.asarray(options.prior, dtype=float)
+    if options.prior == "motor_only":
+        return prior_without_arm(p)
+    return variant_priors(p)[options.prior]
+
+
+def reference(options: SelfTunerSpec, p: Mapping[str, float]) -> PulseReference:
+    """Return the pulse reference of a run: its own period and amplitude, else the table's."""
+    return PulseReference(options.amplitude or p["pulse_amplitude"],
+                          options.period or p["pulse_period"])  # fmt: skip
+
+
+def self_tuner(options: SelfTunerSpec, ctx: RunContext) -> SelfTuner:
+    """Controller kind ``self_tuner``: MV (Eqs. 38-40) or PP, feedback linearisation (Eq. 33).
+
+    The supply bound is the run's ``rig.u_bound`` [V]; the estimator and design constants come
+    from paper B's table (``common.self_tuner``). The sampling period of the design is the
+    spec's ``ts``, which must equal ``params.Delta`` in a paper B spec (``common.parameters``).
+    """
+    p = ctx.params
+    if ctx.spec.paper == "B":
+        common.parameters(ctx.spec)
+    elif not math.isclose(ctx.spec.ts, p["Delta"], rel_tol=1e-12):
+        p = {**p, "Delta": ctx.spec.ts}
+    return common.self_tuner(options.law, p, reference(options, p), prior(options, p),
+                             ctx.rig.u_bound)  # fmt: skip
+
+
+def tracking_metrics(options: SelfTunerSpec, ctx: RunContext, tr: Trajectory) -> dict[str, float]:
+    """Per-run metrics of a pulse-tracking run, on the true angle (``metrics.pulse_metrics``).
+
+    The steps after ``t_from`` (``[metrics]``; one pulse period by default): settling, rise and
+    overshoot, RMS error, steady-state RMS error, share of samples at the supply bound; the
+    first step from rest: ``first.settling``, ``first.rise``, ``first.overshoot``. On paper B's
+    motor also the error of kappa (Eq. 33) against gamma m l / beta: final (``kappa_err``) and
+    RMS over the first level and after ``t_from`` (NaN on another paper's plant, which has no
+    arm to compare with).
+    """
+    p = ctx.params
+    ref = reference(options, p)
+    period = float(ref.period)
+    t_from = period if ctx.settings["t_from"] is None else ctx.settings["t_from"]
+    band = ctx.settings["band"]
+    theta, u_c, Va = tr.x[0, :, 0], tr.signals["u_c"][0], tr.u[0]
+    V_max = ctx.rig.u_bound
+    out = pulse_and_first_step(tr.t, theta, u_c, Va, V_max, t_from, band, float(theta[0]))
+    plant_paper, _ = registry.kind("plants", ctx.run.plant)
+    nan = {"kappa_err": math.nan, "kappa_err_first": math.nan, "kappa_err_late": math.nan}
+    if plant_paper.key != "B":
+        return out | nan
+    d = design_coefficients(p)
+    kappa_err = kappa_of(tr.signals["q"][0]) / (d.gamma * p["m"] * p["l"] / d.beta) - 1.0
+    first_level = tr.t < period / 2.0 - 1e-9
+    late = tr.t >= t_from - 1e-9
+    return out | {
+        "kappa_err": float(kappa_err[-1]),
+        "kappa_err_first": float(np.sqrt(np.mean(kappa_err[first_level] ** 2))),
+        "kappa_err_late": float(np.sqrt(np.mean(kappa_err[late] ** 2))),
+    }
+
+
+def command_table(names: list[str], trajectories: Mapping[str, Trajectory]) -> pd.DataFrame:
+    """Return each run's command u_c and gravity coefficient kappa (first replicate) by time."""
+    frames = []
+    for name in names:
+        tr = trajectories[name]
+        frames.append(pd.DataFrame({
+            "run": name, "t [s]": tr.t, "u_c [rad]": tr.signals["u_c"][0],
+            f"kappa [{UNITS['kappa']}]": kappa_of(tr.signals["q"][0]),
+        }))  # fmt: skip
+    return pd.concat(frames, ignore_index=True)
+
+
+def tracking_claims(options: TrackingClaimsOptions, ctx: AnalysisContext) -> Output:
+    """The claims of Sec. 6 on the runs' metrics, and the table ``tracking`` of Fig. 2.
+
+    "The output of the system follows the command signal after an initial transient process"
+    (``claims.follows``: every step of ``run`` after ``t_from`` settles;
+    ``claims.initial_transient``: its first step overshoots by more than
+    ``transient_overshoot``, no later one does) and "this transient state occurs on the time
+    that the nonlinear part of the system dynamics have not been compensated yet"
+    (``claims.transient_is_gravity``: the transient is there when only the gravity coefficient
+    is unknown, run ``linear_known``, and gone when it is known from the start,
+    ``gravity_known``).
+    """
+    m, limit = ctx.metrics, options.transient_overshoot
+    c, g, lin = options.run, options.gravity_known, options.linear_known
+    first, rest = m[f"{c}.first.overshoot"], m[f"{c}.overshoot_max"]
+    metrics = {
+        "claims.follows": float(m[f"{c}.unsettled"] == 0.0),
+        "claims.initial_transient": float(first > limit >= rest),
+        "claims.transient_is_gravity": float(
+            m[f"{lin}.first.overshoot"] > limit >= m[f"{g}.first.overshoot"]
+        ),
+    }
+    return Output(
+        metrics=metrics, tables={"tracking": command_table([c, g, lin], ctx.trajectories)}
+    )

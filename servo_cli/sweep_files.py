@@ -1,0 +1,154 @@
+"""Sweep results on disk: batch files, their collection, the summary table and its plots.
+
+``servo_cli.sweep`` computes the rows; this module persists them (each batch atomically, so an
+interrupted sweep resumes at the first missing batch) and draws one plot per metric.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from servo_cli import registry
+from servo_cli.files import atomic_write
+from servo_cli.report import STYLE, _save, write_csv
+from servo_cli.spec import ExperimentSpec
+
+
+def batch_path(out: Path, batch: int) -> Path:
+    """Return the file of one finished sweep batch."""
+    return out / "batches" / f"batch_{batch:05d}.csv"
+
+
+def pending_batches(out: Path, key: str, n_batches: int) -> list[int]:
+    """Return the batches a sweep still has to run, resetting ``out`` if it holds another sweep.
+
+    ``out/sweep.json`` records the sweep's key; batches already written for the same key are
+    finished (each batch file is written atomically) and are not run again.
+    """
+    marker = out / "sweep.json"
+    try:
+        same = json.loads(marker.read_text()).get("key") == key
+    except (OSError, json.JSONDecodeError):
+        same = False
+    if not same:
+        for old in (out / "batches").glob("batch_*.csv"):
+            old.unlink()
+        text = json.dumps({"key": key, "n_batches": n_batches}, indent=2)
+        atomic_write(marker, lambda p: p.write_text(text + "\n"))
+    return [b for b in range(n_batches) if not batch_path(out, b).is_file()]
+
+
+def collect_batches(out: Path, n_batches: int) -> pd.DataFrame:
+    """Read all batch files of a finished sweep back, in batch order."""
+    return pd.concat([pd.read_csv(batch_path(out, b)) for b in range(n_batches)], ignore_index=True)
+
+
+def _short(value: object) -> str:
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
+FIELD_UNITS = {
+    "ts": "s", "t_final": "s", "substeps": "-", "rig.dead_zone": "-", "rig.u_bound": "-",
+    "rig.encoder_counts": "counts/rev", "rig.tach_noise": "of full scale",
+    "rig.tach_full_scale": "rad/s", "rig.angle_noise": "rad", "controller.t1": "s",
+    "controller.T": "s", "controller.M": "rad",
+}  # fmt: skip
+"""Units of the spec fields a sweep varies (``params.NAME`` take the parameter table's)."""
+
+
+def field_unit(spec: ExperimentSpec, path: str) -> str:
+    """Return the unit of spec field ``path`` for an axis label ("" if none is known)."""
+    if path.startswith("params."):
+        entry = _parameter_table(spec).get(path.removeprefix("params."))
+        return entry.unit if entry is not None else ""
+    for key, unit in FIELD_UNITS.items():
+        if path == key or path.endswith("." + key):
+            return unit
+    return ""
+
+
+def _parameter_table(spec: ExperimentSpec) -> dict:
+    return dict(spec.parameter_table())
+
+
+def plot_sweep(
+    summary: pd.DataFrame, x: str, metric: str, title: str, spec: ExperimentSpec | None = None
+) -> plt.Figure:
+    """Metric against the first swept field: mean with a 5-95 % band over seeds, per run.
+
+    With the spec (as committed, without the swept values), runs are named by their labels,
+    the axes carry units, the paper's value of a reported quantity on this metric is a dashed
+    line in the run's colour, and a calibrated rig constant on the x-axis is marked at its
+    calibrated value. A point whose metric is not finite is a cross at 0, not dropped; a
+    verdict (only 0 and 1) is drawn as markers on two named levels.
+    """
+    fig, ax = plt.subplots()
+    labels = {r.name: r.label for r in spec.runs} if spec is not None else {}
+    if spec is not None and not spec.runs:
+        labels = {spec.id: f"{spec.id}, the whole experiment at each point"}
+    means = summary[f"{metric}.mean"].to_numpy(dtype=float)
+    boolean = bool(np.isin(means[np.isfinite(means)], (0.0, 1.0)).all())
+    others = [c for c in summary.columns[: summary.columns.get_loc("n")] if c not in (x, "run")]
+    colours: dict[str, str] = {}
+    for key, grp in summary.groupby(["run", *others], sort=False):
+        key = key if isinstance(key, tuple) else (key,)
+        pairs = zip(others, key[1:], strict=True)
+        run = labels.get(str(key[0]), str(key[0]))
+        label = ", ".join([run, *(f"{o} = {_short(v)}" for o, v in pairs)])
+        grp = grp.sort_values(x)
+        mean = grp[f"{metric}.mean"]
+        style = {"ls": "none", "marker": "s", "ms": 6} if boolean else {"marker": "o", "ms": 3}
+        line = ax.plot(grp[x], mean, label=label, **style)[0]
+        colours.setdefault(str(key[0]), line.get_color())
+        missing = grp[x][~np.isfinite(mean.to_numpy(dtype=float))]
+        if len(missing):
+            ax.plot(missing, np.zeros(len(missing)), "x", color=line.get_color(), ms=7,
+                    label=f"{run}: not finite (drawn at 0)")  # fmt: skip
+        if grp["n"].max() > 1 and not boolean:
+            ax.fill_between(grp[x], grp[f"{metric}.q05"], grp[f"{metric}.q95"],
+                            color=line.get_color(), alpha=0.2)  # fmt: skip
+    unit = registry.metric_unit(metric)
+    if spec is not None:
+        runs_shown = set(summary["run"])
+        for name, rep in spec.reported.items():
+            run_name, _, metric_name = rep.metric.partition(".")
+            whole = not spec.runs and rep.metric == metric  # a spec without runs: full names
+            if whole or (metric_name == metric and run_name in runs_shown):
+                colour = colours.get(spec.id if whole else run_name, "k")
+                ax.axhline(rep.paper, color=colour, ls="--", lw=1.0,
+                           label=f"paper: {name} = {rep.paper:g} {rep.unit}")  # fmt: skip
+                unit = unit or ("" if rep.unit == "claim" else rep.unit)
+        constant = x.removeprefix("rig.")
+        if x.startswith("rig.") and constant in spec.rig.calibrated:
+            ax.axvline(getattr(spec.rig, constant), color="0.3", ls=":", lw=1.2,
+                       label=f"calibrated {x} = {getattr(spec.rig, constant):g}")  # fmt: skip
+    if boolean:  # a verdict (holds, settled): two levels, named
+        ax.set_yticks([0.0, 1.0], ["no (0)", "yes (1)"])
+        ax.set_ylim(-0.25, 1.25)
+        unit = ""
+    x_unit = field_unit(spec, x) if spec is not None else ""
+    ax.set_xlabel(f"{x} [{x_unit}]" if x_unit else x)
+    ax.set_ylabel(f"{metric} [{unit}]" if unit else metric)
+    ax.set_title(title)
+    ax.legend(loc="best", fontsize=7)
+    return fig
+
+
+def write_sweep(out: Path, rows: pd.DataFrame, summary: pd.DataFrame, x: str,
+                metrics: list[str], title: str,
+                spec: ExperimentSpec | None = None) -> list[Path]:  # fmt: skip
+    """Write a sweep's run table, summary and plots into ``out``; return the paths."""
+    paths = [out / "runs.csv", out / "summary.csv"]
+    write_csv(rows, paths[0])
+    write_csv(summary, paths[1])
+    with plt.rc_context(STYLE):
+        for metric in metrics:
+            path = out / f"{metric}.png"
+            _save(plot_sweep(summary, x, metric, f"{title}: {metric}", spec), path)
+            paths.append(path)
+    return paths
