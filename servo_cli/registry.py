@@ -175,8 +175,8 @@ def register(paper: Paper) -> None:
             for other in current.values():
                 if other is not paper and name in getattr(other, group):
                     raise SpecError(
-                        f"paper {paper.key!r}: {group[:-1]} kind {name!r} is paper "
-                        f"{other.key!r}'s already"
+                        f"paper {paper.key!r}: {group[:-1]} kind {name!r} belongs to paper "
+                        f"{other.key!r} already"
                     )
     _PAPERS[paper.key] = paper
 

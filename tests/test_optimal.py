@@ -22,18 +22,17 @@ from servo_cli.papers.gorczyca.mse import (
     direct_quadratic,
     direct_time_optimal,
     lq_gain,
-    readings_table,
     simulate_lq,
     solve_quadratic,
     solve_structure,
     solve_time_optimal,
-    standard_readings,
     state_adjoint_sweep,
     time_optimal_sensitivities,
 )
 from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS, PAPER_A, linear_coefficients
 from servo_cli.papers.gorczyca.phase_plane import linear_time_optimal, nonlinear_time_optimal
 from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo, g_static
+from servo_cli.papers.gorczyca.readings import readings_table, standard_readings
 
 P = {k: v.value for k, v in PAPER_A.items()}
 X1F = P["x1f"]

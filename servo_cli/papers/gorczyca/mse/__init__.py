@@ -3,35 +3,33 @@
 * ``solve_time_optimal``: minimum-time control by switching-time optimisation with exact adjoint
   gradients and structural evolution (exp2), with ``time_optimal_sensitivities``.
 * ``lq_gain``, ``simulate_lq``, ``solve_quadratic``: the quadratic index of Eq. (10), the LQ gain,
-  the saturated LQ control and the optimal bounded control (exp5), with ``readings_table``.
+  the saturated LQ control and the optimal bounded control (exp5); the readings of the
+  paper's S are ``servo_cli.papers.gorczyca.readings``.
 * ``direct_time_optimal``, ``direct_quadratic``: a plain direct method for the same problems.
 """
 
+from servo_cli.papers.gorczyca.mse.bvp import solve_structure
 from servo_cli.papers.gorczyca.mse.direct import (
     DirectSolution,
     direct_quadratic,
     direct_time_optimal,
 )
 from servo_cli.papers.gorczyca.mse.dynamics import AffineModel, dg_smoothed, dg_static
+from servo_cli.papers.gorczyca.mse.lq import (
+    ClosedLoop,
+    QuadraticIndex,
+    cost,
+    lq_gain,
+    simulate_lq,
+    tail_integrals,
+    tail_value,
+)
 from servo_cli.papers.gorczyca.mse.minimum_time import (
     solve_time_optimal,
     state_adjoint_sweep,
     time_optimal_sensitivities,
 )
-from servo_cli.papers.gorczyca.mse.quadratic import (
-    ClosedLoop,
-    QuadraticIndex,
-    Reading,
-    cost,
-    lq_gain,
-    readings_table,
-    simulate_lq,
-    solve_quadratic,
-    solve_structure,
-    standard_readings,
-    tail_integrals,
-    tail_value,
-)
+from servo_cli.papers.gorczyca.mse.quadratic import solve_quadratic
 from servo_cli.papers.gorczyca.mse.solution import Arc, OptimalControl
 
 __all__ = [
@@ -41,19 +39,16 @@ __all__ = [
     "DirectSolution",
     "OptimalControl",
     "QuadraticIndex",
-    "Reading",
     "cost",
     "dg_smoothed",
     "dg_static",
     "direct_quadratic",
     "direct_time_optimal",
     "lq_gain",
-    "readings_table",
     "simulate_lq",
     "solve_quadratic",
     "solve_structure",
     "solve_time_optimal",
-    "standard_readings",
     "state_adjoint_sweep",
     "tail_integrals",
     "tail_value",

@@ -23,7 +23,7 @@ from scipy.optimize import minimize
 
 from servo_cli.errors import SolverError
 from servo_cli.papers.gorczyca.mse.dynamics import AffineModel
-from servo_cli.papers.gorczyca.mse.quadratic import QuadraticIndex, tail_riccati
+from servo_cli.papers.gorczyca.mse.lq import QuadraticIndex, tail_riccati
 from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo
 
 Array = NDArray[np.float64]

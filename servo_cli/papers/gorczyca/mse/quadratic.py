@@ -24,15 +24,31 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
-from scipy.integrate import solve_bvp, solve_ivp
-from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
 
 from servo_cli.errors import SolverError
+from servo_cli.papers.gorczyca.mse.bvp import (
+    T_CONTINUATION,
+    TOL_CONTINUATION,
+    X2_SIGN_TOL,
+    FixedSolution,
+    hamiltonian,
+    solve_structure,
+    structure_label,
+)
 from servo_cli.papers.gorczyca.mse.dynamics import AffineModel
+from servo_cli.papers.gorczyca.mse.lq import (
+    Model,
+    QuadraticIndex,
+    lq_gain,
+    tail_integrals,
+    tail_riccati,
+    tail_value,
+)
 from servo_cli.papers.gorczyca.mse.solution import (
     BANG_MINUS,
     BANG_PLUS,
@@ -43,417 +59,6 @@ from servo_cli.papers.gorczyca.mse.solution import (
 from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo
 
 Array = NDArray[np.float64]
-Model = LinearServo | NonlinearServo
-
-
-@dataclass(frozen=True)
-class QuadraticIndex:
-    """The weights of S = (1/2) int (q1 (x1 - x1f)^2 + q2 x2^2 + R u^2) dt, Eq. (10), paper A.
-
-    Attributes
-    ----------
-    x1f : float
-        Target angle [rad], Eq. (9).
-    q1, q2, R : float
-        Weights of the angle error, the velocity and the control (50, 1 and 240 in paper A).
-    """
-
-    x1f: float
-    q1: float
-    q2: float
-    R: float
-
-    def S_of(self, integrals: ArrayLike) -> float:
-        """Return S from the integrals (int (x1 - x1f)^2, int x2^2, int u^2) dt."""
-        ie, iv, iu = np.asarray(integrals, dtype=float)
-        return float(0.5 * (self.q1 * ie + self.q2 * iv + self.R * iu))
-
-    def L(self, x1: ArrayLike, x2: ArrayLike, u: ArrayLike) -> Array:
-        """Return the integrand (1/2)(q1 (x1 - x1f)^2 + q2 x2^2 + R u^2) of Eq. (10)."""
-        x1, x2, u = (np.asarray(v, dtype=float) for v in (x1, x2, u))
-        return 0.5 * (self.q1 * (x1 - self.x1f) ** 2 + self.q2 * x2**2 + self.R * u**2)
-
-
-def lq_gain(a: float, b: float, index: QuadraticIndex) -> tuple[Array, Array]:
-    """LQ gain of the linear model, Eqs. (2)-(3), for Eq. (10) with the bounds neglected.
-
-    Solves A'P + PA - P B R^-1 B' P + Q = 0 (``scipy.linalg.solve_continuous_are``) for
-    A = [[0, 1], [0, a]], B = [0, b]', Q = diag(q1, q2); K = R^-1 B' P and u = -K (x - xf)
-    (the factor 1/2 of Eq. 10 scales P's cost but not K). Paper A: K = [0.4564 0.3569].
-
-    Returns
-    -------
-    K : numpy.ndarray
-        Gain, shape (2,).
-    P : numpy.ndarray
-        Riccati solution, shape (2, 2); the LQ cost from z0 = x0 - xf is (1/2) z0' P z0.
-    """
-    A = np.array([[0.0, 1.0], [0.0, a]])
-    B = np.array([[0.0], [b]])
-    P = solve_continuous_are(A, B, np.diag([index.q1, index.q2]), np.array([[index.R]]))
-    return (B.T @ P / index.R).ravel(), P
-
-
-def tail_integrals(
-    am: AffineModel, index: QuadraticIndex, z: Array, branch: int, K: Array | None = None
-) -> Array:
-    """Integrals (int e^2, int x2^2, int u^2) dt of the tail from the state error z = x - xf.
-
-    The model is linearised at the target on the given branch of g (phi'(0+) and phi'(0-)
-    differ), A = [[0, 1], [0, -phi'(0)]], B = [0, beta]', and closed by u = -K z (``K``, or the
-    optimal gain of the linearisation from the Riccati equation). With the Gramian W of
-    A_K W + W A_K' + z z' = 0 (A_K = A - B K): int e^2 = W11, int x2^2 = W22, int u^2 = K W K'.
-    The linearisation holds once alpha |x2| << 1.
-    """
-    d = float(am.phi(0.0, branch)[1])
-    A = np.array([[0.0, 1.0], [0.0, -d]])
-    B = np.array([[0.0], [am.beta]])
-    if K is None:
-        K = (B.T @ tail_riccati(am, index, branch) / index.R).ravel()
-    Kr = np.asarray(K, dtype=float).reshape(1, 2)
-    W = solve_continuous_lyapunov(A - B @ Kr, -np.outer(z, z))
-    return np.array([W[0, 0], W[1, 1], (Kr @ W @ Kr.T)[0, 0]])
-
-
-def tail_value(
-    am: AffineModel, index: QuadraticIndex, z: Array, branch: int, K: Array | None = None
-) -> float:
-    """Estimate of the cost of Eq. (10) beyond the horizon, from ``tail_integrals``."""
-    return index.S_of(tail_integrals(am, index, z, branch, K))
-
-
-@dataclass(frozen=True)
-class ClosedLoop:
-    """A continuous-time closed-loop trajectory and its cost.
-
-    Attributes
-    ----------
-    t, x, u : numpy.ndarray
-        Times (K,), states (K, 2) and controls (K,).
-    S : float
-        Eq. (10) integrated on [0, T].
-    remainder : float
-        ``tail_value`` estimate of the integral beyond T.
-    T : float
-        Horizon [s].
-    integrals : numpy.ndarray
-        (int (x1 - x1f)^2, int x2^2, int u^2) dt on [0, infinity): on [0, T] plus the tail.
-    """
-
-    t: Array
-    x: Array
-    u: Array
-    S: float
-    remainder: float
-    T: float
-    integrals: Array
-
-
-def simulate_lq(
-    model: Model, K: Sequence[float], index: QuadraticIndex, T: float, x0: Sequence[float] = (0, 0)
-) -> ClosedLoop:
-    """Simulate u = sat(-K (x - xf)) on a model (Sec. 3.5, paper A) and integrate Eq. (10).
-
-    Continuous time (no sampling), LSODA with rtol 1e-11 (the friction of Eq. 16 makes the
-    creeping tail near the target stiff); the integrals of Eq. (10) are extra states.
-    """
-    am = AffineModel.of(model)
-    k1, k2 = float(K[0]), float(K[1])
-
-    def ctrl(x1: Array, x2: Array) -> Array:
-        return np.clip(-(k1 * (x1 - index.x1f) + k2 * x2), -1.0, 1.0)
-
-    def rhs(_t: float, y: Array) -> list[float]:
-        u = float(ctrl(y[0], y[1]))
-        f = model.rhs(y[None, :2], np.array([u]))[0]
-        return [f[0], f[1], (y[0] - index.x1f) ** 2, y[1] ** 2, u * u]
-
-    sol = solve_ivp(rhs, (0.0, T), [*x0, 0.0, 0.0, 0.0], method="LSODA", rtol=1e-11, atol=1e-13)
-    if sol.status != 0:
-        raise SolverError(f"saturated-LQ simulation failed: {sol.message}")
-    x = sol.y[:2].T
-    z = x[-1] - np.array([index.x1f, 0.0])
-    tail = tail_integrals(am, index, z, -1 if x[-1, 1] < 0.0 else 1, K=np.array([k1, k2]))
-    return ClosedLoop(
-        t=sol.t,
-        x=x,
-        u=ctrl(x[:, 0], x[:, 1]),
-        S=index.S_of(sol.y[2:, -1]),
-        remainder=index.S_of(tail),
-        T=T,
-        integrals=sol.y[2:, -1] + tail,
-    )
-
-
-def cost(
-    t: ArrayLike, x: ArrayLike, u: ArrayLike, index: QuadraticIndex, hold: bool = True
-) -> float:
-    """Eq. (10) on a sampled trajectory: trapezoidal rule for the states, u held or trapezoidal.
-
-    With ``hold`` the control is the zero-order hold of the samples (u[k] on [t[k], t[k+1]), as the
-    rig applies it), so its term is exact; otherwise all terms use the trapezoidal rule.
-    """
-    t, x, u = (np.asarray(v, dtype=float) for v in (t, x, u))
-    h = np.diff(t)
-    state = 0.5 * (index.q1 * (x[:, 0] - index.x1f) ** 2 + index.q2 * x[:, 1] ** 2)
-    ctrl = 0.5 * index.R * u**2
-    s = np.sum(h * 0.5 * (state[1:] + state[:-1]))
-    s += np.sum(h * ctrl[:-1]) if hold else np.sum(h * 0.5 * (ctrl[1:] + ctrl[:-1]))
-    return float(s)
-
-
-# ---------------------------------------------------------------------------------------------
-# Fixed-structure solver: the canonical boundary-value problem of a structure of arcs.
-# ---------------------------------------------------------------------------------------------
-
-_NY = 5  # per arc: x1, x2, psi1, psi2 and the running cost S(t)
-_X2_SIGN_TOL = 1e-9  # relative to max |x2|: smaller wrong-sign velocities are rounding
-_T_CONTINUATION = 10.0  # horizon [s] of the alpha homotopy (free end)
-_TOL_CONTINUATION = 1e-6  # collocation tolerance of the homotopy levels
-_MAX_NODES = 40_000  # per stacked system; memory grows as nodes x (5 arcs)^2
-_NO_P = np.zeros(0)  # solve_bvp calls fun(x, y) without p when no junction time is free
-
-
-def _control(arc: Arc, am: AffineModel, index: QuadraticIndex, psi2: Array) -> tuple[Array, float]:
-    """u on an arc and du/dpsi2: the bound on a bang arc, (beta / R) psi2 on an interior arc."""
-    if arc.control == INTERIOR:
-        return am.beta * psi2 / index.R, am.beta / index.R
-    return np.full_like(psi2, arc.u_bang), 0.0
-
-
-def _canonical(arc: Arc, am: AffineModel, index: QuadraticIndex, y: Array) -> tuple[Array, Array]:
-    """Right-hand side F (5, N) of the state, adjoint and cost equations and dF/dy (5, 5, N)."""
-    x1, x2, p1, p2 = y[0], y[1], y[2], y[3]
-    u, du = _control(arc, am, index, p2)
-    phi, dphi, d2phi = am.phi(x2, arc.branch)
-    e = x1 - index.x1f
-    F = np.vstack(
-        (
-            x2,
-            am.beta * u - phi,
-            index.q1 * e,
-            -p1 + dphi * p2 + index.q2 * x2,
-            index.L(x1, x2, u),
-        )
-    )
-    J = np.zeros((_NY, _NY, y.shape[1]))
-    J[0, 1] = 1.0
-    J[1, 1], J[1, 3] = -dphi, am.beta * du
-    J[2, 0] = index.q1
-    J[3, 1], J[3, 2], J[3, 3] = d2phi * p2 + index.q2, -1.0, dphi
-    J[4, 0], J[4, 1], J[4, 3] = index.q1 * e, index.q2 * x2, index.R * u * du
-    return F, J
-
-
-def _junction_condition(
-    left: Arc, right: Arc, am: AffineModel, index: QuadraticIndex, y: Array
-) -> float:
-    """The condition that fixes a free junction time, at the junction state y (5,).
-
-    dS/dt_j = H(t_j+) - H(t_j-) (the exact adjoint gradient) must vanish. Between a bang arc u_b
-    and an interior arc the jump is (R/2) (u_I - u_b)^2, a double root, so the equivalent simple
-    condition (beta / R) psi2 = u_b (u continuous) is used; between two opposite bang arcs the
-    jump is 2 beta psi2 u^-, so psi2 = 0. Where the control is the same on both sides the junction
-    is a crossing of x2 = 0 (branch change of g): x2 = 0.
-    """
-    if left.control == right.control:
-        return y[1]
-    if INTERIOR in (left.control, right.control):
-        bang = right if left.control == INTERIOR else left
-        return am.beta * y[3] / index.R - bang.u_bang
-    return y[3]
-
-
-def hamiltonian(arc: Arc, am: AffineModel, index: QuadraticIndex, y: Array) -> Array:
-    """H = psi1 x2 + psi2 (beta u - phi(x2)) - L on an arc, for y rows (x1, x2, psi1, psi2)."""
-    u, _ = _control(arc, am, index, y[3])
-    return y[2] * y[1] + y[3] * (am.beta * u - am.phi(y[1], arc.branch)[0]) - index.L(y[0], y[1], u)
-
-
-@dataclass(frozen=True)
-class FixedSolution:
-    """Solution of the canonical BVP of one structure.
-
-    Attributes
-    ----------
-    arcs : tuple of Arc
-    junctions : numpy.ndarray
-        0, t_1, ..., T.
-    S : float
-        Eq. (10) on [0, T].
-    evaluate : callable
-        ``evaluate(t)`` -> (y of shape (5, N), u of shape (N,), arc index (N,)) at times t.
-    t_mesh : numpy.ndarray
-        Times of the final collocation mesh (all arcs).
-    rms_residual : float
-        Largest relative collocation residual of solve_bvp.
-    jumps : numpy.ndarray
-        H(t_j+) - H(t_j-) at each junction: the exact gradient dS/dt_j of S with respect to the
-        junction time (with the interior arcs re-optimised, i.e. the BVP re-solved).
-    """
-
-    arcs: tuple[Arc, ...]
-    junctions: Array
-    S: float
-    evaluate: Callable[[Array], tuple[Array, Array, Array]]
-    t_mesh: Array
-    rms_residual: float
-    jumps: Array
-
-
-def solve_structure(
-    model: Model,
-    index: QuadraticIndex,
-    arcs: Sequence[Arc],
-    junctions: Sequence[float],
-    guess: Callable[[Array], Array],
-    T: float,
-    x0: Sequence[float] = (0.0, 0.0),
-    free: Sequence[bool] | None = None,
-    tol: float = 1e-7,
-    P_T: Array | None = None,
-) -> FixedSolution:
-    """Solve the canonical equations of a fixed structure of arcs (Sec. 3.5, paper A).
-
-    Arc k runs on [t_k, t_{k+1}] (t_0 = 0, t_m = T) and is mapped to s in [0, 1]; the arcs are
-    stacked into one system for ``scipy.integrate.solve_bvp`` with the free junction times as
-    unknown parameters. Boundary conditions: x(0) = x0, S(0) = 0, continuity of x, psi and S at the
-    junctions, psi(T) = 0 (free end state), and for each free junction its optimality condition
-    (``_junction_condition``: the exact adjoint gradient H(t_j+) - H(t_j-) = 0). Junctions with
-    ``free[j] = False`` stay at the given time; ``jumps`` then gives the gradient there.
-
-    Parameters
-    ----------
-    guess : callable
-        ``guess(t)`` -> array (5, N) of x1, x2, psi1, psi2, S at times t.
-    """
-    am = AffineModel.of(model)
-    arcs = tuple(arcs)
-    m = len(arcs)
-    tj0 = np.asarray(junctions, dtype=float)
-    free_mask = np.ones(m - 1, dtype=bool) if free is None else np.asarray(free, dtype=bool)
-    free_idx = np.flatnonzero(free_mask)
-
-    def times(p: Array) -> Array:
-        tj = tj0.copy()
-        tj[free_idx] = p
-        return np.concatenate(([0.0], tj, [T]))
-
-    def fun(s: Array, Y: Array, p: Array = _NO_P) -> Array:
-        tau = times(p)
-        return np.vstack(
-            [
-                (tau[k + 1] - tau[k])
-                * _canonical(arcs[k], am, index, Y[_NY * k : _NY * (k + 1)])[0]
-                for k in range(m)
-            ]
-        )
-
-    def fun_jac(s: Array, Y: Array, p: Array = _NO_P) -> Array | tuple[Array, Array]:
-        tau = times(p)
-        n = s.size
-        dfdy = np.zeros((_NY * m, _NY * m, n))
-        dfdp = np.zeros((_NY * m, free_idx.size, n))
-        for k in range(m):
-            blk = slice(_NY * k, _NY * (k + 1))
-            F, J = _canonical(arcs[k], am, index, Y[blk])
-            dfdy[blk, blk] = (tau[k + 1] - tau[k]) * J
-            for col, j in enumerate(free_idx):  # junction j + 1 is the end of arc j
-                if k == j:
-                    dfdp[blk, col] = F
-                elif k == j + 1:
-                    dfdp[blk, col] = -F
-        return (dfdy, dfdp) if free_idx.size else dfdy
-
-    def bc(ya: Array, yb: Array, p: Array = _NO_P) -> Array:
-        res = [ya[0] - x0[0], ya[1] - x0[1], ya[4]]
-        for k in range(1, m):
-            res.extend(ya[_NY * k : _NY * (k + 1)] - yb[_NY * (k - 1) : _NY * k])
-        yT = yb[_NY * (m - 1) : _NY * m]
-        zT = yT[:2] - np.array([index.x1f, 0.0])
-        res.extend(yT[2:4] + (P_T @ zT if P_T is not None else 0.0))
-        for j in free_idx:
-            res.append(
-                _junction_condition(arcs[j], arcs[j + 1], am, index, yb[_NY * j : _NY * (j + 1)])
-            )
-        return np.asarray(res)
-
-    tau0 = np.concatenate(([0.0], tj0, [T]))
-    s_mesh = _initial_mesh(tau0)
-    Y0 = np.vstack([guess(tau0[k] + (tau0[k + 1] - tau0[k]) * s_mesh) for k in range(m)])
-    sol = solve_bvp(
-        fun,
-        bc,
-        s_mesh,
-        Y0,
-        p=tj0[free_idx] if free_idx.size else None,
-        fun_jac=fun_jac,
-        tol=tol,
-        max_nodes=_MAX_NODES,
-    )
-    if sol.status != 0:
-        raise SolverError(f"canonical BVP of structure {_label(arcs)} failed: {sol.message}")
-    tau = times(sol.p if free_idx.size else _NO_P)
-
-    def evaluate(t: Array) -> tuple[Array, Array, Array]:
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        k = np.clip(np.searchsorted(tau, t, side="right") - 1, 0, m - 1)
-        y = np.empty((_NY, t.size))
-        u = np.empty(t.size)
-        for j in range(m):
-            sel = k == j
-            if np.any(sel):
-                s = (t[sel] - tau[j]) / (tau[j + 1] - tau[j])
-                y[:, sel] = sol.sol(s)[_NY * j : _NY * (j + 1)]
-                u[sel] = _control(arcs[j], am, index, y[3, sel])[0]
-        return y, u, k
-
-    jumps = []
-    for j in range(m - 1):
-        yj = sol.sol(np.array([1.0]))[_NY * j : _NY * (j + 1)]
-        jumps.append(
-            float(
-                hamiltonian(arcs[j + 1], am, index, yj)[0] - hamiltonian(arcs[j], am, index, yj)[0]
-            )
-        )
-    t_mesh = np.unique(np.concatenate([tau[k] + (tau[k + 1] - tau[k]) * sol.x for k in range(m)]))
-    return FixedSolution(
-        arcs=arcs,
-        junctions=tau,
-        S=float(sol.sol(np.array([1.0]))[_NY * (m - 1) + 4, 0]),
-        evaluate=evaluate,
-        t_mesh=t_mesh,
-        rms_residual=float(np.max(sol.rms_residuals)),
-        jumps=np.asarray(jumps),
-    )
-
-
-def _initial_mesh(tau: Array) -> Array:
-    """A mesh on s in [0, 1] fine enough for every arc: uniform, plus each arc's graded times.
-
-    In time, nodes are 0.02 s apart up to 10 s and geometric beyond (the creeping tail).
-    """
-    T = tau[-1]
-    t_nodes = np.concatenate(
-        (np.linspace(0.0, min(T, 10.0), 501), np.geomspace(min(T, 10.0), T, 200))
-    )
-    parts = [np.linspace(0.0, 1.0, 41)]
-    for k in range(len(tau) - 1):
-        inside = t_nodes[(t_nodes > tau[k]) & (t_nodes < tau[k + 1])]
-        parts.append((inside - tau[k]) / (tau[k + 1] - tau[k]))
-    s = np.unique(np.concatenate(parts))
-    return s[np.concatenate(([True], np.diff(s) > 1e-9))]
-
-
-def _label(arcs: Sequence[Arc]) -> str:
-    """A short text form of a structure, e.g. '(+1, interior x2>0, interior x2<0)'."""
-    sign = {1: "x2>0", -1: "x2<0"}
-    return "(" + ", ".join(f"{a.control} {sign[a.branch]}" for a in arcs) + ")"
-
-
-# ---------------------------------------------------------------------------------------------
-# Structural loop.
-# ---------------------------------------------------------------------------------------------
 
 
 def solve_quadratic(
@@ -507,7 +112,7 @@ def solve_quadratic(
     am = AffineModel.of(model)
     levels: list[tuple[Model, float, bool]] = [(model, T, True)]
     if isinstance(model, NonlinearServo):
-        T0 = min(T, _T_CONTINUATION)
+        T0 = min(T, T_CONTINUATION)
         path = [replace(model, alpha=a) for a in alpha_path if a < model.alpha] + [model]
         levels = [(m, T0, False) for m in path] + levels
     guess, arcs, junctions = _lq_start(levels[0][0], index, levels[0][1], x0)
@@ -534,14 +139,14 @@ def solve_quadratic(
                 guess,
                 T_level,
                 x0,
-                tol=tol_bvp if tail else _TOL_CONTINUATION,
+                tol=tol_bvp if tail else TOL_CONTINUATION,
                 P_T=P_T,
             )
             guess = _as_guess(sol)
             durations = np.diff(sol.junctions)
             if np.any(durations <= 1e-9 * T_level):
                 j = int(np.argmin(durations))
-                history.append(f"{prefix}{_label(arcs)}: arc {j} shrank to zero; dropped")
+                history.append(f"{prefix}{structure_label(arcs)}: arc {j} shrank to zero; dropped")
                 keep = [i for i in range(len(arcs)) if i != j]
                 arcs, junctions = _merge(
                     [arcs[i] for i in keep],
@@ -554,8 +159,8 @@ def solve_quadratic(
             viol = np.abs(u - u_mp)
             branch = np.array([arcs[j].branch for j in k]) if am.has_branches else np.zeros(k.size)
             wrong_sign = -branch * y[1]
-            sign_tol = _X2_SIGN_TOL * np.max(np.abs(y[1]))
-            label = _label(arcs)
+            sign_tol = X2_SIGN_TOL * np.max(np.abs(y[1]))
+            label = structure_label(arcs)
             change = None
             if viol.max() > tol_u:
                 change = _repair_maximum_condition(
@@ -578,7 +183,7 @@ def solve_quadratic(
                 )
                 break
             arcs, junctions = change
-            history.append(f"{prefix}{label}: {what}; next {_label(arcs)}")
+            history.append(f"{prefix}{label}: {what}; next {structure_label(arcs)}")
         else:
             raise SolverError(
                 f"quadratic structural loop: maximum principle not met in {max_iter} iterations "
@@ -586,14 +191,6 @@ def solve_quadratic(
             )
         junctions = list(sol.junctions[1:-1])
     return _result(model, index, sol, t_chk, y, u, u_mp, wrong_sign, it, history, start)
-
-
-def tail_riccati(am: AffineModel, index: QuadraticIndex, branch: int) -> Array:
-    """Riccati solution of the linearisation at the target on a branch (see ``tail_value``)."""
-    d = float(am.phi(0.0, branch)[1])
-    A = np.array([[0.0, 1.0], [0.0, -d]])
-    B = np.array([[0.0], [am.beta]])
-    return solve_continuous_are(A, B, np.diag([index.q1, index.q2]), np.array([[index.R]]))
 
 
 def _extend_guess(
@@ -791,85 +388,3 @@ def _integrals(sol: FixedSolution, index: QuadraticIndex) -> Array:
     y, u, _ = sol.evaluate(t.ravel())
     f = np.vstack(((y[0] - index.x1f) ** 2, y[1] ** 2, u**2)).reshape(3, *t.shape)
     return np.einsum("kij,j,i->k", f, weights, 0.5 * (b - a))
-
-
-# ---------------------------------------------------------------------------------------------
-# Readings of Eq. (10): which units or weights do the paper's S values correspond to?
-# ---------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Reading:
-    """A reading of the units and weights of Eq. (10).
-
-    S = factor * int (q1 (k_x (x1 - x1f))^2 + q2 (k_x x2)^2 + R (k_u u)^2) dt: ``factor`` 1/2 as
-    printed or 1, ``k_x`` converts the angles (1 for rad, 180/pi for degrees, n for the motor
-    shaft), ``k_u`` the control (1 for the scaled u of Eq. 1, vmax for volts).
-    """
-
-    name: str
-    factor: float = 0.5
-    k_x: float = 1.0
-    k_u: float = 1.0
-
-    def S(self, index: QuadraticIndex, integrals: Sequence[float]) -> float:
-        """Return S under this reading from (int e^2, int x2^2, int u^2) dt."""
-        ie, iv, iu = integrals
-        kx2 = self.k_x**2
-        return self.factor * (
-            index.q1 * kx2 * ie + index.q2 * kx2 * iv + index.R * self.k_u**2 * iu
-        )
-
-
-def standard_readings(vmax: float, n: float) -> tuple[Reading, ...]:
-    """The readings compared with paper A's S_lq = 13341.2 and S_opt = 12465.24 (Sec. 3.5).
-
-    ``vmax`` (8 V) and the gear ratio ``n`` (30) of Sec. 2.1 give the volt and motor-shaft units.
-    Eq. (10) as printed gives S_lq = 435.67, S_opt = 423.27 (ratio 1.0293) with c = 2.99, 31 times
-    less than the paper. Only "u in volts, no factor 1/2" reaches the paper's magnitude: 14413 and
-    13619 (ratio 1.0584) with c = 2.99, 14512 and 13539 (ratio 1.0718 against the paper's 1.0703)
-    with c = 3.05, the value that reproduces Sec. 3.2; both levels then sit 8 % above the paper's
-    (factors 0.919 and 0.921), an unexplained common scale. Degrees or motor-shaft angles make
-    S 70 to 2500 times too large and the ratio 1.020.
-    """
-    deg = 180.0 / np.pi
-    return (
-        Reading("Eq. (10) as printed"),
-        Reading("no factor 1/2", factor=1.0),
-        Reading(f"u in volts (v = {vmax:g} u)", k_u=vmax),
-        Reading(f"u in volts (v = {vmax:g} u), no factor 1/2", factor=1.0, k_u=vmax),
-        Reading("angles in degrees", k_x=deg),
-        Reading("angles in degrees, no factor 1/2", factor=1.0, k_x=deg),
-        Reading(f"motor-shaft angles (n = {n:g})", k_x=n),
-        Reading(f"motor-shaft angles (n = {n:g}), u in volts, no factor 1/2", 1.0, n, vmax),
-    )
-
-
-def readings_table(
-    index: QuadraticIndex,
-    lq_integrals: Sequence[float],
-    opt_integrals: Sequence[float],
-    readings: Sequence[Reading],
-) -> list[dict[str, float | str]]:
-    """S_lq, S_opt and S_lq / S_opt under each reading, for the same two trajectories.
-
-    The trajectories are those optimal for (and saturated-LQ under) Eq. (10) as printed; a
-    reading that changes the relative weights would change the optimal control too, but the
-    paper's K = [0.4564 0.3569] fixes the LQ design to the printed weights. Whatever the weights,
-    S_lq / S_opt of the same two trajectories cannot exceed the largest ratio of their integrals,
-    ``max_ratio`` (a sum of positive terms), returned in every row.
-    """
-    max_ratio = float(np.max(np.asarray(lq_integrals) / np.asarray(opt_integrals)))
-    rows = []
-    for r in readings:
-        s_lq, s_opt = r.S(index, lq_integrals), r.S(index, opt_integrals)
-        rows.append(
-            {
-                "reading": r.name,
-                "S_lq": s_lq,
-                "S_opt": s_opt,
-                "ratio": s_lq / s_opt,
-                "max_ratio": max_ratio,
-            }
-        )
-    return rows

@@ -1,0 +1,81 @@
+"""The toy paper's kinds: plant, controller, per-run metric, analysis and figure."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict
+
+from servo_cli.context import Output
+
+
+@dataclass(frozen=True)
+class Integrator:
+    """dx1 = x2, dx2 = -k x2 + u."""
+
+    k: float
+    nx: int = 2
+
+    def rhs(self, x, u):
+        return np.column_stack((x[:, 1], -self.k * x[:, 1] + u))
+
+
+def plant(p):
+    return Integrator(k=p["k"])
+
+
+class ConstantSpec(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    kind: Literal["toy_constant"]
+
+
+@dataclass
+class Constant:
+    u0: float
+    _n: int = field(default=1, init=False)
+
+    def reset(self, n_runs):
+        self._n = n_runs
+
+    def __call__(self, t, y):
+        return np.full(self._n, self.u0)
+
+
+def build(options, ctx):
+    return Constant(u0=ctx.params["u0"])
+
+
+def metrics(options, ctx, tr):
+    return {"x1_final": float(tr.x[0, -1, 0])}
+
+
+def metric_names(options):
+    return ("x1_final",)
+
+
+class PeakOptions(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    kind: Literal["toy_peak"]
+    run: str
+
+    def runs_named(self):
+        return [self.run]
+
+
+def peak(options, ctx):
+    tr = ctx.trajectories[options.run]
+    return Output(metrics={"peak.x2": float(tr.x[0, :, 1].max())})
+
+
+def figure(result, plot):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    for name in plot.runs:
+        ax.plot(result.trajectories[name].t, result.trajectories[name].x[0, :, 0], label=name)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("x1 [rad]")
+    ax.legend()
+    return fig
