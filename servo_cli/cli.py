@@ -37,7 +37,7 @@ from servo_cli.cli_common import (
     progress_bar,
     results_folder,
 )
-from servo_cli.defaults import MAX_SAMPLES, experiments_dir, results_dir
+from servo_cli.defaults import MAX_SAMPLES, experiments_dir, results_dir, spec_files
 from servo_cli.errors import ServoError
 from servo_cli.tables import comparison_table, drift_table
 
@@ -107,7 +107,7 @@ def list_() -> None:
     table = Table(title="experiments")
     for col in ("id", "paper", "source", "title"):
         table.add_column(col)
-    for path in sorted(experiments_dir().glob("*.toml")):
+    for path in spec_files():
         data = tomllib.loads(path.read_text())
         table.add_row(
             path.stem, data.get("paper", "?"), data.get("source", ""), data.get("title", "")
@@ -359,7 +359,7 @@ def report_(
     from servo_cli.loading import load
 
     results = results or results_dir()
-    specs = [load(p) for p in sorted(experiments_dir().glob("*.toml"))]
+    specs = [load(p) for p in spec_files()]
     path = summary.write_summary(results, specs)
     readme_path = experiments_dir().resolve().parent / "README.md"
     if readme and summary.has_table(readme_path):

@@ -17,7 +17,7 @@ import typer
 from rich.console import Console
 from rich.markup import escape
 
-from servo_cli.defaults import experiments_dir, results_dir
+from servo_cli.defaults import experiments_dir, results_dir, spec_files
 from servo_cli.errors import ServoError
 
 if TYPE_CHECKING:  # the heavy libraries are imported where they are used: `servo --help` is fast
@@ -42,7 +42,7 @@ MaxSamplesOption = Annotated[
 
 def experiment_ids(ids: list[str] | None, all_: bool) -> list[str]:
     if all_ or not ids:
-        return sorted(p.stem for p in experiments_dir().glob("*.toml"))
+        return [p.stem for p in spec_files()]
     return ids
 
 

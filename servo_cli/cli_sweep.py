@@ -14,7 +14,7 @@ import typer
 from rich.markup import escape
 
 from servo_cli.cli_common import SetOption, console, fail, guarded, last_wall_time
-from servo_cli.defaults import experiments_dir, results_dir, sweeps_dir
+from servo_cli.defaults import experiments_dir, results_dir, spec_files, sweeps_dir
 from servo_cli.errors import ServoError
 
 
@@ -86,7 +86,7 @@ def sweep(
         exp_id = builtin.experiment if builtin else name
         if builtin is None and not (experiments_dir() / f"{name}.toml").is_file():
             sweeps = ", ".join(sorted(p.stem for p in sweeps_dir().glob("*.toml")))
-            experiments = ", ".join(sorted(p.stem for p in experiments_dir().glob("*.toml")))
+            experiments = ", ".join(p.stem for p in spec_files())
             if not name.endswith(".toml"):
                 raise ServoError(f"unknown experiment or sweep {name!r} (experiments: "
                                  f"{experiments}; built-in sweeps: {sweeps})")  # fmt: skip

@@ -9,6 +9,7 @@ folder given by ``--results`` (or ``SERVO_RESULTS``), else ``results/`` in the w
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 _PACKAGE = Path(__file__).resolve().parent
@@ -45,3 +46,16 @@ def sweeps_dir() -> Path:
 def results_dir() -> Path:
     """Return the folder results are written to (see the module docstring)."""
     return Path(os.environ.get("SERVO_RESULTS") or "results")
+
+
+def spec_files(folder: Path | None = None) -> list[Path]:
+    """Return the ``*.toml`` specs of a folder (the specs folder by default) in natural order.
+
+    Natural order: exp2 before exp10.
+    """
+    folder = folder or experiments_dir()
+    return sorted(folder.glob("*.toml"), key=lambda p: _natural(p.stem))
+
+
+def _natural(text: str) -> list[tuple[int, int | str]]:
+    return [(0, int(t)) if t.isdigit() else (1, t) for t in re.split(r"(\d+)", text) if t]

@@ -14,7 +14,7 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from servo_cli.defaults import experiments_dir, sweeps_dir
+from servo_cli.defaults import experiments_dir, spec_files, sweeps_dir
 from servo_cli.errors import SpecError
 from servo_cli.spec import ExperimentSpec, SweepSpec, format_error
 
@@ -72,7 +72,7 @@ def spec_path(exp_id: str, directory: Path | None = None) -> Path:
     directory = directory or experiments_dir()
     path = directory / f"{exp_id}.toml"
     if not path.is_file():
-        known = ", ".join(sorted(p.stem for p in directory.glob("*.toml")))
+        known = ", ".join(p.stem for p in spec_files(directory))
         raise SpecError(f"unknown experiment {exp_id!r} (known: {known})")
     return path
 

@@ -182,3 +182,25 @@ def test_a_spec_without_runs_is_run_whole_at_each_point():
     got = rows[rows["analyses.discrete_models.input_voltage"] == 3.0].iloc[0]
     for key, value in alone.items():
         np.testing.assert_allclose(got[key], value, rtol=1e-12, err_msg=key)
+
+
+def test_a_self_tuner_sweep_is_batched_and_each_point_is_its_single_run():
+    # paper B's closed loops are runs now: exp8's self-tuner over the rig's dead zone and two
+    # seeds in one batch (one simulation per run), each point equal to its own single run
+    exp8 = spec_path("exp8")
+    plan = make_plan(read(exp8), str(exp8), ["t_final=3.0", "metrics.t_from=2.0"],
+                     ["rig.dead_zone=0:0.05:2"], 2, 4,
+                     ["mv"])  # fmt: skip
+    assert plan.n_batches == 1
+    rows = run_batch(plan, 0)
+    assert len(rows) == 4
+    for values, seed_index in plan.points:
+        spec = plan.spec_of(values)
+        run = spec.runs[0]
+        tr = runner.simulate_run(spec, run, generators(seed_sequences(spec, run, seed_index)))
+        expected = run_metrics(spec, run, tr)
+        got = rows[(rows["rig.dead_zone"] == values[0]) & (rows.seed == seed_index)].iloc[0]
+        for name, value in expected.items():
+            np.testing.assert_allclose(got[name], value, rtol=1e-12, atol=1e-12, err_msg=name)
+    # the dead zone moves the response: the two grid values differ
+    assert rows.groupby("rig.dead_zone")["rms_error"].mean().diff().abs().iloc[-1] > 0

@@ -12,6 +12,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from servo_cli import registry
 from servo_cli.papers.mirsalim.claims import CLAIMS, CONDITIONS
 from servo_cli.papers.mirsalim.common import UNITS
 from servo_cli.papers.mirsalim.params import design_coefficients
@@ -128,6 +129,12 @@ def run_label(name: str) -> str:
     return f"{law.upper()}, {CASES.get(case, case.replace('_', ' '))}"
 
 
+def _label(result: Result, name: str) -> str:
+    """A run's label from its spec (``[[runs]] label``), else ``run_label`` of its name."""
+    labels = {r.name: r.label for r in result.spec.runs}
+    return labels.get(name, run_label(name))
+
+
 def _style(k: int) -> dict[str, object]:
     """Line style of the k-th run: the first (the paper's case) bold and on top."""
     return {"color": f"C{k}", "lw": 1.8 if k == 0 else 0.9, "zorder": 3 if k == 0 else 2}
@@ -141,8 +148,8 @@ def _angle_and_voltage(axes: np.ndarray, result: Result, table: pd.DataFrame) ->
     for k, run in enumerate(dict.fromkeys(table["run"])):
         tr = result.trajectories[run]
         style = _style(k)
-        axes[0].plot(tr.t, np.degrees(tr.x[0, :, 0]), label=run_label(run), **style)
-        axes[1].step(tr.t, tr.u[0], where="post", label=run_label(run), **style)
+        axes[0].plot(tr.t, np.degrees(tr.x[0, :, 0]), label=_label(result, run), **style)
+        axes[1].step(tr.t, tr.u[0], where="post", label=_label(result, run), **style)
     first = table[table["run"] == table["run"].iloc[0]]
     axes[0].step(first["t [s]"], np.degrees(first["u_c [rad]"]), "k:", where="post", lw=1.0,
                  label="reference u_c")  # fmt: skip
@@ -150,7 +157,8 @@ def _angle_and_voltage(axes: np.ndarray, result: Result, table: pd.DataFrame) ->
     for v in (bound, -bound):
         axes[1].axhline(v, color="k", ls="--", lw=0.7)
     axes[0].set_ylabel("θ [deg]")
-    axes[1].set_ylabel("Va [V] (applied)")
+    volts = registry.paper(result.spec.paper).u_unit == "V"
+    axes[1].set_ylabel("Va [V] (applied)" if volts else "u [-] (applied, scaled)")
 
 
 def tracking(result: Result, plot: PlotSpec) -> plt.Figure:
@@ -161,13 +169,16 @@ def tracking(result: Result, plot: PlotSpec) -> plt.Figure:
     fig, axes = plt.subplots(rows, 1, sharex=True, figsize=(7.5, 2.4 * rows + 1.0))
     _angle_and_voltage(axes, result, table)
     if kappa:
-        p = result.spec.param_values()
-        d = design_coefficients(p)
-        true = d.gamma * p["m"] * p["l"] / d.beta
         for k, (run, grp) in enumerate(table.groupby("run", sort=False)):
-            axes[2].plot(grp["t [s]"], grp[kappa[0]], label=run_label(run), **_style(k))
-        axes[2].axhline(true, color="k", ls="--", lw=0.9, label="true γ m l / β")
-        axes[2].set_ylim(true - 4.0 * abs(true), true + 4.0 * abs(true))
+            axes[2].plot(grp["t [s]"], grp[kappa[0]], label=_label(result, run), **_style(k))
+        if result.spec.paper == "B":  # the arm of paper B: the true coefficient is known
+            p = result.spec.param_values()
+            d = design_coefficients(p)
+            true = d.gamma * p["m"] * p["l"] / d.beta
+            axes[2].axhline(true, color="k", ls="--", lw=0.9, label="true γ m l / β")
+            axes[2].set_ylim(true - 4.0 * abs(true), true + 4.0 * abs(true))
+        else:  # another paper's plant has no gravity term: the estimate should stay near 0
+            axes[2].axhline(0.0, color="k", ls="--", lw=0.9, label="true: 0 (no gravity)")
         axes[2].set_ylabel(f"κ (Eq. 33) [{UNITS['kappa']}]")
         axes[2].legend(loc="lower right", fontsize=7)
     axes[-1].set_xlabel("t [s]")

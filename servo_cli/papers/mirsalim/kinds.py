@@ -17,7 +17,8 @@ TRACKING_UNITS = {
     "settling_mean": "s", "settling_max": "s", "rise_mean": "s", "rise_max": "s",
     "overshoot_mean": "%", "overshoot_max": "%", "unsettled": "-", "rms_error": "rad",
     "steady_rms": "rad", "saturated": "-", "first.settling": "s", "first.rise": "s",
-    "first.overshoot": "%", "kappa_err": "-", "kappa_err_first": "-", "kappa_err_late": "-",
+    "first.overshoot": "%", "gain_final": "rad per control unit", "kappa_err": "-",
+    "kappa_err_first": "-", "kappa_err_late": "-",
 }  # fmt: skip
 """Units of a self-tuner run's per-run metrics (``tracking.tracking_metrics``)."""
 
@@ -43,6 +44,10 @@ class SelfTunerSpec(_Model):
         [a1, a2, b1, b2, c1, c2].
     period, amplitude : float, optional
         The pulse reference of Sec. 6 [s, rad]; the parameter table's by default.
+    omega_c, omega_m : float, optional
+        The design poles [rad/s]: C(q) of Eq. (34) (MV) and A_m(q) (PP) as double poles at
+        exp(-omega Delta); the parameter table's by default (a design choice of the run, so a
+        spec of another paper can set it).
     """
 
     kind: Literal["self_tuner"]
@@ -53,6 +58,8 @@ class SelfTunerSpec(_Model):
     ) = "motor_only"
     period: PositiveFloat | None = None
     amplitude: PositiveFloat | None = None
+    omega_c: PositiveFloat | None = None
+    omega_m: PositiveFloat | None = None
 
 
 def tracking_metric_names(controller: BaseModel) -> tuple[str, ...]:
@@ -159,23 +166,31 @@ class TrackingClaimsOptions(_Model):
 
     Attributes
     ----------
+    name : str
+        Prefix of the metrics (``NAME.follows``, ...; two analyses of one spec need two names).
     run : str
         The paper's run (the motor-only prior).
-    gravity_known, linear_known : str
-        The diagnostic runs whose priors each know one part of the plant.
+    gravity_known, linear_known : str, optional
+        The diagnostic runs whose priors each know one part of the plant (without them no
+        ``claims.transient_is_gravity``).
     transient_overshoot : float
         Overshoot of the first step above which it counts as a transient [%].
+    compare : list of str
+        Further runs whose command and kappa go into the table (and its figure).
     """
 
     kind: Literal["tracking_claims"]
+    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")] = "claims"
     run: str = "mv"
-    gravity_known: str = "mv_gravity_known"
-    linear_known: str = "mv_linear_known"
+    gravity_known: str | None = None
+    linear_known: str | None = None
     transient_overshoot: PositiveFloat = 1.0
+    compare: list[str] = Field(default_factory=list)
 
     def runs_named(self) -> list[str]:
         """Return the runs this analysis reads."""
-        return [self.run, self.gravity_known, self.linear_known]
+        named = [r for r in (self.run, self.gravity_known, self.linear_known) if r is not None]
+        return [*named, *self.compare]
 
 
 class PairedClaimsOptions(_Model):

@@ -87,14 +87,16 @@ def self_tuner(options: SelfTunerSpec, ctx: RunContext) -> SelfTuner:
     """Controller kind ``self_tuner``: MV (Eqs. 38-40) or PP, feedback linearisation (Eq. 33).
 
     The supply bound is the run's ``rig.u_bound`` [V]; the estimator and design constants come
-    from paper B's table (``common.self_tuner``). The sampling period of the design is the
-    spec's ``ts``, which must equal ``params.Delta`` in a paper B spec (``common.parameters``).
+    from paper B's table (``common.self_tuner``), the design poles from the options if given.
+    The sampling period of the design is the spec's ``ts``, which must equal ``params.Delta`` in
+    a paper B spec (``common.parameters``).
     """
-    p = ctx.params
+    p = dict(ctx.params)
     if ctx.spec.paper == "B":
         common.parameters(ctx.spec)
-    elif not math.isclose(ctx.spec.ts, p["Delta"], rel_tol=1e-12):
-        p = {**p, "Delta": ctx.spec.ts}
+    else:
+        p["Delta"] = ctx.spec.ts
+    p |= {k: v for k in ("omega_c", "omega_m") if (v := getattr(options, k)) is not None}
     return common.self_tuner(options.law, p, reference(options, p), prior(options, p),
                              ctx.rig.u_bound)  # fmt: skip
 
@@ -104,7 +106,8 @@ def tracking_metrics(options: SelfTunerSpec, ctx: RunContext, tr: Trajectory) ->
 
     The steps after ``t_from`` (``[metrics]``; one pulse period by default): settling, rise and
     overshoot, RMS error, steady-state RMS error, share of samples at the supply bound; the
-    first step from rest: ``first.settling``, ``first.rise``, ``first.overshoot``. On paper B's
+    first step from rest: ``first.settling``, ``first.rise``, ``first.overshoot``; the final
+    estimate of b1 + b2 (``gain_final``, the voltage-to-angle gain of Eq. 25). On paper B's
     motor also the error of kappa (Eq. 33) against gamma m l / beta: final (``kappa_err``) and
     RMS over the first level and after ``t_from`` (NaN on another paper's plant, which has no
     arm to compare with).
@@ -117,6 +120,8 @@ def tracking_metrics(options: SelfTunerSpec, ctx: RunContext, tr: Trajectory) ->
     theta, u_c, Va = tr.x[0, :, 0], tr.signals["u_c"][0], tr.u[0]
     V_max = ctx.rig.u_bound
     out = pulse_and_first_step(tr.t, theta, u_c, Va, V_max, t_from, band, float(theta[0]))
+    q_end = tr.signals["q"][0, -1]
+    out["gain_final"] = float(q_end[2] + q_end[3])  # b1 + b2: the static gain RLS ends with
     plant_paper, _ = registry.kind("plants", ctx.run.plant)
     nan = {"kappa_err": math.nan, "kappa_err_first": math.nan, "kappa_err_late": math.nan}
     if plant_paper.key != "B":
@@ -160,12 +165,13 @@ def tracking_claims(options: TrackingClaimsOptions, ctx: AnalysisContext) -> Out
     c, g, lin = options.run, options.gravity_known, options.linear_known
     first, rest = m[f"{c}.first.overshoot"], m[f"{c}.overshoot_max"]
     metrics = {
-        "claims.follows": float(m[f"{c}.unsettled"] == 0.0),
-        "claims.initial_transient": float(first > limit >= rest),
-        "claims.transient_is_gravity": float(
-            m[f"{lin}.first.overshoot"] > limit >= m[f"{g}.first.overshoot"]
-        ),
+        f"{options.name}.follows": float(m[f"{c}.unsettled"] == 0.0),
+        f"{options.name}.initial_transient": float(first > limit >= rest),
     }
-    return Output(
-        metrics=metrics, tables={"tracking": command_table([c, g, lin], ctx.trajectories)}
-    )
+    if g is not None and lin is not None:
+        metrics[f"{options.name}.transient_is_gravity"] = float(
+            m[f"{lin}.first.overshoot"] > limit >= m[f"{g}.first.overshoot"]
+        )
+    runs = [r for r in (c, g, lin) if r is not None] + options.compare
+    table = "tracking" if options.name == "claims" else f"tracking_{options.name}"
+    return Output(metrics=metrics, tables={table: command_table(runs, ctx.trajectories)})
