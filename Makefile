@@ -19,6 +19,7 @@ install: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check servo_cli tests benchmarks
 	$(BIN)/ruff format --check servo_cli tests benchmarks
+	$(BIN)/mypy
 	$(BIN)/python -m pytest -q
 
 test-fast: $(STAMP)
@@ -40,6 +41,7 @@ check: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check servo_cli tests benchmarks
 	$(BIN)/ruff format --check servo_cli tests benchmarks
+	$(BIN)/mypy
 
 format: $(STAMP)
 	$(BIN)/ruff check --fix servo_cli tests benchmarks
@@ -84,5 +86,5 @@ lock:
 	echo "wrote $(LOCK): $$(grep -c '==' $(LOCK)) pins"
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache build *.egg-info
+	rm -rf $(VENV) .pytest_cache .ruff_cache .mypy_cache build *.egg-info
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +

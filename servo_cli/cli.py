@@ -15,7 +15,7 @@ import time
 import tomllib
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, cast
 
 import typer
 from rich.markup import escape
@@ -43,6 +43,7 @@ from servo_cli.tables import comparison_table, drift_table
 
 if TYPE_CHECKING:
     import pandas as pd
+    from typer._click.exceptions import ClickException
 
     from servo_cli.spec import ExperimentSpec
 
@@ -311,6 +312,7 @@ def check(
                 result = runner.run(spec, max_samples)
                 report.write(result, folder, started, set_, figures=False)
                 comparison = result.comparison
+                assert comparison is not None  # runner.run compares
                 progress.console.print(comparison_table(spec, comparison, shown, console.width))
                 for row in comparison[comparison.status == "fail"].itertuples():
                     failed.append(f"{spec.id}.{row.quantity}")
@@ -374,7 +376,10 @@ app.command()(cli_sweep.sweep)
 def main() -> None:
     """Entry point of ``servo`` and ``python -m servo_cli``: a usage error is one line, exit 2."""
     # typer vendors click: find its exception base through a public subclass
-    click_exception = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException")
+    click_exception = cast(
+        "type[ClickException]",
+        next(c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException"),
+    )
     try:
         code = app(standalone_mode=False)
     except click_exception as exc:

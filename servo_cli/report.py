@@ -15,6 +15,7 @@ import subprocess
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -28,8 +29,11 @@ from servo_cli.files import atomic_write, is_complete, publish, sha256
 from servo_cli.runner import Result
 from servo_cli.spec import ExperimentSpec, spec_hash
 
+if TYPE_CHECKING:
+    from matplotlib.typing import RcKeyType
+
 FLOAT_FORMAT = "%.10g"
-STYLE = {
+STYLE: dict[RcKeyType, Any] = {
     "figure.figsize": (7.0, 4.2),
     "figure.dpi": 110,
     "axes.grid": True,
@@ -91,7 +95,7 @@ def is_current(out: Path, spec: ExperimentSpec) -> bool:
 
 def manifest(result: Result, started: datetime, ended: datetime) -> dict[str, object]:
     """Return the provenance of a run: spec, hash, seed, versions, git state, times."""
-    versions = {}
+    versions: dict[str, str | None] = {}
     for name in PACKAGES:
         try:
             versions[name] = metadata.version(name)

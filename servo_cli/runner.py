@@ -87,14 +87,14 @@ def simulate_runs(spec: ExperimentSpec) -> dict[str, Trajectory]:
     cannot be stacked are simulated on their own.
     """
     built = {}
-    groups: dict[tuple[object, ...], list[RunSpec]] = {}
+    groups: dict[tuple[float, type, type, type], list[RunSpec]] = {}
     for run in spec.runs:
         plant, rig = build_plant(spec, run)
         controller = build_controller(spec, run)
         built[run.name] = (plant, rig, controller)
         key = (run.t_final or spec.t_final, type(plant), type(rig), type(controller))
         groups.setdefault(key, []).append(run)
-    out = {}
+    out: dict[str, Trajectory] = {}
     for (t_final, *_), runs in groups.items():
         lanes = [r for r in runs for _ in range(r.replicates)]
         try:

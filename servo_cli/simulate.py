@@ -31,7 +31,10 @@ class Plant(Protocol):
     torque (``Rig.load_torque``) also has ``rhs_torque(x, u, T_ext)``.
     """
 
-    nx: int
+    @property
+    def nx(self) -> int:
+        """Number of states (a read-only field of the frozen plant dataclasses)."""
+        ...
 
     def rhs(self, x: Array, u: Array) -> Array:
         """Return dx/dt for states ``x`` of shape (N, nx) and controls ``u`` of shape (N,)."""
@@ -174,7 +177,7 @@ def simulate(
     """
     n_runs = len(rngs)
     n_steps = round(t_final / ts)
-    t = np.arange(n_steps + 1) * ts
+    t = np.arange(n_steps + 1, dtype=np.float64) * ts
     x = np.broadcast_to(np.asarray(x0, dtype=float), (n_runs, plant.nx)).copy()
     xs = np.empty((n_runs, n_steps + 1, plant.nx))
     ys = np.empty((n_runs, n_steps + 1, 2))

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -17,6 +18,9 @@ from servo_cli import registry
 from servo_cli.files import atomic_write
 from servo_cli.report import STYLE, _save, write_csv
 from servo_cli.spec import ExperimentSpec
+
+if TYPE_CHECKING:
+    from matplotlib.typing import ColorType
 
 
 def batch_path(out: Path, batch: int) -> Path:
@@ -94,7 +98,7 @@ def plot_sweep(
     means = summary[f"{metric}.mean"].to_numpy(dtype=float)
     boolean = bool(np.isin(means[np.isfinite(means)], (0.0, 1.0)).all())
     others = [c for c in summary.columns[: summary.columns.get_loc("n")] if c not in (x, "run")]
-    colours: dict[str, str] = {}
+    colours: dict[str, ColorType] = {}
     for key, grp in summary.groupby(["run", *others], sort=False):
         key = key if isinstance(key, tuple) else (key,)
         pairs = zip(others, key[1:], strict=True)
@@ -102,7 +106,9 @@ def plot_sweep(
         label = ", ".join([run, *(f"{o} = {_short(v)}" for o, v in pairs)])
         grp = grp.sort_values(x)
         mean = grp[f"{metric}.mean"]
-        style = {"ls": "none", "marker": "s", "ms": 6} if boolean else {"marker": "o", "ms": 3}
+        style: dict[str, Any] = (
+            {"ls": "none", "marker": "s", "ms": 6} if boolean else {"marker": "o", "ms": 3}
+        )
         line = ax.plot(grp[x], mean, label=label, **style)[0]
         colours.setdefault(str(key[0]), line.get_color())
         missing = grp[x][~np.isfinite(mean.to_numpy(dtype=float))]

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 from rich.markup import escape
 
@@ -38,7 +38,22 @@ def _pct(rel: float) -> str:
     return f" ({pct:+.0f} %)" if abs(pct) >= 100 else f" ({pct:+.1f} %)"
 
 
-def _cells(row: object) -> list[str]:
+class _ComparisonRow(Protocol):
+    """The fields ``_cells`` reads of a row of ``servo_cli.metrics.compare`` (``itertuples``)."""
+
+    @property
+    def unit(self) -> str: ...
+    @property
+    def paper(self) -> float: ...
+    @property
+    def reproduced(self) -> float: ...
+    @property
+    def abs_dev(self) -> float: ...
+    @property
+    def rel_dev(self) -> float: ...
+
+
+def _cells(row: _ComparisonRow) -> list[str]:
     """Return the paper, reproduced and deviation cells of a comparison row, claims as words."""
     if row.unit == "claim":
         words = {1.0: "holds", 0.0: "does not hold"}

@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -153,7 +154,8 @@ def calibrate(spec: ExperimentSpec, run: RunSpec, a: Calibration) -> float:
     x1f = spec.param("x1f")
 
     def miss(values: np.ndarray) -> np.ndarray:
-        rigs = dataclasses.replace(rig, **{a.param: values})
+        changes: dict[str, Any] = {a.param: values}
+        rigs = dataclasses.replace(rig, **changes)
         rngs = [np.random.default_rng(0) for _ in values]  # no noise: only the shape is used
         tr = simulate(plant, OpenLoopBangBang(t1=c.t1, T=c.T), rigs, initial_state(run, plant),
                       spec.ts, run.t_final or spec.t_final, rngs, spec.substeps)  # fmt: skip

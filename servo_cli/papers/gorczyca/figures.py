@@ -77,6 +77,7 @@ def plot_states(result: Result, plot: PlotSpec) -> plt.Figure:
                     label=f"paper: {mark.quantity} = {rep.paper:g} s" if i == 0 else None,
                 )
         elif mark.kind == "angle_error":
+            assert mark.t is not None  # the spec refuses an angle_error mark without t
             label = f"paper: {mark.quantity} = {rep.paper:g} % at t = {mark.t:g} s"
             points.append((mark.t, x1f * (1 + rep.paper / 100), colour, marker, label))
         else:  # steady_error: a magnitude, drawn short of the target

@@ -25,7 +25,7 @@ from servo_cli.papers.gorczyca.mse.quadratic import solve_quadratic
 from servo_cli.papers.gorczyca.mse.solution import OptimalControl
 from servo_cli.papers.gorczyca.plants import linear_model, nonlinear_model
 from servo_cli.papers.gorczyca.readings import readings_table, standard_readings
-from servo_cli.simulate import simulate
+from servo_cli.simulate import Controller, simulate
 
 
 def _solution_table(name: str, sol: OptimalControl) -> pd.DataFrame:
@@ -115,6 +115,7 @@ def quadratic_optimal(options: QuadraticOptions, ctx: AnalysisContext) -> Output
         "opt.remainder": opt.remainder,
         "ratio": S_lq / S_opt,
     } | {f"opt.{k}": v for k, v in _solver_metrics("s", opt).items() if "residual" in k}
+    assert opt.integrals is not None  # solve_quadratic records them
     rows = readings_table(index, lq.integrals, opt.integrals,
                           standard_readings(p["vmax"], p["n"]))  # fmt: skip
     out.tables["readings"] = pd.DataFrame(rows)
@@ -136,7 +137,7 @@ def quadratic_optimal(options: QuadraticOptions, ctx: AnalysisContext) -> Output
         return out
     rig = build_rig(spec)
     children = np.random.SeedSequence(spec.seed).spawn(2)
-    controllers = {
+    controllers: dict[str, Controller] = {
         "rig_lq": StateFeedback(K=(float(K[0]), float(K[1])), x1f=x1f),
         "rig_opt": OpenLoopSchedule(t=opt.t, u=opt.u),
     }

@@ -32,7 +32,7 @@ class Reading:
     k_x: float = 1.0
     k_u: float = 1.0
 
-    def S(self, index: QuadraticIndex, integrals: Sequence[float]) -> float:
+    def S(self, index: QuadraticIndex, integrals: Sequence[float] | Array) -> float:
         """Return S under this reading from (int e^2, int x2^2, int u^2) dt."""
         ie, iv, iu = integrals
         kx2 = self.k_x**2
@@ -67,8 +67,8 @@ def standard_readings(vmax: float, n: float) -> tuple[Reading, ...]:
 
 def readings_table(
     index: QuadraticIndex,
-    lq_integrals: Sequence[float],
-    opt_integrals: Sequence[float],
+    lq_integrals: Sequence[float] | Array,
+    opt_integrals: Sequence[float] | Array,
     readings: Sequence[Reading],
 ) -> list[dict[str, float | str]]:
     """S_lq, S_opt and S_lq / S_opt under each reading, for the same two trajectories.
@@ -80,7 +80,7 @@ def readings_table(
     ``max_ratio`` (a sum of positive terms), returned in every row.
     """
     max_ratio = float(np.max(np.asarray(lq_integrals) / np.asarray(opt_integrals)))
-    rows = []
+    rows: list[dict[str, float | str]] = []
     for r in readings:
         s_lq, s_opt = r.S(index, lq_integrals), r.S(index, opt_integrals)
         rows.append(

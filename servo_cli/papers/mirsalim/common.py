@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from typing import TypedDict
 
 import numpy as np
 from numpy.typing import NDArray
@@ -55,6 +56,17 @@ def parameters(spec: ExperimentSpec) -> dict[str, float]:
     return p
 
 
+class _TunerArgs(TypedDict):
+    """The arguments both self-tuners of ``self_tuner`` take (``SelfTuner``'s attributes)."""
+
+    reference: PulseReference
+    q0: Array
+    P0: float
+    V_max: float
+    g: float
+    lam: float
+
+
 def self_tuner(
     kind: str, p: Mapping[str, float], reference: PulseReference, q0: Array, V_max: float
 ) -> SelfTuner:
@@ -64,7 +76,7 @@ def self_tuner(
     A_m are double poles at omega_c and omega_m, A_o = q - p_o
     (``servo_cli.papers.mirsalim.params``).
     """
-    common = {
+    common: _TunerArgs = {
         "reference": reference,
         "q0": q0,
         "P0": p["P0"],

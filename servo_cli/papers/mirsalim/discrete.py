@@ -31,12 +31,15 @@ Array = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class DifferenceEquation:
-    """theta_{k+2} = a1 theta_{k+1} + a2 theta_k + n1 u_{k+1} + n0 u_k."""
+    """theta_{k+2} = a1 theta_{k+1} + a2 theta_k + n1 u_{k+1} + n0 u_k.
 
-    a1: float
-    a2: float
-    n1: float
-    n0: float
+    The coefficients are floats, or arrays of one model per alpha (``eq24`` of an array).
+    """
+
+    a1: float | Array
+    a2: float | Array
+    n1: float | Array
+    n0: float | Array
 
     def coefficients(self) -> Array:
         """Return ``(a1, a2, n1, n0)``."""
@@ -122,8 +125,8 @@ def eq23_difference(alpha: float, Delta: float) -> DifferenceEquation:
     return io_form(*eq23(alpha, Delta))
 
 
-def eq24(alpha: float, Delta: float) -> DifferenceEquation:
-    """Exact direct model, Eq. (24), paper B.
+def eq24(alpha: float | Array, Delta: float) -> DifferenceEquation:
+    """Exact direct model, Eq. (24), paper B (elementwise for an array of ``alpha``).
 
     theta_{k+2} = (E + 1) theta_{k+1} - E theta_k - (Delta - (E - 1) / alpha) / alpha u_{k+1}
     + (Delta E - (E - 1) / alpha) / alpha u_k.

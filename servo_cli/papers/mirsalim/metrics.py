@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -81,7 +82,8 @@ def pulse_metrics(
     bounds = np.append(switches, len(t))
     settling, rise, overshoot, steady = [], [], [], []
     for start, end in itertools.pairwise(bounds):
-        before = u_c[start - 1] if start > 0 else u_c_before
+        # start = 0 is a switch only when u_c_before is given (inserted above)
+        before = u_c[start - 1] if start > 0 else cast(float, u_c_before)
         step = u_c[start] - before
         err = theta[start:end] - u_c[start:end]
         outside = np.flatnonzero(np.abs(err) > band * abs(step))

@@ -253,8 +253,8 @@ def identifiability(phi: Array, q_true: Array, sigma: float) -> dict[str, float]
     info = phi.T @ phi
     cov = sigma**2 * np.linalg.inv(info)
     out = {}
-    for name, w in COMBINATIONS.items():
-        w = np.asarray(w)
+    for name, weights in COMBINATIONS.items():
+        w = np.asarray(weights)
         out[name] = float(np.sqrt(w @ cov @ w) / abs(w @ q_true))
     D = np.diag(np.abs(q_true))
     out["cond"] = float(np.linalg.cond(D @ info @ D))

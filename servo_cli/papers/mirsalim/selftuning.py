@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -110,7 +111,8 @@ def diophantine(B: Array, A: Array, D: Array) -> tuple[Array, Array, Array]:
     M[:, 1, 0], M[:, 1, 1], M[:, 1, 2] = B[:, 0], A[:, 1], A[:, 0]
     M[:, 2, 0], M[:, 2, 2] = B[:, 1], A[:, 1]
     rhs = np.stack((D[:, 0] - B[:, 0], D[:, 1] - B[:, 1], D[:, 2]), axis=-1)
-    sol = np.linalg.solve(M, rhs[..., None])[..., 0]
+    # float64 data give float64 (numpy's stubs say only floating)
+    sol = cast(Array, np.linalg.solve(M, rhs[..., None]))[..., 0]
     return sol[:, 0], sol[:, 1], sol[:, 2]
 
 

@@ -132,8 +132,8 @@ def compare_time_scales(
     ``h`` should be well below mu (mu / 10) for the fast current to be resolved.
     """
     n = round(t_final / h)
-    t = np.arange(n + 1) * h
-    V = np.asarray(Va(t[:-1] + 0.5 * h), dtype=float)
+    t = np.arange(n + 1, dtype=np.float64) * h
+    V = np.asarray(Va(t[:-1] + 0.5 * h), dtype=np.float64)
     x3 = _integrate(plant3, np.zeros(3), V, h)
     x2 = _integrate(plant2, np.zeros(2), V, h)
     V_full = np.append(V, V[-1])

@@ -113,7 +113,7 @@ class FixedSolution:
     arcs: tuple[Arc, ...]
     junctions: Array
     S: float
-    evaluate: Callable[[Array], tuple[Array, Array, Array]]
+    evaluate: Callable[[Array], tuple[Array, Array, NDArray[np.intp]]]
     t_mesh: Array
     rms_residual: float
     jumps: Array
@@ -215,7 +215,7 @@ def solve_structure(
         )
     tau = times(sol.p if free_idx.size else _NO_P)
 
-    def evaluate(t: Array) -> tuple[Array, Array, Array]:
+    def evaluate(t: Array) -> tuple[Array, Array, NDArray[np.intp]]:
         t = np.atleast_1d(np.asarray(t, dtype=float))
         k = np.clip(np.searchsorted(tau, t, side="right") - 1, 0, m - 1)
         y = np.empty((_NY, t.size))

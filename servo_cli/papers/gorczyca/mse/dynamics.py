@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, cast, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -23,19 +24,43 @@ from numpy.typing import ArrayLike, NDArray
 from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo
 
 Array = NDArray[np.float64]
+ComplexArray = NDArray[np.complex128]
 
 
-def _branch_terms(x2: Array, coef: tuple[complex, ...], branch: int) -> tuple[Array, Array, Array]:
+@overload
+def _branch_terms(
+    x2: float, coef: tuple[float, ...], branch: int
+) -> tuple[float, float, float]: ...
+@overload
+def _branch_terms(
+    x2: Array, coef: tuple[float, ...], branch: int
+) -> tuple[Array, Array, Array]: ...
+@overload
+def _branch_terms(
+    x2: Array, coef: tuple[complex, ...], branch: int
+) -> tuple[ComplexArray, ComplexArray, ComplexArray]: ...
+def _branch_terms(
+    x2: float | Array, coef: tuple[complex, ...], branch: int
+) -> tuple[Any, Any, Any]:
     """Return g, dg/dx2 and d2g/dx2^2 of one branch of g, Eq. (8) (branch +1) or Eq. (6) (-1).
 
     Both branches read g = a1 x + P(x) exp(k1 x) + Q(x) exp(k2 x) with polynomials P, Q; with
-    E = exp(k x), (P E)' = (P' + k P) E and (P E)'' = (P'' + 2 k P' + k^2 P) E. ``coef`` may be
-    complex (complex-step derivatives with respect to a coefficient).
+    E = exp(k x), (P E)' = (P' + k P) E and (P E)'' = (P'' + 2 k P' + k^2 P) E. ``x2`` is a float
+    (the scalar path of ``AffineModel.phi``) or an array, and the results are of its kind;
+    ``coef`` may be complex (complex-step derivatives with respect to a coefficient),
+    and the results are then complex.
     """
     if branch > 0:  # Eq. (8): P = a2..a5 (cubic), k1 = a6; Q = a7..a10 (cubic), k2 = a11
         p, k1, q, k2 = coef[1:5], coef[5], coef[6:10], coef[10]
     else:  # Eq. (6): P = a2..a6 (quartic), k1 = a7; Q = a8..a11 (cubic), k2 = a12
         p, k1, q, k2 = coef[1:6], coef[6], coef[7:11], coef[11]
+    # floats, real or complex arrays, as x2 and coef are
+    g: Any
+    dg: Any
+    d2g: Any
+    c0: Any
+    c1: Any
+    c2: Any
     g, dg, d2g = coef[0] * x2, coef[0] + 0.0 * x2, 0.0 * x2
     for poly, k in ((p, k1), (q, k2)):
         c0, c1, c2 = 0.0 * x2, 0.0 * x2, 0.0 * x2  # Horner for the polynomial and 2 derivatives
@@ -103,15 +128,27 @@ class AffineModel:
         """True for the nonlinear model, whose phi changes formula at x2 = 0."""
         return isinstance(self.model, NonlinearServo)
 
-    def phi(self, x2: ArrayLike, branch: ArrayLike = 1) -> tuple[Array, Array, Array]:
+    @overload
+    def phi(self, x2: float, branch: int = 1) -> tuple[float, float, float]: ...
+    @overload
+    def phi(self, x2: Array, branch: ArrayLike = 1) -> tuple[Array, Array, Array]: ...
+    def phi(self, x2: float | Array, branch: ArrayLike = 1) -> tuple[Any, Any, Any]:
         """Return phi, dphi/dx2 and d2phi/dx2^2 on the given branch (+1: Eq. 8, -1: Eq. 6).
 
         For the nonlinear model phi = c s (2/pi) g_s(x2) arctan(alpha x2) with s the branch:
-        equal to c (2/pi) g(x2) |arctan(alpha x2)| of Eq. (16) wherever s = sgn(x2).
+        equal to c (2/pi) g(x2) |arctan(alpha x2)| of Eq. (16) wherever s = sgn(x2). A scalar
+        ``x2`` and ``branch`` give floats (the ODE right-hand sides), arrays give arrays.
         """
         m = self.model
+        # float on the scalar path, arrays otherwise: one body serves both
+        x: Any
+        s: Any
+        g: Any
+        dg: Any
+        d2g: Any
+        at: Any
         if np.ndim(x2) == 0 and np.ndim(branch) == 0:  # scalar path of the ODE right-hand sides
-            x, s = float(x2), (1 if branch > 0 else -1)
+            x, s = float(x2), (1 if cast(float, branch) > 0 else -1)
             if isinstance(m, LinearServo):
                 return -m.a * x, -m.a, 0.0
             g, dg, d2g = _branch_terms(x, m.a_plus if s > 0 else m.a_minus, s)

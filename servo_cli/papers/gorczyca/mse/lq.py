@@ -129,7 +129,11 @@ class ClosedLoop:
 
 
 def simulate_lq(
-    model: Model, K: Sequence[float], index: QuadraticIndex, T: float, x0: Sequence[float] = (0, 0)
+    model: Model,
+    K: Sequence[float] | Array,
+    index: QuadraticIndex,
+    T: float,
+    x0: Sequence[float] = (0, 0),
 ) -> ClosedLoop:
     """Simulate u = sat(-K (x - xf)) on a model (Sec. 3.5, paper A) and integrate Eq. (10).
 

@@ -29,9 +29,10 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 from scipy.optimize import least_squares, minimize
 
@@ -84,9 +85,9 @@ def _branch(x2: Array) -> Array:
 
 def state_adjoint_sweep(
     model: LinearServo | NonlinearServo,
-    x0: Sequence[float],
+    x0: ArrayLike,
     controls: Sequence[float],
-    durations: Sequence[float],
+    durations: ArrayLike,
     adjoint: bool = True,
     params: Sequence[str] = (),
 ) -> StateAdjointSweep:
@@ -96,11 +97,11 @@ def state_adjoint_sweep(
     ----------
     model : LinearServo or NonlinearServo
         Eqs. (2)-(3) or (15)-(16), paper A.
-    x0 : sequence of float
+    x0 : array_like
         Initial state (x1, x2).
     controls : sequence of float
         The bound +1 or -1 of each arc.
-    durations : sequence of float
+    durations : array_like
         Arc durations tau_k >= 0 [s].
     adjoint : bool
         Also sweep Lambda and return the gradient ``jac``.
@@ -112,7 +113,7 @@ def state_adjoint_sweep(
     tau = np.maximum(np.asarray(durations, dtype=float), 0.0)
     junctions = np.concatenate(([0.0], np.cumsum(tau)))
     x = np.asarray(x0, dtype=float)
-    sols = []
+    sols: list[Any] = []  # scipy's solution of each arc, None for an empty arc
     for u, ta, tb in zip(controls, junctions[:-1], junctions[1:], strict=True):
         if tb <= ta:
             sols.append(None)
@@ -167,7 +168,7 @@ def state_adjoint_sweep(
                 if back.status != 0:
                     raise SolverError(f"adjoint integration failed on arc {k}: {back.message}")
                 z = back.y[:, -1]
-                tk = np.unique(np.concatenate((sol.t, np.linspace(*sol.t[[0, -1]], _N_PLOT))))
+                tk = np.unique(np.concatenate((sol.t, np.linspace(sol.t[0], sol.t[-1], _N_PLOT))))
                 ts.append(tk)
                 xs.append(sol.sol(tk).T)
                 lams.append(back.sol(tk)[:4].T.reshape(-1, 2, 2))
@@ -218,6 +219,7 @@ def _newton(model, x0, xf, controls, tau, tol, max_iter=60) -> Array:
         F = sw.x_end - xf
         if np.linalg.norm(F) < tol:
             return tau
+        assert sw.jac is not None  # swept with the adjoint
         try:
             step = np.linalg.solve(sw.jac, -F)
         except np.linalg.LinAlgError:
@@ -284,8 +286,9 @@ def _multiplier(sw: StateAdjointSweep, tau: Array, xf: Array, feasible: bool) ->
     if not feasible:
         return -(sw.x_end - xf)
     active = tau > 0.0
+    assert sw.jac is not None  # the sweeps of the structural loop include the adjoint
     nu = np.linalg.lstsq(sw.jac[:, active].T, -np.ones(int(active.sum())), rcond=None)[0]
-    return -nu
+    return cast(Array, -nu)  # float64 data give float64 (the stubs say only floating)
 
 
 def _mp_check(sw: StateAdjointSweep, psi_T: Array) -> tuple[Array, float, int]:
@@ -419,6 +422,7 @@ def time_optimal_sensitivities(
     if len(controls) != 2:
         raise SolverError("sensitivities need a structure with as many arcs as terminal conditions")
     sw = state_adjoint_sweep(model, x0, controls, tau, params=params)
+    assert sw.jac is not None  # swept with the adjoint
     out = {}
     for p in params:
         dtau = np.linalg.solve(sw.jac, -sw.dparam[p])

@@ -25,6 +25,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -120,11 +121,10 @@ def solve_quadratic(
     it = 0
     T_prev = levels[0][1]
     for level, T_level, tail in levels:
-        prefix = (
-            ""
-            if len(levels) == 1
-            else (f"alpha = {level.alpha:g}, T = {T_level:g} s{' + tail' if tail else ''}: ")
-        )
+        prefix = ""
+        if len(levels) > 1:  # several levels only on the nonlinear model's homotopy in alpha
+            alpha = cast(NonlinearServo, level).alpha
+            prefix = f"alpha = {alpha:g}, T = {T_level:g} s{' + tail' if tail else ''}: "
         if T_level > T_prev:
             guess = _extend_guess(guess, AffineModel.of(level), index, arcs[-1].branch, T_prev)
         T_prev = T_level
@@ -371,7 +371,7 @@ def _result(model, index, sol, t, y, u, u_mp, wrong_sign, it, history, start) ->
         history=tuple(history),
         solve_time=time.perf_counter() - start,
         remainder=tail_value(am, index, z, branch),
-        integrals=tuple(float(v) for v in integrals),
+        integrals=(float(integrals[0]), float(integrals[1]), float(integrals[2])),
         _u_of_t=lambda tt: sol.evaluate(tt)[1],
     )
 
