@@ -159,7 +159,11 @@ def plot_g(result: Result, plot: PlotSpec) -> plt.Figure:
     neg, pos = x2[x2 < 0], x2[x2 > 0]
     a_plus = nonlinear_model(result.spec.param_values()).a_plus  # a7+ as the spec sets it
     corrected = g_static(x2, A_MINUS, a_plus)
-    ax.plot(neg, corrected[x2 < 0], "C0", label=f"g(x2), Table 1 with a7+ = {a_plus[6]:.6g}")
+    corrected_sign = a_plus[6] == -A_PLUS_PRINTED[6]
+    label = f"g(x2), Table 1 with a7+ = {a_plus[6]:.6g}" + (
+        " (printed sign corrected)" if corrected_sign else " (the spec's)"
+    )
+    ax.plot(neg, corrected[x2 < 0], "C0", label=label)
     ax.plot(pos, corrected[x2 > 0], "C0")
     printed = g_static(pos, A_MINUS, A_PLUS_PRINTED)
     ax.plot(pos, printed, "C3--", label="g(x2), a+ column as printed")

@@ -179,6 +179,10 @@ def tracking(result: Result, plot: PlotSpec) -> plt.Figure:
             axes[2].set_ylim(true - 4.0 * abs(true), true + 4.0 * abs(true))
         else:  # another paper's plant has no gravity term: the estimate should stay near 0
             axes[2].axhline(0.0, color="k", ls="--", lw=0.9, label="true: 0 (no gravity)")
+            late = table[table["t [s]"] >= 1.0][kappa[0]]  # past the first second's transient
+            lo, hi = float(late.min()), float(late.max())
+            pad = 0.2 * max(hi - lo, 1e-12)
+            axes[2].set_ylim(min(lo, 0.0) - pad, max(hi, 0.0) + pad)
         axes[2].set_ylabel(f"κ (Eq. 33) [{UNITS['kappa']}]")
         axes[2].legend(loc="lower right", fontsize=7)
     axes[-1].set_xlabel("t [s]")
