@@ -9,7 +9,7 @@ import shutil
 import pandas as pd
 import pytest
 
-from servo_cli.defaults import shipped_experiments
+from servo_cli.defaults import shipped_experiments, spec_files
 from servo_cli.drift import RTOL, drift
 from servo_cli.loading import load
 from servo_cli.summary import README_END, README_START, experiments_table
@@ -17,7 +17,7 @@ from servo_cli.summary import README_END, README_START, experiments_table
 EXPERIMENTS_DIR = shipped_experiments()
 
 RESULTS = EXPERIMENTS_DIR.parent / "results"
-IDS = sorted(p.stem for p in EXPERIMENTS_DIR.glob("*.toml"))
+IDS = [p.stem for p in spec_files(EXPERIMENTS_DIR)]  # the README's order: exp2 before exp10
 
 
 @pytest.mark.reproduction

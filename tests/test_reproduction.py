@@ -93,6 +93,7 @@ def test_exp3_reports_both_readings_each_calibrated_then_predicted():
 def test_the_calibration_analysis_recomputes_the_spec_constant_in_either_reading():
     # the analysis kind a user's spec can name: the same fit as exp3's readings, one at a time
     from servo_cli import runner
+    from servo_cli.context import Output
     from servo_cli.loading import read, validate
 
     data = read(spec_path("exp3"))
@@ -103,7 +104,7 @@ def test_the_calibration_analysis_recomputes_the_spec_constant_in_either_reading
         for reading in ("at_T", "at_rest")
     ]  # fmt: skip
     spec = validate(data, "exp3 with calibrations")
-    result = runner.Result(spec=spec)
+    result = Output()
     runner.analyse(spec, result)
     readings = experiment("exp3").metrics
     # the spec's 0.0229 is reading A's fit rounded to 3 digits; reading B needs more (0.0274)
