@@ -28,20 +28,6 @@ from servo_cli.papers.gorczyca.readings import readings_table, standard_readings
 from servo_cli.simulate import Controller, simulate
 
 
-def _solution_table(name: str, sol: OptimalControl) -> pd.DataFrame:
-    return pd.DataFrame(
-        {
-            "solution": name,
-            "t [s]": sol.t,
-            "x1 [rad]": sol.x[:, 0],
-            "x2 [rad/s]": sol.x[:, 1],
-            "u [-]": sol.u,
-            "psi1 [-]": sol.psi[:, 0],
-            "psi2 [-]": sol.psi[:, 1],
-        }
-    )
-
-
 def _solver_metrics(prefix: str, sol: OptimalControl) -> dict[str, float]:
     out = {
         f"{prefix}.T": sol.T,
@@ -82,7 +68,7 @@ def time_optimal_mse(options: TimeOptimalOptions, ctx: AnalysisContext) -> Outpu
     for name, d in sensitivities.items():
         out.metrics |= {f"sensitivity.{name}.{k}": v for k, v in d.items()}
     out.tables["optimal"] = pd.concat(
-        [_solution_table("nonlinear", nl), _solution_table("linear", lin)], ignore_index=True
+        [nl.to_frame("nonlinear"), lin.to_frame("linear")], ignore_index=True
     )
     return out
 
@@ -129,7 +115,7 @@ def quadratic_optimal(options: QuadraticOptions, ctx: AnalysisContext) -> Output
         [
             pd.DataFrame({"solution": "lq", "t [s]": lq.t, "x1 [rad]": lq.x[:, 0],
                           "x2 [rad/s]": lq.x[:, 1], "u [-]": lq.u}),
-            _solution_table("opt", opt).drop(columns=["psi1 [-]", "psi2 [-]"]),
+            opt.to_frame("opt", adjoint=False),
         ],
         ignore_index=True,
     )  # fmt: skip

@@ -18,6 +18,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import pandas as pd
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
@@ -67,6 +68,13 @@ class DirectSolution:
     t1: float
     iterations: int
     solve_time: float
+
+    def to_frame(self, name: str = "") -> pd.DataFrame:
+        """Return the solution as ``OptimalControl.to_frame`` does (no adjoint: a direct method
+        has none); the control of interval k is given at its start, the last value repeated."""
+        return pd.DataFrame({"solution": name, "t [s]": self.t, "x1 [rad]": self.x[:, 0],
+                             "x2 [rad/s]": self.x[:, 1],
+                             "u [-]": np.append(self.u, self.u[-1])})  # fmt: skip
 
 
 def _radau_intervals(

@@ -4,9 +4,13 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 Array = NDArray[np.float64]
 
@@ -128,3 +132,18 @@ class OptimalControl:
             k = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, self.t.size - 1)
             u = self.u[k]
         return np.where((t >= 0.0) & (t < self.T), u, 0.0)
+
+    def to_frame(self, name: str = "", adjoint: bool = True) -> pd.DataFrame:
+        """Return the stored trajectory as a table with units in the headers.
+
+        Columns ``solution`` (``name``), ``t [s]``, ``x1 [rad]``, ``x2 [rad/s]``, ``u [-]`` and,
+        with ``adjoint``, ``psi1 [-]``, ``psi2 [-]`` (as python-control's
+        ``TimeResponseData.to_pandas``: one row per time).
+        """
+        import pandas as pd
+
+        columns = {"solution": name, "t [s]": self.t, "x1 [rad]": self.x[:, 0],
+                   "x2 [rad/s]": self.x[:, 1], "u [-]": self.u}  # fmt: skip
+        if adjoint:
+            columns |= {"psi1 [-]": self.psi[:, 0], "psi2 [-]": self.psi[:, 1]}
+        return pd.DataFrame(columns)
