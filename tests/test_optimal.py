@@ -79,13 +79,13 @@ def lq_nl():
 
 
 def test_branch_form_equals_the_plant_model():
-    # phi on the branch sgn(x2) is c (2/pi) g |arctan(alpha x2)| of plants.NonlinearServo.g
+    # drag on the branch sgn(x2) is c (2/pi) g |arctan(alpha x2)| of plants.NonlinearServo.g
     nl = _nonlinear()
     x2 = np.concatenate((-np.geomspace(1e-7, 4.0, 80), [0.0], np.geomspace(1e-7, 3.8, 80)))
-    phi = AffineModel.of(nl).phi(x2, np.where(x2 < 0, -1, 1))[0]
-    np.testing.assert_allclose(phi, nl.c * nl.g(x2), rtol=1e-13, atol=1e-16)
+    drag = AffineModel.of(nl).drag(x2, np.where(x2 < 0, -1, 1))[0]
+    np.testing.assert_allclose(drag, nl.c * nl.g(x2), rtol=1e-13, atol=1e-16)
     lin = _linear()
-    np.testing.assert_allclose(AffineModel.of(lin).phi(x2)[0], -lin.a * x2, rtol=1e-15)
+    np.testing.assert_allclose(AffineModel.of(lin).drag(x2)[0], -lin.a * x2, rtol=1e-15)
 
 
 @pytest.mark.parametrize("sign", [1.0, -1.0])
@@ -126,7 +126,7 @@ def test_parameter_derivative_against_finite_differences(name):
         key = "a_plus" if name[-1] == "+" else "a_minus"
         plus, minus = _nonlinear(**{key: tuple(cp)}), _nonlinear(**{key: tuple(cm)})
     fd = (plus.c * plus.g(x2) - minus.c * minus.g(x2)) / (2 * h)
-    np.testing.assert_allclose(am.dphi_dparam(x2, br, name), fd, rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(am.ddrag_dparam(x2, br, name), fd, rtol=1e-7, atol=1e-9)
 
 
 # --- time-optimal control (Secs. 3.1-3.2) --------------------------------------------------------
@@ -297,9 +297,9 @@ def _guess_from(res):
 
 def _tail_P(model, branch):
     am = AffineModel.of(model)
-    d = float(am.phi(0.0, branch)[1])
+    d = float(am.drag(0.0, branch)[1])
     A = np.array([[0.0, 1.0], [0.0, -d]])
-    B = np.array([[0.0], [am.beta]])
+    B = np.array([[0.0], [am.gain]])
     return solve_continuous_are(A, B, np.diag([50.0, 1.0]), np.array([[240.0]]))
 
 
@@ -373,7 +373,7 @@ def test_solution_costs_less_than_the_saturated_lq(quad_nl, lq_nl):
 
 def test_linear_model_rejects_parameter_sensitivities():
     with pytest.raises(ValueError, match="nonlinear"):
-        AffineModel.of(_linear()).dphi_dparam(np.array([0.1]), 1, "c")
+        AffineModel.of(_linear()).ddrag_dparam(np.array([0.1]), 1, "c")
 
 
 def test_arc_labels():

@@ -33,9 +33,9 @@ _NO_P = np.zeros(0)  # solve_bvp calls fun(x, y) without p when no junction time
 
 
 def _control(arc: Arc, am: AffineModel, index: QuadraticIndex, psi2: Array) -> tuple[Array, float]:
-    """u on an arc and du/dpsi2: the bound on a bang arc, (beta / R) psi2 on an interior arc."""
+    """u on an arc and du/dpsi2: the bound on a bang arc, (gain / R) psi2 on an interior arc."""
     if arc.control == INTERIOR:
-        return am.beta * psi2 / index.R, am.beta / index.R
+        return am.gain * psi2 / index.R, am.gain / index.R
     return np.full_like(psi2, arc.u_bang), 0.0
 
 
@@ -43,22 +43,22 @@ def _canonical(arc: Arc, am: AffineModel, index: QuadraticIndex, y: Array) -> tu
     """Right-hand side F (5, N) of the state, adjoint and cost equations and dF/dy (5, 5, N)."""
     x1, x2, p1, p2 = y[0], y[1], y[2], y[3]
     u, du = _control(arc, am, index, p2)
-    phi, dphi, d2phi = am.phi(x2, arc.branch)
+    drag, ddrag, d2drag = am.drag(x2, arc.branch)
     e = x1 - index.x1f
     F = np.vstack(
         (
             x2,
-            am.beta * u - phi,
+            am.gain * u - drag,
             index.q1 * e,
-            -p1 + dphi * p2 + index.q2 * x2,
+            -p1 + ddrag * p2 + index.q2 * x2,
             index.L(x1, x2, u),
         )
     )
     J = np.zeros((_NY, _NY, y.shape[1]))
     J[0, 1] = 1.0
-    J[1, 1], J[1, 3] = -dphi, am.beta * du
+    J[1, 1], J[1, 3] = -ddrag, am.gain * du
     J[2, 0] = index.q1
-    J[3, 1], J[3, 2], J[3, 3] = d2phi * p2 + index.q2, -1.0, dphi
+    J[3, 1], J[3, 2], J[3, 3] = d2drag * p2 + index.q2, -1.0, ddrag
     J[4, 0], J[4, 1], J[4, 3] = index.q1 * e, index.q2 * x2, index.R * u * du
     return F, J
 
@@ -70,22 +70,24 @@ def _junction_condition(
 
     dS/dt_j = H(t_j+) - H(t_j-) (the exact adjoint gradient) must vanish. Between a bang arc u_b
     and an interior arc the jump is (R/2) (u_I - u_b)^2, a double root, so the equivalent simple
-    condition (beta / R) psi2 = u_b (u continuous) is used; between two opposite bang arcs the
-    jump is 2 beta psi2 u^-, so psi2 = 0. Where the control is the same on both sides the junction
+    condition (gain / R) psi2 = u_b (u continuous) is used; between two opposite bang arcs the
+    jump is 2 gain psi2 u^-, so psi2 = 0. Where the control is the same on both sides the junction
     is a crossing of x2 = 0 (branch change of g): x2 = 0.
     """
     if left.control == right.control:
         return y[1]
     if INTERIOR in (left.control, right.control):
         bang = right if left.control == INTERIOR else left
-        return am.beta * y[3] / index.R - bang.u_bang
+        return am.gain * y[3] / index.R - bang.u_bang
     return y[3]
 
 
 def hamiltonian(arc: Arc, am: AffineModel, index: QuadraticIndex, y: Array) -> Array:
-    """H = psi1 x2 + psi2 (beta u - phi(x2)) - L on an arc, for y rows (x1, x2, psi1, psi2)."""
+    """H = psi1 x2 + psi2 (gain u - drag(x2)) - L on an arc, for y rows (x1, x2, psi1, psi2)."""
     u, _ = _control(arc, am, index, y[3])
-    return y[2] * y[1] + y[3] * (am.beta * u - am.phi(y[1], arc.branch)[0]) - index.L(y[0], y[1], u)
+    return (
+        y[2] * y[1] + y[3] * (am.gain * u - am.drag(y[1], arc.branch)[0]) - index.L(y[0], y[1], u)
+    )
 
 
 @dataclass(frozen=True)

@@ -95,19 +95,19 @@ def _radau_intervals(
         X = np.stack((x2, x2), axis=1)  # stage values of x2, Newton from the current value
 
         def residual(X: Array, x2: Array = x2) -> tuple[Array, Array]:
-            phi, dphi, _ = am.phi(X, np.where(X < 0.0, -1, 1))
-            F = am.beta * u[:, None] - phi
-            return X - x2[:, None] - hs[:, None] * (F @ _A.T), dphi
+            drag, ddrag, _ = am.drag(X, np.where(X < 0.0, -1, 1))
+            F = am.gain * u[:, None] - drag
+            return X - x2[:, None] - hs[:, None] * (F @ _A.T), ddrag
 
-        r, dphi = residual(X)
+        r, ddrag = residual(X)
         for _newton in range(50):
-            J = np.eye(2)[None] + hs[:, None, None] * _A[None] * dphi[:, None, :]
+            J = np.eye(2)[None] + hs[:, None, None] * _A[None] * ddrag[:, None, :]
             step = -np.einsum("nij,nj->ni", _inv2(J), r)
-            # backtracking per row: phi has a kink at x2 = 0 where a full step can cycle
+            # backtracking per row: drag has a kink at x2 = 0 where a full step can cycle
             alpha = np.ones(n)
             for _ in range(30):
                 X_new = X + alpha[:, None] * step
-                r_new, dphi_new = residual(X_new)
+                r_new, ddrag_new = residual(X_new)
                 worse = np.linalg.norm(r_new, axis=1) > (1 - 1e-4 * alpha) * np.linalg.norm(
                     r, axis=1
                 )
@@ -115,19 +115,19 @@ def _radau_intervals(
                 if not np.any(worse):
                     break
                 alpha = np.where(worse, 0.5 * alpha, alpha)
-            X, r, dphi = X_new, r_new, dphi_new
+            X, r, ddrag = X_new, r_new, ddrag_new
             if np.max(np.abs(r)) < 1e-14 * (1.0 + np.max(np.abs(X))):
                 break
         else:
             raise SolverError("direct method: Radau stage equations did not converge")
         br = np.where(X < 0.0, -1, 1)
-        phi, dphi, _ = am.phi(X, br)
-        F = am.beta * u[:, None] - phi
-        J = np.eye(2)[None] + hs[:, None, None] * _A[None] * dphi[:, None, :]
+        drag, ddrag, _ = am.drag(X, br)
+        F = am.gain * u[:, None] - drag
+        J = np.eye(2)[None] + hs[:, None, None] * _A[None] * ddrag[:, None, :]
         Jinv = _inv2(J)
-        # tangent-linear: d X = J^-1 [1 dx2 + hs beta A 1 du + A F dhs], dhs = dh / M
+        # tangent-linear: d X = J^-1 [1 dx2 + hs gain A 1 du + A F dhs], dhs = dh / M
         g_x2 = Jinv @ np.ones(2)
-        g_u = Jinv @ (hs[:, None] * am.beta * (_A @ np.ones(2)))[..., None]
+        g_u = Jinv @ (hs[:, None] * am.gain * (_A @ np.ones(2)))[..., None]
         g_h = Jinv @ ((F @ _A.T) / M)[..., None]
         dX = np.zeros((n, 2, 4))  # d X_j / d(x1_0, x2_0, u, h) through the previous state
         dX += g_x2[..., None] * D[:, 1, None, :]

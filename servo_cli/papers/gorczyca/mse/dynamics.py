@@ -1,9 +1,12 @@
 """Control-affine form of paper A's servo models and the derivatives the optimal solvers use.
 
-Both models of paper A are ``dx1/dt = x2``, ``dx2/dt = beta u - phi(x2)``:
+Both models of paper A are ``dx1/dt = x2``, ``dx2/dt = gain u - drag(x2)``:
 
-* linear model, Eqs. (2)-(3): ``beta = b``, ``phi(x2) = -a x2``;
-* nonlinear model, Eqs. (15)-(16): ``beta = c``, ``phi(x2) = c (2/pi) g(x2) |arctan(alpha x2)|``.
+* linear model, Eqs. (2)-(3): ``gain = b``, ``drag(x2) = -a x2``;
+* nonlinear model, Eqs. (15)-(16): ``gain = c``, ``drag(x2) = c (2/pi) g(x2) |arctan(alpha x2)|``.
+
+(Named ``gain`` and ``drag``, not beta and phi: paper A's phi is the switching curve of Sec. 3.1,
+``servo_cli.papers.gorczyca.phase_plane.switching_curve``.)
 
 The smoothed characteristic is continuous at x2 = 0 but only piecewise smooth: Eq. (6) holds for
 x2 < 0 and Eq. (8) for x2 > 0, and the one-sided slopes at 0 differ ((2/pi) alpha g(0+) = 65.2 and
@@ -46,7 +49,7 @@ def _branch_terms(
 
     Both branches read g = a1 x + P(x) exp(k1 x) + Q(x) exp(k2 x) with polynomials P, Q; with
     E = exp(k x), (P E)' = (P' + k P) E and (P E)'' = (P'' + 2 k P' + k^2 P) E. ``x2`` is a float
-    (the scalar path of ``AffineModel.phi``) or an array, and the results are of its kind;
+    (the scalar path of ``AffineModel.drag``) or an array, and the results are of its kind;
     ``coef`` may be complex (complex-step derivatives with respect to a coefficient),
     and the results are then complex.
     """
@@ -97,45 +100,45 @@ def dg_smoothed(model: NonlinearServo, x2: ArrayLike) -> Array:
     """
     x = np.asarray(x2, dtype=float)
     branch = np.where(x < 0.0, -1, 1)
-    _, d, _ = AffineModel.of(model).phi(x, branch)
+    _, d, _ = AffineModel.of(model).drag(x, branch)
     return np.where(x == 0.0, 0.0, d / model.c)
 
 
 @dataclass(frozen=True)
 class AffineModel:
-    """A servo model in the form dx1 = x2, dx2 = beta u - phi(x2) (Eqs. 2-3 or 15-16, paper A).
+    """A servo model in the form dx1 = x2, dx2 = gain u - drag(x2) (Eqs. 2-3 or 15-16, paper A).
 
     Attributes
     ----------
     model : LinearServo or NonlinearServo
         The plant the form is taken from.
-    beta : float
+    gain : float
         Control gain: b (Eq. 3) or c (Eq. 16).
     """
 
     model: LinearServo | NonlinearServo
-    beta: float
+    gain: float
 
     @classmethod
     def of(cls, model: LinearServo | NonlinearServo) -> AffineModel:
         """Return the control-affine form of a plant of ``servo_cli.papers.gorczyca.plants``."""
         if isinstance(model, LinearServo):
-            return cls(model=model, beta=model.b)
-        return cls(model=model, beta=model.c)
+            return cls(model=model, gain=model.b)
+        return cls(model=model, gain=model.c)
 
     @property
     def has_branches(self) -> bool:
-        """True for the nonlinear model, whose phi changes formula at x2 = 0."""
+        """True for the nonlinear model, whose drag changes formula at x2 = 0."""
         return isinstance(self.model, NonlinearServo)
 
     @overload
-    def phi(self, x2: float, branch: int = 1) -> tuple[float, float, float]: ...
+    def drag(self, x2: float, branch: int = 1) -> tuple[float, float, float]: ...
     @overload
-    def phi(self, x2: Array, branch: ArrayLike = 1) -> tuple[Array, Array, Array]: ...
-    def phi(self, x2: float | Array, branch: ArrayLike = 1) -> tuple[Any, Any, Any]:
-        """Return phi, dphi/dx2 and d2phi/dx2^2 on the given branch (+1: Eq. 8, -1: Eq. 6).
+    def drag(self, x2: Array, branch: ArrayLike = 1) -> tuple[Array, Array, Array]: ...
+    def drag(self, x2: float | Array, branch: ArrayLike = 1) -> tuple[Any, Any, Any]:
+        """Return drag, ddrag/dx2 and d2drag/dx2^2 on the given branch (+1: Eq. 8, -1: Eq. 6).
 
-        For the nonlinear model phi = c s (2/pi) g_s(x2) arctan(alpha x2) with s the branch:
+        For the nonlinear model drag = c s (2/pi) g_s(x2) arctan(alpha x2) with s the branch:
         equal to c (2/pi) g(x2) |arctan(alpha x2)| of Eq. (16) wherever s = sgn(x2). A scalar
         ``x2`` and ``branch`` give floats (the ODE right-hand sides), arrays give arrays.
         """
@@ -172,12 +175,12 @@ class AffineModel:
         k = m.c * m.friction_scale * (2.0 / np.pi) * s
         return k * g * at, k * (dg * at + g * w), k * (d2g * at + 2.0 * dg * w + g * dw)
 
-    def dphi_dparam(self, x2: ArrayLike, branch: ArrayLike, name: str) -> Array:
-        """Return d phi / d p for a model parameter ``name`` at fixed x2 (for sensitivities).
+    def ddrag_dparam(self, x2: ArrayLike, branch: ArrayLike, name: str) -> Array:
+        """Return d drag / d p for a model parameter ``name`` at fixed x2 (for sensitivities).
 
         ``name`` is ``"c"`` or a Table 1 coefficient ``"a7+"``, ``"a3-"`` (1-based as in the
         paper; the ``+`` column is Eq. 8, the ``-`` column Eq. 6). Coefficient derivatives use a
-        complex step, exact to rounding. The control gain's own dependence on c (beta = c) is
+        complex step, exact to rounding. The control gain's own dependence on c (gain = c) is
         handled by the caller.
         """
         x = np.asarray(x2, dtype=float)
@@ -188,7 +191,7 @@ class AffineModel:
             )
         s = np.broadcast_to(np.asarray(branch), x.shape)
         if name == "c":
-            return self.phi(x, s)[0] / m.c
+            return self.drag(x, s)[0] / m.c
         i, side = int(name[1:-1]) - 1, name[-1]
         coef = np.array(m.a_plus if side == "+" else m.a_minus, dtype=complex)
         coef[i] += 1e-30j

@@ -78,15 +78,15 @@ def tail_integrals(
 ) -> Array:
     """Integrals (int e^2, int x2^2, int u^2) dt of the tail from the state error z = x - xf.
 
-    The model is linearised at the target on the given branch of g (phi'(0+) and phi'(0-)
-    differ), A = [[0, 1], [0, -phi'(0)]], B = [0, beta]', and closed by u = -K z (``K``, or the
+    The model is linearised at the target on the given branch of g (drag'(0+) and drag'(0-)
+    differ), A = [[0, 1], [0, -drag'(0)]], B = [0, gain]', and closed by u = -K z (``K``, or the
     optimal gain of the linearisation from the Riccati equation). With the Gramian W of
     A_K W + W A_K' + z z' = 0 (A_K = A - B K): int e^2 = W11, int x2^2 = W22, int u^2 = K W K'.
     The linearisation holds once alpha |x2| << 1.
     """
-    d = float(am.phi(0.0, branch)[1])
+    d = float(am.drag(0.0, branch)[1])
     A = np.array([[0.0, 1.0], [0.0, -d]])
-    B = np.array([[0.0], [am.beta]])
+    B = np.array([[0.0], [am.gain]])
     if K is None:
         K = (B.T @ tail_riccati(am, index, branch) / index.R).ravel()
     Kr = np.asarray(K, dtype=float).reshape(1, 2)
@@ -187,7 +187,7 @@ def cost(
 
 def tail_riccati(am: AffineModel, index: QuadraticIndex, branch: int) -> Array:
     """Riccati solution of the linearisation at the target on a branch (see ``tail_value``)."""
-    d = float(am.phi(0.0, branch)[1])
+    d = float(am.drag(0.0, branch)[1])
     A = np.array([[0.0, 1.0], [0.0, -d]])
-    B = np.array([[0.0], [am.beta]])
+    B = np.array([[0.0], [am.gain]])
     return solve_continuous_are(A, B, np.diag([index.q1, index.q2]), np.array([[index.R]]))

@@ -1,6 +1,6 @@
 """Time-optimal control of paper A by switching-time optimisation and structural evolution.
 
-Problem (Secs. 3.1-3.2, paper A): steer dx1 = x2, dx2 = beta u - phi(x2) (Eqs. 2-3 or 15-16, see
+Problem (Secs. 3.1-3.2, paper A): steer dx1 = x2, dx2 = gain u - drag(x2) (Eqs. 2-3 or 15-16, see
 ``servo_cli.papers.gorczyca.mse.dynamics``) from x0 to xf = (x1f, x2f) in minimum time with
 |u| <= 1 (Eq. 1).
 
@@ -12,12 +12,12 @@ Lambda(T) = I, A = df/dx. The derivative of x(T) with respect to a switching tim
 of the Hamiltonian there, dx_i(T)/dt_j = lambda_i(t_j)' (f(x, u_j^-) - f(x, u_j^+)), and
 dx(T)/dT = f(x(T), u_last).
 
-Adjoint equations (maximum-principle convention, H = psi1 x2 + psi2 (beta u - phi(x2)),
-u = sgn psi2): psi1' = -dH/dx1 = 0, psi2' = -dH/dx2 = -psi1 + phi'(x2) psi2. For Eq. (16),
-phi' = c (2/pi) sgn(x2) [alpha g / (1 + alpha^2 x2^2) + arctan(alpha x2) g'(x2)]: this is the
+Adjoint equations (maximum-principle convention, H = psi1 x2 + psi2 (gain u - drag(x2)),
+u = sgn psi2): psi1' = -dH/dx1 = 0, psi2' = -dH/dx2 = -psi1 + drag'(x2) psi2. For Eq. (16),
+drag' = c (2/pi) sgn(x2) [alpha g / (1 + alpha^2 x2^2) + arctan(alpha x2) g'(x2)]: this is the
 adjoint system printed in Sec. 3.2 of paper A, which agrees with the derivation (no correction;
 the printed sgn x2 and the bracket are d|arctan(alpha x2)|/dx2 and the product rule, checked against
-finite differences in tests/test_optimal.py). At x2 = 0, where g jumps, phi' is undefined (the
+finite differences in tests/test_optimal.py). At x2 = 0, where g jumps, drag' is undefined (the
 one-sided limits c (2/pi) alpha g(0+-) are 195 and 130 1/s with Table 1): the sweep takes the
 branch of the direction of motion (Eq. 8 for x2 >= 0, which holds on the whole (0, T) here).
 The optimal psi is psi(t) = -Lambda(t) nu with nu the multiplier of x(T) = xf, normalised so that
@@ -119,7 +119,7 @@ def state_adjoint_sweep(
             sols.append(None)
             continue
         sol = solve_ivp(
-            lambda _t, y, u=u: (y[1], am.beta * u - am.phi(y[1], -1 if y[1] < 0.0 else 1)[0]),
+            lambda _t, y, u=u: (y[1], am.gain * u - am.drag(y[1], -1 if y[1] < 0.0 else 1)[0]),
             (ta, tb),
             x,
             method="DOP853",
@@ -148,9 +148,9 @@ def state_adjoint_sweep(
                 def rhs(t, y, sol=sol, u=u):
                     x2 = float(sol.sol(t)[1])
                     br = -1 if x2 < 0.0 else 1
-                    dphi = am.phi(x2, br)[1]
-                    # Lambda' = -A' Lambda, A = [[0, 1], [0, -phi']]: row 0 constant, row 1 below
-                    dlam = (0.0, 0.0, -y[0] + dphi * y[2], -y[1] + dphi * y[3])
+                    ddrag = am.drag(x2, br)[1]
+                    # Lambda' = -A' Lambda, A = [[0, 1], [0, -drag']]: row 0 constant, row 1 below
+                    dlam = (0.0, 0.0, -y[0] + ddrag * y[2], -y[1] + ddrag * y[3])
                     if not n_p:
                         return dlam
                     dints = [y[2:4] * _df2_dp(am, np.array([x2]), br, u, p)[0] for p in params]
@@ -175,7 +175,7 @@ def state_adjoint_sweep(
                 us.append(np.full(tk.size, float(u)))
             if k > 0:  # Hamiltonian jump at t_k: Lambda' (f(u_{k-1}) - f(u_k)), f2 differs only
                 lam = z[:4].reshape(2, 2)
-                dxdt_switch[:, k] = lam[1, :] * am.beta * (controls[k - 1] - controls[k])
+                dxdt_switch[:, k] = lam[1, :] * am.gain * (controls[k - 1] - controls[k])
         # d x(T) / d tau_k = sum over switching times t_j, j >= k, of d x(T) / d t_j
         jac = np.cumsum(dxdt_switch[:, :0:-1], axis=1)[:, ::-1]
         dparam = {p: -z[4 + 2 * i : 6 + 2 * i] for i, p in enumerate(params)}
@@ -203,9 +203,9 @@ def state_adjoint_sweep(
 
 
 def _df2_dp(am: AffineModel, x2: Array, branch: Array, u: float, name: str) -> Array:
-    """d f2 / d p of f2 = beta u - phi(x2) for a model parameter (beta = c depends on "c")."""
-    dphi = am.dphi_dparam(x2, branch, name)
-    return (u - dphi) if name == "c" else -dphi
+    """d f2 / d p of f2 = gain u - drag(x2) for a model parameter (gain = c depends on "c")."""
+    ddrag = am.ddrag_dparam(x2, branch, name)
+    return (u - ddrag) if name == "c" else -ddrag
 
 
 def _newton(model, x0, xf, controls, tau, tol, max_iter=60) -> Array:
@@ -372,7 +372,7 @@ def solve_time_optimal(
             f"{max_iter} iterations (last: {history[-1]})"
         )
     am = AffineModel.of(model)
-    f2 = am.beta * sw.u - am.phi(sw.x[:, 1], _branch(sw.x[:, 1]))[0]
+    f2 = am.gain * sw.u - am.drag(sw.x[:, 1], _branch(sw.x[:, 1]))[0]
     H = psi[:, 0] * sw.x[:, 1] + psi[:, 1] * f2
     scale = np.max(np.abs(psi[:, 1]))
     psi2_switch = [np.interp(tj, sw.t, psi[:, 1]) for tj in sw.junctions[1:-1]]

@@ -1,13 +1,13 @@
 """Quadratic-optimal control of paper A, Sec. 3.5: LQ gain, saturated LQ, optimal bounded control.
 
 Index, Eq. (10): S = (1/2) int_0^inf (q1 (x1 - x1f)^2 + q2 x2^2 + R u^2) dt, q1 = 50, q2 = 1,
-R = 240, x0 = 0. Models: dx1 = x2, dx2 = beta u - phi(x2)
+R = 240, x0 = 0. Models: dx1 = x2, dx2 = gain u - drag(x2)
 (``servo_cli.papers.gorczyca.mse.dynamics``).
 
 Hamiltonian and adjoint (derived here; u maximises H):
-H = psi1 x2 + psi2 (beta u - phi(x2)) - (q1/2) (x1 - x1f)^2 - (1/2) (q2 x2^2 + R u^2),
-psi1' = -dH/dx1 = q1 (x1 - x1f), psi2' = -dH/dx2 = -psi1 + phi'(x2) psi2 + q2 x2, and
-u = sat((beta / R) psi2). With beta = c, q1 = 50, q2 = 1 these are the equations printed in
+H = psi1 x2 + psi2 (gain u - drag(x2)) - (q1/2) (x1 - x1f)^2 - (1/2) (q2 x2^2 + R u^2),
+psi1' = -dH/dx1 = q1 (x1 - x1f), psi2' = -dH/dx2 = -psi1 + drag'(x2) psi2 + q2 x2, and
+u = sat((gain / R) psi2). With gain = c, q1 = 50, q2 = 1 these are the equations printed in
 Sec. 3.5 of paper A, with one difference: the printed H has ``psi2 c (u - g(x2))`` with the
 discontinuous g of Eqs. (6)-(8), whereas the model is Eq. (16) and the printed adjoint
 differentiates the smoothed (2/pi) g |arctan(alpha x2)|; H must carry the smoothed form for the
@@ -84,9 +84,9 @@ def solve_quadratic(
 
     Starts from the structure of the saturated LQ control (``_lq_start``) and repeats: solve the
     canonical BVP of the structure (``solve_structure``; its junction times satisfy dS/dt_j = 0),
-    then check along the solution the maximum condition u = sat((beta / R) psi2) and, on the
+    then check along the solution the maximum condition u = sat((gain / R) psi2) and, on the
     nonlinear model, that x2 keeps the sign of each arc's branch of g. The worst violation of the
-    maximum condition is repaired first: where (beta / R) |psi2| > 1 on an interior arc a bang arc
+    maximum condition is repaired first: where (gain / R) |psi2| > 1 on an interior arc a bang arc
     sgn(psi2) is inserted over that interval; where it is < 1 on a bang arc, that part becomes
     interior. Then a velocity-sign violation: the arc is split where x2 crosses zero. The previous
     solution is the next guess.
@@ -98,7 +98,7 @@ def solve_quadratic(
     LQ guess at alpha = 1000, where friction switches within |x2| ~ 1e-3 rad/s, but follows this
     homotopy. Only the last level is the result.
 
-    Residuals reported: ``max_condition`` max |u - sat((beta / R) psi2)|; ``collocation`` the
+    Residuals reported: ``max_condition`` max |u - sat((gain / R) psi2)|; ``collocation`` the
     largest relative collocation residual; ``hamiltonian`` max |H(t) - H(0)| (H is constant on an
     optimal solution of this autonomous problem, and 0 for the infinite horizon); ``H_0`` = H(0);
     ``junction_jump`` max |H(t_j+) - H(t_j-)|; ``branch`` max over arcs of -(branch) x2 (> 0 if x2
@@ -155,7 +155,7 @@ def solve_quadratic(
                 continue
             t_chk = _check_grid(sol)
             y, u, k = sol.evaluate(t_chk)
-            u_mp = np.clip(am.beta * y[3] / index.R, -1.0, 1.0)
+            u_mp = np.clip(am.gain * y[3] / index.R, -1.0, 1.0)
             viol = np.abs(u - u_mp)
             branch = np.array([arcs[j].branch for j in k]) if am.has_branches else np.zeros(k.size)
             wrong_sign = -branch * y[1]
@@ -170,9 +170,9 @@ def solve_quadratic(
                     viol > tol_u,
                     k,
                     int(np.argmax(viol)),
-                    am.beta * y[3] / index.R,
+                    am.gain * y[3] / index.R,
                 )
-                what = f"max |u - sat(beta psi2 / R)| = {viol.max():.2e}"
+                what = f"max |u - sat(gain psi2 / R)| = {viol.max():.2e}"
             elif wrong_sign.max() > sign_tol:
                 i = int(np.argmax(wrong_sign > sign_tol))
                 change = _split_at_crossing(arcs, sol.junctions, t_chk, y[1], i, int(k[i]))
@@ -202,9 +202,9 @@ def _extend_guess(
 ) -> Callable[[Array], Array]:
     """Extend a guess beyond T_prev by the optimal linearised tail z' = (A - B K) z, psi = -P z."""
     P = tail_riccati(am, index, branch)
-    d = float(am.phi(0.0, branch)[1])
+    d = float(am.drag(0.0, branch)[1])
     A_cl = np.array(
-        [[0.0, 1.0], [-(am.beta**2) * P[0, 1] / index.R, -d - am.beta**2 * P[1, 1] / index.R]]
+        [[0.0, 1.0], [-(am.gain**2) * P[0, 1] / index.R, -d - am.gain**2 * P[1, 1] / index.R]]
     )
     xf = np.array([index.x1f, 0.0])
     y_end = guess(np.array([T_prev]))[:, 0]
@@ -230,7 +230,7 @@ def _lq_start(
     """Initial structure and guess from the saturated LQ control u = sat(-K z), psi = -P z.
 
     K and P are those of a linear model: the linear model itself, or for Eq. (16) the model
-    dx2 = a x2 + c u with a the slope of the least-squares line through phi on [0.05, 3] rad/s.
+    dx2 = a x2 + c u with a the slope of the least-squares line through drag on [0.05, 3] rad/s.
     The first structure is that of the saturated LQ control (bang arcs where it saturates,
     interior arcs elsewhere), the simplest one compatible with the bounds; its switching times
     and the trajectory are only a starting point for the Newton iterations of the BVP.
@@ -240,8 +240,8 @@ def _lq_start(
         a = model.a
     else:
         v = np.linspace(0.05, 3.0, 60)
-        a = -float(np.polyfit(v, am.phi(v, 1)[0], 1)[0])
-    K, P = lq_gain(a, am.beta, index)
+        a = -float(np.polyfit(v, am.drag(v, 1)[0], 1)[0])
+    K, P = lq_gain(a, am.gain, index)
     xf = np.array([index.x1f, 0.0])
 
     def u_sat(y: Array) -> Array:

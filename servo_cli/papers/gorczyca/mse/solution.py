@@ -24,8 +24,8 @@ class Arc:
     Attributes
     ----------
     control : {"+1", "-1", "interior"}
-        u = +1 or u = -1 (the bounds of Eq. 1), or an interior arc where u = (beta / R) psi2
-        (beta = c for Eq. 16, b for Eq. 3; Sec. 3.5 of paper A).
+        u = +1 or u = -1 (the bounds of Eq. 1), or an interior arc where u = (gain / R) psi2
+        (gain = c for Eq. 16, b for Eq. 3; Sec. 3.5 of paper A).
     branch : int
         Sign of x2 assumed on the arc: +1 selects Eq. (8) of g, -1 Eq. (6). Two consecutive arcs
         with the same control and opposite branches meet where x2 crosses zero. Always +1 on the
