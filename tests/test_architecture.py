@@ -2,6 +2,7 @@
 paper without a core edit."""
 
 import ast
+import sys
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -136,3 +137,21 @@ def test_kind_names_belong_to_one_paper(toy_paper):
                            plants={"rig": registry.PlantKind("x:y")})  # fmt: skip
     with pytest.raises(registry.SpecError, match="plant kind 'rig' belongs to paper 'A' already"):
         registry.register(clash)
+
+
+def test_validating_every_spec_imports_no_numerics_and_no_runner():
+    # the registry names functions as strings: loading a spec imports option models only, so
+    # servo list and servo show stay fast (a fresh interpreter: this session has imported all)
+    import subprocess
+
+    code = (
+        "import sys\n"
+        "from servo_cli.defaults import shipped_experiments, spec_files\n"
+        "from servo_cli.loading import load\n"
+        "[load(p) for p in spec_files(shipped_experiments())]\n"
+        "heavy = {'numpy', 'pandas', 'scipy', 'matplotlib', 'servo_cli.runner',\n"
+        "         'servo_cli.build'}\n"
+        "print(sorted(heavy & set(sys.modules)))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
