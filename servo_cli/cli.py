@@ -22,9 +22,12 @@ from rich.markup import escape
 
 from servo_cli import cli_sweep
 from servo_cli.cli_common import (
+    FormatOption,
     MaxSamplesOption,
+    OutputFormat,
     SeedOption,
     SetOption,
+    comparison_records,
     console,
     err_console,
     experiment_ids,
@@ -36,6 +39,7 @@ from servo_cli.cli_common import (
     lock_warnings,
     progress_bar,
     results_folder,
+    write_records,
 )
 from servo_cli.defaults import MAX_SAMPLES, experiments_dir, results_dir, spec_files
 from servo_cli.errors import ServoError
@@ -94,25 +98,31 @@ def _main(
 
 @app.command("list")
 @guarded
-def list_() -> None:
+def list_(fmt: FormatOption = OutputFormat.table) -> None:
     """List every experiment with its id, title and the paper section it reproduces.
 
     Examples:
 
     \b
       servo list
-      servo list | grep "paper B"
+      servo list --format csv | grep ",B,"
     """
     from rich.table import Table
 
+    records = []
+    for path in spec_files():
+        data = tomllib.loads(path.read_text())
+        records.append({"id": path.stem, "paper": data.get("paper", "?"),
+                        "source": data.get("source", ""),
+                        "title": data.get("title", "")})  # fmt: skip
+    if fmt is not OutputFormat.table:
+        write_records(records, fmt)
+        return
     table = Table(title="experiments")
     for col in ("id", "paper", "source", "title"):
         table.add_column(col)
-    for path in spec_files():
-        data = tomllib.loads(path.read_text())
-        table.add_row(
-            path.stem, data.get("paper", "?"), data.get("source", ""), data.get("title", "")
-        )
+    for r in records:
+        table.add_row(*(str(v) for v in r.values()))
     console.print(table)
 
 
@@ -200,6 +210,7 @@ def run(
     force: Annotated[
         bool, typer.Option("--force", help="Run even if the results match spec and code.")
     ] = False,
+    fmt: FormatOption = OutputFormat.table,
 ) -> None:
     """Run experiments, write results/EXP/, print the paper-versus-reproduced table.
 
@@ -216,6 +227,7 @@ def run(
       servo run --all --workers 2
       servo run exp3 --set rig.dead_zone=0 --seed 7     # a variant: results/variants/
       servo run exp1 --out /tmp/exp1
+      servo run exp4 --format csv > exp4.csv               # the comparison rows only
     """
     from servo_cli.summary import experiment_status
 
@@ -224,7 +236,7 @@ def run(
         fail(ServoError("--out takes one experiment; got " + ", ".join(ids)))
     args = [(i, set_, seed, out, force, max_samples, results) for i in ids]
     done = {}
-    with progress_bar() as progress:
+    with progress_bar(to_stderr=fmt is not OutputFormat.table) as progress:
         task = progress.add_task("experiments", total=len(ids))
 
         def finished(exp_id: str, outcome: tuple) -> None:
@@ -251,6 +263,9 @@ def run(
                 futures = {pool.submit(_timed_run_one, *a): a[0] for a in order}
                 for future in as_completed(futures):
                     finished(futures[future], future.result())
+    if fmt is not OutputFormat.table:
+        write_records([r for i in ids for r in comparison_records(i, done[i][1])], fmt)
+        return
     for exp_id in ids:
         console.print(comparison_table(*done[exp_id], console.width))
 
@@ -273,6 +288,7 @@ def check(
     set_: SetOption = None,
     seed: SeedOption = None,
     max_samples: MaxSamplesOption = MAX_SAMPLES,
+    fmt: FormatOption = OutputFormat.table,
 ) -> None:
     """Rerun experiments and check them against the paper and against the committed results.
 
@@ -288,10 +304,13 @@ def check(
     \b
       servo check                              # every experiment, about a minute
       servo check exp2 --set params.c=2.0      # a variant: exits 1, T and t1 fail
+      servo check exp4 --format json           # the rows as JSON; the verdict in the exit code
     """
     from servo_cli import report, runner
     from servo_cli.drift import drift
 
+    machine = fmt is not OutputFormat.table
+    records: list[dict[str, object]] = []
     failed: list[str] = []
     moved: list[str] = []
     ids = experiment_ids(exp_ids, False)
@@ -301,7 +320,8 @@ def check(
     try:
         for warning in lock_warnings():
             err_console.print(f"[yellow]warning:[/] {escape(warning)} (requirements.lock)")
-        with tempfile.TemporaryDirectory(prefix="servo-check-") as tmp, progress_bar() as progress:
+        bar = progress_bar(to_stderr=machine)
+        with tempfile.TemporaryDirectory(prefix="servo-check-") as tmp, bar as progress:
             task = progress.add_task("check", total=len(ids))
             for exp_id in ids:
                 progress.update(task, description=f"checking {exp_id}")
@@ -313,7 +333,13 @@ def check(
                 report.write(result, folder, started, set_, figures=False)
                 comparison = result.comparison
                 assert comparison is not None  # runner.run compares
-                progress.console.print(comparison_table(spec, comparison, shown, console.width))
+                seconds = (datetime.now(UTC) - started).total_seconds()
+                if machine:
+                    records += comparison_records(spec.id, comparison)
+                    progress.console.print(f"{spec.id}: checked in {seconds:.1f} s",
+                                           highlight=False)  # fmt: skip
+                else:
+                    progress.console.print(comparison_table(spec, comparison, shown, console.width))
                 for row in comparison[comparison.status == "fail"].itertuples():
                     failed.append(f"{spec.id}.{row.quantity}")
                     progress.console.print(
@@ -333,14 +359,18 @@ def check(
                 progress.advance(task)
     except ServoError as exc:
         fail(exc)
+    if machine:
+        write_records(records, fmt)
     if failed or moved:
         if failed:
             err_console.print(f"[bold red]check failed:[/] {escape(', '.join(failed))}")
         if moved:
             err_console.print(f"[bold red]moved against results/:[/] {escape(', '.join(moved))}")
         raise typer.Exit(code=1)
-    console.print("[green]check passed: every reported number is reproduced, calibrated, "
-                  "by construction or a deviation inside its band; nothing moved[/]")  # fmt: skip
+    (err_console if machine else console).print(
+        "[green]check passed: every reported number is reproduced, calibrated, "
+        "by construction or a deviation inside its band; nothing moved[/]"
+    )
 
 
 @app.command("report")

@@ -10,6 +10,7 @@ import functools
 import json
 import sys
 from collections.abc import Callable
+from enum import StrEnum
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
@@ -21,6 +22,7 @@ from servo_cli.defaults import experiments_dir, results_dir, spec_files
 from servo_cli.errors import ServoError
 
 if TYPE_CHECKING:  # the heavy libraries are imported where they are used: `servo --help` is fast
+    import pandas as pd
     from rich.progress import Progress
 
     from servo_cli.spec import ExperimentSpec
@@ -28,6 +30,50 @@ if TYPE_CHECKING:  # the heavy libraries are imported where they are used: `serv
 # a CI log or a pipe is no terminal: rich would fall back to 80 columns and cut the tables
 console = Console(width=None if sys.stdout.isatty() else 160, emoji=False)
 err_console = Console(stderr=True, width=None if sys.stderr.isatty() else 160, emoji=False)
+
+
+class OutputFormat(StrEnum):
+    """How a command prints its result: a table for people, CSV or JSON for programs."""
+
+    table = "table"
+    csv = "csv"
+    json = "json"
+
+
+FormatOption = Annotated[
+    OutputFormat,
+    typer.Option(
+        "--format",
+        help="table (for people), csv or json (for programs: progress goes to stderr).",
+    ),
+]
+
+
+def write_records(records: list[dict[str, object]], fmt: OutputFormat) -> None:
+    """Print ``records`` to stdout as CSV (header from the first record) or as a JSON list."""
+    if fmt is OutputFormat.json:
+        clean = [{k: _plain(v) for k, v in r.items()} for r in records]
+        sys.stdout.write(json.dumps(clean, indent=2, allow_nan=False) + "\n")
+        return
+    import csv
+
+    if not records:
+        return
+    writer = csv.DictWriter(sys.stdout, fieldnames=list(records[0]), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows({k: _plain(v) for k, v in r.items()} for r in records)  # NaN: empty
+
+
+def _plain(value: object) -> object:
+    """A JSON value: strings and booleans as they are, numbers as floats, NaN as null."""
+    if value is None or isinstance(value, str | bool):
+        return value
+    try:
+        number = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return str(value)
+    return None if number != number else number
+
 
 SetOption = Annotated[
     list[str] | None,
@@ -110,13 +156,23 @@ def guarded(command: Callable[..., None]) -> Callable[..., None]:
     return wrapper
 
 
-def progress_bar() -> Progress:
+def progress_bar(to_stderr: bool = False) -> Progress:
+    """A transient progress bar on a terminal; its ``console`` carries the status lines.
+
+    ``to_stderr``: the bar and the lines go to stderr (stdout carries CSV or JSON).
+    """
     from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
+    where = err_console if to_stderr else console
     return Progress(
         SpinnerColumn(), TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
-        console=console, transient=True, disable=not console.is_terminal,
+        console=where, transient=True, disable=not where.is_terminal,
     )  # fmt: skip
+
+
+def comparison_records(spec_id: str, comparison: pd.DataFrame) -> list[dict[str, object]]:
+    """The rows of a comparison (``comparison.csv``'s columns) with the experiment first."""
+    return [{"experiment": spec_id, **row} for row in comparison.to_dict("records")]
 
 
 def last_wall_time(exp_id: str) -> float:

@@ -333,3 +333,31 @@ def test_a_table_piped_into_a_file_keeps_every_status_word_and_the_notes():
     for status in ("by_construction", "deviation"):
         assert status in text
     assert "A prediction, not a calibration: the dead zone" in text
+
+
+def test_format_csv_and_json_put_only_the_rows_on_stdout(tmp_path):
+    import io
+
+    import pandas as pd
+
+    listed = runner.invoke(app, ["list", "--format", "json"])
+    assert listed.exit_code == 0
+    ids = [r["id"] for r in json.loads(listed.stdout)]
+    assert ids[:2] == ["exp1", "exp2"] and ids[-1] == "exp10"  # natural order
+    ran = runner.invoke(app, ["run", "exp1", "--out", str(tmp_path / "e1"), "--format", "csv"])
+    assert ran.exit_code == 0, ran.output
+    rows = pd.read_csv(io.StringIO(ran.stdout))
+    committed = pd.read_csv(RESULTS / "exp1" / "comparison.csv")
+    assert list(rows.columns) == ["experiment", *committed.columns]
+    assert rows["expected_lo"].dtype == float and rows["reproduced"].tolist() == pytest.approx(
+        committed["reproduced"].tolist(), rel=1e-9
+    )
+    assert "exp1: ran in" in ran.stderr  # the status line goes to stderr
+    checked = runner.invoke(app, ["check", "exp1", "--format", "json"])
+    assert checked.exit_code == 0
+    records = json.loads(checked.stdout)  # valid JSON: NaN written as null
+    assert {r["status"] for r in records} <= {"reproduced", "deviation"}
+    assert any(r["expected_lo"] is None for r in records)
+    assert "check passed" in checked.stderr
+    bad = runner.invoke(app, ["list", "--format", "xml"])
+    assert bad.exit_code == 2
