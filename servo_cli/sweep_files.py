@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from matplotlib.axes import Axes
 
 from servo_cli import registry
 from servo_cli.files import atomic_write
@@ -85,19 +86,58 @@ def plot_sweep(
 ) -> plt.Figure:
     """Metric against the first swept field: mean with a 5-95 % band over seeds, per run.
 
-    With the spec (as committed, without the swept values), runs are named by their labels,
-    the axes carry units, the paper's value of a reported quantity on this metric is a dashed
-    line in the run's colour, and a calibrated rig constant on the x-axis is marked at its
-    calibrated value. A point whose metric is not finite is a cross at 0, not dropped; a
-    verdict (only 0 and 1) is drawn as markers on two named levels.
+    A second swept field gives small multiples, one panel per value (sharing the y-axis); a
+    third and further fields are named in the legend. With the spec (as committed, without the
+    swept values), runs are named by their labels, the axes carry units, the paper's value of a
+    reported quantity on this metric is a dashed line in the run's colour, and a calibrated rig
+    constant on the x-axis is marked at its calibrated value. A point whose metric is not finite
+    is a cross at 0, not dropped; a verdict (only 0 and 1) is drawn as markers on two named
+    levels.
     """
-    fig, ax = plt.subplots()
     labels = {r.name: r.label for r in spec.runs} if spec is not None else {}
     if spec is not None and not spec.runs:
         labels = {spec.id: f"{spec.id}, the whole experiment at each point"}
     means = summary[f"{metric}.mean"].to_numpy(dtype=float)
     boolean = bool(np.isin(means[np.isfinite(means)], (0.0, 1.0)).all())
     others = [c for c in summary.columns[: summary.columns.get_loc("n")] if c not in (x, "run")]
+    panel_field = others[0] if others else None
+    panels = list(dict.fromkeys(summary[panel_field])) if panel_field else [None]
+    ncols = min(len(panels), 4)
+    nrows = -(-len(panels) // ncols)
+    size = (7.0 if ncols == 1 else 3.6 * ncols, 4.2 + 2.6 * (nrows - 1))
+    fig, axes = plt.subplots(nrows, ncols, sharey=True, squeeze=False, figsize=size)
+    unit = registry.metric_unit(metric)
+    for k, value in enumerate(panels):
+        ax = axes.flat[k]
+        sub = summary if panel_field is None else summary[summary[panel_field] == value]
+        colours = _draw(ax, sub, x, metric, others[1:], labels, boolean)
+        unit = _marks(ax, spec, sub, x, metric, colours, unit)
+        if panel_field is not None:
+            panel_unit = field_unit(spec, panel_field) if spec is not None else ""
+            shown_unit = f" {panel_unit}" if panel_unit not in ("", "-") else ""
+            ax.set_title(f"{panel_field} = {_short(value)}{shown_unit}", fontsize=8)
+    for ax in axes.flat[len(panels) :]:
+        ax.set_visible(False)
+    if boolean:  # a verdict (holds, settled): two levels, named
+        axes[0, 0].set_yticks([0.0, 1.0], ["no (0)", "yes (1)"])
+        axes[0, 0].set_ylim(-0.25, 1.25)
+        unit = ""
+    x_unit = field_unit(spec, x) if spec is not None else ""
+    for ax in axes[-1]:
+        ax.set_xlabel(f"{x} [{x_unit}]" if x_unit else x)
+    for ax in axes[:, 0]:
+        ax.set_ylabel(f"{metric} [{unit}]" if unit else metric)
+    axes.flat[len(panels) - 1].legend(loc="best", fontsize=7)
+    if panel_field is None:
+        axes[0, 0].set_title(title)
+    else:
+        fig.suptitle(title)
+    return fig
+
+
+def _draw(ax: Axes, summary: pd.DataFrame, x: str, metric: str, others: list[str],
+          labels: dict[str, str], boolean: bool) -> dict[str, ColorType]:  # fmt: skip
+    """Draw one line (and band) per run and value of ``others``; return each run's colour."""
     colours: dict[str, ColorType] = {}
     for key, grp in summary.groupby(["run", *others], sort=False):
         key = key if isinstance(key, tuple) else (key,)
@@ -118,31 +158,28 @@ def plot_sweep(
         if grp["n"].max() > 1 and not boolean:
             ax.fill_between(grp[x], grp[f"{metric}.q05"], grp[f"{metric}.q95"],
                             color=line.get_color(), alpha=0.2)  # fmt: skip
-    unit = registry.metric_unit(metric)
-    if spec is not None:
-        runs_shown = set(summary["run"])
-        for name, rep in spec.reported.items():
-            run_name, _, metric_name = rep.metric.partition(".")
-            whole = not spec.runs and rep.metric == metric  # a spec without runs: full names
-            if whole or (metric_name == metric and run_name in runs_shown):
-                colour = colours.get(spec.id if whole else run_name, "k")
-                ax.axhline(rep.paper, color=colour, ls="--", lw=1.0,
-                           label=f"paper: {name} = {rep.paper:g} {rep.unit}")  # fmt: skip
-                unit = unit or ("" if rep.unit == "claim" else rep.unit)
-        constant = x.removeprefix("rig.")
-        if x.startswith("rig.") and constant in spec.rig.calibrated:
-            ax.axvline(getattr(spec.rig, constant), color="0.3", ls=":", lw=1.2,
-                       label=f"calibrated {x} = {getattr(spec.rig, constant):g}")  # fmt: skip
-    if boolean:  # a verdict (holds, settled): two levels, named
-        ax.set_yticks([0.0, 1.0], ["no (0)", "yes (1)"])
-        ax.set_ylim(-0.25, 1.25)
-        unit = ""
-    x_unit = field_unit(spec, x) if spec is not None else ""
-    ax.set_xlabel(f"{x} [{x_unit}]" if x_unit else x)
-    ax.set_ylabel(f"{metric} [{unit}]" if unit else metric)
-    ax.set_title(title)
-    ax.legend(loc="best", fontsize=7)
-    return fig
+    return colours
+
+
+def _marks(ax: Axes, spec: ExperimentSpec | None, summary: pd.DataFrame, x: str, metric: str,
+           colours: dict[str, ColorType], unit: str) -> str:  # fmt: skip
+    """Draw the paper's values and a calibrated constant; return the metric's unit."""
+    if spec is None:
+        return unit
+    runs_shown = set(summary["run"])
+    for name, rep in spec.reported.items():
+        run_name, _, metric_name = rep.metric.partition(".")
+        whole = not spec.runs and rep.metric == metric  # a spec without runs: full names
+        if whole or (metric_name == metric and run_name in runs_shown):
+            colour = colours.get(spec.id if whole else run_name, "k")
+            ax.axhline(rep.paper, color=colour, ls="--", lw=1.0,
+                       label=f"paper: {name} = {rep.paper:g} {rep.unit}")  # fmt: skip
+            unit = unit or ("" if rep.unit == "claim" else rep.unit)
+    constant = x.removeprefix("rig.")
+    if x.startswith("rig.") and constant in spec.rig.calibrated:
+        ax.axvline(getattr(spec.rig, constant), color="0.3", ls=":", lw=1.2,
+                   label=f"calibrated {x} = {getattr(spec.rig, constant):g}")  # fmt: skip
+    return unit
 
 
 def write_sweep(out: Path, rows: pd.DataFrame, summary: pd.DataFrame, x: str,

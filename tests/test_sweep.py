@@ -204,3 +204,19 @@ def test_a_self_tuner_sweep_is_batched_and_each_point_is_its_single_run():
             np.testing.assert_allclose(got[name], value, rtol=1e-12, atol=1e-12, err_msg=name)
     # the dead zone moves the response: the two grid values differ
     assert rows.groupby("rig.dead_zone")["rms_error"].mean().diff().abs().iloc[-1] > 0
+
+
+def test_a_two_field_sweep_is_drawn_as_small_multiples():
+    # one panel per value of the second field, sharing the y-axis; 12 lines in one axes before
+    from servo_cli.sweep_files import plot_sweep
+
+    rows = pd.DataFrame(
+        [{"a": a, "b": b, "run": "r", "seed": s, "point": 0, "m": a * b + 0.01 * s}
+         for a in (1.0, 2.0, 3.0) for b in (10, 20, 30, 40, 50) for s in range(2)]
+    )  # fmt: skip
+    fig = plot_sweep(summarise(rows, (Vary("a", (1.0, 2.0, 3.0)), Vary("b", (10, 20)))), "a",
+                     "m", "t")  # fmt: skip
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(shown) == 5 and shown[0].get_title() == "b = 10"
+    assert all(len(ax.get_lines()) == 1 for ax in shown)
+    assert shown[0].get_shared_y_axes().joined(shown[0], shown[-1])
