@@ -49,12 +49,14 @@ def time_optimal_states(result: Result, plot: PlotSpec) -> plt.Figure:
         axes[0].plot(grp["t [s]"], grp["x1 [rad]"], label=label)
         axes[1].plot(grp["t [s]"], grp["x2 [rad/s]"], label=label)
         axes[2].step(grp["t [s]"], grp["u [-]"], where="post", label=label)
-    for key in ("T", "T_linear"):
+    for key, colour in (("T", "C3"), ("T_linear", "C2")):
         rep = result.spec.reported.get(key)
         if rep is not None:
             for ax in axes:
-                ax.axvline(rep.paper, color="0.5", ls=":", lw=1.0)
-    axes[0].legend(loc="best")
+                ax.axvline(rep.paper, color=colour, ls=":", lw=1.2)
+            axes[0].plot([], [], color=colour, ls=":", lw=1.2,
+                         label=f"paper: {key} = {rep.paper:g} {rep.unit}")  # fmt: skip
+    axes[0].legend(loc="upper left")
     return fig
 
 
