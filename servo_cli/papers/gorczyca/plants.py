@@ -72,7 +72,10 @@ class LinearServo:
     def rhs(self, x: Array, u: Array) -> Array:
         """Return ``(x2, a x2 + b u)`` row by row."""
         x2 = x[:, 1]
-        return np.column_stack((x2, self.a * x2 + self.b * u))
+        out = np.empty_like(x)
+        out[:, 0] = x2
+        out[:, 1] = self.a * x2 + self.b * u
+        return out
 
 
 @dataclass(frozen=True)
@@ -99,7 +102,10 @@ class NonlinearServo:
     def rhs(self, x: Array, u: Array) -> Array:
         """Return ``(x2, c (u - g_smoothed(x2)))`` row by row."""
         x2 = x[:, 1]
-        return np.column_stack((x2, self.c * (u - self.g(x2))))
+        out = np.empty_like(x)  # not column_stack: this runs 4 times per RK4 step
+        out[:, 0] = x2
+        out[:, 1] = self.c * (u - self.g(x2))
+        return out
 
 
 def linear_model(p: Mapping[str, float]) -> LinearServo:

@@ -66,9 +66,11 @@ class MotorArm3:
         """Return dx/dt with the load torque T_d + ``T_ext``."""
         theta, omega, current = x[:, 0], x[:, 1], x[:, 2]
         T_d = self.mgl * np.sin(theta) + T_ext
-        domega = (-self.B * omega + self.Ka * current - T_d) / self.J
-        dcurrent = (-current - (self.Kb / self.Ra) * omega + u / self.Ra) / self.mu
-        return np.column_stack((omega, domega, dcurrent))
+        out = np.empty_like(x)  # not column_stack: this runs 4 times per RK4 step
+        out[:, 0] = omega
+        out[:, 1] = (-self.B * omega + self.Ka * current - T_d) / self.J
+        out[:, 2] = (-current - (self.Kb / self.Ra) * omega + u / self.Ra) / self.mu
+        return out
 
     def rhs(self, x: Array, u: Array) -> Array:
         """Return dx/dt for armature voltages ``u`` [V], Eq. (3)."""
@@ -98,7 +100,10 @@ class MotorArm2:
         """Return dx/dt with the load torque T_d + ``T_ext``."""
         theta, omega = x[:, 0], x[:, 1]
         T_d = self.mgl * np.sin(theta) + T_ext
-        return np.column_stack((omega, self.alpha * omega + self.beta * u + self.gamma * T_d))
+        out = np.empty_like(x)
+        out[:, 0] = omega
+        out[:, 1] = self.alpha * omega + self.beta * u + self.gamma * T_d
+        return out
 
     def rhs(self, x: Array, u: Array) -> Array:
         """Return dx/dt for armature voltages ``u`` [V], Eq. (12)."""
