@@ -198,3 +198,36 @@ def _same(a: Any, b: Any) -> bool:
     if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
         return bool(np.array_equal(a, b))
     return bool(a == b)
+
+
+@dataclass
+class Stacked:
+    """Controllers of different types side by side in one simulated batch.
+
+    The first ``sizes[0]`` runs go to the first controller, the next ``sizes[1]`` to the second,
+    and so on, so that one pass of the integrator serves all of them. Signals (``signals``) are
+    kept only where every controller records them.
+    """
+
+    controllers: list[Controller]
+    sizes: list[int]
+
+    def reset(self, n_runs: int) -> None:
+        """Reset every controller for its share of the ``n_runs`` runs."""
+        if n_runs != sum(self.sizes):
+            raise ValueError(f"Stacked controller of {sum(self.sizes)} runs given {n_runs}")
+        for controller, n in zip(self.controllers, self.sizes, strict=True):
+            controller.reset(n)
+
+    def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
+        """Return every controller's command for its runs, in order."""
+        edges = np.cumsum([0, *self.sizes])
+        return np.concatenate(
+            [c(t, y[a:b]) for c, a, b in zip(self.controllers, edges[:-1], edges[1:], strict=True)]
+        )
+
+    def signals(self) -> dict[str, np.ndarray]:
+        """Return the signals all controllers record, concatenated over the runs."""
+        each = [c.signals() if hasattr(c, "signals") else {} for c in self.controllers]
+        common = set(each[0]).intersection(*each[1:])
+        return {k: np.concatenate([e[k] for e in each]) for k in sorted(common)}

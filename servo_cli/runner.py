@@ -17,6 +17,7 @@ import pandas as pd
 
 from servo_cli import registry
 from servo_cli.build import (
+    Stacked,
     build_controller,
     build_plant,
     generators,
@@ -81,27 +82,38 @@ def simulate_run(
 def simulate_runs(spec: ExperimentSpec) -> dict[str, Trajectory]:
     """Simulate every run of the spec, batching the runs that can share one simulation.
 
-    Runs with the same length and the same types of plant, rig and controller advance together
-    (``servo_cli.build.stack`` puts their differences into per-run arrays); each run keeps its
-    own generators (``seed_sequences``), so its trajectory is the one it has alone. Runs that
-    cannot be stacked are simulated on their own.
+    Runs with the same length and the same types of plant and rig advance together: their
+    plants and rigs are stacked (``servo_cli.build.stack`` puts their differences into per-run
+    arrays), their controllers too where they are of one type, and controllers of different
+    types side by side (``servo_cli.build.Stacked``). Each run keeps its own generators
+    (``seed_sequences``), so its trajectory is the one it has alone. Runs that cannot be stacked
+    are simulated on their own.
     """
     built = {}
-    groups: dict[tuple[float, type, type, type], list[RunSpec]] = {}
+    groups: dict[tuple[float, type, type], list[RunSpec]] = {}
     for run in spec.runs:
         plant, rig = build_plant(spec, run)
         controller = build_controller(spec, run)
         built[run.name] = (plant, rig, controller)
-        key = (run.t_final or spec.t_final, type(plant), type(rig), type(controller))
+        key = (run.t_final or spec.t_final, type(plant), type(rig))
         groups.setdefault(key, []).append(run)
     out: dict[str, Trajectory] = {}
-    for (t_final, *_), runs in groups.items():
+    for (t_final, *_), members in groups.items():
+        # runs of one controller type next to each other: one stacked controller per type
+        kinds = list(dict.fromkeys(type(built[r.name][2]) for r in members))
+        runs = [r for k in kinds for r in members if type(built[r.name][2]) is k]
         lanes = [r for r in runs for _ in range(r.replicates)]
         try:
-            plant, rig, controller = (stack([built[r.name][i] for r in lanes]) for i in range(3))
+            plant, rig = (stack([built[r.name][i] for r in lanes]) for i in range(2))
+            parts = [[r for r in lanes if type(built[r.name][2]) is k] for k in kinds]
+            controllers = [stack([built[r.name][2] for r in part]) for part in parts]
         except SpecError:
             out |= {r.name: simulate_run(spec, r) for r in runs}
             continue
+        controller = (
+            controllers[0] if len(controllers) == 1
+            else Stacked(controllers, [len(part) for part in parts])
+        )  # fmt: skip
         x0 = np.stack([initial_state(r, built[r.name][0]) for r in lanes])
         rngs = [g for r in runs for g in generators(seed_sequences(spec, r))]
         tr = simulate(plant, controller, rig, x0, spec.ts, t_final, rngs, spec.substeps)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from servo_cli.build import build_rig
+from servo_cli.build import Stacked, build_rig
 from servo_cli.context import AnalysisContext, Output
 from servo_cli.papers.gorczyca.analyses import solve_time_optimal_phase_plane
 from servo_cli.papers.gorczyca.controllers import OpenLoopSchedule, StateFeedback
@@ -127,10 +127,12 @@ def quadratic_optimal(options: QuadraticOptions, ctx: AnalysisContext) -> Output
         "rig_lq": StateFeedback(K=(float(K[0]), float(K[1])), x1f=x1f),
         "rig_opt": OpenLoopSchedule(t=opt.t, u=opt.u),
     }
-    for (name, ctrl), child in zip(controllers.items(), children, strict=True):
-        tr = simulate(nl, ctrl, rig, np.zeros(2), spec.ts, spec.t_final,
-                      [np.random.default_rng(child)], spec.substeps)  # fmt: skip
-        out.trajectories[name] = tr
-        out.metrics[f"{name}.S"] = cost(tr.t, tr.x[0], tr.u[0], index)
+    # both rig runs in one batch (each its own generator): one pass of the integrator
+    tr = simulate(nl, Stacked(list(controllers.values()), [1, 1]), rig, np.zeros(2), spec.ts,
+                  spec.t_final, [np.random.default_rng(c) for c in children],
+                  spec.substeps)  # fmt: skip
+    for i, name in enumerate(controllers):
+        out.trajectories[name] = tr.lane(i)
+        out.metrics[f"{name}.S"] = cost(tr.t, tr.x[i], tr.u[i], index)
     out.metrics["rig_ratio"] = out.metrics["rig_lq.S"] / out.metrics["rig_opt.S"]
     return out
