@@ -61,6 +61,10 @@ def sha256(path: Path) -> str:
 def folder_lock(out: Path) -> Iterator[None]:
     """Hold the lock of results folder ``out`` (a file in the temporary directory).
 
+    The lock file is removed on release, while still locked; a process that opened it before
+    the removal finds, once it holds the lock, that the path names another file (or none) and
+    gives up as if the lock were taken, so two processes never hold one folder.
+
     Raises
     ------
     ServoError
@@ -68,16 +72,22 @@ def folder_lock(out: Path) -> Iterator[None]:
     """
     key = hashlib.sha256(str(out.resolve()).encode()).hexdigest()[:16]
     path = Path(tempfile.gettempdir()) / f"servo-{key}.lock"
+    busy = ServoError(
+        f"{out}: another servo process is writing this folder; run again when it is done"
+    )
     with path.open("a+") as handle:
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise ServoError(
-                f"{out}: another servo process is writing this folder; run again when it is done"
-            ) from None
+            raise busy from None
         try:
+            if not path.exists() or os.stat(path).st_ino != os.fstat(handle.fileno()).st_ino:
+                raise busy  # its holder removed it between our open and our lock
             yield
         finally:
+            with contextlib.suppress(FileNotFoundError):
+                if os.stat(path).st_ino == os.fstat(handle.fileno()).st_ino:
+                    path.unlink()
             fcntl.flock(handle, fcntl.LOCK_UN)
 
 

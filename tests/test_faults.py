@@ -10,11 +10,13 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
 
 from servo_cli.cli import app
+from servo_cli.errors import ServoError
 from servo_cli.files import folder_lock, is_complete, publish
 
 SERVO = [sys.executable, "-m", "servo_cli"]
@@ -168,3 +170,20 @@ def test_a_second_sweep_into_the_same_folder_is_refused(tmp_path):
         result = CliRunner().invoke(app, args)
     assert result.exit_code == 2
     assert "another servo process is writing this folder" in result.output.splitlines()[-1]
+
+
+def test_a_released_lock_leaves_no_file_behind(tmp_path):
+    import hashlib
+    import tempfile
+
+    out = tmp_path / "r"
+    key = hashlib.sha256(str(out.resolve()).encode()).hexdigest()[:16]
+    lock = Path(tempfile.gettempdir()) / f"servo-{key}.lock"
+    with folder_lock(out):
+        assert lock.is_file()
+        with pytest.raises(ServoError, match="another servo process"):
+            with folder_lock(out):
+                pass
+    assert not lock.exists()  # one file per folder ever written was left in /tmp before
+    with folder_lock(out):  # and the folder can be locked again
+        pass
