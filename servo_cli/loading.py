@@ -16,7 +16,7 @@ from pydantic import ValidationError
 
 from servo_cli.defaults import experiments_dir, spec_files, sweeps_dir
 from servo_cli.errors import SpecError
-from servo_cli.spec import ExperimentSpec, SweepSpec, format_error
+from servo_cli.spec import ExperimentSpec, SweepSpec, describe_error, format_error
 
 
 def parse_override(item: str) -> tuple[list[str], Any]:
@@ -110,6 +110,7 @@ def validate(
     source: str,
     overrides: list[str] | None = None,
     seed: int | None = None,
+    varied: list[str] | None = None,
 ) -> ExperimentSpec:
     """Apply ``key.path=value`` overrides and a seed to raw spec data, then validate it.
 
@@ -121,23 +122,41 @@ def validate(
         Where the data came from, for error messages.
     overrides : list of str
         ``key.path=value`` items; a run is addressed by name (``runs.opt.controller.t1=1.6``),
-        an unnamed list entry by its kind if unique (``analyses.datasheet.options.rel_tol=0.05``)
-        or by index (``analyses.0.options.rel_tol=0.05``).
+        an unnamed list entry by its kind if unique (``analyses.datasheet.rel_tol=0.05``) or by
+        index (``analyses.0.rel_tol=0.05``). An error in an overridden value names the override.
     seed : int, optional
         Replaces the spec's seed.
+    varied : list of str, optional
+        Further ``key.path=value`` items, a sweep's point (named ``--vary`` in errors).
     """
+    labelled = [("--set", i) for i in overrides or []] + [("--vary", i) for i in varied or []]
     try:
         data = copy.deepcopy(data)
-        for item in overrides or []:
+        for _, item in labelled:
             key_path, value = parse_override(item)
             _apply(data, key_path, value, item)
         if seed is not None:
             data["seed"] = seed
         return ExperimentSpec.model_validate(data)
     except ValidationError as exc:
-        raise SpecError(format_error(source, exc)) from None
+        loc, msg = describe_error(exc, data)
+        # an error in a value given on the command line names the --set item that gave it
+        given = [(o, i) for o, i in labelled if _covers(i.split("=", 1)[0].strip(), loc)]
+        if given and given[-1][1].split("=", 1)[0].strip() == loc:
+            raise SpecError(f"{given[-1][0]} {given[-1][1]}: {msg}") from None
+        where = f"{given[-1][0]} {given[-1][1]}" if given else source
+        raise SpecError(f"{where}: {loc}: {msg}") from None
     except RecursionError:
         raise SpecError(f"{source}: values nested too deeply") from None
+
+
+def _covers(key: str, loc: str) -> bool:
+    """Whether an override of ``key`` is where an error at ``loc`` comes from.
+
+    One holds the other: ``rig.dead_zon`` and ``rig.dead_zon``, or ``runs.mv.controller`` and
+    ``runs.mv.controller.law``.
+    """
+    return loc == key or loc.startswith(key + ".") or key.startswith(loc + ".")
 
 
 def load(path: Path, overrides: list[str] | None = None, seed: int | None = None) -> ExperimentSpec:

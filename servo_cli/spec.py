@@ -51,24 +51,41 @@ class RigSpec(_Model):
     calibrated: dict[str, str] = Field(default_factory=dict)
 
 
-def format_error(source: str, err: ValidationError) -> str:
+def format_error(source: str, err: ValidationError, data: Any = None) -> str:
     """Return a pydantic error as one line: the source, the key path and what was expected."""
-    loc, msg, extra = _first_error(err)
+    loc, msg = describe_error(err, data)
+    return f"{source}: {loc}: {msg}"
+
+
+def describe_error(err: ValidationError, data: Any = None) -> tuple[str, str]:
+    """Return the key path and the message (with the count of further errors) of an error.
+
+    With the raw ``data`` that failed, a run or plot is named by its name as ``--set`` addresses
+    it (``runs.mv.controller.law``, not ``runs.0...``).
+    """
+    loc, msg, extra = _first_error(err, data)
     if msg.startswith(_SUBPATH):  # a nested table's own path (``_registered``) continues the key
         sub, _, msg = msg[1:].partition(": ")
         loc = f"{loc}.{sub}" if loc != "(top level)" else sub
-    return f"{source}: {loc}: {msg}{extra}"
+    return loc, f"{msg}{extra}"
 
 
 _SUBPATH = "@"
 """Marks a message that starts with the key path inside the value that failed."""
 
 
-def _first_error(err: ValidationError) -> tuple[str, str, str]:
+def _first_error(err: ValidationError, data: Any = None) -> tuple[str, str, str]:
     # a typo'd key also makes its correct spelling "missing": name the typo first
     errors = sorted(err.errors(), key=lambda e: e["type"] != "extra_forbidden")
     first = errors[0]
-    loc = ".".join(_key(p) for p in first["loc"]) or "(top level)"
+    parts = list(first["loc"])
+    if len(parts) > 1 and parts[0] in ("runs", "plots") and isinstance(parts[1], int):
+        entries = data.get(parts[0]) if isinstance(data, dict) else None
+        if isinstance(entries, list) and parts[1] < len(entries):
+            name = entries[parts[1]].get("name") if isinstance(entries[parts[1]], dict) else None
+            if isinstance(name, str) and name:
+                parts[1] = name
+    loc = ".".join(_key(p) for p in parts) or "(top level)"
     msg = " ".join(first["msg"].removeprefix("Value error, ").split())
     if first["type"] == "extra_forbidden":
         msg = "unknown key (a typo?)"

@@ -161,8 +161,8 @@ class SweepPlan:
     def spec_of(self, values: tuple[float, ...]) -> ExperimentSpec:
         """Return the validated spec of one grid point."""
         pairs = zip(self.varies, values, strict=True)
-        items = [*self.overrides, *(f"{v.path}={x!r}" for v, x in pairs)]
-        return validate(self.data, self.source, items)
+        point = [f"{v.path}={x!r}" for v, x in pairs]
+        return validate(self.data, self.source, list(self.overrides), varied=point)
 
     def key(self) -> str:
         """Return a hash identifying the sweep (finished batches are reused only if it matches)."""

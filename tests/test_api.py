@@ -29,7 +29,7 @@ def test_the_readme_example(tmp_path):
 
 
 def test_a_bad_override_is_the_same_one_line_error_as_on_the_command_line():
-    with pytest.raises(SpecError, match="ts: Input should be greater than 0"):
+    with pytest.raises(SpecError, match=r"--set ts=-1: Input should be greater than 0"):
         servo_cli.load("exp1", overrides=["ts=-1"])
     with pytest.raises(AttributeError):
         servo_cli.nosuch  # noqa: B018

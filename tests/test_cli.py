@@ -65,7 +65,7 @@ def test_misspelled_key_is_one_line_and_exit_2(tmp_path):
 def test_bad_override_is_one_line_and_exit_2():
     result = runner.invoke(app, ["run", "exp1", "--set", "ts=-1"])
     assert result.exit_code == 2
-    assert "ts: Input should be greater than 0" in result.output
+    assert result.output.strip() == "error: --set ts=-1: Input should be greater than 0"
 
 
 def test_run_writes_every_file(tmp_path):

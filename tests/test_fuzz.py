@@ -175,12 +175,12 @@ def test_hand_made_files_are_one_line_errors(tmp_path, name, content):
 @pytest.mark.parametrize(
     ("override", "expected"),
     [
-        ("ts=inf", "ts: Input should be a finite number"),
+        ("ts=inf", "--set ts=inf: Input should be a finite number"),
         ("ts=10", "exceeds t_final"),
-        ("t_final=inf", "t_final: Input should be a finite number"),
-        ("params.c=nan", "params.c: Input should be a finite number"),
+        ("t_final=inf", "--set t_final=inf: Input should be a finite number"),
+        ("params.c=nan", "--set params.c=nan: Input should be a finite number"),
         ("params.c=-1", "params.c = -1.0: must be > 0"),
-        ("rig.u_bound=inf", "rig.u_bound: Input should be a finite number"),
+        ("rig.u_bound=inf", "--set rig.u_bound=inf: Input should be a finite number"),
         ("runs.optimal.controller.T=9", "horizon T = 9.0 s exceeds its t_final"),
         ("runs.x=1", "runs is a list"),
         ("params.a7p=-0.2", None),  # a signed parameter may take any finite value

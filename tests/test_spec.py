@@ -47,7 +47,8 @@ def test_misspelled_key_names_file_and_key(tmp_path):
         ("dead_zone = 0.0229", "dead_zone = 1.5", r"rig\.dead_zone: Input should be less than 1"),
         ("t1 = 1.62, T = 2.27", "t1 = 2.5, T = 2.27", r"T must exceed t1"),
         ('kind = "bang_bang", t1 = 1.60, T = 2.34', 'kind = "bang", t1 = 1.6, T = 2.34',
-         r"runs\.0\.controller\.kind: unknown controller kind 'bang' \(nearest: bang_bang\)"),
+         r"runs\.lin_t160\.controller\.kind: unknown controller kind 'bang' "
+         r"\(nearest: bang_bang\)"),
         ('calibrate = "nl_t162"\ntarget', 'calibrate = "nosuch"\ntarget', r"unknown run 'nosuch'"),
     ],
 )  # fmt: skip
@@ -59,7 +60,8 @@ def test_impossible_values_are_rejected(tmp_path, old, new, match):
 def test_suboptimal_bound_must_be_positive(tmp_path):
     path = EXPERIMENTS_DIR / "exp4.toml"
     with pytest.raises(
-        SpecError, match=r"runs\.1\.controller\.M: .*greater than 0 \(kind 'switching_curve'\)"
+        SpecError,
+        match=r"--set runs\.suboptimal\.controller\.M=0: .*than 0 \(kind 'switching_curve'\)",
     ):
         load(path, ["runs.suboptimal.controller.M=0"])
 
@@ -79,7 +81,7 @@ def test_overrides_go_through_validation_and_change_the_hash():
     assert spec_hash(load(EXP3)) == spec_hash(base)
     with pytest.raises(SpecError, match=r"no entry named 'nosuch'"):
         load(EXP3, ["runs.nosuch.controller.t1=1.6"])
-    with pytest.raises(SpecError, match=r"rig\.tach_noise: Input should be a valid number"):
+    with pytest.raises(SpecError, match=r"--set rig\.tach_noise=loud: Input should be a valid"):
         load(EXP3, ["rig.tach_noise=loud"])
     with pytest.raises(SpecError, match=r"expected key\.path=value"):
         load(EXP3, ["rig.tach_noise"])

@@ -39,9 +39,9 @@ def test_vary_parses_a_linear_range_and_rejects_nonsense():
         Vary.parse("rig.dead_zone=0:0.04:3:lin")
     with pytest.raises(SpecError, match=r"expected key\.path=start:stop:count"):
         Vary.parse("rig.dead_zone=0:0.04")
-    with pytest.raises(SpecError, match=r"rig\.dead_zome: unknown key"):
+    with pytest.raises(SpecError, match=r"--vary rig\.dead_zome=0: unknown key"):
         make_plan(read(EXP4), str(EXP4), [], ["rig.dead_zome=0:1:2"], 1, 1)
-    with pytest.raises(SpecError, match=r"rig\.dead_zone: Input should be less than 1"):
+    with pytest.raises(SpecError, match=r"--vary rig\.dead_zone=1: Input should be less than 1"):
         make_plan(read(EXP4), str(EXP4), [], ["rig.dead_zone=0:2:3"], 1, 1)
 
 
