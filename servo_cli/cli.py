@@ -118,7 +118,7 @@ def list_(fmt: FormatOption = OutputFormat.table) -> None:
     if fmt is not OutputFormat.table:
         write_records(records, fmt)
         return
-    table = Table(title="experiments")
+    table = Table(title="experiments", caption=escape(f"specs: {experiments_dir().resolve()}"))
     for col in ("id", "paper", "source", "title"):
         table.add_column(col)
     for r in records:
@@ -395,8 +395,8 @@ def report_(
     path = summary.write_summary(results, specs)
     readme_path = experiments_dir().resolve().parent / "README.md"
     if readme and summary.has_table(readme_path):
-        summary.update_readme(readme_path, results, specs)
-        console.print(f"updated {readme_path}")
+        changed = summary.update_readme(readme_path, results, specs)
+        console.print(f"{'updated' if changed else 'unchanged:'} {readme_path}")
     console.print(f"wrote {path}")
 
 

@@ -101,7 +101,8 @@ def summary_markdown(results_dir: Path, specs: list[ExperimentSpec]) -> str:
         out = results_dir / spec.id
         m = read_manifest(out) or {}
         provenance = (
-            f"Paper {spec.paper}, {spec.source}. Spec `experiments/{spec.id}.toml`, seed "
+            f"Paper {spec.paper}, {spec.source}. Spec `{spec.id}.toml` (`servo show {spec.id}` "
+            f"prints it resolved), seed "
             f"{m.get('seed', spec.seed)}, spec hash `{str(m.get('spec_hash', '?'))[:12]}`; "
             f"git commit, versions and times in `{spec.id}/manifest.json`."
         )
@@ -138,10 +139,13 @@ def has_table(readme: Path) -> bool:
     return README_START in text and README_END in text
 
 
-def update_readme(readme: Path, results_dir: Path, specs: list[ExperimentSpec]) -> None:
-    """Replace the experiments table between the README's markers with the current one."""
+def update_readme(readme: Path, results_dir: Path, specs: list[ExperimentSpec]) -> bool:
+    """Replace the experiments table between the README's markers; return whether it changed."""
     text = readme.read_text()
     head, rest = text.split(README_START, 1)
     _, tail = rest.split(README_END, 1)
     new = f"{head}{README_START}\n{experiments_table(results_dir, specs)}\n{README_END}{tail}"
+    if new == text:
+        return False
     atomic_write(readme, lambda p: p.write_text(new))
+    return True

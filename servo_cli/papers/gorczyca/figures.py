@@ -100,9 +100,12 @@ def plot_states(result: Result, plot: PlotSpec) -> plt.Figure:
         inset.tick_params(labelsize=7)
         inset.set_title("final approach", fontsize=7)
         axes[0].indicate_inset_zoom(inset, edgecolor="0.5")
-    # the velocity row is empty at the top right once the motor slows down: the legend goes there
+    # above the plots, outside the data: every row of a run has traces where a legend could go
     handles, names = axes[0].get_legend_handles_labels()
-    axes[1].legend(handles, names, loc="upper right", fontsize=7)
+    axes[0].legend(handles, names, loc="lower left", bbox_to_anchor=(0.0, 1.02), ncol=2,
+                   fontsize=7, frameon=False, borderaxespad=0.0)  # fmt: skip
+    fig.suptitle(axes[0].get_title())
+    axes[0].set_title("")
     return fig
 
 

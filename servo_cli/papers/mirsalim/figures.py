@@ -186,8 +186,11 @@ def tracking(result: Result, plot: PlotSpec) -> plt.Figure:
         axes[2].set_ylabel(f"κ (Eq. 33) [{UNITS['kappa']}]")
         axes[2].legend(loc="lower right", fontsize=7)
     axes[-1].set_xlabel("t [s]")
-    axes[0].legend(loc="lower left", fontsize=7)  # t < 2 s, theta < 0: empty
-    axes[0].set_title(plot.title)
+    # above the plots, outside the data (on another paper's slower servo the angle fills the
+    # corners a legend used)
+    axes[0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.02), ncol=2, fontsize=7,
+                   frameon=False, borderaxespad=0.0)  # fmt: skip
+    fig.suptitle(plot.title)
     return fig
 
 
