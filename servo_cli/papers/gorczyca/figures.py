@@ -102,7 +102,8 @@ def plot_states(result: Result, plot: PlotSpec) -> plt.Figure:
         axes[0].indicate_inset_zoom(inset, edgecolor="0.5")
     # above the plots, outside the data: every row of a run has traces where a legend could go
     handles, names = axes[0].get_legend_handles_labels()
-    axes[0].legend(handles, names, loc="lower left", bbox_to_anchor=(0.0, 1.02), ncol=2,
+    ncol = 2 if max(map(len, names), default=0) <= 48 else 1  # two columns if they fit
+    axes[0].legend(handles, names, loc="lower left", bbox_to_anchor=(0.0, 1.02), ncol=ncol,
                    fontsize=7, frameon=False, borderaxespad=0.0)  # fmt: skip
     fig.suptitle(axes[0].get_title())
     axes[0].set_title("")

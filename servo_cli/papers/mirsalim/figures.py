@@ -188,7 +188,9 @@ def tracking(result: Result, plot: PlotSpec) -> plt.Figure:
     axes[-1].set_xlabel("t [s]")
     # above the plots, outside the data (on another paper's slower servo the angle fills the
     # corners a legend used)
-    axes[0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.02), ncol=2, fontsize=7,
+    names = axes[0].get_legend_handles_labels()[1]
+    ncol = 2 if max(map(len, names), default=0) <= 48 else 1  # two columns if they fit
+    axes[0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.02), ncol=ncol, fontsize=7,
                    frameon=False, borderaxespad=0.0)  # fmt: skip
     fig.suptitle(plot.title)
     return fig
