@@ -78,6 +78,30 @@ def _branch_terms(
     return g, dg, d2g
 
 
+def _branch_terms_float(x: float, coef: tuple[float, ...], branch: int) -> tuple[float, ...]:
+    """``_branch_terms`` for one float velocity and real coefficients, in plain floats.
+
+    The same operations in the same order as ``_branch_terms``, with ``math.exp``: the scalar
+    right-hand sides of the structural solver call it tens of thousands of times per solve.
+    """
+    if branch > 0:
+        p, k1, q, k2 = coef[1:5], coef[5], coef[6:10], coef[10]
+    else:
+        p, k1, q, k2 = coef[1:6], coef[6], coef[7:11], coef[11]
+    g, dg, d2g = coef[0] * x, coef[0], 0.0
+    for poly, k in ((p, k1), (q, k2)):
+        c0 = c1 = c2 = 0.0
+        for ai in reversed(poly):
+            c2 = c2 * x + 2.0 * c1
+            c1 = c1 * x + c0
+            c0 = c0 * x + ai
+        e = math.exp(k * x)
+        g = g + c0 * e
+        dg = dg + (c1 + k * c0) * e
+        d2g = d2g + (c2 + 2.0 * k * c1 + k * k * c0) * e
+    return g, dg, d2g
+
+
 def dg_static(x2: ArrayLike, a_minus: tuple[float, ...], a_plus: tuple[float, ...]) -> Array:
     """Derivative dg/dx2 of the characteristic of Eqs. (6)-(8), paper A, branch by branch.
 
@@ -150,12 +174,15 @@ class AffineModel:
         dg: Any
         d2g: Any
         at: Any
-        if np.ndim(x2) == 0 and np.ndim(branch) == 0:  # scalar path of the ODE right-hand sides
-            x, s = float(x2), (1 if cast(float, branch) > 0 else -1)
+        if isinstance(x2, float | int) and isinstance(branch, int | float):
+            # the scalar path of the ODE right-hand sides: plain floats and math (no numpy calls)
+            x, s = float(x2), (1 if branch > 0 else -1)
             if isinstance(m, LinearServo):
                 return -m.a * x, -m.a, 0.0
-            g, dg, d2g = _branch_terms(x, m.a_plus if s > 0 else m.a_minus, s)
+            g, dg, d2g = _branch_terms_float(x, m.a_plus if s > 0 else m.a_minus, s)
             at = math.atan(m.alpha * x)
+        elif np.ndim(x2) == 0 and np.ndim(branch) == 0:  # numpy scalars: the same path
+            return self.drag(float(cast(float, x2)), 1 if cast(float, branch) > 0 else -1)
         else:
             x = np.asarray(x2, dtype=float)
             if isinstance(m, LinearServo):

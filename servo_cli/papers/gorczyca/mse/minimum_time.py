@@ -6,11 +6,12 @@ Problem (Secs. 3.1-3.2, paper A): steer dx1 = x2, dx2 = gain u - drag(x2) (Eqs. 
 
 A structure is a sequence of bang arcs u = +1 / -1; the decision variables are the arc durations
 tau_k (so the switching times t_j = tau_1 + ... + tau_j and the horizon T = sum tau_k). The
-terminal map F(tau) = x(T) - xf and its exact gradient come from one forward sweep of the state and
-one backward sweep of the 2 x 2 adjoint matrix Lambda(t) = Phi(T, t)', Lambda' = -A(t)' Lambda,
-Lambda(T) = I, A = df/dx. The derivative of x(T) with respect to a switching time t_j is the jump
-of the Hamiltonian there, dx_i(T)/dt_j = lambda_i(t_j)' (f(x, u_j^-) - f(x, u_j^+)), and
-dx(T)/dT = f(x(T), u_last).
+terminal map F(tau) = x(T) - xf and its exact gradient come from one forward sweep of the state
+with its transition matrix Phi(t) (Phi' = A Phi, Phi(0) = I, A = df/dx), which gives the 2 x 2
+adjoint matrix Lambda(t) = Phi(T, t)' = (Phi(T) Phi(t)^-1)' (the solution of Lambda' = -A' Lambda,
+Lambda(T) = I) without a backward sweep. The derivative of x(T) with respect to a switching time
+t_j is the jump of the Hamiltonian there, dx_i(T)/dt_j = lambda_i(t_j)' (f(x, u_j^-) -
+f(x, u_j^+)), and dx(T)/dT = f(x(T), u_last).
 
 Adjoint equations (maximum-principle convention, H = psi1 x2 + psi2 (gain u - drag(x2)),
 u = sgn psi2): psi1' = -dH/dx1 = 0, psi2' = -dH/dx2 = -psi1 + drag'(x2) psi2. For Eq. (16),
@@ -27,14 +28,14 @@ H = psi' f = 1 along the solution (psi0 = -1 and H - 1 = 0 for a free final time
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
-from scipy.optimize import least_squares, minimize
+from scipy.optimize import minimize, minimize_scalar
 
 from servo_cli.errors import SolverError
 from servo_cli.papers.gorczyca.mse.dynamics import AffineModel
@@ -43,7 +44,7 @@ from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo
 
 Array = NDArray[np.float64]
 
-_RTOL, _ATOL = 1e-12, 1e-13
+_RTOL, _ATOL = 1e-13, 1e-14  # DOP853 with the variational equations: H = 1 to 3e-12
 _N_PLOT = 200  # stored points per arc besides the integrator's own steps
 
 
@@ -91,7 +92,14 @@ def state_adjoint_sweep(
     adjoint: bool = True,
     params: Sequence[str] = (),
 ) -> StateAdjointSweep:
-    """Integrate the state forward and the adjoint matrix backward for a bang-bang control.
+    """Integrate the state and its transition matrix forward for a bang-bang control.
+
+    With ``adjoint``, the variational equation Phi' = A(x) Phi, Phi(0) = I (A = df/dx, the
+    same on both controls) is integrated with the state in one pass, and the adjoint matrix
+    follows without a second sweep: Lambda(t) = Phi(T, t)' = (Phi(T) Phi(t)^-1)', so nothing is
+    integrated backward and the state's dense output is never evaluated inside a right-hand
+    side. The sensitivities d x(T) / d p at fixed durations are integrated forward too,
+    S_p' = A S_p + df/dp, S_p(0) = 0 (equal to int_0^T Lambda' df/dp dt).
 
     Parameters
     ----------
@@ -104,89 +112,58 @@ def state_adjoint_sweep(
     durations : array_like
         Arc durations tau_k >= 0 [s].
     adjoint : bool
-        Also sweep Lambda and return the gradient ``jac``.
+        Also integrate Phi and return Lambda and the gradient ``jac``.
     params : sequence of str
-        Model parameters ("c", "a7+", ...) whose effect d x(T) / d p at fixed durations is
-        integrated along the adjoint sweep: dx(T)/dp = int_0^T Lambda(t)' df/dp dt.
+        Model parameters ("c", "a7+", ...) whose effect d x(T) / d p is integrated.
     """
     am = AffineModel.of(model)
     tau = np.maximum(np.asarray(durations, dtype=float), 0.0)
     junctions = np.concatenate(([0.0], np.cumsum(tau)))
-    x = np.asarray(x0, dtype=float)
+    n_p = len(params) if adjoint else 0
+    y = np.asarray(x0, dtype=float)
+    if adjoint:
+        y = np.concatenate((y, [1.0, 0.0, 0.0, 1.0], np.zeros(2 * n_p)))  # Phi(0) = I, S = 0
+    y_at = [y]  # the augmented state at each junction
     sols: list[Any] = []  # scipy's solution of each arc, None for an empty arc
     for u, ta, tb in zip(controls, junctions[:-1], junctions[1:], strict=True):
         if tb <= ta:
             sols.append(None)
+            y_at.append(y)
             continue
-        sol = solve_ivp(
-            lambda _t, y, u=u: (y[1], am.gain * u - am.drag(y[1], -1 if y[1] < 0.0 else 1)[0]),
-            (ta, tb),
-            x,
-            method="DOP853",
-            rtol=_RTOL,
-            atol=_ATOL,
-            dense_output=True,
-        )
+        sol = solve_ivp(_rhs(am, u, adjoint, params), (ta, tb), y, method="DOP853", rtol=_RTOL,
+                        atol=_ATOL, dense_output=True)  # fmt: skip
         if sol.status != 0:
             raise SolverError(f"state integration failed on [{ta:.4g}, {tb:.4g}] s: {sol.message}")
-        x = sol.y[:, -1]
+        y = sol.y[:, -1]
         sols.append(sol)
-    x_end = x.copy()
+        y_at.append(y)
+    x_end = y[:2].copy()
     ts, xs, lams, us = [], [], [], []
     jac, dparam = None, {}
+    for sol, u in zip(sols, controls, strict=True):
+        if sol is None:
+            continue
+        tk = np.unique(np.concatenate((sol.t, np.linspace(sol.t[0], sol.t[-1], _N_PLOT))))
+        yk = sol.sol(tk) if adjoint else sol.y
+        ts.append(tk if adjoint else sol.t)
+        xs.append(yk[:2].T)
+        us.append(np.full(ts[-1].size, float(u)))
+        if adjoint:
+            lams.append(yk[2:6].T.reshape(-1, 2, 2))  # Phi(t) for now, Lambda below
     if adjoint:
+        phi_T = y[2:6].reshape(2, 2)
         m = len(tau)
         dxdt_switch = np.zeros((2, m + 1))  # d x(T) / d t_j for j = 1..m (t_m = T)
-        n_p = len(params)
-        z = np.concatenate(([1.0, 0.0, 0.0, 1.0], np.zeros(2 * n_p)))  # Lambda(T) = I, int = 0
-        f_end = model.rhs(x_end[None, :], np.array([controls[-1]]))[0]
-        dxdt_switch[:, m] = f_end
-        for k in range(m - 1, -1, -1):
-            sol, u = sols[k], controls[k]
-            if sol is not None:
-
-                def rhs(t, y, sol=sol, u=u):
-                    x2 = float(sol.sol(t)[1])
-                    br = -1 if x2 < 0.0 else 1
-                    ddrag = am.drag(x2, br)[1]
-                    # Lambda' = -A' Lambda, A = [[0, 1], [0, -drag']]: row 0 constant, row 1 below
-                    dlam = (0.0, 0.0, -y[0] + ddrag * y[2], -y[1] + ddrag * y[3])
-                    if not n_p:
-                        return dlam
-                    dints = [y[2:4] * _df2_dp(am, np.array([x2]), br, u, p)[0] for p in params]
-                    return np.concatenate((dlam, *dints))
-
-                back = solve_ivp(
-                    rhs,
-                    (junctions[k + 1], junctions[k]),
-                    z,
-                    method="DOP853",
-                    rtol=_RTOL,
-                    atol=_ATOL,
-                    dense_output=True,
-                )
-                if back.status != 0:
-                    raise SolverError(f"adjoint integration failed on arc {k}: {back.message}")
-                z = back.y[:, -1]
-                tk = np.unique(np.concatenate((sol.t, np.linspace(sol.t[0], sol.t[-1], _N_PLOT))))
-                ts.append(tk)
-                xs.append(sol.sol(tk).T)
-                lams.append(back.sol(tk)[:4].T.reshape(-1, 2, 2))
-                us.append(np.full(tk.size, float(u)))
-            if k > 0:  # Hamiltonian jump at t_k: Lambda' (f(u_{k-1}) - f(u_k)), f2 differs only
-                lam = z[:4].reshape(2, 2)
-                dxdt_switch[:, k] = lam[1, :] * am.gain * (controls[k - 1] - controls[k])
+        dxdt_switch[:, m] = model.rhs(x_end[None, :], np.array([controls[-1]]))[0]
+        for k in range(1, m):  # the jump of f at t_k, carried to T: Phi(T) Phi(t_k)^-1 df
+            jump = np.array([0.0, am.gain * (controls[k - 1] - controls[k])])
+            dxdt_switch[:, k] = phi_T @ np.linalg.solve(y_at[k][2:6].reshape(2, 2), jump)
         # d x(T) / d tau_k = sum over switching times t_j, j >= k, of d x(T) / d t_j
         jac = np.cumsum(dxdt_switch[:, :0:-1], axis=1)[:, ::-1]
-        dparam = {p: -z[4 + 2 * i : 6 + 2 * i] for i, p in enumerate(params)}
-        order = slice(None, None, -1)
-        ts, xs, lams, us = ts[order], xs[order], lams[order], us[order]
+        dparam = {p: y[6 + 2 * i : 8 + 2 * i].copy() for i, p in enumerate(params)}
+        # Lambda(t) = (Phi(T) Phi(t)^-1)'
+        lams = [np.swapaxes(phi_T @ np.linalg.inv(phi_t), 1, 2) for phi_t in lams]
     else:
-        for sol, u in zip(sols, controls, strict=True):
-            if sol is not None:
-                ts.append(sol.t)
-                xs.append(sol.y.T)
-                us.append(np.full(sol.t.size, float(u)))
         lams = [np.zeros((t.size, 2, 2)) for t in ts]
     if not ts:
         ts, xs, lams, us = [np.zeros(1)], [x_end[None, :]], [np.zeros((1, 2, 2))], [np.zeros(1)]
@@ -202,19 +179,56 @@ def state_adjoint_sweep(
     )
 
 
+def _rhs(am: AffineModel, u: float, variational: bool, params: Sequence[str]) -> Any:
+    """The right-hand side of one bang arc: the state, and with ``variational`` Phi and S_p.
+
+    Phi' = A Phi with A = [[0, 1], [0, -drag'(x2)]] (rows of Phi: (phi0, phi1), (phi2, phi3));
+    S_p' = A S_p + (0, df2/dp). The branch of g is that of the direction of motion.
+    """
+    gain = am.gain
+
+    def state(_t: float, y: Array) -> tuple[float, float]:
+        x2 = y[1]
+        return x2, gain * u - am.drag(x2, -1 if x2 < 0.0 else 1)[0]
+
+    if not variational:
+        return state
+
+    def augmented(_t: float, y: Array) -> list[float]:
+        x2 = y[1]
+        br = -1 if x2 < 0.0 else 1
+        d, dd, _ = am.drag(x2, br)
+        out = [x2, gain * u - d, y[4], y[5], -dd * y[4], -dd * y[5]]
+        for i, p in enumerate(params):
+            s1 = y[7 + 2 * i]
+            out += [s1, -dd * s1 + float(_df2_dp(am, np.array([x2]), np.array([br]), u, p)[0])]
+        return out
+
+    return augmented
+
+
 def _df2_dp(am: AffineModel, x2: Array, branch: Array, u: float, name: str) -> Array:
     """d f2 / d p of f2 = gain u - drag(x2) for a model parameter (gain = c depends on "c")."""
     ddrag = am.ddrag_dparam(x2, branch, name)
     return (u - ddrag) if name == "c" else -ddrag
 
 
-def _newton(model, x0, xf, controls, tau, tol, max_iter=60) -> Array:
-    """Solve x(T; tau) = xf for as many durations as terminal conditions (damped Newton)."""
+Sweep = Callable[[Sequence[float], Array], StateAdjointSweep]
+"""A (cached) sweep with the adjoint of a structure at given durations."""
+
+
+def _newton(sweep: Sweep, xf: Array, controls: Sequence[float], tau: Array, tol: float,
+            max_iter: int = 60) -> Array:  # fmt: skip
+    """Solve x(T; tau) = xf for as many durations as terminal conditions (damped Newton).
+
+    The trial point of the line search is swept with the adjoint: it is the next iterate
+    whenever the full step is taken (always, near the solution), so no sweep is repeated.
+    """
 
     def miss(sw: StateAdjointSweep) -> float:
         return float(np.linalg.norm(sw.x_end - xf))
 
-    sw = state_adjoint_sweep(model, x0, controls, tau)
+    sw = sweep(controls, tau)
     for _ in range(max_iter):
         F = sw.x_end - xf
         if np.linalg.norm(F) < tol:
@@ -227,18 +241,23 @@ def _newton(model, x0, xf, controls, tau, tol, max_iter=60) -> Array:
         alpha, base = 1.0, miss(sw)
         while alpha > 1e-6:
             trial = np.maximum(tau + alpha * step, 0.0)
-            if (
-                miss(state_adjoint_sweep(model, x0, controls, trial, adjoint=False))
-                < (1 - 0.5 * alpha) * base
-            ):
+            trial_sw = sweep(controls, trial)
+            if miss(trial_sw) < (1 - 0.5 * alpha) * base:
                 break
             alpha *= 0.5
-        tau = trial
-        sw = state_adjoint_sweep(model, x0, controls, tau)
+        tau, sw = trial, trial_sw
     raise SolverError(f"time-optimal Newton did not reach the target (miss {miss(sw):.3g})")
 
 
-def _fixed_structure(model, x0, xf, controls, tau, tol) -> Array:
+def _fixed_structure(
+    model: LinearServo | NonlinearServo,
+    sweep: Sweep,
+    x0: Array,
+    xf: Array,
+    controls: list[float],
+    tau: Array,
+    tol: float,
+) -> Array:
     """Minimise T = sum tau subject to x(T) = xf for a fixed structure of bang arcs.
 
     Fewer arcs than terminal conditions: the structure cannot reach xf in general; the squared
@@ -247,25 +266,12 @@ def _fixed_structure(model, x0, xf, controls, tau, tol) -> Array:
     """
     m = len(controls)
     if m < 2:
-        res = least_squares(
-            lambda t: state_adjoint_sweep(model, x0, controls, t, adjoint=False).x_end - xf,
-            tau,
-            jac=lambda t: state_adjoint_sweep(model, x0, controls, t).jac,
-            bounds=(0.0, np.inf),
-            xtol=1e-14,
-            ftol=1e-14,
-            gtol=1e-14,
-        )
-        return res.x
+        return np.array([_closest_approach(model, x0, xf, controls[0], float(tau[0]))])
     if m == 2:
-        return _newton(model, x0, xf, controls, tau, tol)
-    cache: dict[bytes, StateAdjointSweep] = {}
+        return _newton(sweep, xf, controls, tau, tol)
 
     def sw(t: Array) -> StateAdjointSweep:
-        key = t.tobytes()
-        if key not in cache:
-            cache[key] = state_adjoint_sweep(model, x0, controls, t)
-        return cache[key]
+        return sweep(controls, t)
 
     res = minimize(
         lambda t: float(np.sum(t)),
@@ -279,6 +285,35 @@ def _fixed_structure(model, x0, xf, controls, tau, tol) -> Array:
     if not res.success and np.linalg.norm(sw(res.x).x_end - xf) > 1e3 * tol:
         raise SolverError(f"time-optimal SLSQP failed on structure {controls}: {res.message}")
     return res.x
+
+
+def _closest_approach(
+    model: LinearServo | NonlinearServo, x0: Array, xf: Array, u: float, tau0: float
+) -> float:
+    """The duration of one arc at ``u`` that brings x(tau) closest to xf (phase 1, one arc).
+
+    Every duration reads the same trajectory: it is integrated once, with dense output, over a
+    horizon doubled from ``2 tau0`` until the distance has its minimum inside, and the minimum
+    is refined by bounded Brent on the dense output.
+    """
+    am = AffineModel.of(model)
+    horizon = max(2.0 * tau0, 1e-3)
+    for _ in range(12):
+        sol = solve_ivp(_rhs(am, u, False, ()), (0.0, horizon), x0, method="DOP853",
+                        rtol=_RTOL, atol=_ATOL, dense_output=True)  # fmt: skip
+        if sol.status != 0:
+            raise SolverError(f"state integration failed on [0, {horizon:.4g}] s: {sol.message}")
+        grid = np.linspace(0.0, horizon, 2001)
+        miss = np.sum((sol.sol(grid) - xf[:, None]) ** 2, axis=0)
+        k = int(np.argmin(miss))
+        if k < grid.size - 1:
+            lo, hi = grid[max(k - 1, 0)], grid[k + 1]
+            res = minimize_scalar(lambda t, sol=sol: float(np.sum((sol.sol(t) - xf) ** 2)),
+                                  bounds=(lo, hi), method="bounded",
+                                  options={"xatol": 1e-13})  # fmt: skip
+            return float(res.x) if res.fun <= miss[k] else float(grid[k])
+        horizon *= 2.0
+    raise SolverError("time-optimal phase 1: the one-arc trajectory never turns back toward xf")
 
 
 def _multiplier(sw: StateAdjointSweep, tau: Array, xf: Array, feasible: bool) -> Array:
@@ -341,15 +376,24 @@ def solve_time_optimal(
     """
     start = time.perf_counter()
     x0a, xf = np.asarray(x0, dtype=float), np.array([x1f, x2f])
+    cache: dict[tuple[tuple[float, ...], bytes], StateAdjointSweep] = {}
+
+    def sweep(controls: Sequence[float], tau: Array) -> StateAdjointSweep:
+        """The sweep with the adjoint, computed once per structure and durations."""
+        key = (tuple(controls), np.asarray(tau, dtype=float).tobytes())
+        if key not in cache:
+            cache[key] = state_adjoint_sweep(model, x0a, controls, tau)
+        return cache[key]
+
     controls = [1.0 if x1f >= x0a[0] else -1.0]
     tau = np.array([1.0])
     history = []
     for it in range(1, max_iter + 1):
         feasible = len(controls) >= 2
-        tau = _fixed_structure(model, x0a, xf, controls, tau, tol)
+        tau = _fixed_structure(model, sweep, x0a, xf, controls, tau, tol)
         controls, tau = _simplify(controls, tau, 1e-12)
         feasible = feasible and len(controls) >= 2
-        sw = state_adjoint_sweep(model, x0a, controls, tau)
+        sw = sweep(controls, tau)
         psi, violation, k = _mp_check(sw, _multiplier(sw, tau, xf, feasible))
         label = ", ".join(f"{u:+.0f}" for u in controls)
         miss = float(np.max(np.abs(sw.x_end - xf)))
