@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from servo_cli.build import build_plant, initial_state
+from servo_cli.build import build_plant, initial_state, stack
 from servo_cli.context import AnalysisContext, Output
 from servo_cli.errors import SolverError
 from servo_cli.papers.gorczyca.controllers import OpenLoopBangBang
@@ -97,6 +97,38 @@ def rel_err(
     return 100.0 * (tr.y[:, k, 0] - x1f) / x1f
 
 
+def rel_errors(
+    variants: list[tuple[ExperimentSpec, RunSpec, Reading]],
+) -> list[float]:
+    """``rel_err`` of several (spec, bang-bang run, reading) variants at their runs' own t1.
+
+    Variants of one run length share one simulation (their rigs and schedules stacked, one
+    lane each); lane i draws from the generator the variant has alone (child 0 of its spec's
+    seed), so each value equals its own ``rel_err``.
+    """
+    out: dict[int, float] = {}
+    groups: dict[float, list[int]] = {}
+    for i, (spec, run, _) in enumerate(variants):
+        groups.setdefault(run.t_final or spec.t_final, []).append(i)
+    for t_final, members in groups.items():
+        built = [build_plant(variants[i][0], variants[i][1]) for i in members]
+        spec0 = variants[members[0]][0]
+        runs = [variants[i][1] for i in members]
+        schedule = OpenLoopBangBang(t1=np.array([r.controller.t1 for r in runs]),
+                                    T=np.array([r.controller.T for r in runs]))  # fmt: skip
+        rngs = [np.random.default_rng(np.random.SeedSequence(variants[i][0].seed).spawn(1)[0])
+                for i in members]  # fmt: skip
+        x0 = np.stack([initial_state(r, b[0]) for r, b in zip(runs, built, strict=True)])
+        tr = simulate(stack([b[0] for b in built]), schedule, stack([b[1] for b in built]), x0,
+                      spec0.ts, t_final, rngs, spec0.substeps)  # fmt: skip
+        for lane, i in enumerate(members):
+            spec, run, reading = variants[i]
+            k = round(run.controller.T / spec.ts) if reading == "at_T" else -1
+            x1f = spec.param("x1f")
+            out[i] = float(100.0 * (tr.y[lane, k, 0] - x1f) / x1f)
+    return [out[i] for i in range(len(variants))]
+
+
 def ideal_sensors(spec: ExperimentSpec) -> ExperimentSpec:
     """Return the spec with an ideal encoder and no tachogenerator noise (smooth metrics)."""
     return spec.model_copy(
@@ -145,23 +177,39 @@ def calibrate(spec: ExperimentSpec, run: RunSpec, a: Calibration) -> float:
 
     The root is found on the true angle (no encoder, no noise), where the error is a smooth
     function of the constant; the encoder then reads it to within one increment. Every round
-    simulates a grid of candidate values in one batch (``batched_root``).
+    simulates a grid of candidate values in one batch (``batched_roots``).
+    """
+    return calibrate_all(spec, run, [a])[0]
+
+
+def calibrate_all(spec: ExperimentSpec, run: RunSpec, calibs: list[Calibration]) -> list[float]:
+    """``calibrate`` for several calibrations of one run (readings, targets), in one batch.
+
+    Each round simulates every calibration's grid side by side (a lane's trajectory depends
+    only on its own constant), so k calibrations cost the simulations of one.
     """
     exact = ideal_sensors(spec)
     plant, rig = build_plant(exact, run)
     c = run.controller
-    k = round(c.T / spec.ts) if a.reading == "at_T" else -1
     x1f = spec.param("x1f")
+    ks = [round(c.T / spec.ts) if a.reading == "at_T" else -1 for a in calibs]
+    params = {a.param for a in calibs}
+    if len(params) != 1:
+        raise SolverError(f"calibrations of one batch must fit one rig constant (got {params})")
 
-    def miss(values: np.ndarray) -> np.ndarray:
-        changes: dict[str, Any] = {a.param: values}
+    def miss(grids: list[np.ndarray]) -> list[np.ndarray]:
+        values = np.concatenate(grids)
+        changes: dict[str, Any] = {calibs[0].param: values}
         rigs = dataclasses.replace(rig, **changes)
         rngs = [np.random.default_rng(0) for _ in values]  # no noise: only the shape is used
         tr = simulate(plant, OpenLoopBangBang(t1=c.t1, T=c.T), rigs, initial_state(run, plant),
                       spec.ts, run.t_final or spec.t_final, rngs, spec.substeps)  # fmt: skip
-        return 100.0 * (tr.x[:, k, 0] - x1f) / x1f - a.target
+        edges = np.cumsum([0, *(len(g) for g in grids)])
+        spans = zip(calibs, ks, edges[:-1], edges[1:], strict=True)
+        return [100.0 * (tr.x[lo:hi, k, 0] - x1f) / x1f - a.target for a, k, lo, hi in spans]
 
-    return batched_root(miss, a.bracket, f"calibration of rig.{a.param} on run {run.name!r}")
+    what = f"calibration of rig.{calibs[0].param} on run {run.name!r}"
+    return batched_roots(miss, [a.bracket for a in calibs], what)
 
 
 def calibration(a: Calibration, ctx: AnalysisContext) -> Output:
@@ -171,38 +219,42 @@ def calibration(a: Calibration, ctx: AnalysisContext) -> Output:
     return Output(metrics={f"calibration.{a.param}{suffix}": value})
 
 
-def batched_root(
-    f: Callable[[np.ndarray], np.ndarray],
-    bracket: tuple[float, float],
+def batched_roots(
+    f: Callable[[list[np.ndarray]], list[np.ndarray]],
+    brackets: list[tuple[float, float]],
     what: str,
     points: int = 33,
     rounds: int = 3,
-) -> float:
-    """Return the first zero of ``f`` in ``bracket``, evaluating ``points`` values per call.
+) -> list[float]:
+    """Return the first zero of each problem in its bracket, all problems in one call per round.
 
-    Each round narrows the bracket to the first sign change on a uniform grid (by a factor
-    ``points - 1``); the zero is then interpolated linearly in the last bracket (3 rounds of 33:
+    ``f`` takes one grid of ``points`` values per problem and returns the values of each. Each
+    round narrows every bracket to its first sign change on a uniform grid (by a factor
+    ``points - 1``); each zero is then interpolated linearly in its last bracket (3 rounds of 33:
     a bracket 3e-5 of the first, where the function is linear to far below the encoder's
     resolution).
 
     Raises
     ------
     SolverError
-        ``f`` is not finite or does not change sign on the grid.
+        A problem's values are not finite or do not change sign on its grid.
     """
-    lo, hi = bracket
+    state = [(lo, hi, 0.0, 0.0) for lo, hi in brackets]
     for round_ in range(rounds):
-        xs = np.linspace(lo, hi, points)
-        fs = f(xs)
-        change = np.flatnonzero(np.sign(fs[:-1]) != np.sign(fs[1:]))
-        if not np.isfinite(fs).all() or change.size == 0:
-            where = f"[{bracket[0]}, {bracket[1]}]" if round_ == 0 else f"[{lo:.6g}, {hi:.6g}]"
-            raise SolverError(
-                f"{what}: no sign change on {where} (values {fs[0]:.4g} to {fs[-1]:.4g})"
-            )
-        j = int(change[0])
-        lo, hi, f_lo, f_hi = xs[j], xs[j + 1], fs[j], fs[j + 1]
-    return float(lo - f_lo * (hi - lo) / (f_hi - f_lo))
+        grids = [np.linspace(lo, hi, points) for lo, hi, _, _ in state]
+        values = f(grids)
+        new = []
+        for (lo, hi, _, _), xs, fs, bracket in zip(state, grids, values, brackets, strict=True):
+            change = np.flatnonzero(np.sign(fs[:-1]) != np.sign(fs[1:]))
+            if not np.isfinite(fs).all() or change.size == 0:
+                where = f"[{bracket[0]}, {bracket[1]}]" if round_ == 0 else f"[{lo:.6g}, {hi:.6g}]"
+                raise SolverError(
+                    f"{what}: no sign change on {where} (values {fs[0]:.4g} to {fs[-1]:.4g})"
+                )
+            j = int(change[0])
+            new.append((xs[j], xs[j + 1], fs[j], fs[j + 1]))
+        state = new
+    return [float(lo - f_lo * (hi - lo) / (f_hi - f_lo)) for lo, hi, f_lo, f_hi in state]
 
 
 def readings(a: Readings, ctx: AnalysisContext) -> Output:
@@ -220,20 +272,21 @@ def readings(a: Readings, ctx: AnalysisContext) -> Output:
     spec = ctx.spec
     metrics: dict[str, float] = {}
     rows = []
-    for reading in ("at_T", "at_rest"):
-        calib = Calibration(kind="calibration", param=a.param, run=a.calibrate, target=a.target,
-                            bracket=a.bracket, reading=reading)  # fmt: skip
-        value = calibrate(spec, _run(spec, a.calibrate), calib)
-        rig = with_rig(spec, **{a.param: value})
+    calibs = [Calibration(kind="calibration", param=a.param, run=a.calibrate, target=a.target,
+                          bracket=a.bracket, reading=reading)
+              for reading in ("at_T", "at_rest")]  # fmt: skip
+    fitted = calibrate_all(spec, _run(spec, a.calibrate), calibs)
+    roles = ((a.calibrate, a.target, "calibrated"), (a.predict, a.paper_prediction, "predicted"))
+    cases = [(calib.reading, value, role) for calib, value in zip(calibs, fitted, strict=True)
+             for role in roles]  # fmt: skip
+    errors = rel_errors([(with_rig(spec, **{a.param: value}), _run(spec, name), reading)
+                         for reading, value, (name, _, _) in cases])  # fmt: skip
+    for (reading, value, (name, paper, role)), error in zip(cases, errors, strict=True):
         metrics[f"readings.{reading}.{a.param}"] = value
-        for name, paper, role in ((a.calibrate, a.target, "calibrated"),
-                                  (a.predict, a.paper_prediction, "predicted")):  # fmt: skip
-            run_spec = _run(spec, name)
-            error = float(rel_err(rig, run_spec, np.array([run_spec.controller.t1]), reading)[0])
-            metrics[f"readings.{reading}.{name}"] = error
-            rows.append({"reading": reading, f"rig.{a.param}": value, "run": name, "role": role,
-                         "paper [%]": paper, "simulated [%]": error,
-                         "deviation [%]": error - paper})  # fmt: skip
+        metrics[f"readings.{reading}.{name}"] = error
+        rows.append({"reading": reading, f"rig.{a.param}": value, "run": name, "role": role,
+                     "paper [%]": paper, "simulated [%]": error,
+                     "deviation [%]": error - paper})  # fmt: skip
     return Output(metrics=metrics, tables={"readings": pd.DataFrame(rows)})
 
 
