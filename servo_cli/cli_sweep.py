@@ -7,6 +7,7 @@ The grid and the batches come from ``servo_cli.sweep``, the files and plots from
 from __future__ import annotations
 
 import contextlib
+import time
 from pathlib import Path
 from typing import Annotated
 
@@ -144,9 +145,15 @@ def sweep(
         ) as progress:  # fmt: skip
             task = progress.add_task(f"sweep {name}", total=plan.n_batches,
                                      completed=plan.n_batches - len(todo))  # fmt: skip
+            started, done = time.perf_counter(), plan.n_batches - len(todo)
             for b, rows in sw.iter_batches(plan, todo, workers, scheduler, connect_timeout):
                 write_csv(rows, sweep_files.batch_path(folder, b))
                 progress.advance(task)
+                done += 1
+                if not console.is_terminal:  # a log has no bar: one line per finished batch
+                    console.print(f"sweep {escape(name)}: batch {b} done ({done}/"
+                                  f"{plan.n_batches}), {time.perf_counter() - started:.1f} s",
+                                  highlight=False)  # fmt: skip
         rows = sweep_files.collect_batches(folder, plan.n_batches)
         unknown = sorted(set(wanted) - set(rows.columns))
         if unknown:

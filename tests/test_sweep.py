@@ -160,6 +160,10 @@ def test_cli_sweep_writes_tables_and_plot_and_resumes(tmp_path):
         assert (tmp_path / name).is_file(), name
     rows = pd.read_csv(tmp_path / "runs.csv")
     assert len(rows) == 3 * 2 * 6  # grid x seeds x runs of exp3
+    # not a terminal: a line per finished batch instead of a progress bar
+    assert [ln.split(",")[0] for ln in result.output.splitlines() if "done (" in ln] == [
+        f"sweep exp3: batch {b} done ({b + 1}/3)" for b in range(3)
+    ]
     # remove one finished batch: the rerun recomputes only that one and gives the same table
     (tmp_path / "batches" / "batch_00001.csv").unlink()
     result = cli.invoke(app, args)
