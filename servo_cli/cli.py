@@ -248,12 +248,9 @@ def run(
             progress.advance(task)
             done[exp_id] = (spec, comparison, folder)
 
-        log = not progress.console.is_terminal  # no bar in a log: a line when each one starts
         if workers == 1 or len(ids) == 1:
             for a in args:
                 progress.update(task, description=f"running {a[0]}")
-                if log:
-                    progress.console.print(f"{a[0]}: running ...", highlight=False)
                 finished(a[0], _timed_run_one(*a))
         else:
             import multiprocessing
@@ -261,9 +258,6 @@ def run(
 
             context = multiprocessing.get_context("spawn")
             progress.update(task, description=f"running {len(ids)} experiments on {workers}")
-            if log:
-                progress.console.print(f"running {len(ids)} experiments on {workers} processes",
-                                       highlight=False)  # fmt: skip
             with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
                 order = sorted(args, key=lambda a: -last_wall_time(a[0]))
                 futures = {pool.submit(_timed_run_one, *a): a[0] for a in order}
@@ -331,8 +325,6 @@ def check(
             task = progress.add_task("check", total=len(ids))
             for exp_id in ids:
                 progress.update(task, description=f"checking {exp_id}")
-                if not progress.console.is_terminal:  # no bar in a log: a line when it starts
-                    progress.console.print(f"{exp_id}: checking ...", highlight=False)
                 spec = load_spec(exp_id, set_, seed)
                 folder = out or (results or Path(tmp)) / spec.id
                 shown = folder if out is not None or results is not None else None
