@@ -34,13 +34,25 @@ def g_static(x2: ArrayLike, a_minus: tuple[float, ...], a_plus: tuple[float, ...
         g(x2), with g(0) = 0 (Eq. 7) and the dry-friction jump at zero.
     """
     x = np.asarray(x2, dtype=float)
+    positive, negative = x > 0.0, x < 0.0
+    if positive.all():
+        return _g_plus(x, a_plus)
+    if negative.all():
+        return _g_minus(x, a_minus)
+    if x.size <= _SMALL:  # a few runs: both branches everywhere, then choose (no fancy indexing)
+        with np.errstate(over="ignore", invalid="ignore"):  # the branch not chosen may overflow
+            plus, minus = _g_plus(x, a_plus), _g_minus(x, a_minus)
+        return np.where(positive, plus, np.where(negative, minus, 0.0))
     out = np.zeros_like(x)
-    for mask, branch, a in ((x > 0.0, _g_plus, a_plus), (x < 0.0, _g_minus, a_minus)):
-        if mask.all():
-            return branch(x, a)
+    for mask, branch, a in ((positive, _g_plus, a_plus), (negative, _g_minus, a_minus)):
         if mask.any():  # each branch only where it applies (no overflow, half the work)
             out[mask] = branch(x[mask], a)
     return out
+
+
+_SMALL = 64
+"""Up to this many velocities ``g_static`` evaluates both branches on all of them: numpy's
+per-call overhead of masking then dominates the arithmetic (each value is the same either way)."""
 
 
 def _g_plus(x: Array, a: tuple[float, ...]) -> Array:
