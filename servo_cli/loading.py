@@ -16,7 +16,7 @@ from pydantic import ValidationError
 
 from servo_cli.defaults import experiments_dir, spec_files, sweeps_dir
 from servo_cli.errors import SpecError
-from servo_cli.spec import ExperimentSpec, SweepSpec, describe_error, format_error
+from servo_cli.spec import TOP_LEVEL, ExperimentSpec, SweepSpec, describe_error, format_error
 
 
 def parse_override(item: str) -> tuple[list[str], Any]:
@@ -145,7 +145,9 @@ def validate(
         if given and given[-1][1].split("=", 1)[0].strip() == loc:
             raise SpecError(f"{given[-1][0]} {given[-1][1]}: {msg}") from None
         where = f"{given[-1][0]} {given[-1][1]}" if given else source
-        raise SpecError(f"{where}: {loc}: {msg}") from None
+        raise SpecError(
+            f"{where}: {msg}" if loc == TOP_LEVEL else f"{where}: {loc}: {msg}"
+        ) from None
     except RecursionError:
         raise SpecError(f"{source}: values nested too deeply") from None
 

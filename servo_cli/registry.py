@@ -110,10 +110,16 @@ class AnalysisKind:
         ``"module:Model"``, the pydantic model of the analysis table (with a ``kind`` field).
     analyse : str
         ``"module:function"``, ``function(options, ctx) -> servo_cli.context.Output``.
+    metric_names : str, optional
+        ``"module:function"``, ``function(options) -> tuple[str, ...]``: the names of the
+        metrics ``analyse`` returns, ``fnmatch`` patterns allowed (``"rls.*"``); light, called
+        when a spec loads, so a misspelled metric in ``[reported]`` is refused before any run.
+        Without it the spec's references to the analysis are checked only after the run.
     """
 
     options: str
     analyse: str
+    metric_names: str | None = None
 
 
 @dataclass(frozen=True)

@@ -10,6 +10,7 @@ registry (``servo_cli.registry``); the schema here knows no paper. The resolved 
 from __future__ import annotations
 
 import difflib
+import fnmatch
 import hashlib
 import json
 from collections.abc import Mapping
@@ -54,7 +55,7 @@ class RigSpec(_Model):
 def format_error(source: str, err: ValidationError, data: Any = None) -> str:
     """Return a pydantic error as one line: the source, the key path and what was expected."""
     loc, msg = describe_error(err, data)
-    return f"{source}: {loc}: {msg}"
+    return f"{source}: {msg}" if loc == TOP_LEVEL else f"{source}: {loc}: {msg}"
 
 
 def describe_error(err: ValidationError, data: Any = None) -> tuple[str, str]:
@@ -66,9 +67,12 @@ def describe_error(err: ValidationError, data: Any = None) -> tuple[str, str]:
     loc, msg, extra = _first_error(err, data)
     if msg.startswith(_SUBPATH):  # a nested table's own path (``_registered``) continues the key
         sub, _, msg = msg[1:].partition(": ")
-        loc = f"{loc}.{sub}" if loc != "(top level)" else sub
+        loc = f"{loc}.{sub}" if loc != TOP_LEVEL else sub
     return loc, f"{msg}{extra}"
 
+
+TOP_LEVEL = "(top level)"
+"""The key path of an error of the whole spec (a cross-field check): not shown."""
 
 _SUBPATH = "@"
 """Marks a message that starts with the key path inside the value that failed."""
@@ -85,7 +89,7 @@ def _first_error(err: ValidationError, data: Any = None) -> tuple[str, str, str]
             name = entries[parts[1]].get("name") if isinstance(entries[parts[1]], dict) else None
             if isinstance(name, str) and name:
                 parts[1] = name
-    loc = ".".join(_key(p) for p in parts) or "(top level)"
+    loc = ".".join(_key(p) for p in parts) or TOP_LEVEL
     msg = " ".join(first["msg"].removeprefix("Value error, ").split())
     if first["type"] == "extra_forbidden":
         msg = "unknown key (a typo?)"
@@ -350,13 +354,21 @@ class ExperimentSpec(_Model):
         return dict(sorted(out.items()))
 
     def _check_run_metric(self, where: str, metric: str) -> None:
-        """Refuse ``RUN.NAME`` where RUN is a run of this spec and NAME no per-run metric of it.
+        """Refuse a metric that no run, analysis or parameter of this spec gives.
 
-        Metrics of analyses are known only once they have run (``metrics.compare`` checks them).
+        ``RUN.NAME`` must be a per-run metric of run RUN; ``params.NAME`` a parameter of the
+        table; anything else a metric an analysis declares (``AnalysisKind.metric_names``). If
+        some analysis declares no names, its metrics are known only after the run
+        (``metrics.compare`` checks them then).
         """
         run_name, _, name = metric.partition(".")
         runs = {r.name: r for r in self.runs}
+        if run_name == "params":
+            if name not in self.parameter_table():
+                raise ValueError(f"{where}: paper {self.paper}'s table has no parameter {name!r}")
+            return
         if run_name not in runs:
+            self._check_analysis_metric(where, metric)
             return
         controller = runs[run_name].controller
         names_of = registry.function(registry.kind("controllers", controller.kind)[1].metric_names)
@@ -365,6 +377,20 @@ class ExperimentSpec(_Model):
             near = difflib.get_close_matches(name, known, n=2, cutoff=0.5)
             hint = f" (nearest: {', '.join(f'{run_name}.{n}' for n in near)})" if near else ""
             raise ValueError(f"{where}: run {run_name!r} has no metric {name!r}{hint}")
+
+    def _check_analysis_metric(self, where: str, metric: str) -> None:
+        patterns: list[str] = []
+        for a in self.analyses:
+            declared = registry.kind("analyses", a.kind)[1].metric_names
+            if declared is None:
+                return  # an analysis whose names are known only once it has run
+            patterns += registry.function(declared)(a)
+        if any(fnmatch.fnmatchcase(metric, p) for p in patterns):
+            return
+        known = [*patterns, *(f"{r.name}.*" for r in self.runs), "params.*"]
+        near = difflib.get_close_matches(metric, known, n=3, cutoff=0.5)
+        hint = f" (nearest: {', '.join(near)})" if near else ""
+        raise ValueError(f"{where}: no run, analysis or parameter gives metric {metric!r}{hint}")
 
     def parameter_table(self) -> Mapping[str, Param]:
         """Return the parameter table of the spec's paper."""

@@ -185,7 +185,10 @@ def test_an_unknown_placeholder_is_one_line_and_exit_2(tmp_path):
     result = runner.invoke(app, ["run", str(bad), "--out", str(tmp_path / "out")])
     assert result.exit_code == 2, result.output
     lines = result.output.strip().splitlines()
-    assert len(lines) == 1 and "reported.t1: no metric 'nosuch'" in lines[0]
+    assert (
+        len(lines) == 1
+        and "reported.t1: no run, analysis or parameter gives metric 'nosuch'" in lines[0]
+    )
     assert not (tmp_path / "out" / "comparison.csv").exists()
 
 

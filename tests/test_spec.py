@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from servo_cli.defaults import shipped_experiments
+from servo_cli.defaults import shipped_experiments, spec_files
 from servo_cli.errors import SpecError
 from servo_cli.loading import load, spec_path
 from servo_cli.spec import spec_hash
@@ -129,3 +129,38 @@ def test_overrides_reach_analyses_by_kind_or_index():
         SpecError, match=r"analyses\.0\.rel_tol: .*less than 1 \(kind 'datasheet'\)"
     ):
         load(exp6, ["analyses.datasheet.rel_tol=2"])
+
+
+def test_a_misspelled_analysis_metric_is_refused_when_the_spec_loads(tmp_path):
+    text = (EXPERIMENTS_DIR / "exp3.toml").read_text()
+    assert 'metric = "readings.at_rest.nl_t162"' in text
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace('metric = "readings.at_rest.nl_t162"',
+                                'metric = "readngs.at_rest.nl_t162"'))  # fmt: skip
+    expected = (r"no run, analysis or parameter gives metric 'readngs\.at_rest\.nl_t162' "
+                r"\(nearest: readings\.at_rest\.nl_t162")  # fmt: skip
+    with pytest.raises(SpecError, match=expected):
+        load(bad)
+    with pytest.raises(SpecError, match=r"paper A's table has no parameter 'cc'"):
+        load(EXPERIMENTS_DIR / "exp1.toml", ['reported.t1.metric="params.cc"'])
+
+
+@pytest.mark.reproduction
+@pytest.mark.parametrize("exp_id", [p.stem for p in spec_files(EXPERIMENTS_DIR)])
+def test_every_metric_an_analysis_returns_is_one_it_declares(exp_id):
+    # the declared names are what lets a spec be checked before it runs: none may be missing
+    import fnmatch
+
+    from conftest import experiment
+
+    from servo_cli import registry
+
+    result = experiment(exp_id)
+    spec = result.spec
+    declared = [registry.function(registry.kind("analyses", a.kind)[1].metric_names)(a)
+                for a in spec.analyses]  # fmt: skip
+    patterns = [p for names in declared for p in names]
+    runs = {r.name for r in spec.runs}
+    undeclared = [m for m in result.metrics if m.split(".")[0] not in runs
+                  and not any(fnmatch.fnmatchcase(m, p) for p in patterns)]  # fmt: skip
+    assert not undeclared, undeclared

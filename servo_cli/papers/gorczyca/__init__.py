@@ -50,21 +50,42 @@ PAPER = Paper(
         )
     },
     analyses={
-        "time_optimal": AnalysisKind(
-            f"{_M}.kinds:TimeOptimalAnalysis", f"{_M}.analyses:time_optimal"
-        ),
-        "switching_time_search": AnalysisKind(
-            f"{_M}.kinds:SwitchingTimeSearch", f"{_M}.analyses:switching_time_search"
-        ),
-        "calibration": AnalysisKind(f"{_M}.kinds:Calibration", f"{_M}.analyses:calibration"),
-        "readings": AnalysisKind(f"{_M}.kinds:Readings", f"{_M}.analyses:readings"),
-        "model_error": AnalysisKind(f"{_M}.kinds:ModelError", f"{_M}.analyses:model_error"),
-        "time_optimal_mse": AnalysisKind(
-            f"{_M}.kinds:TimeOptimalOptions", f"{_M}.optimal_analyses:time_optimal_mse"
-        ),
-        "quadratic_optimal": AnalysisKind(
-            f"{_M}.kinds:QuadraticOptions", f"{_M}.optimal_analyses:quadratic_optimal"
-        ),
+        kind: AnalysisKind(
+            f"{_M}.kinds:{model}", f"{_M}.{module}:{function}", metric_names=f"{_M}.kinds:{names}"
+        )
+        for kind, model, module, function, names in (
+            (
+                "time_optimal",
+                "TimeOptimalAnalysis",
+                "analyses",
+                "time_optimal",
+                "time_optimal_metrics",
+            ),
+            (
+                "switching_time_search",
+                "SwitchingTimeSearch",
+                "analyses",
+                "switching_time_search",
+                "search_metrics",
+            ),
+            ("calibration", "Calibration", "analyses", "calibration", "calibration_metrics"),
+            ("readings", "Readings", "analyses", "readings", "readings_metrics"),
+            ("model_error", "ModelError", "analyses", "model_error", "no_metrics"),
+            (
+                "time_optimal_mse",
+                "TimeOptimalOptions",
+                "optimal_analyses",
+                "time_optimal_mse",
+                "time_optimal_mse_metrics",
+            ),
+            (
+                "quadratic_optimal",
+                "QuadraticOptions",
+                "optimal_analyses",
+                "quadratic_optimal",
+                "quadratic_metrics",
+            ),
+        )
     },
     figures={
         "phase_plane": f"{_M}.figures:plot_phase_plane",

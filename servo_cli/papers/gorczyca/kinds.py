@@ -180,3 +180,47 @@ class QuadraticOptions(_Model):
     T: Annotated[float, Field(gt=5, le=200)] = 30.0
     T_lq: Annotated[float, Field(gt=5, le=5000)] = 1500.0
     rig: bool = True
+
+
+# --- the metric names of the analyses (light: checked when a spec loads) -------------------------
+
+
+def time_optimal_metrics(a: TimeOptimalAnalysis) -> tuple[str, ...]:
+    """``NAME.t1``, ``NAME.T``, ``NAME.x2_peak``."""
+    name = a.name or a.model
+    return (f"{name}.t1", f"{name}.T", f"{name}.x2_peak")
+
+
+def search_metrics(a: SwitchingTimeSearch) -> tuple[str, ...]:
+    """``search.RUN.{t1, t1_interpolated, rel_err_T}``."""
+    return tuple(f"search.{a.run}.{k}" for k in ("t1", "t1_interpolated", "rel_err_T"))
+
+
+def calibration_metrics(a: Calibration) -> tuple[str, ...]:
+    """``calibration.PARAM`` (``.at_rest`` for that reading)."""
+    return (f"calibration.{a.param}" + ("" if a.reading == "at_T" else f".{a.reading}"),)
+
+
+def readings_metrics(a: Readings) -> tuple[str, ...]:
+    """``readings.READING.{PARAM, CALIBRATE_RUN, PREDICT_RUN}`` for both readings."""
+    return tuple(f"readings.{r}.{k}" for r in ("at_T", "at_rest")
+                 for k in (a.param, a.calibrate, a.predict))  # fmt: skip
+
+
+def no_metrics(a: BaseModel) -> tuple[str, ...]:
+    """An analysis that returns tables only."""
+    return ()
+
+
+def time_optimal_mse_metrics(a: TimeOptimalOptions) -> tuple[str, ...]:
+    """The structural solver's metrics for both models, the quadrature, the sensitivities."""
+    return ("nonlinear.*", "linear.*", "quadrature.t1", "quadrature.T", "closed_form.t1",
+            "closed_form.T", *(f"sensitivity.{p}.*" for p in a.sensitivities))  # fmt: skip
+
+
+def quadratic_metrics(a: QuadraticOptions) -> tuple[str, ...]:
+    """LQ, optimal and rig costs, their ratios, the readings' extremes, the residuals."""
+    rig = ("rig_lq.S", "rig_opt.S", "rig_ratio") if a.rig else ()
+    return ("lq.K1", "lq.K2", "lq.S", "lq.remainder", "opt.S", "opt.remainder", "opt.s.residual.*",
+            "ratio", "max_ratio", "volts_no_half.S_lq", "volts_no_half.S_opt",
+            "volts_no_half.ratio", *rig)  # fmt: skip

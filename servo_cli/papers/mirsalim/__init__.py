@@ -48,22 +48,41 @@ PAPER = Paper(
         )
     },
     analyses={
-        "datasheet": AnalysisKind(f"{_M}.kinds:DatasheetOptions", f"{_M}.model_checks:datasheet"),
-        "discrete_models": AnalysisKind(
-            f"{_M}.kinds:DiscreteModelsOptions", f"{_M}.model_checks:discrete_models"
-        ),
-        "time_scales": AnalysisKind(
-            f"{_M}.kinds:TimeScalesOptions", f"{_M}.model_checks:time_scales"
-        ),
-        "rls_convergence": AnalysisKind(
-            f"{_M}.kinds:RLSOptions", f"{_M}.rls_analysis:rls_convergence"
-        ),
-        "tracking_claims": AnalysisKind(
-            f"{_M}.kinds:TrackingClaimsOptions", f"{_M}.tracking:tracking_claims"
-        ),
-        "paired_claims": AnalysisKind(
-            f"{_M}.kinds:PairedClaimsOptions", f"{_M}.claims:paired_claims"
-        ),
+        kind: AnalysisKind(
+            f"{_M}.kinds:{model}", f"{_M}.{module}:{function}", metric_names=f"{_M}.kinds:{names}"
+        )
+        for kind, model, module, function, names in (
+            ("datasheet", "DatasheetOptions", "model_checks", "datasheet", "datasheet_metrics"),
+            (
+                "discrete_models",
+                "DiscreteModelsOptions",
+                "model_checks",
+                "discrete_models",
+                "discrete_models_metrics",
+            ),
+            (
+                "time_scales",
+                "TimeScalesOptions",
+                "model_checks",
+                "time_scales",
+                "time_scales_metrics",
+            ),
+            ("rls_convergence", "RLSOptions", "rls_analysis", "rls_convergence", "rls_metrics"),
+            (
+                "tracking_claims",
+                "TrackingClaimsOptions",
+                "tracking",
+                "tracking_claims",
+                "tracking_claims_metrics",
+            ),
+            (
+                "paired_claims",
+                "PairedClaimsOptions",
+                "claims",
+                "paired_claims",
+                "paired_claims_metrics",
+            ),
+        )
     },
     figures={
         "discrete_errors": f"{_M}.figures:discrete_errors",

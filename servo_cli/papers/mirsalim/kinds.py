@@ -216,3 +216,39 @@ class PairedClaimsOptions(_Model):
         """Return the runs this analysis reads."""
         return [f"{law}_{cond}{pulse}" for law in ("mv", "pp")
                 for cond in ("clean", "noise", "load") for pulse in ("", "_fast")]  # fmt: skip
+
+
+# --- the metric names of the analyses (light: checked when a spec loads) -------------------------
+
+
+def datasheet_metrics(a: DatasheetOptions) -> tuple[str, ...]:
+    """``datasheet.*``."""
+    return ("datasheet.*",)
+
+
+def discrete_models_metrics(a: DiscreteModelsOptions) -> tuple[str, ...]:
+    """``discrete.*`` and ``eq26.*``."""
+    return ("discrete.*", "eq26.*")
+
+
+def time_scales_metrics(a: TimeScalesOptions) -> tuple[str, ...]:
+    """``timescales.*``."""
+    return ("timescales.*",)
+
+
+def rls_metrics(a: RLSOptions) -> tuple[str, ...]:
+    """``rls.*``."""
+    return ("rls.*",)
+
+
+def tracking_claims_metrics(a: TrackingClaimsOptions) -> tuple[str, ...]:
+    """``NAME.follows``, ``NAME.initial_transient`` (and ``NAME.transient_is_gravity``)."""
+    gravity = (f"{a.name}.transient_is_gravity",) if a.gravity_known and a.linear_known else ()
+    return (f"{a.name}.follows", f"{a.name}.initial_transient", *gravity)
+
+
+def paired_claims_metrics(a: PairedClaimsOptions) -> tuple[str, ...]:
+    """``CLAIM.CONDITION.*``, ``maintains.noise.*``, ``clean.LAW.PULSE.*``."""
+    claims = ("less_sensitive_dev", "less_sensitive_steady", "more_rapid", "high_frequency")
+    return (*(f"{c}.{cond}.*" for c in claims for cond in ("noise", "load")),
+            "maintains.noise.*", "clean.*")  # fmt: skip
