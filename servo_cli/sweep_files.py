@@ -185,7 +185,15 @@ def _marks(ax: Axes, spec: ExperimentSpec | None, summary: pd.DataFrame, x: str,
 def write_sweep(out: Path, rows: pd.DataFrame, summary: pd.DataFrame, x: str,
                 metrics: list[str], title: str,
                 spec: ExperimentSpec | None = None) -> list[Path]:  # fmt: skip
-    """Write a sweep's run table, summary and plots into ``out``; return the paths."""
+    """Write a sweep's run table, summary and plots into ``out``; return the paths.
+
+    Plots of metrics this sweep does not draw (left by an earlier definition of the same
+    sweep) are removed, so the folder shows this sweep only.
+    """
+    wanted = {f"{metric}.png" for metric in metrics}
+    for old in out.glob("*.png"):
+        if old.name not in wanted:
+            old.unlink()
     paths = [out / "runs.csv", out / "summary.csv"]
     write_csv(rows, paths[0])
     write_csv(summary, paths[1])

@@ -164,11 +164,14 @@ def test_cli_sweep_writes_tables_and_plot_and_resumes(tmp_path):
     assert [ln.split(",")[0] for ln in result.output.splitlines() if "done (" in ln] == [
         f"sweep exp3: batch {b} done ({b + 1}/3)" for b in range(3)
     ]
+    # a plot the sweep no longer draws (an earlier definition's) does not stay beside the new ones
+    (tmp_path / "old_metric.png").write_bytes(b"")
     # remove one finished batch: the rerun recomputes only that one and gives the same table
     (tmp_path / "batches" / "batch_00001.csv").unlink()
     result = cli.invoke(app, args)
     assert result.exit_code == 0 and "(2 batches reused)" in result.output
     pd.testing.assert_frame_equal(rows, pd.read_csv(tmp_path / "runs.csv"))
+    assert not (tmp_path / "old_metric.png").exists() and (tmp_path / "rel_err_T.png").is_file()
 
 
 def test_a_spec_without_runs_is_run_whole_at_each_point():
