@@ -140,16 +140,21 @@ def _style(k: int) -> dict[str, object]:
     return {"color": f"C{k}", "lw": 1.8 if k == 0 else 0.9, "zorder": 3 if k == 0 else 2}
 
 
-def _angle_and_voltage(axes: np.ndarray, result: Result, table: pd.DataFrame) -> None:
+def _angle_and_voltage(
+    axes: np.ndarray, result: Result, table: pd.DataFrame, short: bool = False
+) -> None:
     """Draw the angle with its command (degrees) and the voltage of each run named in ``table``.
 
     The angle and the applied voltage come from the run's trajectory, the command from ``table``.
+    Runs are named by their spec labels, or with ``short`` by ``run_label`` (a panel whose title
+    says the condition: the legend stays small).
     """
     for k, run in enumerate(dict.fromkeys(table["run"])):
         tr = result.trajectories[run]
         style = _style(k)
-        axes[0].plot(tr.t, np.degrees(tr.x[0, :, 0]), label=_label(result, run), **style)
-        axes[1].step(tr.t, tr.u[0], where="post", label=_label(result, run), **style)
+        label = run_label(run) if short else _label(result, run)
+        axes[0].plot(tr.t, np.degrees(tr.x[0, :, 0]), label=label, **style)
+        axes[1].step(tr.t, tr.u[0], where="post", label=label, **style)
     first = table[table["run"] == table["run"].iloc[0]]
     axes[0].step(first["t [s]"], np.degrees(first["u_c [rad]"]), "k:", where="post", lw=1.0,
                  label="reference u_c")  # fmt: skip
@@ -201,7 +206,8 @@ def disturbed(result: Result, plot: PlotSpec) -> plt.Figure:
     table = result.tables["disturbed"]
     fig, axes = plt.subplots(2, len(CONDITIONS), sharex=True, figsize=(10.0, 5.5))
     for j, cond in enumerate(CONDITIONS):
-        _angle_and_voltage(axes[:, j], result, table[table["run"].str.endswith(f"_{cond}")])
+        runs = table[table["run"].str.endswith(f"_{cond}")]
+        _angle_and_voltage(axes[:, j], result, runs, short=True)
         axes[0, j].set_title({"noise": "sensor noise", "load": "load torque"}[cond])
         axes[1, j].set_xlabel("t [s]")
     axes[0, 0].legend(loc="lower left", fontsize=7)
