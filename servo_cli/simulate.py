@@ -144,6 +144,11 @@ def rk4_step_loaded(
     return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
+def sample_times(ts: float, t_final: float) -> Array:
+    """The sampling instants k ts, k = 0 .. round(t_final / ts), of a run."""
+    return np.arange(round(t_final / ts) + 1, dtype=np.float64) * ts
+
+
 def simulate(
     plant: Plant,
     controller: Controller,
@@ -176,8 +181,8 @@ def simulate(
         Runge-Kutta steps per sample period.
     """
     n_runs = len(rngs)
-    n_steps = round(t_final / ts)
-    t = np.arange(n_steps + 1, dtype=np.float64) * ts
+    t = sample_times(ts, t_final)
+    n_steps = t.size - 1
     x = np.broadcast_to(np.asarray(x0, dtype=float), (n_runs, plant.nx)).copy()
     xs = np.empty((n_runs, n_steps + 1, plant.nx))
     ys = np.empty((n_runs, n_steps + 1, 2))

@@ -25,7 +25,7 @@ from servo_cli.papers.gorczyca.mse.quadratic import solve_quadratic
 from servo_cli.papers.gorczyca.mse.solution import OptimalControl
 from servo_cli.papers.gorczyca.plants import linear_model, nonlinear_model
 from servo_cli.papers.gorczyca.readings import readings_table, standard_readings
-from servo_cli.simulate import Controller, simulate
+from servo_cli.simulate import Controller, sample_times, simulate
 
 
 def _solver_metrics(prefix: str, sol: OptimalControl) -> dict[str, float]:
@@ -123,9 +123,13 @@ def quadratic_optimal(options: QuadraticOptions, ctx: AnalysisContext) -> Output
         return out
     rig = build_rig(spec)
     children = np.random.SeedSequence(spec.seed).spawn(2)
+    t_k = sample_times(spec.ts, spec.t_final)
     controllers: dict[str, Controller] = {
         "rig_lq": StateFeedback(K=(float(K[0]), float(K[1])), x1f=x1f),
-        "rig_opt": OpenLoopSchedule(t=opt.t, u=opt.u),
+        # the optimal control at the sampling instants (a table on the solver's own mesh would
+        # hold each sample at the last mesh point before it: up to 3.5e-3 off on the first
+        # interior arc, where u falls at about 2 1/s and the mesh is 1.7 ms apart)
+        "rig_opt": OpenLoopSchedule(t=t_k, u=opt.control(t_k)),
     }
     # both rig runs in one batch (each its own generator): one pass of the integrator
     tr = simulate(nl, Stacked(list(controllers.values()), [1, 1]), rig, np.zeros(2), spec.ts,
