@@ -87,6 +87,9 @@ def main() -> None:
           f"  (target >= 1,000,000)")  # fmt: skip
     print(f"LSODA reference per run ({N_LOOP} runs): {rate_loop:,.0f} plant-samples/s")
     print(f"ratio batched / LSODA loop: {rate_batch / rate_loop:.1f}x")
+    for n in (500, 8000):  # numpy's per-call overhead is amortised over the batch
+        t_n, _ = batch(model, np.linspace(1.55, 1.70, n))
+        print(f"  batched RK4, {n} runs: {n * samples / t_n:,.0f} plant-samples/s")
     print(f"batched RK4 against LSODA, largest final-state difference: "
           f"{np.abs(x_batch[pick] - x_loop).max():.2e}  (target <= 4e-7)")  # fmt: skip
     peer = python_control(model, t1s[pick])

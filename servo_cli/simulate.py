@@ -122,10 +122,29 @@ class Trajectory:
 def rk4_step(plant: Plant, x: Array, u: Array, h: float) -> Array:
     """Advance ``x`` by one classical Runge-Kutta step of length ``h`` with ``u`` held."""
     k1 = plant.rhs(x, u)
-    k2 = plant.rhs(x + 0.5 * h * k1, u)
-    k3 = plant.rhs(x + 0.5 * h * k2, u)
-    k4 = plant.rhs(x + h * k3, u)
-    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    k2 = plant.rhs(_stage(x, 0.5 * h, k1), u)
+    k3 = plant.rhs(_stage(x, 0.5 * h, k2), u)
+    k4 = plant.rhs(_stage(x, h, k3), u)
+    return _combine(x, h, k1, k2, k3, k4)
+
+
+def _stage(x: Array, a: float, k: Array) -> Array:
+    """x + a k, as a new array (one temporary, not two)."""
+    out = a * k
+    out += x
+    return out
+
+
+def _combine(x: Array, h: float, k1: Array, k2: Array, k3: Array, k4: Array) -> Array:
+    """x + (h / 6) (k1 + 2 k2 + 2 k3 + k4), the same operations in the same order, in place."""
+    acc = 2.0 * k2
+    acc += k1
+    two_k3 = 2.0 * k3
+    acc += two_k3
+    acc += k4
+    acc *= h / 6.0
+    acc += x
+    return acc
 
 
 def rk4_step_loaded(
@@ -138,10 +157,10 @@ def rk4_step_loaded(
     """
     T0, Th, T1 = load.at(t), load.at(t + 0.5 * h), load.at(t + h)
     k1 = plant.rhs_torque(x, u, T0)
-    k2 = plant.rhs_torque(x + 0.5 * h * k1, u, Th)
-    k3 = plant.rhs_torque(x + 0.5 * h * k2, u, Th)
-    k4 = plant.rhs_torque(x + h * k3, u, T1)
-    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    k2 = plant.rhs_torque(_stage(x, 0.5 * h, k1), u, Th)
+    k3 = plant.rhs_torque(_stage(x, 0.5 * h, k2), u, Th)
+    k4 = plant.rhs_torque(_stage(x, h, k3), u, T1)
+    return _combine(x, h, k1, k2, k3, k4)
 
 
 def sample_times(ts: float, t_final: float) -> Array:

@@ -101,3 +101,42 @@ def test_state_feedback_and_schedule_controllers():
     assert [sched(t, np.zeros((1, 2)))[0] for t in (0.0, 0.99, 1.0, 1.5, 5.0)] == [
         1.0, 1.0, -1.0, -1.0, 0.0
     ]  # fmt: skip
+
+
+def test_in_place_arithmetic_equals_the_plain_expressions_to_the_bit(nonlinear):
+    # plants._two_terms, NonlinearServo._smoothed and simulate.rk4_step reuse temporaries; each
+    # documents that it performs the plain expression's operations in the same order
+    from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS
+    from servo_cli.papers.gorczyca.plants import g_static
+    from servo_cli.simulate import rk4_step
+
+    rng = np.random.default_rng(3)
+    x2 = np.concatenate((rng.uniform(0.001, 4.0, 300), -rng.uniform(0.001, 4.0, 300), [0.0]))
+
+    def plain(x, a, branch):
+        if branch > 0:
+            return (a[0] * x + (a[1] + x * (a[2] + x * (a[3] + x * a[4]))) * np.exp(a[5] * x)
+                    + (a[6] + x * (a[7] + x * (a[8] + x * a[9]))) * np.exp(a[10] * x))  # fmt: skip
+        p = a[1] + x * (a[2] + x * (a[3] + x * (a[4] + x * a[5])))
+        return (a[0] * x + p * np.exp(a[6] * x)
+                + (a[7] + x * (a[8] + x * (a[9] + x * a[10]))) * np.exp(a[11] * x))  # fmt: skip
+
+    with np.errstate(over="ignore", invalid="ignore"):
+        g = np.where(x2 > 0, plain(x2, A_PLUS, 1), np.where(x2 < 0, plain(x2, A_MINUS, -1), 0.0))
+    assert np.array_equal(g_static(x2, A_MINUS, A_PLUS), g)
+    for part in (x2[:300], x2[300:600]):  # the one-branch paths
+        assert np.array_equal(g_static(part, A_MINUS, A_PLUS), g[: part.size] if part[0] > 0
+                              else g[300 : 300 + part.size])  # fmt: skip
+    smoothed = 1.0 * (2.0 / np.pi) * g * np.abs(np.arctan(nonlinear.alpha * x2))
+    assert np.array_equal(nonlinear.g(x2), smoothed)
+    x = np.column_stack((rng.normal(size=x2.size), x2))
+    u, h = rng.uniform(-1, 1, x2.size), 1e-3
+    f = nonlinear.rhs
+    k1 = f(x, u)
+    k2 = f(x + 0.5 * h * k1, u)
+    k3 = f(x + 0.5 * h * k2, u)
+    k4 = f(x + h * k3, u)
+    assert np.array_equal(k1[:, 1], nonlinear.c * (u - smoothed))
+    assert np.array_equal(
+        rk4_step(nonlinear, x, u, h), x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    )

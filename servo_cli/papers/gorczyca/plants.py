@@ -34,11 +34,11 @@ def g_static(x2: ArrayLike, a_minus: tuple[float, ...], a_plus: tuple[float, ...
         g(x2), with g(0) = 0 (Eq. 7) and the dry-friction jump at zero.
     """
     x = np.asarray(x2, dtype=float)
-    positive, negative = x > 0.0, x < 0.0
-    if positive.all():
+    if x.size and x.min() > 0.0:  # one reduction, not two masks and their all()
         return _g_plus(x, a_plus)
-    if negative.all():
+    if x.size and x.max() < 0.0:
         return _g_minus(x, a_minus)
+    positive, negative = x > 0.0, x < 0.0
     if x.size <= _SMALL:  # a few runs: both branches everywhere, then choose (no fancy indexing)
         with np.errstate(over="ignore", invalid="ignore"):  # the branch not chosen may overflow
             plus, minus = _g_plus(x, a_plus), _g_minus(x, a_minus)
@@ -56,21 +56,37 @@ per-call overhead of masking then dominates the arithmetic (each value is the sa
 
 
 def _g_plus(x: Array, a: tuple[float, ...]) -> Array:
-    """Eq. (8), paper A, in Horner form."""
-    return (
-        a[0] * x
-        + (a[1] + x * (a[2] + x * (a[3] + x * a[4]))) * np.exp(a[5] * x)
-        + (a[6] + x * (a[7] + x * (a[8] + x * a[9]))) * np.exp(a[10] * x)
-    )
+    """Eq. (8), paper A, in Horner form (in place: this runs 4 times per RK4 step)."""
+    return _two_terms(x, a[0], a[1:5], a[5], a[6:10], a[10])
 
 
 def _g_minus(x: Array, a: tuple[float, ...]) -> Array:
     """Eq. (6), paper A, in Horner form."""
-    return (
-        a[0] * x
-        + (a[1] + x * (a[2] + x * (a[3] + x * (a[4] + x * a[5])))) * np.exp(a[6] * x)
-        + (a[7] + x * (a[8] + x * (a[9] + x * a[10]))) * np.exp(a[11] * x)
-    )
+    return _two_terms(x, a[0], a[1:6], a[6], a[7:11], a[11])
+
+
+def _two_terms(
+    x: Array, a0: float, p: tuple[float, ...], k1: float, q: tuple[float, ...], k2: float
+) -> Array:
+    """a0 x + P(x) exp(k1 x) + Q(x) exp(k2 x), P and Q by their coefficients, lowest first.
+
+    Every operation is that of the plain expression ``a0 * x + (p0 + x * (p1 + ...)) *
+    np.exp(k1 * x) + (...) * np.exp(k2 * x)``, in the same order, so the values are the same
+    to the bit; only the temporaries are reused.
+    """
+    shape, x = np.shape(x), np.atleast_1d(x)  # a 0-d x: in-place needs arrays
+    out = a0 * x
+    for coef, k in ((p, k1), (q, k2)):
+        acc = x * coef[-1]
+        for i in range(len(coef) - 2, -1, -1):
+            acc += coef[i]
+            if i:
+                acc *= x
+        e = k * x
+        np.exp(e, out=e)
+        acc *= e
+        out += acc
+    return out.reshape(shape)
 
 
 @dataclass(frozen=True)
@@ -108,15 +124,27 @@ class NonlinearServo:
     def g(self, x2: ArrayLike) -> Array:
         """Return the smoothed characteristic (2 / pi) g(x2) |arctan(alpha x2)| of Eq. (16)."""
         x2 = np.asarray(x2, dtype=float)
-        g = g_static(x2, self.a_minus, self.a_plus)
-        return self.friction_scale * (2.0 / np.pi) * g * np.abs(np.arctan(self.alpha * x2))
+        return self._smoothed(np.atleast_1d(x2)).reshape(x2.shape)
+
+    def _smoothed(self, x2: Array) -> Array:
+        """``g`` of a 1-d array, as (friction_scale (2 / pi)) g(x2) |arctan(alpha x2)| in this
+        order, with the temporaries reused (this runs 4 times per RK4 step)."""
+        at = self.alpha * x2
+        np.arctan(at, out=at)
+        np.abs(at, out=at)
+        g = g_static(x2, self.a_minus, self.a_plus)  # a new array: safe to scale in place
+        g *= self.friction_scale * (2.0 / np.pi)
+        g *= at
+        return g
 
     def rhs(self, x: Array, u: Array) -> Array:
         """Return ``(x2, c (u - g_smoothed(x2)))`` row by row."""
         x2 = x[:, 1]
         out = np.empty_like(x)  # not column_stack: this runs 4 times per RK4 step
         out[:, 0] = x2
-        out[:, 1] = self.c * (u - self.g(x2))
+        dx2 = np.subtract(u, self._smoothed(x2))
+        dx2 *= self.c
+        out[:, 1] = dx2
         return out
 
 
