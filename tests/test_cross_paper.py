@@ -40,3 +40,11 @@ def test_the_encoder_not_the_dead_zone_stalls_the_self_tuner():
     assert m["mv_rig_ideal_encoder.unsettled"] == 0.0 and m["mv_rig.unsettled"] >= 1.0
     # on the linear model RLS keeps the exact gain it starts from (to 1 %)
     assert m["mv_linear.gain_final"] == pytest.approx(2.9425e-4, rel=0.01)
+
+
+@pytest.mark.reproduction
+def test_kappa_carries_the_unit_of_the_papers_control():
+    # kappa = (c1 + c2) / (b1 + b2): b in rad per unit of control, so s^2/m for paper A's
+    # dimensionless u, V s^2/m for paper B's voltage
+    assert "kappa [s^2/m]" in experiment("exp10").tables["tracking"].columns
+    assert "kappa [V s^2/m]" in experiment("exp8").tables["tracking"].columns

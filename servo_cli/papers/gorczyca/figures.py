@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 
 from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS_PRINTED
 from servo_cli.papers.gorczyca.phase_plane import switching_curve
@@ -89,7 +90,7 @@ def plot_states(result: Result, plot: PlotSpec) -> plt.Figure:
     if points:
         ts = [p[0] for p in points]
         angles = [p[1] for p in points]
-        inset = axes[0].inset_axes([0.56, 0.08, 0.42, 0.55])
+        inset = axes[0].inset_axes([0.56, 0.15, 0.42, 0.5])  # its tick labels above the frame
         for line in axes[0].get_lines():
             inset.plot(*line.get_data(), color=line.get_color(), ls=line.get_linestyle(),
                        marker=line.get_marker(), ms=6, lw=line.get_linewidth())  # fmt: skip
@@ -98,6 +99,8 @@ def plot_states(result: Result, plot: PlotSpec) -> plt.Figure:
         inset.set_xlim(min(ts) - (1.5 if steady else 0.3), max(ts) + (0.1 if steady else 0.3))
         inset.set_ylim(x1f - 1.3 * span, x1f + 0.6 * span)
         inset.tick_params(labelsize=7)
+        for axis in (inset.xaxis, inset.yaxis):  # few ticks: the labels must not run together
+            axis.set_major_locator(MaxNLocator(4))
         inset.set_title("final approach", fontsize=7)
         axes[0].indicate_inset_zoom(inset, edgecolor="0.5")
     # above the plots, outside the data: every row of a run has traces where a legend could go

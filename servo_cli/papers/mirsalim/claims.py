@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from servo_cli import registry
 from servo_cli.context import AnalysisContext, Output
 from servo_cli.papers.mirsalim.kinds import PairedClaimsOptions
 from servo_cli.papers.mirsalim.metrics import pulse_metrics
@@ -113,9 +114,10 @@ def paired_claims(options: PairedClaimsOptions, ctx: AnalysisContext) -> Output:
     per_seed = per_seed_table(options, ctx)
     metrics: dict[str, float] = {}
     claims = claims_table(per_seed, options, metrics)
-    tracking = command_table([f"{law}_clean" for law in LAWS], ctx.trajectories)
+    u_unit = registry.paper(ctx.spec.paper).u_unit
+    tracking = command_table([f"{law}_clean" for law in LAWS], ctx.trajectories, u_unit)
     disturbed = command_table([f"{law}_{cond}" for law in LAWS for cond in CONDITIONS],
-                              ctx.trajectories)  # fmt: skip
+                              ctx.trajectories, u_unit)  # fmt: skip
     return Output(
         metrics=metrics,
         tables={

@@ -36,6 +36,12 @@ UNITS = {
 """Units of the regression parameters (Eq. 28b), their sums and what they hold."""
 
 
+def kappa_unit(u_unit: str) -> str:
+    """Unit of kappa = (c1 + c2) / (b1 + b2) for a control in ``u_unit``: V s^2/m for paper B's
+    voltage, s^2/m for a dimensionless control (another paper's scaled u)."""
+    return "s^2/m" if u_unit == "-" else f"{u_unit} s^2/m"
+
+
 def metric_name(quantity: str) -> str:
     """Return a quantity name usable in a metric key and a ``{metric}`` template (no ``+``)."""
     return quantity.replace("+", "_plus_")

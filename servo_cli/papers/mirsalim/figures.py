@@ -188,7 +188,7 @@ def tracking(result: Result, plot: PlotSpec) -> plt.Figure:
             lo, hi = float(late.min()), float(late.max())
             pad = 0.2 * max(hi - lo, 1e-12)
             axes[2].set_ylim(min(lo, 0.0) - pad, max(hi, 0.0) + pad)
-        axes[2].set_ylabel(f"κ (Eq. 33) [{UNITS['kappa']}]")
+        axes[2].set_ylabel(f"κ (Eq. 33) {kappa[0].removeprefix('kappa ')}")  # its unit
         axes[2].legend(loc="lower right", fontsize=7)
     axes[-1].set_xlabel("t [s]")
     # above the plots, outside the data (on another paper's slower servo the angle fills the

@@ -20,7 +20,7 @@ from servo_cli import registry
 from servo_cli.build import RunContext
 from servo_cli.context import AnalysisContext, Output
 from servo_cli.papers.mirsalim import common
-from servo_cli.papers.mirsalim.common import UNITS, kappa_of
+from servo_cli.papers.mirsalim.common import kappa_of, kappa_unit
 from servo_cli.papers.mirsalim.kinds import SelfTunerSpec, TrackingClaimsOptions
 from servo_cli.papers.mirsalim.metrics import pulse_metrics
 from servo_cli.papers.mirsalim.params import design_coefficients
@@ -137,14 +137,17 @@ def tracking_metrics(options: SelfTunerSpec, ctx: RunContext, tr: Trajectory) ->
     }
 
 
-def command_table(names: list[str], trajectories: Mapping[str, Trajectory]) -> pd.DataFrame:
-    """Return each run's command u_c and gravity coefficient kappa (first replicate) by time."""
+def command_table(
+    names: list[str], trajectories: Mapping[str, Trajectory], u_unit: str
+) -> pd.DataFrame:
+    """Return each run's command u_c and gravity coefficient kappa (first replicate) by time;
+    ``u_unit`` is the unit of the control (the paper's ``u_unit``), which kappa's unit carries."""
     frames = []
     for name in names:
         tr = trajectories[name]
         frames.append(pd.DataFrame({
             "run": name, "t [s]": tr.t, "u_c [rad]": tr.signals["u_c"][0],
-            f"kappa [{UNITS['kappa']}]": kappa_of(tr.signals["q"][0]),
+            f"kappa [{kappa_unit(u_unit)}]": kappa_of(tr.signals["q"][0]),
         }))  # fmt: skip
     return pd.concat(frames, ignore_index=True)
 
@@ -174,4 +177,9 @@ def tracking_claims(options: TrackingClaimsOptions, ctx: AnalysisContext) -> Out
         )
     runs = [r for r in (c, g, lin) if r is not None] + options.compare
     table = "tracking" if options.name == "claims" else f"tracking_{options.name}"
-    return Output(metrics=metrics, tables={table: command_table(runs, ctx.trajectories)})
+    return Output(
+        metrics=metrics,
+        tables={
+            table: command_table(runs, ctx.trajectories, registry.paper(ctx.spec.paper).u_unit)
+        },
+    )
