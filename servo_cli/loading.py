@@ -35,18 +35,38 @@ def parse_override(item: str) -> tuple[list[str], Any]:
     return key.strip().split("."), value
 
 
+def _entries(node: list[Any], part: str, item: str) -> list[Any]:
+    """The entries of a list that ``part`` of a --set path names: by name, else by kind (if
+    unique: analyses.datasheet), else by index (analyses.0)."""
+    matches = [r for r in node if isinstance(r, dict) and r.get("name") == part]
+    if not matches:
+        matches = [r for r in node if isinstance(r, dict) and r.get("kind") == part]
+        if len(matches) > 1:
+            raise SpecError(f"--set {item}: {len(matches)} entries of kind {part!r}; use the index")
+    if not matches and part.isdigit() and int(part) < len(node):
+        matches = [node[int(part)]]
+    return matches
+
+
+def value_at(data: dict[str, Any], path: str) -> Any:
+    """The value of spec data (``spec.resolved``) at a --set path, or None where it has none."""
+    node: Any = data
+    for part in path.split("."):
+        if isinstance(node, list):
+            matches = _entries(node, part, path)
+            node = matches[0] if matches else None
+        elif isinstance(node, dict):
+            node = node.get(part)
+        else:
+            return None
+    return node
+
+
 def _apply(data: dict[str, Any], path: list[str], value: Any, item: str) -> None:
     node: Any = data
     for i, part in enumerate(path[:-1]):
         if isinstance(node, list):
-            matches = [r for r in node if isinstance(r, dict) and r.get("name") == part]
-            if not matches:  # entries without names by kind (if unique): analyses.datasheet
-                matches = [r for r in node if isinstance(r, dict) and r.get("kind") == part]
-                if len(matches) > 1:
-                    raise SpecError(f"--set {item}: {len(matches)} entries of kind {part!r}; "
-                                    "use the index")  # fmt: skip
-            if not matches and part.isdigit() and int(part) < len(node):
-                matches = [node[int(part)]]  # or by index: analyses.0
+            matches = _entries(node, part, item)
             if not matches:
                 raise SpecError(f"--set {item}: no entry named {part!r} in {'.'.join(path[:i])}")
             node = matches[0]

@@ -17,8 +17,9 @@ from matplotlib.axes import Axes
 
 from servo_cli import registry
 from servo_cli.files import atomic_write
+from servo_cli.loading import value_at
 from servo_cli.report import STYLE, _save, write_csv
-from servo_cli.spec import ExperimentSpec
+from servo_cli.spec import ExperimentSpec, resolved
 
 if TYPE_CHECKING:
     from matplotlib.typing import ColorType
@@ -179,6 +180,11 @@ def _marks(ax: Axes, spec: ExperimentSpec | None, summary: pd.DataFrame, x: str,
     if x.startswith("rig.") and constant in spec.rig.calibrated:
         ax.axvline(getattr(spec.rig, constant), color="0.3", ls=":", lw=1.2,
                    label=f"calibrated {x} = {getattr(spec.rig, constant):g}")  # fmt: skip
+        return unit
+    value = value_at(resolved(spec), x)  # where the experiment itself stands
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        ax.axvline(value, color="0.3", ls="-.", lw=1.0,
+                   label=f"{spec.id} as committed: {x} = {value:g}")  # fmt: skip
     return unit
 
 

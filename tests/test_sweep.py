@@ -227,3 +227,22 @@ def test_a_two_field_sweep_is_drawn_as_small_multiples():
     assert len(shown) == 5 and shown[0].get_title() == "b = 10"
     assert all(len(ax.get_lines()) == 1 for ax in shown)
     assert shown[0].get_shared_y_axes().joined(shown[0], shown[-1])
+
+
+def test_a_sweep_plot_marks_where_the_experiment_stands():
+    # the swept field's value in the committed spec is a vertical line, named: M = 0.1 rad in
+    # exp4 (a run's controller), c = 2.99 in the parameter table of exp2
+    from servo_cli.loading import load, spec_path, value_at
+    from servo_cli.spec import resolved
+    from servo_cli.sweep_files import plot_sweep
+
+    exp4 = load(spec_path("exp4"))
+    assert value_at(resolved(exp4), "runs.suboptimal.controller.M") == 0.1
+    assert value_at(resolved(load(spec_path("exp2"))), "params.c") == 2.99
+    assert value_at(resolved(exp4), "runs.nothing.controller.M") is None
+    rows = pd.DataFrame([{"runs.suboptimal.controller.M": M, "run": "suboptimal", "seed": 0,
+                          "point": 0, "steady_err": M} for M in (0.05, 0.1, 0.2)])  # fmt: skip
+    summary = summarise(rows, (Vary("runs.suboptimal.controller.M", (0.05, 0.1, 0.2)),))
+    fig = plot_sweep(summary, "runs.suboptimal.controller.M", "steady_err", "t", exp4)
+    marks = [ln for ln in fig.axes[0].get_lines() if "as committed" in str(ln.get_label())]
+    assert len(marks) == 1 and list(marks[0].get_xdata()) == [0.1, 0.1]
