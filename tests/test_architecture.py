@@ -155,3 +155,36 @@ def test_validating_every_spec_imports_no_numerics_and_no_runner():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_code_named_in_specs_and_readme_exists():
+    # a module, file or function named in prose (spec descriptions, reasons, README) must still
+    # be there: three spec descriptions and the README named servo_cli/timeoptimal.py and
+    # servo_cli/optimal for a year after their code moved into servo_cli/papers/gorczyca
+    import importlib
+    import re
+
+    root = Path(__file__).resolve().parents[1]
+    texts = [root / "README.md", *sorted((root / "experiments").rglob("*.toml")),
+             *sorted(PACKAGE.rglob("*.py"))]  # fmt: skip
+    missing = []
+    for path in texts:
+        text = path.read_text()
+        for name in set(re.findall(r"servo_cli(?:/\w+)+(?:\.py)?", text)):
+            if name == "servo_cli/experiments":  # the wheel's copy of experiments/ (pyproject)
+                continue
+            if not (root / name).exists():
+                missing.append(f"{path.name}: {name}")
+        for dotted in set(re.findall(r"servo_cli(?:\.\w+)+", text)):
+            parts = dotted.split(".")
+            for cut in range(len(parts), 0, -1):  # the longest importable module, then attributes
+                try:
+                    obj = importlib.import_module(".".join(parts[:cut]))
+                except ImportError:
+                    continue
+                for attr in parts[cut:]:
+                    obj = getattr(obj, attr, None)
+                if obj is None:
+                    missing.append(f"{path.name}: {dotted}")
+                break
+    assert not missing, "named but not there:\n" + "\n".join(sorted(missing))

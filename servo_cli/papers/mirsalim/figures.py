@@ -1,9 +1,10 @@
-"""Figures of paper B's experiments (``servo_cli.registry.PLOTS``), drawn from a run's tables.
+"""Figures of paper B's experiments (the paper's ``figures`` in ``servo_cli.registry``), drawn
+from a run's tables.
 
 Each function takes the ``servo_cli.runner.Result`` and the ``[[plots]]`` entry and returns a
 matplotlib figure; ``servo_cli.report`` applies its style and saves it. They only draw what the
-analyses of ``servo_cli.papers.mirsalim.experiments`` put into ``result.tables`` and
-``result.metrics``.
+analyses of paper B (``model_checks``, ``rls_analysis``, ``tracking``, ``claims``) put into
+``result.tables`` and ``result.metrics``.
 """
 
 from __future__ import annotations
