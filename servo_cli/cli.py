@@ -13,6 +13,7 @@ import sys
 import tempfile
 import time
 import tomllib
+from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, cast
@@ -161,10 +162,12 @@ def _run_one(
     force: bool = True,
     max_samples: int = MAX_SAMPLES,
     results: Path | None = None,
+    on_step: Callable[[str], None] | None = None,
 ) -> tuple[ExperimentSpec, pd.DataFrame, Path, bool]:
     """Run one experiment unless its results are current; return spec, comparison, folder, ran.
 
-    ``results`` replaces the results root (a worker process of ``servo run --workers``).
+    ``results`` replaces the results root (a worker process of ``servo run --workers``);
+    ``on_step`` is told each step (the progress line of an in-process run).
     """
     from servo_cli import report, runner  # heavy: imported by the commands that need them
 
@@ -175,15 +178,27 @@ def _run_one(
 
         return spec, read_comparison(folder / "comparison.csv"), folder, False
     started = datetime.now(UTC)
-    result = runner.run(spec, max_samples)
+    step = on_step or (lambda _: None)
+    result = runner.run(spec, max_samples, step)
+    step("writing the files and figures")
     report.write(result, folder, started, set_)
     return spec, result.comparison, folder, True
 
 
-def _timed_run_one(*args: object) -> tuple[ExperimentSpec, pd.DataFrame, Path, bool, float]:
+def _timed_run_one(
+    exp_id: str,
+    set_: list[str] | None,
+    seed: int | None,
+    out: Path | None,
+    force: bool,
+    max_samples: int,
+    results: Path | None,
+    on_step: Callable[[str], None] | None = None,
+) -> tuple[ExperimentSpec, pd.DataFrame, Path, bool, float]:
     """``_run_one`` with its wall time (the unit of work of ``servo run --workers``)."""
     t0 = time.perf_counter()
-    return (*_run_one(*args), time.perf_counter() - t0)  # type: ignore[arg-type]
+    ran = _run_one(exp_id, set_, seed, out, force, max_samples, results, on_step)
+    return (*ran, time.perf_counter() - t0)
 
 
 @app.command()
@@ -251,7 +266,11 @@ def run(
         if workers == 1 or len(ids) == 1:
             for a in args:
                 progress.update(task, description=f"running {a[0]}")
-                finished(a[0], _timed_run_one(*a))
+
+                def step(what: str, exp_id: str = a[0]) -> None:
+                    progress.update(task, description=f"{exp_id}: {what}")
+
+                finished(a[0], _timed_run_one(*a, on_step=step))
         else:
             import multiprocessing
             from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -329,7 +348,11 @@ def check(
                 folder = out or (results or Path(tmp)) / spec.id
                 shown = folder if out is not None or results is not None else None
                 started = datetime.now(UTC)
-                result = runner.run(spec, max_samples)
+
+                def step(what: str, exp_id: str = spec.id) -> None:
+                    progress.update(task, description=f"checking {exp_id}: {what}")
+
+                result = runner.run(spec, max_samples, step)
                 report.write(result, folder, started, set_, figures=False)
                 comparison = result.comparison
                 assert comparison is not None  # runner.run compares

@@ -9,6 +9,7 @@ I/O (``servo_cli.report`` writes the files).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
@@ -124,6 +125,10 @@ def simulate_runs(spec: ExperimentSpec) -> dict[str, Trajectory]:
     return {r.name: out[r.name] for r in spec.runs}
 
 
+def _quiet(step: str) -> None:
+    """The default ``on_step``: tell nobody."""
+
+
 def check_size(spec: ExperimentSpec, max_samples: int = MAX_SAMPLES) -> None:
     """Refuse, before anything is allocated, a spec whose trajectories would not fit.
 
@@ -146,9 +151,11 @@ def check_size(spec: ExperimentSpec, max_samples: int = MAX_SAMPLES) -> None:
         )
 
 
-def analyse(spec: ExperimentSpec, output: Output) -> None:
-    """Run the spec's analyses in order, merging each one's output into ``output``."""
+def analyse(spec: ExperimentSpec, output: Output, on_step: Callable[[str], None] = _quiet) -> None:
+    """Run the spec's analyses in order, merging each one's output into ``output``; name each
+    to ``on_step`` as it starts."""
     for a in spec.analyses:
+        on_step(f"analysis {a.kind}")
         paper, kind = registry.kind("analyses", a.kind)
         ctx = AnalysisContext(
             spec=spec,
@@ -159,10 +166,13 @@ def analyse(spec: ExperimentSpec, output: Output) -> None:
         output.merge(registry.function(kind.analyse)(a, ctx), f"{spec.id}: analysis {a.kind!r}")
 
 
-def run(spec: ExperimentSpec, max_samples: int = MAX_SAMPLES) -> Result:
+def run(
+    spec: ExperimentSpec, max_samples: int = MAX_SAMPLES, on_step: Callable[[str], None] = _quiet
+) -> Result:
     """Execute an experiment: simulate its runs, compute metrics and analyses, compare.
 
-    The spec's size is checked first (``check_size``).
+    The spec's size is checked first (``check_size``). ``on_step`` is told each step as it
+    starts ("simulating 3 runs", "analysis quadratic_optimal"): the CLI's progress line.
 
     Raises
     ------
@@ -171,6 +181,8 @@ def run(spec: ExperimentSpec, max_samples: int = MAX_SAMPLES) -> Result:
     """
     check_size(spec, max_samples)
     output = Output()
+    if spec.runs:
+        on_step(f"simulating {len(spec.runs)} run{'s' if len(spec.runs) > 1 else ''}")
     for run_spec, tr in zip(spec.runs, simulate_runs(spec).values(), strict=True):
         bad = ~np.isfinite(tr.x).all(axis=(0, 2))
         if bad.any():  # a diverged simulation is never a result: no metric, no figure
@@ -181,7 +193,7 @@ def run(spec: ExperimentSpec, max_samples: int = MAX_SAMPLES) -> Result:
         metrics = {f"{run_spec.name}.{k}": v for k, v in run_metrics(spec, run_spec, tr).items()}
         output.merge(Output(metrics=metrics, trajectories={run_spec.name: tr}),
                      f"{spec.id}: run {run_spec.name!r}")  # fmt: skip
-    analyse(spec, output)
+    analyse(spec, output, on_step)
     params = {f"params.{k}": v for k, v in spec.param_values().items()}
     result = Result(spec=spec, trajectories=output.trajectories, metrics=output.metrics,
                     tables=output.tables)  # fmt: skip

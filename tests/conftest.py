@@ -27,12 +27,15 @@ _RESULTS: dict[str, runner.Result] = {}
 _FOLDERS: dict[str, Path] = {}
 
 
-def cached_run(spec: ExperimentSpec, max_samples: int = runner.MAX_SAMPLES) -> runner.Result:
-    """Return the result of ``spec``, computed once per test session (keyed by its hash)."""
+def cached_run(
+    spec: ExperimentSpec, max_samples: int = runner.MAX_SAMPLES, on_step=runner._quiet
+) -> runner.Result:
+    """Return the result of ``spec``, computed once per test session (keyed by its hash); the
+    steps are told only when it is computed."""
     runner.check_size(spec, max_samples)
     key = spec_hash(spec)
     if key not in _RESULTS:
-        _RESULTS[key] = fresh_run(spec, max_samples)
+        _RESULTS[key] = fresh_run(spec, max_samples, on_step)
     return _RESULTS[key]
 
 

@@ -56,3 +56,18 @@ def test_summary_counts_every_status(tmp_path):
     assert f"**3 reported quantities: {expected}.**" in text
     assert "| exp3 | A |" in text and "not run" in text
     assert "![Fig. 3" in text and "exp1/phase_plane.png" in text
+
+
+def test_the_runner_names_each_step_as_it_starts():
+    # the progress line of servo run / check: the simulation, then each analysis in spec order
+    from conftest import fresh_run  # runner.run itself, not the session's cache
+
+    from servo_cli.loading import spec_path
+
+    spec = load(spec_path("exp1"))
+    steps: list[str] = []
+    fresh_run(spec, on_step=steps.append)
+    assert steps == [f"simulating {len(spec.runs)} runs"] + [
+        f"analysis {a.kind}" for a in spec.analyses
+    ]
+    assert len(spec.runs) > 1 and spec.analyses
