@@ -12,7 +12,7 @@ import sys
 from collections.abc import Callable
 from enum import StrEnum
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, SupportsFloat
 
 import typer
 from rich.console import Console
@@ -68,10 +68,9 @@ def _plain(value: object) -> object:
     """A JSON value: strings and booleans as they are, numbers as floats, NaN as null."""
     if value is None or isinstance(value, str | bool):
         return value
-    try:
-        number = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
+    if not isinstance(value, SupportsFloat):  # numpy scalars are: they define __float__
         return str(value)
+    number = float(value)
     return None if number != number else number
 
 
