@@ -97,7 +97,7 @@ def _main(
         os.environ["SERVO_RESULTS"] = str(results)
 
 
-@app.command("list")
+@app.command("list", short_help="List the experiments and what each reproduces.")
 @guarded
 def list_(fmt: FormatOption = OutputFormat.table) -> None:
     """List every experiment with its id, title and the paper section it reproduces.
@@ -127,7 +127,7 @@ def list_(fmt: FormatOption = OutputFormat.table) -> None:
     console.print(table)
 
 
-@app.command()
+@app.command(short_help="Print an experiment's resolved spec, as TOML.")
 @guarded
 def show(
     exp_id: Annotated[str, typer.Argument(metavar="EXP", help="Experiment id or spec file.")],
@@ -201,7 +201,7 @@ def _timed_run_one(
     return (*ran, time.perf_counter() - t0)
 
 
-@app.command()
+@app.command(short_help="Run experiments; print paper against reproduced.")
 @guarded
 def run(
     exp_ids: Annotated[
@@ -246,6 +246,9 @@ def run(
     """
     from servo_cli.summary import experiment_status
 
+    if bool(exp_ids) == all_:
+        both = "name the experiments to run (servo list) or pass --all, not both"
+        fail(ServoError(both if all_ else "name the experiments to run (servo list), or --all"))
     ids = experiment_ids(exp_ids, all_)
     if out is not None and len(ids) > 1:
         fail(ServoError("--out takes one experiment; got " + ", ".join(ids)))
@@ -289,7 +292,7 @@ def run(
         console.print(comparison_table(*done[exp_id], console.width))
 
 
-@app.command()
+@app.command(short_help="Rerun; check against the paper and results/.")
 @guarded
 def check(
     exp_ids: Annotated[
@@ -321,7 +324,7 @@ def check(
     Examples:
 
     \b
-      servo check                              # every experiment, about a minute
+      servo check                              # every experiment, about 30 s
       servo check exp2 --set params.c=2.0      # a variant: exits 1, T and t1 fail
       servo check exp4 --format json           # the rows as JSON; the verdict in the exit code
     """
@@ -332,6 +335,7 @@ def check(
     records: list[dict[str, object]] = []
     failed: list[str] = []
     moved: list[str] = []
+    uncompared: list[str] = []  # shipped specs without committed results to compare with
     ids = experiment_ids(exp_ids, False)
     if out is not None and len(ids) > 1:
         fail(ServoError("--out takes one experiment (--results DIR keeps several); got "
@@ -368,8 +372,16 @@ def check(
                     progress.console.print(
                         f"[bold red]fail[/] {spec.id}.{escape(row.quantity)}: {escape(row.note)}"
                     )
-                if is_reference(spec):
-                    rows = drift(spec.id, results_dir() / spec.id, folder)
+                committed = results_dir() / spec.id
+                if is_reference(spec) and not (committed / "comparison.csv").is_file():
+                    uncompared.append(spec.id)
+                    progress.console.print(
+                        f"{spec.id}: no committed results in {committed} (an installed copy, "
+                        "not a checkout?); checked against the paper only",
+                        highlight=False,
+                    )
+                elif is_reference(spec):
+                    rows = drift(spec.id, committed, folder)
                     if len(rows):
                         progress.console.print(drift_table(rows))
                     moved += [f"{spec.id}:{w}" for w in rows["what"]]
@@ -390,13 +402,14 @@ def check(
         if moved:
             err_console.print(f"[bold red]moved against results/:[/] {escape(', '.join(moved))}")
         raise typer.Exit(code=1)
+    against = f"no committed results for {', '.join(uncompared)}" if uncompared else "nothing moved"
     (err_console if machine else console).print(
         "[green]check passed: every reported number is reproduced, calibrated, "
-        "by construction or a deviation inside its band; nothing moved[/]"
+        f"by construction or a deviation inside its band; {against}[/]"
     )
 
 
-@app.command("report")
+@app.command("report", short_help="Write results/REPORT.md and the README table.")
 @guarded
 def report_(
     results: Annotated[
@@ -406,9 +419,16 @@ def report_(
         bool, typer.Option("--readme/--no-readme", help="Also update README's experiment table.")
     ] = True,
 ) -> None:
-    """Write results/REPORT.md from the results folders (and the README's experiment table).
+    """Write results/REPORT.md from the results folders (and the README's table).
 
     The README is the one beside the specs folder, if it has the table's markers (a checkout).
+    It reads the files only: run the experiments first (servo run, make reproduce).
+
+    Examples:
+
+    \b
+      servo report                                  # after servo run --all
+      servo report --results /tmp/r --no-readme     # a results root of its own
     """
     from servo_cli import summary
     from servo_cli.loading import load
@@ -423,7 +443,7 @@ def report_(
     console.print(f"wrote {path}")
 
 
-app.command()(cli_sweep.sweep)
+app.command(short_help="Sweep spec fields over a grid and noise seeds.")(cli_sweep.sweep)
 
 
 def main() -> None:

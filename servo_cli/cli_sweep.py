@@ -21,11 +21,18 @@ from servo_cli.errors import ServoError
 
 @guarded
 def sweep(
-    name: Annotated[str, typer.Argument(metavar="EXP|SWEEP")],
+    name: Annotated[
+        str,
+        typer.Argument(
+            metavar="EXP|SWEEP", help="An experiment id (with --vary) or a built-in sweep."
+        ),
+    ],
     vary: Annotated[
         list[str] | None,
         typer.Option(
-            "--vary", help="A swept field: key.path=start:stop:count (repeat for a grid)."
+            "--vary",
+            help="A swept field: key.path=start:stop:count, start:stop:count:log or v1,v2,... "
+            "(repeat for a grid).",
         ),
     ] = None,
     seeds: Annotated[
@@ -122,6 +129,12 @@ def sweep(
             unknown = unknown_metrics(sorted(set(wanted)), dict.fromkeys(per_run, 0.0))
             if unknown:
                 raise ServoError(f"--metric: no per-run metric {unknown[0]}")
+            if not wanted:  # the reported numbers come from analyses: say what can be drawn
+                console.print(
+                    f"sweep {escape(name)}: no plots (no reported number is a run's metric); "
+                    f"name some with --metric: {', '.join(sorted(per_run))}",
+                    highlight=False,
+                )
         else:
             simulated = {spec.id}  # run whole at each point: every metric of the experiment
             wanted = wanted or reported

@@ -16,7 +16,8 @@ from pydantic import ValidationError
 
 from servo_cli.defaults import experiments_dir, spec_files, sweeps_dir
 from servo_cli.errors import SpecError
-from servo_cli.spec import TOP_LEVEL, ExperimentSpec, SweepSpec, describe_error, format_error
+from servo_cli.spec import ExperimentSpec, SweepSpec
+from servo_cli.spec_errors import TOP_LEVEL, describe_error, format_error
 
 
 def parse_override(item: str) -> tuple[list[str], Any]:
@@ -159,7 +160,7 @@ def validate(
             data["seed"] = seed
         return ExperimentSpec.model_validate(data)
     except ValidationError as exc:
-        loc, msg = describe_error(exc, data)
+        loc, msg = describe_error(exc, data, ExperimentSpec)
         # an error in a value given on the command line names the --set item that gave it
         given = [(o, i) for o, i in labelled if _covers(i.split("=", 1)[0].strip(), loc)]
         if given and given[-1][1].split("=", 1)[0].strip() == loc:
@@ -192,4 +193,4 @@ def load_sweep(name: str) -> SweepSpec:
     try:
         return SweepSpec.model_validate(read(path))
     except ValidationError as exc:
-        raise SpecError(format_error(str(path), exc)) from None
+        raise SpecError(format_error(str(path), exc, model=SweepSpec)) from None

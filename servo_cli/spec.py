@@ -28,6 +28,7 @@ from pydantic import (
 from servo_cli import registry
 from servo_cli.placeholders import placeholders
 from servo_cli.registry import Param
+from servo_cli.spec_errors import SUBPATH, first_error, format_error
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 Name = Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")]
@@ -52,77 +53,25 @@ class RigSpec(_Model):
     calibrated: dict[str, str] = Field(default_factory=dict)
 
 
-def format_error(source: str, err: ValidationError, data: Any = None) -> str:
-    """Return a pydantic error as one line: the source, the key path and what was expected."""
-    loc, msg = describe_error(err, data)
-    return f"{source}: {msg}" if loc == TOP_LEVEL else f"{source}: {loc}: {msg}"
-
-
-def describe_error(err: ValidationError, data: Any = None) -> tuple[str, str]:
-    """Return the key path and the message (with the count of further errors) of an error.
-
-    With the raw ``data`` that failed, a run or plot is named by its name as ``--set`` addresses
-    it (``runs.mv.controller.law``, not ``runs.0...``).
-    """
-    loc, msg, extra = _first_error(err, data)
-    if msg.startswith(_SUBPATH):  # a nested table's own path (``_registered``) continues the key
-        sub, _, msg = msg[1:].partition(": ")
-        loc = f"{loc}.{sub}" if loc != TOP_LEVEL else sub
-    return loc, f"{msg}{extra}"
-
-
-TOP_LEVEL = "(top level)"
-"""The key path of an error of the whole spec (a cross-field check): not shown."""
-
-_SUBPATH = "@"
-"""Marks a message that starts with the key path inside the value that failed."""
-
-
-def _first_error(err: ValidationError, data: Any = None) -> tuple[str, str, str]:
-    # a typo'd key also makes its correct spelling "missing": name the typo first
-    errors = sorted(err.errors(), key=lambda e: e["type"] != "extra_forbidden")
-    first = errors[0]
-    parts = list(first["loc"])
-    if len(parts) > 1 and parts[0] in ("runs", "plots") and isinstance(parts[1], int):
-        entries = data.get(parts[0]) if isinstance(data, dict) else None
-        if isinstance(entries, list) and parts[1] < len(entries):
-            name = entries[parts[1]].get("name") if isinstance(entries[parts[1]], dict) else None
-            if isinstance(name, str) and name:
-                parts[1] = name
-    loc = ".".join(_key(p) for p in parts) or TOP_LEVEL
-    msg = " ".join(first["msg"].removeprefix("Value error, ").split())
-    if first["type"] == "extra_forbidden":
-        msg = "unknown key (a typo?)"
-    extra = f" (and {err.error_count() - 1} more)" if err.error_count() > 1 else ""
-    return loc, msg, extra
-
-
-def _key(part: object) -> str:
-    """A key of an error location as the user wrote it, quoted if it is not plain text."""
-    text = str(part)
-    plain = text and text.isprintable() and text.strip() == text and "." not in text
-    return text if plain else repr(text)
-
-
 def _registered(group: str, data: Any, prefix: str = "") -> BaseModel:
     """Validate a ``kind = ...`` table against the options model its kind registered.
 
-    An error names the key inside the table (``_SUBPATH``), with the kind.
+    An error names the key inside the table (``SUBPATH``), with the kind.
     """
     if isinstance(data, BaseModel):
         return data
     kind = data.get("kind") if isinstance(data, dict) else None
     if not isinstance(kind, str):
-        raise ValueError(f'{_SUBPATH}{prefix}kind: missing (kind = "..." names what it is)')
+        raise ValueError(f'{SUBPATH}{prefix}kind: missing (kind = "..." names what it is)')
     try:
         model = registry.options_model(group, kind)
     except ValueError as exc:
-        raise ValueError(f"{_SUBPATH}{prefix}kind: {exc}") from None
+        raise ValueError(f"{SUBPATH}{prefix}kind: {exc}") from None
     try:
         return model.model_validate(data)
     except ValidationError as exc:
-        loc, msg, extra = _first_error(exc)
-        raise ValueError(f"{_SUBPATH}{prefix}{loc}: {msg} (kind {kind!r}){extra}") from None
+        loc, msg, extra = first_error(exc, model=model)
+        raise ValueError(f"{SUBPATH}{prefix}{loc}: {msg} (kind {kind!r}){extra}") from None
 
 
 class RunSpec(_Model):
@@ -313,7 +262,7 @@ class ExperimentSpec(_Model):
         try:
             RigSpec.model_validate(self.rig.model_dump() | r.rig)
         except ValidationError as exc:
-            raise ValueError(format_error(f"run {r.name!r}: rig", exc)) from None
+            raise ValueError(format_error(f"run {r.name!r}: rig", exc, model=RigSpec)) from None
         t_final = r.t_final or self.t_final
         if self.ts > t_final:
             raise ValueError(f"ts = {self.ts} s exceeds run {r.name!r}'s t_final = {t_final} s")

@@ -304,6 +304,8 @@ def iter_batches(
     connect_timeout : float
         Seconds to wait for the scheduler before giving up (``SolverError``).
     """
+    if not batches:  # all done before: no cluster to start or reach
+        return
     if workers is None and scheduler is None:
         for b in batches:
             yield b, run_batch(plan, b)

@@ -52,14 +52,38 @@ def test_unknown_experiment_is_one_line_and_exit_2():
     assert "Traceback" not in result.output
 
 
+@pytest.mark.parametrize("args", [["run"], ["run", "exp1", "--all"]])
+def test_run_needs_experiments_or_all_and_not_both(args, tmp_path):
+    # a bare `servo run` ran all ten experiments into ./results of wherever it was typed
+    result = runner.invoke(app, [*args, "--results", str(tmp_path)])
+    assert result.exit_code == 2
+    assert len(result.output.strip().splitlines()) == 1 and "--all" in result.output
+    assert not any(tmp_path.iterdir())
+
+
 def test_misspelled_key_is_one_line_and_exit_2(tmp_path):
     bad = tmp_path / "typo.toml"
     bad.write_text((EXPERIMENTS_DIR / "exp1.toml").read_text().replace("t_final =", "t_finl ="))
     result = runner.invoke(app, ["run", str(bad), "--out", str(tmp_path / "out")])
     assert result.exit_code == 2
     lines = result.output.strip().splitlines()
-    assert len(lines) == 1 and "t_finl: unknown key" in lines[0]
+    assert len(lines) == 1 and "t_finl: unknown key (a typo? nearest: t_final)" in lines[0]
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("item", "said"),
+    [
+        ("rig.dead_zon=0.1", "--set rig.dead_zon=0.1: unknown key (a typo? nearest: dead_zone)"),
+        ("runs.reg_x0.plnt=rig", "unknown key (a typo? nearest: plant)"),
+        ("runs.reg_x0.controller.MM=1", "(a typo? nearest: M) (kind 'switching_curve')"),
+        ("zzz=1", "unknown key (keys here: id, title, paper,"),
+    ],
+)
+def test_an_unknown_key_names_the_nearest_keys_of_its_table(item, said):
+    # the spec's own table at that path, the run's, the controller kind's options
+    result = runner.invoke(app, ["run", "exp1", "--set", item])
+    assert result.exit_code == 2 and said in result.output, result.output
 
 
 def test_bad_override_is_one_line_and_exit_2():
@@ -135,6 +159,15 @@ def test_check_names_what_moved_against_the_committed_results(tmp_path, monkeypa
     assert "moved against results/" in result.output and "exp1:linear.T" in result.output
 
 
+def test_check_without_committed_results_checks_against_the_paper_only(tmp_path, monkeypatch):
+    # an installed copy has specs but no results/: that is not 'moved', and it is said
+    monkeypatch.setenv("SERVO_RESULTS", str(tmp_path))
+    result = runner.invoke(app, ["check", "exp1"])
+    assert result.exit_code == 0, result.output
+    assert "no committed results" in result.output and "moved" not in result.output
+    assert not any(tmp_path.iterdir())
+
+
 def test_a_variant_gets_its_own_folder_and_the_reference_is_untouched(tmp_path, monkeypatch):
     monkeypatch.setenv("SERVO_RESULTS", str(tmp_path / "results"))
     assert runner.invoke(app, ["run", "exp1"]).exit_code == 0
@@ -158,8 +191,11 @@ def test_every_command_has_help(command):
     result = runner.invoke(app, [*command, "--help"])
     assert result.exit_code == 0, result.output
     assert "Usage" in result.output
-    if command and command[0] != "report":
+    if command:
         assert "Examples:" in result.output
+    else:  # each command's one-line summary whole, not cut with "..."
+        commands = result.output.split("Commands:")[1]
+        assert "..." not in commands and len(commands.strip().splitlines()) == 6
 
 
 def test_solver_failure_is_one_line_and_exit_2(tmp_path):
@@ -364,3 +400,37 @@ def test_format_csv_and_json_put_only_the_rows_on_stdout(tmp_path):
     assert "check passed" in checked.stderr
     bad = runner.invoke(app, ["list", "--format", "xml"])
     assert bad.exit_code == 2
+
+
+def test_a_finished_sweep_reaches_no_scheduler(tmp_path):
+    # every batch already on disk: nothing to submit, so no cluster is started or reached
+    args = ["sweep", "exp3", "--vary", "params.c=2.9:3.1:2", "--out", str(tmp_path)]
+    assert runner.invoke(app, args).exit_code == 0
+    again = runner.invoke(
+        app, [*args, "--scheduler", "tcp://127.0.0.1:1", "--connect-timeout", "1"]
+    )
+    assert again.exit_code == 0, again.output
+    assert "0 of 1 batches to run" in again.output
+
+
+def test_the_readmes_spec_example_runs(tmp_path):
+    # the first TOML block under "## Writing a spec", pasted into a file as a reader would
+    text = (EXPERIMENTS_DIR.parent / "README.md").read_text()
+    block = text.split("## Writing a spec", 1)[1].split("```toml\n", 1)[1].split("```", 1)[0]
+    path = tmp_path / "mine.toml"
+    path.write_text(block)
+    result = runner.invoke(app, ["run", str(path), "--out", str(tmp_path / "out"), "--format",
+                                 "json"])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    rows = json.loads(result.stdout)  # the rows; the progress line is on stderr
+    assert [(r["quantity"], r["status"]) for r in rows] == [("err", "deviation")]
+
+
+def test_a_sweep_with_nothing_to_plot_says_what_it_could_plot(tmp_path):
+    # exp8's reported numbers are its analysis' claims: no run metric to draw by default
+    args = ["sweep", "exp8", "--vary", "rig.dead_zone=0:0.05:2", "--run", "mv",
+            "--set", "t_final=1", "--out", str(tmp_path)]  # fmt: skip
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert "no plots" in result.output and "--metric: first.overshoot" in result.output
+    assert not list(tmp_path.glob("*.png")) and (tmp_path / "summary.csv").is_file()

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -112,7 +112,12 @@ def pulse_metrics(
         "rise_max": rise_max,
         "overshoot_mean": overshoot_mean,
         "overshoot_max": overshoot_max,
-        "rms_error": float(np.sqrt(np.mean((theta[late] - u_c[late]) ** 2))),
-        "steady_rms": float(np.sqrt(np.mean(tails**2))),
-        "saturated": float(np.mean(np.abs(Va[late]) >= V_max * (1.0 - 1e-9))),
+        "rms_error": math.sqrt(mean_or_nan((theta[late] - u_c[late]) ** 2)),
+        "steady_rms": math.sqrt(mean_or_nan(tails**2)),
+        "saturated": mean_or_nan(np.abs(Va[late]) >= V_max * (1.0 - 1e-9)),
     }
+
+
+def mean_or_nan(values: NDArray[Any]) -> float:
+    """The mean, NaN for no values (a run shorter than t_from), without numpy's warning."""
+    return float(np.mean(values)) if values.size else math.nan

@@ -22,7 +22,7 @@ from servo_cli.context import AnalysisContext, Output
 from servo_cli.papers.mirsalim import common
 from servo_cli.papers.mirsalim.common import kappa_of, kappa_unit
 from servo_cli.papers.mirsalim.kinds import SelfTunerSpec, TrackingClaimsOptions
-from servo_cli.papers.mirsalim.metrics import pulse_metrics
+from servo_cli.papers.mirsalim.metrics import mean_or_nan, pulse_metrics
 from servo_cli.papers.mirsalim.params import design_coefficients
 from servo_cli.papers.mirsalim.rls import parameters_of, prior_without_arm
 from servo_cli.papers.mirsalim.selftuning import PulseReference, SelfTuner
@@ -132,8 +132,8 @@ def tracking_metrics(options: SelfTunerSpec, ctx: RunContext, tr: Trajectory) ->
     late = tr.t >= t_from - 1e-9
     return out | {
         "kappa_err": float(kappa_err[-1]),
-        "kappa_err_first": float(np.sqrt(np.mean(kappa_err[first_level] ** 2))),
-        "kappa_err_late": float(np.sqrt(np.mean(kappa_err[late] ** 2))),
+        "kappa_err_first": math.sqrt(mean_or_nan(kappa_err[first_level] ** 2)),
+        "kappa_err_late": math.sqrt(mean_or_nan(kappa_err[late] ** 2)),
     }
 
 
