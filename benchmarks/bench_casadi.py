@@ -10,9 +10,9 @@ The same problems, built independently in CasADi (``pip install -e '.[bench]'``)
   stiff near rest), N = 800 intervals graded as the project's direct method (600 uniform to
   5 s, 200 geometric to 60 s). Reference: the structural solver with the split at 60 s.
 
-Prints for each problem the wall time and error of both methods and their ratios (the targets
-of issue 11: structural at most 1/10 of CasADi's time on exp2, 1/3 on exp5), or says that CasADi
-is absent.
+Prints for each problem the wall time (median of ``REPEATS`` solves) and error of both methods
+and their ratios (the targets of issue 11: structural at most 1/10 of CasADi's time on exp2, 1/3
+on exp5), or says that CasADi is absent.
 """
 
 from __future__ import annotations
@@ -117,10 +117,16 @@ def casadi_quadratic(ca, model: NonlinearServo, index: QuadraticIndex, grid: np.
     return float(opti.solve().value(cost))
 
 
+REPEATS = 3  # each time is the median of this many solves (this VM's timings vary by 30 %)
+
+
 def timed(f, *args, **kwargs):
-    start = time.perf_counter()
-    out = f(*args, **kwargs)
-    return out, time.perf_counter() - start
+    times = []
+    for _ in range(REPEATS):
+        start = time.perf_counter()
+        out = f(*args, **kwargs)
+        times.append(time.perf_counter() - start)
+    return out, sorted(times)[REPEATS // 2]
 
 
 def main() -> None:

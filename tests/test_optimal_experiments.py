@@ -50,3 +50,15 @@ def test_exp5_lq_gain_cost_ordering_and_rig():
     assert np.isfinite(m["rig_lq.S"]) and np.isfinite(m["rig_opt.S"])
     readings = experiment("exp5").tables["readings"].set_index("reading")
     assert readings.loc["Eq. (10) as printed", "S_lq"] == pytest.approx(m["lq.S"])
+
+
+@pytest.mark.reproduction
+def test_exp5_with_the_gain_that_reproduces_exp2s_horizon_gives_the_numbers_its_reason_cites():
+    # exp5's reason: "With c = 3.05 ... (servo run exp5 --set params.c=3.05), that reading gives
+    # 14512 and 13539, ratio 1.0718" (the solver's homotopy once failed at exactly this c)
+    from conftest import cached_run
+
+    m = cached_run(load(spec_path("exp5"), ["params.c=3.05", "analyses.0.rig=false"])).metrics
+    assert m["volts_no_half.S_lq"] == pytest.approx(14512, abs=0.5)
+    assert m["volts_no_half.S_opt"] == pytest.approx(13539, abs=0.5)
+    assert m["volts_no_half.ratio"] == pytest.approx(1.0718, abs=5e-5)

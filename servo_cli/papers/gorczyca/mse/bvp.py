@@ -28,7 +28,10 @@ Array = NDArray[np.float64]
 _NY = 5  # per arc: x1, x2, psi1, psi2 and the running cost S(t)
 X2_SIGN_TOL = 1e-9  # relative to max |x2|: smaller wrong-sign velocities are rounding
 T_CONTINUATION = 10.0  # horizon [s] of the alpha homotopy (free end)
-TOL_CONTINUATION = 1e-6  # collocation tolerance of the homotopy levels
+TOL_CONTINUATION = 1e-4
+"""Collocation tolerance of the homotopy levels, whose solutions are only the next level's start
+(1e-6 before: 1.4x slower on exp5, and it lost c = 3.05 where Newton left the last level's
+basin; the final level's tolerance sets the accuracy, and S is the same to 1e-15 either way)."""
 _MAX_NODES = 40_000  # all arcs together
 
 

@@ -70,7 +70,7 @@ def solve_quadratic(
     tol_u: float = 1e-6,
     tol_bvp: float = 1e-7,
     max_iter: int = 12,
-    alpha_path: Sequence[float] = (10.0, 30.0, 100.0, 300.0),
+    alpha_path: Sequence[float] = (10.0, 50.0, 250.0),
 ) -> OptimalControl:
     """Optimal bounded control for Eq. (10) by structural evolution (Sec. 3.5, paper A).
 
@@ -96,7 +96,10 @@ def solve_quadratic(
     free end, and last on the requested problem; each level starts from the previous level's
     structure and solution. Newton's method on the canonical equations does not converge from the
     LQ guess at alpha = 1000, where friction switches within |x2| ~ 1e-3 rad/s, but follows this
-    homotopy. Only the last level is the result.
+    homotopy (alpha = 10, 50, 250, a factor of 5 a level; with 10, 30, 100, 300 it failed at
+    c = 3.05). Only the last level is the result. Known limits, measured: q1 = 200, R = 60 or
+    x1f = 6 rad (each alone, the rest as in the paper) need four arcs, x2 crossing zero twice,
+    and exceed the mesh limit; the solver says so (SolverError) rather than return.
 
     Residuals reported: ``max_condition`` max |u - sat((gain / R) psi2)|; ``collocation`` the
     largest relative collocation residual; ``hamiltonian`` max |H(t) - H(0)| (H is constant on an
