@@ -151,3 +151,16 @@ def test_diverging_newton_is_a_status_not_an_exception():
         )  # fmt: skip
     assert sol.status == 4
     assert "diverged" in sol.message
+
+
+def test_an_arc_that_would_need_a_negative_length_is_reported_collapsed():
+    # x1 = 1/2 needs t = 1 under u = +1: on a horizon of 0.9 s the second arc would have to
+    # last -0.1 s, which Newton reached as a 'solution' before durations were kept positive
+    sol = solve_multiarc(
+        [_double_integrator(1.0), _double_integrator(-1.0)],
+        (np.eye(2), np.zeros(2)), (np.zeros((0, 2)), np.zeros(0)),
+        [JunctionCondition(np.array([1.0, 0.0]), 0.5)], [0.4], 0.9,
+        lambda t: np.vstack((0.5 * t, 0.5 + 0 * t)), [np.linspace(0.0, 1.0, 5)] * 2, tol=1e-10,
+    )  # fmt: skip
+    assert sol.status == 5 and sol.collapsed == 1
+    assert "arc 1 shrank to zero length" in sol.message

@@ -379,3 +379,15 @@ def test_linear_model_rejects_parameter_sensitivities():
 def test_arc_labels():
     assert Arc("+1").u_bang == 1.0 and Arc("-1").u_bang == -1.0
     assert np.isnan(Arc("interior").u_bang)
+
+
+def test_an_arc_the_canonical_equations_shrink_away_is_dropped():
+    # q1 = 200: at alpha = 10 the motion crosses x2 = 0 twice (four arcs); at alpha = 50 Newton
+    # drives the third arc's length to zero (once a negative length it called converged)
+    index = QuadraticIndex(X1F, q1=200.0, q2=1.0, R=240.0)
+    res = solve_quadratic(_nonlinear(), index)
+    assert any("shrank to zero; dropped" in h for h in res.history)
+    assert [a.control for a in res.arcs] == ["+1", "interior", "interior"]
+    r = res.residuals
+    assert r["max_condition"] < 1e-6 and r["collocation"] < 1e-6 and r["branch"] < 1e-20
+    assert r["hamiltonian"] < 1e-5 and abs(r["H_0"]) < 1e-5

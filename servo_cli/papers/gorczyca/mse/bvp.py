@@ -35,6 +35,15 @@ basin; the final level's tolerance sets the accuracy, and S is the same to 1e-15
 _MAX_NODES = 40_000  # all arcs together
 
 
+class ArcCollapsedError(SolverError):
+    """Newton drove an arc's length to zero: the structure has that arc too many."""
+
+    def __init__(self, arcs: Sequence[Arc], arc: int) -> None:
+        super().__init__(f"canonical BVP of structure {structure_label(arcs)}: arc {arc} "
+                         "shrank to zero length")  # fmt: skip
+        self.arc = arc
+
+
 def _control(arc: Arc, am: AffineModel, index: QuadraticIndex, psi2: Array) -> tuple[Array, float]:
     """u on an arc and du/dpsi2: the bound on a bang arc, (gain / R) psi2 on an interior arc."""
     if arc.control == INTERIOR:
@@ -186,6 +195,8 @@ def solve_structure(
         tol=tol,
         max_nodes=_MAX_NODES,
     )
+    if sol.status == 5:
+        raise ArcCollapsedError(arcs, sol.collapsed if sol.collapsed is not None else 0)
     if sol.status != 0:
         raise SolverError(
             f"canonical BVP of structure {structure_label(arcs)} failed: {sol.message}"

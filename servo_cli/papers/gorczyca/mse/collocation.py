@@ -50,6 +50,7 @@ _SIGMA = 0.2
 _TAU = 0.5
 _N_TRIAL = 4
 _MAX_ITERATIONS_AT_REST = 10  # mesh iterations, counted while no node is added
+_COLLAPSED = 1e-9  # an arc shorter than this fraction of the horizon has collapsed (status 5)
 # A collocation residual z_{i+1} - z_i - ... cannot fall below the rounding of its terms, nor a
 # slope (z_{i+1} - z_i) / ds below that over ds: the Newton test of solve_bvp (1.5 orders below
 # tol) and the residual estimate are floored at this many ulps of |z_i| + |z_{i+1}|. Without it,
@@ -84,7 +85,11 @@ class MultiArcSolution:
         Largest rms relative residual of an interval (the quantity ``solve_bvp`` reports).
     status : int
         0 converged, 1 the node limit was reached, 2 a singular Newton matrix, 3 no convergence
-        in the allowed mesh iterations (the codes of ``solve_bvp``), 4 non-finite residuals.
+        in the allowed mesh iterations (the codes of ``solve_bvp``), 4 non-finite residuals, 5 an
+        arc whose length Newton drives to zero (``collapsed``: which; the structure has one arc
+        too many).
+    collapsed : int or None
+        The arc of status 5.
     """
 
     times: Array
@@ -92,6 +97,7 @@ class MultiArcSolution:
     meshes: tuple[Array, ...]
     max_residual: float
     status: int
+    collapsed: int | None = None
 
     @property
     def message(self) -> str:
@@ -102,6 +108,7 @@ class MultiArcSolution:
             2: "a singular Jacobian was encountered",
             3: "the maximum number of mesh iterations was exceeded",
             4: "the Newton iterates diverged (a residual is not finite)",
+            5: f"arc {self.collapsed} shrank to zero length",
         }[self.status]
 
     def evaluate(self, t: Array) -> tuple[Array, NDArray[np.intp]]:
@@ -171,6 +178,7 @@ class _Mesh:
 
     def __init__(self, problem: _Problem, meshes: Sequence[Array]) -> None:
         self.p = problem
+        self.collapsed: int | None = None  # the arc of a status-5 failure
         n = problem.n
         self.na = na = n + 2
         self.arcs = [_Arc(s, np.diff(s)) for s in (np.asarray(m, dtype=float) for m in meshes)]
@@ -178,6 +186,8 @@ class _Mesh:
         self.offsets = np.concatenate(([0], np.cumsum(sizes)[:-1])) * na
         self.size = int(sizes.sum()) * na
         self.nodes = int(sizes.sum())
+        self.h_index = np.arange(n, self.size, na)  # each node's copy of its arc's duration
+        self.h_arc = np.repeat(np.arange(len(self.arcs)), sizes)
         r0 = problem.A0.shape[0]
         # the blocks: (first row, first column, values) with constant values, and the
         # collocation blocks' positions (their values change with every Newton iteration)
@@ -399,7 +409,7 @@ def solve_multiarc(
             Z, cond, failure = _newton(mesh, Z, tol)
         if failure:  # nothing to interpolate
             meshes = tuple(a.s for a in mesh.arcs)
-            return MultiArcSolution(problem.tau, (), meshes, np.inf, failure)
+            return MultiArcSolution(problem.tau, (), meshes, np.inf, failure, mesh.collapsed)
         rms = mesh.rms_residuals()
         max_res = max(float(np.max(r)) for r in rms)
         insert_1 = [np.flatnonzero((r > tol) & (r < 100 * tol)) for r in rms]
@@ -441,8 +451,8 @@ def _newton(mesh: _Mesh, Z: Array, tol: float) -> tuple[Array, Array, int]:
     """Damped Newton on one mesh (``solve_bvp``'s ``solve_newton``, the same constants).
 
     Returns the iterate, its condition residuals, and 0, or the status of a failure (2 a
-    singular matrix, 4 a residual that is not finite). The mesh holds the collocation
-    quantities of the returned iterate.
+    singular matrix, 4 a residual that is not finite, 5 an arc shrunk to zero: which one in
+    ``mesh.collapsed``). The mesh holds the collocation quantities of the returned iterate.
     """
     res, cond = mesh.residual(Z)
     njev, recompute = 0, True
@@ -471,6 +481,10 @@ def _newton(mesh: _Mesh, Z: Array, tol: float) -> tuple[Array, Array, int]:
         Z = Z_new
         if not np.isfinite(cost_new):
             return Z, cond, 4
+        h = Z[mesh.h_index]
+        if np.min(h) < _COLLAPSED * mesh.p.tau[-1]:
+            mesh.collapsed = int(mesh.h_arc[np.argmin(h)])
+            return Z, cond, 5
         if njev == _MAX_NJEV or mesh.converged(Z, cond, tol):
             break
         if alpha == 1.0:

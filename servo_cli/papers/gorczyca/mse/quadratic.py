@@ -36,6 +36,7 @@ from servo_cli.papers.gorczyca.mse.bvp import (
     T_CONTINUATION,
     TOL_CONTINUATION,
     X2_SIGN_TOL,
+    ArcCollapsedError,
     FixedSolution,
     hamiltonian,
     solve_structure,
@@ -97,9 +98,11 @@ def solve_quadratic(
     structure and solution. Newton's method on the canonical equations does not converge from the
     LQ guess at alpha = 1000, where friction switches within |x2| ~ 1e-3 rad/s, but follows this
     homotopy (alpha = 10, 50, 250, a factor of 5 a level; with 10, 30, 100, 300 it failed at
-    c = 3.05). Only the last level is the result. Known limits, measured: q1 = 200, R = 60 or
-    x1f = 6 rad (each alone, the rest as in the paper) need four arcs, x2 crossing zero twice,
-    and exceed the mesh limit; the solver says so (SolverError) rather than return.
+    c = 3.05). Only the last level is the result. An arc that the canonical equations shrink to
+    zero length (``ArcCollapsedError``) is dropped and the structure solved again. Known limits,
+    measured: R = 60 or x1f = 6 rad (each alone, the rest as in the paper) exceed the mesh limit
+    on the final level; the solver says so (SolverError) rather than return. q1 = 200 (a fourth
+    arc at alpha = 10, dropped at alpha = 50) is solved.
 
     Residuals reported: ``max_condition`` max |u - sat((gain / R) psi2)|; ``collocation`` the
     largest relative collocation residual; ``hamiltonian`` max |H(t) - H(0)| (H is constant on an
@@ -134,28 +137,30 @@ def solve_quadratic(
         for _ in range(max_iter):
             it += 1
             P_T = tail_riccati(AffineModel.of(level), index, arcs[-1].branch) if tail else None
-            sol = solve_structure(
-                level,
-                index,
-                arcs,
-                junctions,
-                guess,
-                T_level,
-                x0,
-                tol=tol_bvp if tail else TOL_CONTINUATION,
-                P_T=P_T,
-            )
-            guess = _as_guess(sol)
-            durations = np.diff(sol.junctions)
-            if np.any(durations <= 1e-9 * T_level):
-                j = int(np.argmin(durations))
-                history.append(f"{prefix}{structure_label(arcs)}: arc {j} shrank to zero; dropped")
-                keep = [i for i in range(len(arcs)) if i != j]
+            try:
+                sol = solve_structure(
+                    level,
+                    index,
+                    arcs,
+                    junctions,
+                    guess,
+                    T_level,
+                    x0,
+                    tol=tol_bvp if tail else TOL_CONTINUATION,
+                    P_T=P_T,
+                )
+            except ArcCollapsedError as exc:  # the structure has one arc too many: drop it
+                if len(arcs) == 1:
+                    raise
+                history.append(f"{prefix}{structure_label(arcs)}: arc {exc.arc} shrank to zero; "
+                               "dropped")  # fmt: skip
+                keep = [i for i in range(len(arcs)) if i != exc.arc]
                 arcs, junctions = _merge(
                     [arcs[i] for i in keep],
-                    [float(v) for v in np.delete(sol.junctions[1:-1], min(j, len(arcs) - 2))],
+                    [float(v) for v in np.delete(junctions, min(exc.arc, len(arcs) - 2))],
                 )
                 continue
+            guess = _as_guess(sol)
             t_chk = _check_grid(sol)
             y, u, k = sol.evaluate(t_chk)
             u_mp = np.clip(am.gain * y[3] / index.R, -1.0, 1.0)
