@@ -391,3 +391,15 @@ def test_an_arc_the_canonical_equations_shrink_away_is_dropped():
     r = res.residuals
     assert r["max_condition"] < 1e-6 and r["collocation"] < 1e-6 and r["branch"] < 1e-20
     assert r["hamiltonian"] < 1e-5 and abs(r["H_0"]) < 1e-5
+
+
+def test_a_failed_homotopy_step_is_split_and_reaches_the_same_optimum():
+    # R = 60: Newton fails from alpha = 250 to 1000 and succeeds through alpha = 500; a fixed path
+    # of 12 geometric levels, an independent route, ends at the same S
+    index = QuadraticIndex(X1F, q1=50.0, q2=1.0, R=60.0)
+    res = solve_quadratic(_nonlinear(), index)
+    assert any("first alpha = 500" in h for h in res.history)
+    fine = solve_quadratic(_nonlinear(), index, alpha_path=tuple(np.geomspace(10, 900, 12)))
+    assert res.S_total == pytest.approx(fine.S_total, rel=1e-12)
+    r = res.residuals
+    assert r["max_condition"] < 1e-6 and r["collocation"] < 1e-6 and r["hamiltonian"] < 1e-6

@@ -98,11 +98,13 @@ def solve_quadratic(
     structure and solution. Newton's method on the canonical equations does not converge from the
     LQ guess at alpha = 1000, where friction switches within |x2| ~ 1e-3 rad/s, but follows this
     homotopy (alpha = 10, 50, 250, a factor of 5 a level; with 10, 30, 100, 300 it failed at
-    c = 3.05). Only the last level is the result. An arc that the canonical equations shrink to
-    zero length (``ArcCollapsedError``) is dropped and the structure solved again. Known limits,
-    measured: R = 60 or x1f = 6 rad (each alone, the rest as in the paper) exceed the mesh limit
-    on the final level; the solver says so (SolverError) rather than return. q1 = 200 (a fourth
-    arc at alpha = 10, dropped at alpha = 50) is solved.
+    c = 3.05). A level whose Newton iterations fail from the previous level's solution is
+    retried after one at the geometric mean of their alphas (``_halved_step``, at most
+    ``_MAX_HALVINGS`` in a solve): R = 60 needs alpha = 500 before 1000, x1f = 6 rad alpha = 112
+    before 250, and either gives the S of a fixed path of 12 levels to the last bit. An arc that
+    the canonical equations shrink to zero length (``ArcCollapsedError``) is dropped and the
+    structure solved again (q1 = 200: four arcs at alpha = 10, three from alpha = 50). Only the
+    last level is the result.
 
     Residuals reported: ``max_condition`` max |u - sat((gain / R) psi2)|; ``collocation`` the
     largest relative collocation residual; ``hamiltonian`` max |H(t) - H(0)| (H is constant on an
@@ -126,7 +128,10 @@ def solve_quadratic(
     history: list[str] = []
     it = 0
     T_prev = levels[0][1]
-    for level, T_level, tail in levels:
+    n_level, halvings = 0, 0
+    while n_level < len(levels):
+        level, T_level, tail = levels[n_level]
+        saved = (guess, arcs, junctions, T_prev)
         prefix = ""
         if len(levels) > 1:  # several levels only on the nonlinear model's homotopy in alpha
             alpha = cast(NonlinearServo, level).alpha
@@ -134,71 +139,103 @@ def solve_quadratic(
         if T_level > T_prev:
             guess = _extend_guess(guess, AffineModel.of(level), index, arcs[-1].branch, T_prev)
         T_prev = T_level
-        for _ in range(max_iter):
-            it += 1
-            P_T = tail_riccati(AffineModel.of(level), index, arcs[-1].branch) if tail else None
-            try:
-                sol = solve_structure(
-                    level,
-                    index,
-                    arcs,
-                    junctions,
-                    guess,
-                    T_level,
-                    x0,
-                    tol=tol_bvp if tail else TOL_CONTINUATION,
-                    P_T=P_T,
+        try:
+            for _ in range(max_iter):
+                it += 1
+                P_T = tail_riccati(AffineModel.of(level), index, arcs[-1].branch) if tail else None
+                try:
+                    sol = solve_structure(
+                        level,
+                        index,
+                        arcs,
+                        junctions,
+                        guess,
+                        T_level,
+                        x0,
+                        tol=tol_bvp if tail else TOL_CONTINUATION,
+                        P_T=P_T,
+                    )
+                except ArcCollapsedError as exc:  # the structure has one arc too many: drop it
+                    if len(arcs) == 1:
+                        raise
+                    label = structure_label(arcs)
+                    history.append(f"{prefix}{label}: arc {exc.arc} shrank to zero; dropped")
+                    keep = [i for i in range(len(arcs)) if i != exc.arc]
+                    arcs, junctions = _merge(
+                        [arcs[i] for i in keep],
+                        [float(v) for v in np.delete(junctions, min(exc.arc, len(arcs) - 2))],
+                    )
+                    continue
+                guess = _as_guess(sol)
+                t_chk = _check_grid(sol)
+                y, u, k = sol.evaluate(t_chk)
+                u_mp = np.clip(am.gain * y[3] / index.R, -1.0, 1.0)
+                viol = np.abs(u - u_mp)
+                branch = (
+                    np.array([arcs[j].branch for j in k]) if am.has_branches else np.zeros(k.size)
                 )
-            except ArcCollapsedError as exc:  # the structure has one arc too many: drop it
-                if len(arcs) == 1:
-                    raise
-                history.append(f"{prefix}{structure_label(arcs)}: arc {exc.arc} shrank to zero; "
-                               "dropped")  # fmt: skip
-                keep = [i for i in range(len(arcs)) if i != exc.arc]
-                arcs, junctions = _merge(
-                    [arcs[i] for i in keep],
-                    [float(v) for v in np.delete(junctions, min(exc.arc, len(arcs) - 2))],
+                wrong_sign = -branch * y[1]
+                sign_tol = X2_SIGN_TOL * np.max(np.abs(y[1]))
+                label = structure_label(arcs)
+                change = None
+                if viol.max() > tol_u:
+                    change = _repair_maximum_condition(
+                        arcs,
+                        sol.junctions,
+                        t_chk,
+                        viol > tol_u,
+                        k,
+                        int(np.argmax(viol)),
+                        am.gain * y[3] / index.R,
+                    )
+                    what = f"max |u - sat(gain psi2 / R)| = {viol.max():.2e}"
+                elif wrong_sign.max() > sign_tol:
+                    i = int(np.argmax(wrong_sign > sign_tol))
+                    change = _split_at_crossing(arcs, sol.junctions, t_chk, y[1], i, int(k[i]))
+                    what = f"x2 changes sign inside arc {k[i]} near t = {t_chk[i]:.4f} s"
+                if change is None:
+                    history.append(
+                        f"{prefix}{label}: maximum principle holds (max violation {viol.max():.1e})"
+                    )
+                    break
+                arcs, junctions = change
+                history.append(f"{prefix}{label}: {what}; next {structure_label(arcs)}")
+            else:
+                raise SolverError(
+                    f"quadratic structural loop: maximum principle not met in {max_iter} "
+                    f"iterations (last: {history[-1]})"
                 )
-                continue
-            guess = _as_guess(sol)
-            t_chk = _check_grid(sol)
-            y, u, k = sol.evaluate(t_chk)
-            u_mp = np.clip(am.gain * y[3] / index.R, -1.0, 1.0)
-            viol = np.abs(u - u_mp)
-            branch = np.array([arcs[j].branch for j in k]) if am.has_branches else np.zeros(k.size)
-            wrong_sign = -branch * y[1]
-            sign_tol = X2_SIGN_TOL * np.max(np.abs(y[1]))
-            label = structure_label(arcs)
-            change = None
-            if viol.max() > tol_u:
-                change = _repair_maximum_condition(
-                    arcs,
-                    sol.junctions,
-                    t_chk,
-                    viol > tol_u,
-                    k,
-                    int(np.argmax(viol)),
-                    am.gain * y[3] / index.R,
-                )
-                what = f"max |u - sat(gain psi2 / R)| = {viol.max():.2e}"
-            elif wrong_sign.max() > sign_tol:
-                i = int(np.argmax(wrong_sign > sign_tol))
-                change = _split_at_crossing(arcs, sol.junctions, t_chk, y[1], i, int(k[i]))
-                what = f"x2 changes sign inside arc {k[i]} near t = {t_chk[i]:.4f} s"
-            if change is None:
-                history.append(
-                    f"{prefix}{label}: maximum principle holds (max violation {viol.max():.1e})"
-                )
-                break
-            arcs, junctions = change
-            history.append(f"{prefix}{label}: {what}; next {structure_label(arcs)}")
-        else:
-            raise SolverError(
-                f"quadratic structural loop: maximum principle not met in {max_iter} iterations "
-                f"(last: {history[-1]})"
-            )
+        except SolverError as exc:
+            step = _halved_step(levels, n_level, halvings)
+            if step is None:
+                raise
+            levels.insert(n_level, (step, T_level, False))
+            guess, arcs, junctions, T_prev = saved
+            halvings += 1
+            alpha_mid = cast(NonlinearServo, step).alpha
+            history.append(f"{prefix}failed ({exc}); first alpha = {alpha_mid:.4g}")
+            continue
         junctions = list(sol.junctions[1:-1])
+        n_level += 1
     return _result(model, index, sol, t_chk, y, u, u_mp, wrong_sign, it, history, start)
+
+
+_MAX_HALVINGS = 6  # homotopy steps a solve may split (each a geometric mean of its ends)
+
+
+def _halved_step(levels: list[tuple[Model, float, bool]], i: int, halvings: int) -> Model | None:
+    """The model halfway (geometrically) in alpha before level ``i``, or None if it has none.
+
+    A level of the alpha homotopy whose Newton iterations fail from the previous level's
+    solution is retried after one at the geometric mean of the two alphas; the first level (from
+    the LQ guess) and the last (the horizon, not alpha, changes) cannot be split.
+    """
+    if i == 0 or halvings >= _MAX_HALVINGS or levels[i][2]:
+        return None
+    before, this = cast(NonlinearServo, levels[i - 1][0]), cast(NonlinearServo, levels[i][0])
+    if this.alpha < 1.2 * before.alpha:
+        return None
+    return replace(this, alpha=float(np.sqrt(before.alpha * this.alpha)))
 
 
 def _extend_guess(
