@@ -29,12 +29,18 @@ N_BATCH, N_LOOP = 2000, 4
 K_MID = 200  # the sample at t = 2.0 s, before the braking motor reaches the steep low-speed g
 
 
+REPEATS = 3  # the batch's time is the best of this many (timeit's rule: the others are noise)
+
+
 def batch(model: NonlinearServo, t1s: np.ndarray) -> tuple[float, np.ndarray]:
     """Wall time, and the states at t = 2.0 s and at the end, shape (runs, 2, 2)."""
-    rngs = [np.random.default_rng(i) for i in range(len(t1s))]
-    start = time.perf_counter()
-    tr = simulate(model, OpenLoopBangBang(t1s, 2.27), Rig(), np.zeros(2), TS, T_FINAL, rngs)
-    return time.perf_counter() - start, tr.x[:, [K_MID, -1]]
+    best = np.inf
+    for _ in range(REPEATS):
+        rngs = [np.random.default_rng(i) for i in range(len(t1s))]
+        start = time.perf_counter()
+        tr = simulate(model, OpenLoopBangBang(t1s, 2.27), Rig(), np.zeros(2), TS, T_FINAL, rngs)
+        best = min(best, time.perf_counter() - start)
+    return best, tr.x[:, [K_MID, -1]]
 
 
 def _u(t: float, t1: float) -> float:
