@@ -14,6 +14,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 from matplotlib.axes import Axes
+from numpy.typing import NDArray
 
 from servo_cli import registry
 from servo_cli.files import atomic_write
@@ -196,7 +197,14 @@ def write_sweep(out: Path, rows: pd.DataFrame, summary: pd.DataFrame, x: str,
     Plots of metrics this sweep does not draw (left by an earlier definition of the same
     sweep) are removed, so the folder shows this sweep only.
     """
-    wanted = {f"{metric}.png" for metric in metrics}
+    fields = list(summary.columns[: summary.columns.get_loc("n")])
+    fields.remove("run")
+    grid = len(fields) == 2 and all(  # two numeric fields of three or more values each
+        summary[f].nunique() >= 3 and pd.api.types.is_numeric_dtype(summary[f])
+        and not pd.api.types.is_bool_dtype(summary[f])
+        for f in fields
+    )  # fmt: skip
+    wanted = {f"{metric}{kind}.png" for metric in metrics for kind in ("", ".heatmap")[: 1 + grid]}
     for old in out.glob("*.png"):
         if old.name not in wanted:
             old.unlink()
@@ -208,4 +216,85 @@ def write_sweep(out: Path, rows: pd.DataFrame, summary: pd.DataFrame, x: str,
             path = out / f"{metric}.png"
             _save(plot_sweep(summary, x, metric, f"{title}: {metric}", spec), path)
             paths.append(path)
+            if grid:  # a dense grid of two fields: the whole grid at a glance, too
+                path = out / f"{metric}.heatmap.png"
+                y = fields[1] if fields[0] == x else fields[0]
+                _save(plot_heatmap(summary, x, y, metric, f"{title}: {metric}", spec), path)
+                paths.append(path)
     return paths
+
+
+def plot_heatmap(
+    summary: pd.DataFrame, x: str, y: str, metric: str, title: str,
+    spec: ExperimentSpec | None = None,
+) -> plt.Figure:  # fmt: skip
+    """The mean of ``metric`` over the grid of two swept fields, one panel per run.
+
+    Cells are the grid points (not interpolated); a point whose metric is not finite is a grey
+    hatched cell, named in the legend; a verdict (only 0 and 1) gets two named colours. The
+    committed spec's values of both fields, where numbers, are a white cross.
+    """
+    runs = list(dict.fromkeys(summary["run"]))
+    labels = {r.name: r.label for r in spec.runs} if spec is not None and spec.runs else {}
+    ncols = min(len(runs), 3)
+    nrows = -(-len(runs) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, squeeze=False,
+                             figsize=(4.4 * ncols + 1.0, 3.6 * nrows + 0.4))  # fmt: skip
+    for ax in axes.flat[len(runs) :]:
+        ax.set_visible(False)
+    means = summary[f"{metric}.mean"].to_numpy(dtype=float)
+    finite = means[np.isfinite(means)]
+    boolean = finite.size > 0 and bool(np.isin(finite, (0.0, 1.0)).all())
+    lo, hi = (
+        (0.0, 1.0) if boolean or not finite.size else (float(finite.min()), float(finite.max()))
+    )
+    unit = registry.metric_unit(metric)
+    for ax, run in zip(axes.flat, runs, strict=False):
+        ax.grid(False)
+        sub = summary[summary["run"] == run]
+        xs, ys = sorted(sub[x].unique()), sorted(sub[y].unique())
+        table = sub.pivot_table(index=y, columns=x, values=f"{metric}.mean", dropna=False)
+        table = table.reindex(index=ys, columns=xs)
+        values = np.ma.masked_invalid(table.to_numpy(dtype=float))
+        cmap = plt.get_cmap("RdYlGn" if boolean else "viridis", 2 if boolean else None)
+        cmap = cmap.with_extremes(bad="0.85")
+        ax.set_facecolor("0.85")
+        image = ax.pcolormesh(_edges(xs), _edges(ys), values, cmap=cmap, vmin=lo, vmax=hi,
+                              shading="flat")  # fmt: skip
+        missing = np.argwhere(values.mask) if np.ma.is_masked(values) else np.zeros((0, 2), int)
+        for i, j in missing:
+            ax.add_patch(plt.Rectangle((_edges(xs)[j], _edges(ys)[i]),
+                                       _edges(xs)[j + 1] - _edges(xs)[j],
+                                       _edges(ys)[i + 1] - _edges(ys)[i],
+                                       fill=False, hatch="//", lw=0, color="0.5"))  # fmt: skip
+        if len(missing):
+            ax.plot([], [], "s", color="0.85", mec="0.5", label="not finite (no value)")
+        if spec is not None:
+            at = [value_at(resolved(spec), f) for f in (x, y)]
+            if all(isinstance(v, int | float) and not isinstance(v, bool) for v in at):
+                ax.plot(*at, "wX", ms=10, mec="k", label=f"{spec.id} as committed")
+        ax.set_title(labels.get(run, run), fontsize=8)
+        ax.set_xlabel(_axis_label(spec, x))
+        ax.set_ylabel(_axis_label(spec, y))
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="upper right", fontsize=7)
+    bar = fig.colorbar(image, ax=axes.flat[len(runs) - 1])  # one scale for every panel
+    if boolean:
+        bar.set_ticks([0.25, 0.75], labels=["no (0)", "yes (1)"])
+    bar.set_label(f"{metric} [{unit}]" if unit and not boolean else metric)
+    fig.suptitle(title)
+    return fig
+
+
+def _edges(values: list[Any]) -> NDArray[np.float64]:
+    """Cell edges around grid values: midpoints between them, half a step beyond the ends."""
+    v = np.asarray(values, dtype=float)
+    if v.size == 1:
+        return np.array([v[0] - 0.5, v[0] + 0.5])
+    mid = 0.5 * (v[1:] + v[:-1])
+    return np.concatenate(([v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]))
+
+
+def _axis_label(spec: ExperimentSpec | None, field: str) -> str:
+    unit = field_unit(spec, field) if spec is not None else ""
+    return f"{field} [{unit}]" if unit else field

@@ -246,3 +246,30 @@ def test_a_sweep_plot_marks_where_the_experiment_stands():
     fig = plot_sweep(summary, "runs.suboptimal.controller.M", "steady_err", "t", exp4)
     marks = [ln for ln in fig.axes[0].get_lines() if "as committed" in str(ln.get_label())]
     assert len(marks) == 1 and list(marks[0].get_xdata()) == [0.1, 0.1]
+
+
+def test_a_dense_two_field_grid_also_gets_a_heat_map(tmp_path):
+    # 3 x 4 numeric values: METRIC.heatmap.png beside the small multiples, one panel per run,
+    # a point that is not finite left out of the colours (masked), not drawn as a value
+    from matplotlib.collections import QuadMesh
+
+    from servo_cli.sweep_files import plot_heatmap, write_sweep
+
+    rows = pd.DataFrame(
+        [{"a": a, "b": b, "run": r, "seed": 0, "point": 0,
+          "m": np.nan if (a, b, r) == (2.0, 20, "p") else a * b}
+         for a in (1.0, 2.0, 3.0) for b in (10, 20, 30, 40) for r in ("p", "q")]
+    )  # fmt: skip
+    summary = summarise(rows, (Vary("a", (1.0, 2.0, 3.0)), Vary("b", (10, 20, 30, 40))))
+    fig = plot_heatmap(summary, "a", "b", "m", "t")
+    panels = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
+    meshes = [c for ax in panels for c in ax.collections if isinstance(c, QuadMesh)]
+    assert len(panels) == 2 and len(meshes) == 2  # one panel per run
+    cells = meshes[0].get_array()
+    assert cells.shape == (4, 3) and int(np.ma.count_masked(cells)) == 1
+    assert cells[1, 1] is np.ma.masked and cells[3, 2] == 120.0  # (b = 20, a = 2), (40, 3)
+    paths = write_sweep(tmp_path, rows, summary, "a", ["m"], "t")
+    assert {p.name for p in paths} >= {"m.png", "m.heatmap.png"}
+    two = summarise(rows[rows.b <= 20], (Vary("a", (1.0, 2.0, 3.0)), Vary("b", (10, 20))))
+    write_sweep(tmp_path, rows[rows.b <= 20], two, "a", ["m"], "t")  # 3 x 2: small multiples
+    assert not (tmp_path / "m.heatmap.png").exists()
