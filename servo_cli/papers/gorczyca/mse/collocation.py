@@ -78,7 +78,7 @@ class MultiArcSolution:
         0, t_1, ..., T.
     splines : tuple of scipy.interpolate.CubicHermiteSpline
         y of arc k as a function of s in [0, 1] (the collocation spline); none if the Newton
-        iterates failed (status 2 or 4).
+        iterates failed (status 2, 4 or 5).
     meshes : tuple of numpy.ndarray
         Each arc's final mesh in s.
     max_residual : float
