@@ -309,7 +309,7 @@ class _Mesh:
             flat[i_right] = right.ravel()
         return ab
 
-    def converged(self, Z: Array, cond: Array, tol: float) -> bool:
+    def converged(self, cond: Array, tol: float) -> bool:
         """``solve_bvp``'s Newton test (1.5 orders below tol), floored at rounding."""
         for arc in self.arcs:
             tol_r = 2.0 / 3.0 * arc.ds * 5e-2 * tol
@@ -485,7 +485,7 @@ def _newton(mesh: _Mesh, Z: Array, tol: float) -> tuple[Array, Array, int]:
         if np.min(h) < _COLLAPSED * mesh.p.tau[-1]:
             mesh.collapsed = int(mesh.h_arc[np.argmin(h)])
             return Z, cond, 5
-        if njev == _MAX_NJEV or mesh.converged(Z, cond, tol):
+        if njev == _MAX_NJEV or mesh.converged(cond, tol):
             break
         if alpha == 1.0:
             step, cost, recompute = step_new, cost_new, False
