@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 # Exact versions of everything installed (pip constraints; `make lock` regenerates it).
 LOCK   := requirements.lock
 
-.PHONY: install test test-fast test-slow reproduce sweeps check lint format bench lock clean
+.PHONY: install test test-fast test-slow reproduce tolerance sweeps check lint format bench lock clean
 
 $(STAMP): pyproject.toml $(LOCK)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -28,15 +28,22 @@ test-fast: $(STAMP)
 test-slow: $(STAMP)
 	SERVO_FUZZ_EXAMPLES=2000 $(BIN)/python -m pytest -q -m "fuzz or slow"
 
+# Every experiment, then the cross-machine tolerances of those whose numbers changed (a table
+# whose metrics.csv is unchanged is skipped: seconds; one that must be measured: about a minute
+# per experiment), then REPORT.md. A rerun that reproduces the results changes no file.
 reproduce: $(STAMP)
 	$(BIN)/servo run --all --force --workers 2
+	$(BIN)/servo tolerance
 	$(BIN)/servo report
+
+tolerance: $(STAMP)
+	$(BIN)/servo tolerance --force
 
 sweeps: $(STAMP)
 	@for s in experiments/sweeps/*.toml; do $(BIN)/servo sweep $$(basename $$s .toml) || exit 1; done
 
 check: $(STAMP)
-	$(BIN)/servo check
+	$(BIN)/servo check --sweep all
 
 lint: $(STAMP)
 	$(BIN)/ruff check servo_cli tests benchmarks

@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import os
 import sys
-import tempfile
 import time
 import tomllib
 from collections.abc import Callable
@@ -21,7 +20,7 @@ from typing import TYPE_CHECKING, Annotated, cast
 import typer
 from rich.markup import escape
 
-from servo_cli import cli_sweep
+from servo_cli import cli_check, cli_sweep
 from servo_cli.cli_common import (
     FormatOption,
     MaxSamplesOption,
@@ -34,17 +33,15 @@ from servo_cli.cli_common import (
     experiment_ids,
     fail,
     guarded,
-    is_reference,
     last_wall_time,
     load_spec,
-    lock_warnings,
     progress_bar,
     results_folder,
     write_records,
 )
 from servo_cli.defaults import MAX_SAMPLES, experiments_dir, results_dir, spec_files
 from servo_cli.errors import ServoError
-from servo_cli.tables import comparison_table, drift_table
+from servo_cli.tables import comparison_table
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -292,123 +289,6 @@ def run(
         console.print(comparison_table(*done[exp_id], console.width))
 
 
-@app.command(short_help="Rerun; check against the paper and results/.")
-@guarded
-def check(
-    exp_ids: Annotated[
-        list[str] | None,
-        typer.Argument(metavar="EXP...", help="Experiment ids (servo list) or spec files."),
-    ] = None,
-    out: Annotated[
-        Path | None,
-        typer.Option("--out", help="Keep the fresh results in OUT (one experiment only)."),
-    ] = None,
-    results: Annotated[
-        Path | None,
-        typer.Option("--results", help="Keep the fresh results in RESULTS/EXP/."),
-    ] = None,
-    set_: SetOption = None,
-    seed: SeedOption = None,
-    max_samples: MaxSamplesOption = MAX_SAMPLES,
-    fmt: FormatOption = OutputFormat.table,
-) -> None:
-    """Rerun experiments and check them against the paper and against the committed results.
-
-    Each experiment is run into a temporary folder (never into results/; --out and --results
-    as for servo run keep the files elsewhere). Exit 1 if a reported
-    number fails (outside its tolerance with no reason, outside the band its reason explains,
-    or a calibrated or by-construction number that misses), or if any metric or reported row of
-    a shipped spec moved against the committed results/EXP/ (relative 1e-9). A variant (--set,
-    --seed) is checked against the paper only.
-
-    Examples:
-
-    \b
-      servo check                              # every experiment, about 30 s
-      servo check exp2 --set params.c=2.0      # a variant: exits 1, T and t1 fail
-      servo check exp4 --format json           # the rows as JSON; the verdict in the exit code
-    """
-    from servo_cli import report, runner
-    from servo_cli.drift import drift
-
-    machine = fmt is not OutputFormat.table
-    records: list[dict[str, object]] = []
-    failed: list[str] = []
-    moved: list[str] = []
-    uncompared: list[str] = []  # shipped specs without committed results to compare with
-    ids = experiment_ids(exp_ids, False)
-    if out is not None and len(ids) > 1:
-        fail(ServoError("--out takes one experiment (--results DIR keeps several); got "
-                         + ", ".join(ids)))  # fmt: skip
-    try:
-        for warning in lock_warnings():
-            err_console.print(f"[yellow]warning:[/] {escape(warning)} (requirements.lock)")
-        bar = progress_bar(to_stderr=machine)
-        with tempfile.TemporaryDirectory(prefix="servo-check-") as tmp, bar as progress:
-            task = progress.add_task("check", total=len(ids))
-            for exp_id in ids:
-                progress.update(task, description=f"checking {exp_id}")
-                spec = load_spec(exp_id, set_, seed)
-                folder = out or (results or Path(tmp)) / spec.id
-                shown = folder if out is not None or results is not None else None
-                started = datetime.now(UTC)
-
-                def step(what: str, exp_id: str = spec.id) -> None:
-                    progress.update(task, description=f"checking {exp_id}: {what}")
-
-                result = runner.run(spec, max_samples, step)
-                report.write(result, folder, started, set_, figures=False)
-                comparison = result.comparison
-                assert comparison is not None  # runner.run compares
-                seconds = (datetime.now(UTC) - started).total_seconds()
-                if machine:
-                    records += comparison_records(spec.id, comparison)
-                    progress.console.print(f"{spec.id}: checked in {seconds:.1f} s",
-                                           highlight=False)  # fmt: skip
-                else:
-                    progress.console.print(comparison_table(spec, comparison, shown, console.width))
-                for row in comparison[comparison.status == "fail"].itertuples():
-                    failed.append(f"{spec.id}.{row.quantity}")
-                    progress.console.print(
-                        f"[bold red]fail[/] {spec.id}.{escape(row.quantity)}: {escape(row.note)}"
-                    )
-                committed = results_dir() / spec.id
-                if is_reference(spec) and not (committed / "comparison.csv").is_file():
-                    uncompared.append(spec.id)
-                    progress.console.print(
-                        f"{spec.id}: no committed results in {committed} (an installed copy, "
-                        "not a checkout?); checked against the paper only",
-                        highlight=False,
-                    )
-                elif is_reference(spec):
-                    rows = drift(spec.id, committed, folder)
-                    if len(rows):
-                        progress.console.print(drift_table(rows))
-                    moved += [f"{spec.id}:{w}" for w in rows["what"]]
-                else:
-                    progress.console.print(
-                        f"{spec.id}: a variant of the shipped spec; checked against the paper "
-                        "only, not against the committed results",
-                        highlight=False,
-                    )
-                progress.advance(task)
-    except ServoError as exc:
-        fail(exc)
-    if machine:
-        write_records(records, fmt)
-    if failed or moved:
-        if failed:
-            err_console.print(f"[bold red]check failed:[/] {escape(', '.join(failed))}")
-        if moved:
-            err_console.print(f"[bold red]moved against results/:[/] {escape(', '.join(moved))}")
-        raise typer.Exit(code=1)
-    against = f"no committed results for {', '.join(uncompared)}" if uncompared else "nothing moved"
-    (err_console if machine else console).print(
-        "[green]check passed: every reported number is reproduced, calibrated, "
-        f"by construction or a deviation inside its band; {against}[/]"
-    )
-
-
 @app.command("report", short_help="Write results/REPORT.md and the README table.")
 @guarded
 def report_(
@@ -443,6 +323,10 @@ def report_(
     console.print(f"wrote {path}")
 
 
+app.command(short_help="Rerun; check against the paper and results/.")(cli_check.check)
+app.command(short_help="Measure cross-machine tolerances (results/tolerance/).")(
+    cli_check.tolerance
+)
 app.command(short_help="Sweep spec fields over a grid and noise seeds.")(cli_sweep.sweep)
 
 

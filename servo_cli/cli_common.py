@@ -175,11 +175,9 @@ def comparison_records(spec_id: str, comparison: pd.DataFrame) -> list[dict[str,
 
 
 def last_wall_time(exp_id: str) -> float:
-    """The wall time of an experiment's committed run (0 if unknown): longest first."""
+    """The wall time of an experiment's last run here (``run.json``; 0 if unknown)."""
     try:
-        return float(
-            json.loads((results_dir() / exp_id / "manifest.json").read_text())["wall_time_s"]
-        )
+        return float(json.loads((results_dir() / exp_id / "run.json").read_text())["wall_time_s"])
     except (OSError, ValueError, KeyError, TypeError):
         return 0.0
 

@@ -109,7 +109,9 @@ def sweep(
         # each sweep its own folder: a built-in one by name, an ad-hoc one by its arguments
         adhoc = f"{spec.id}-{plan.key()[:12]}"
         folder = out or results_dir() / "sweeps" / (name if builtin else adhoc)
+        sweep_files.check_sweep_folder(folder)  # before the lock: its file goes beside the folder
         lock.enter_context(folder_lock(folder))  # one process writes a sweep's folder
+        sweep_files.check_sweep_folder(folder)  # again, now that no other servo can write it
         todo = sweep_files.pending_batches(folder, plan.key(), plan.n_batches)
         simulated = set(plan.runs) or {r.name for r in spec.runs}
         reported = [r.metric for r in spec.reported.values()]

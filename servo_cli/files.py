@@ -7,7 +7,10 @@
   available the old folder is renamed aside first (a window of two renames, no mix of files).
   A killed writer leaves only a hidden ``.NAME.staging-*`` or ``.NAME.old-*`` sibling, which the
   next ``publish`` of the same folder removes.
-* ``folder_lock``: one writer per folder; a second process is refused with a clear message.
+  A folder whose new files equal its old ones byte for byte is left as it is.
+* ``check_replaceable``: a folder is replaced only if it is a servo result, exactly the files
+  its manifest lists and unchanged; anything of the user's in it stops the write in one line.
+* ``folder_lock``: one writer per folder (a lock file beside it); a second is refused.
 
 Files are created with the user's umask (``tempfile`` would leave them 0600).
 """
@@ -47,6 +50,11 @@ def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
         write(Path(tmp))
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        if exc.filename is None:  # a full disk inside a library's writer: say which file
+            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
+        raise
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
@@ -59,19 +67,21 @@ def sha256(path: Path) -> str:
 
 @contextlib.contextmanager
 def folder_lock(out: Path) -> Iterator[None]:
-    """Hold the lock of results folder ``out`` (a file in the temporary directory).
+    """Hold the lock of results folder ``out``: the hidden file ``.NAME.lock`` beside it.
 
-    The lock file is removed on release, while still locked; a process that opened it before
-    the removal finds, once it holds the lock, that the path names another file (or none) and
-    gives up as if the lock were taken, so two processes never hold one folder.
+    Beside the folder, not in the temporary directory, so every process that writes ``out``
+    meets the same lock whatever its ``TMPDIR``. The lock file is removed on release, while
+    still locked; a process that opened it before the removal finds, once it holds the lock,
+    that the path names another file (or none) and gives up as if the lock were taken, so two
+    processes never hold one folder.
 
     Raises
     ------
     ServoError
         Another process holds it.
     """
-    key = hashlib.sha256(str(out.resolve()).encode()).hexdigest()[:16]
-    path = Path(tempfile.gettempdir()) / f"servo-{key}.lock"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    path = out.parent / f".{out.name}.lock"
     busy = ServoError(
         f"{out}: another servo process is writing this folder; run again when it is done"
     )
@@ -106,31 +116,105 @@ def _exchange(a: Path, b: Path) -> bool:
     raise OSError(err, os.strerror(err), str(b))
 
 
+MANIFEST = "manifest.json"
+RUN_LOG = "run.json"
+"""The files of a results folder that its manifest does not list: itself, and the log of the
+last run (when, from which commit; not committed to git)."""
+
+
+def _listed(out: Path) -> dict[str, str] | None:
+    """The files and SHA-256 a servo manifest in ``out`` lists, or None if it has none."""
+    try:
+        record = json.loads((out / MANIFEST).read_text())
+    except (OSError, ValueError):
+        return None
+    files = record.get("files") if isinstance(record, dict) else None
+    if not (isinstance(files, dict) and isinstance(record.get("spec_hash"), str)):
+        return None
+    if not all(isinstance(k, str) and isinstance(v, str) for k, v in files.items()):
+        return None
+    return files
+
+
 def is_complete(out: Path) -> bool:
     """Whether ``out`` holds a finished run: a manifest whose listed files are all unchanged."""
+    files = _listed(out)
     try:
-        files = json.loads((out / "manifest.json").read_text())["files"]
-        return isinstance(files, dict) and all(
+        return files is not None and all(
             sha256(out / name) == digest for name, digest in files.items()
         )
-    except (OSError, ValueError, KeyError, TypeError):
+    except OSError:
         return False
 
 
-def is_result_folder(out: Path) -> bool:
-    """Whether ``out`` looks like a servo results folder (or an interrupted one)."""
-    return (out / "manifest.json").is_file() or (out / "comparison.csv").is_file()
+def foreign_entries(out: Path) -> list[str]:
+    """Name what in ``out`` servo did not write; empty when ``out`` is missing or is a result.
+
+    A folder is a servo result when its manifest is one (``spec_hash`` and ``files``) and it
+    holds exactly the files the manifest lists, each with the SHA-256 recorded, besides the
+    manifest and the run log. Anything else (a file it does not list, a listed file that was
+    edited, a folder) is the user's.
+    """
+    if not out.is_dir() or not any(out.iterdir()):
+        return []
+    files = _listed(out)
+    entries = sorted(p.name for p in out.iterdir())
+    if files is None:
+        return entries
+    foreign = [n for n in entries if n not in files and n not in (MANIFEST, RUN_LOG)]
+    for name, digest in files.items():
+        path = out / name
+        try:
+            if path.is_symlink() or not path.is_file() or sha256(path) != digest:
+                foreign.append(f"{name} (changed since servo wrote it)")
+        except OSError:
+            foreign.append(f"{name} (unreadable)")
+    return foreign
 
 
-def publish(out: Path, write_into: Callable[[Path], list[Path]]) -> list[Path]:
+def check_replaceable(out: Path) -> None:
+    """Refuse, in one line, to replace ``out`` unless it is absent, empty or a servo result.
+
+    Raises
+    ------
+    ServoError
+        ``out`` is a symbolic link, a file, or a folder holding anything servo did not write.
+    """
+    if out.is_symlink():
+        raise ServoError(f"{out}: is a symbolic link; name the folder it points to, or another")
+    if out.exists() and not out.is_dir():
+        raise ServoError(f"{out}: exists and is not a folder")
+    foreign = foreign_entries(out)
+    if foreign:
+        shown = ", ".join(foreign)
+        raise ServoError(
+            f"{out}: holds files that are not a servo result ({shown}); name a new or empty "
+            "folder, or move them away"
+        )
+
+
+def _same_files(a: Path, b: Path) -> bool:
+    """Whether folders ``a`` and ``b`` hold the same files, byte for byte (the run logs aside)."""
+    names = sorted(p.name for p in a.iterdir() if p.name != RUN_LOG)
+    if names != sorted(p.name for p in b.iterdir() if p.name != RUN_LOG):
+        return False
+    return all(sha256(a / n) == sha256(b / n) for n in names)
+
+
+def publish(
+    out: Path, write_into: Callable[[Path], list[Path]], run_log: str | None = None
+) -> list[Path]:
     """Write a whole results folder: ``write_into(staging)`` then swap ``staging`` for ``out``.
 
     Parameters
     ----------
     out : pathlib.Path
-        The results folder; it is replaced as a whole.
+        The results folder; it is replaced as a whole, or left as it is when the new files
+        are the old ones byte for byte (then its modification times stay too).
     write_into : callable
         Writes every file into the folder it is given and returns their paths.
+    run_log : str, optional
+        Text of ``out/run.json`` (the log of this run), written once ``out`` holds the result.
 
     Returns
     -------
@@ -140,26 +224,25 @@ def publish(out: Path, write_into: Callable[[Path], list[Path]]) -> list[Path]:
     Raises
     ------
     ServoError
-        ``out`` is a file, holds files that are not a servo result (it would be replaced), or
-        another process is writing it.
+        ``out`` is a symbolic link or a file, holds files that are not a servo result (it
+        would be replaced), or another process is writing it.
     """
-    if out.exists() and not out.is_dir():
-        raise ServoError(f"{out}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not is_result_folder(out):
-        raise ServoError(
-            f"{out}: holds files that are not a servo result; name a new or empty folder"
-        )
-    out.parent.mkdir(parents=True, exist_ok=True)
+    check_replaceable(out)
     with folder_lock(out):
-        for stale in out.parent.glob(f".{out.name}.staging-*"):
-            shutil.rmtree(stale, ignore_errors=True)
-        for stale in out.parent.glob(f".{out.name}.old-*"):
-            shutil.rmtree(stale, ignore_errors=True)
+        check_replaceable(out)  # again, now that no other servo process can write it
+        for pattern in (f".{out.name}.staging-*", f".{out.name}.old-*"):
+            for stale in out.parent.glob(pattern):  # left by a killed run of this folder
+                if stale.is_symlink() or not stale.is_dir():
+                    stale.unlink(missing_ok=True)
+                else:
+                    shutil.rmtree(stale, ignore_errors=True)
         staging = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.staging-"))
         try:
             paths = write_into(staging)
             os.chmod(staging, 0o777 & ~_umask())
-            if not out.exists():
+            if out.is_dir() and _same_files(staging, out):
+                shutil.rmtree(staging)
+            elif not out.exists():
                 os.rename(staging, out)
             elif _exchange(staging, out):
                 shutil.rmtree(staging)  # it now holds the old result
@@ -171,4 +254,6 @@ def publish(out: Path, write_into: Callable[[Path], list[Path]]) -> list[Path]:
         except BaseException:
             shutil.rmtree(staging, ignore_errors=True)
             raise
+        if run_log is not None:
+            atomic_write(out / RUN_LOG, lambda p: p.write_text(run_log))
     return [out / p.relative_to(staging) for p in paths]

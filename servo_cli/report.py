@@ -26,6 +26,7 @@ import pandas as pd
 from servo_cli import __version__, registry
 from servo_cli.errors import ServoError
 from servo_cli.files import atomic_write, is_complete, publish, sha256
+from servo_cli.machine import fingerprint
 from servo_cli.runner import Result
 from servo_cli.spec import ExperimentSpec, spec_hash
 
@@ -55,9 +56,12 @@ def git_state() -> dict[str, object]:
     root = Path(__file__).resolve().parent.parent
 
     def git(*args: str) -> str:
-        return subprocess.run(
-            ["git", *args], cwd=root, capture_output=True, text=True, check=False
-        ).stdout.strip()
+        try:
+            return subprocess.run(
+                ["git", *args], cwd=root, capture_output=True, text=True, check=False
+            ).stdout.strip()
+        except OSError:  # no git on this machine
+            return ""
 
     # results/ is what a run writes, so only changes elsewhere make the code "dirty"
     dirty = bool(git("status", "--porcelain", "--", ".", ":(exclude)results"))
@@ -77,9 +81,10 @@ def code_hash() -> str:
 def read_manifest(out: Path) -> dict | None:
     """Return the manifest of a results folder, or None if there is none (or it is unreadable)."""
     try:
-        return json.loads((out / "manifest.json").read_text())
+        record = json.loads((out / "manifest.json").read_text())
     except (OSError, json.JSONDecodeError):
         return None
+    return record if isinstance(record, dict) else None
 
 
 def is_current(out: Path, spec: ExperimentSpec) -> bool:
@@ -93,8 +98,13 @@ def is_current(out: Path, spec: ExperimentSpec) -> bool:
     )
 
 
-def manifest(result: Result, started: datetime, ended: datetime) -> dict[str, object]:
-    """Return the provenance of a run: spec, hash, seed, versions, git state, times."""
+def manifest(result: Result, overrides: list[str] | None = None) -> dict[str, object]:
+    """Return what identifies a result: spec, hashes, seed, versions and the machine.
+
+    Nothing in it changes when the same result is computed again (no time, no commit: those
+    go to the run log, ``run_log``), so a folder whose numbers did not move keeps its bytes.
+    The ``files`` and their SHA-256 are added by ``write``.
+    """
     versions: dict[str, str | None] = {}
     for name in PACKAGES:
         try:
@@ -108,13 +118,23 @@ def manifest(result: Result, started: datetime, ended: datetime) -> dict[str, ob
         "spec": result.spec.model_dump(mode="json"),
         "servo_version": __version__,
         "code_hash": code_hash(),
-        "git": git_state(),
         "python": platform.python_version(),
         "packages": versions,
+        "overrides": overrides or [],
+        "machine": fingerprint(),
+    }
+
+
+def run_log(started: datetime, ended: datetime) -> str:
+    """Return the text of ``run.json``: when this run was, its wall time, commit and machine."""
+    record = {
         "started": started.isoformat(),
         "ended": ended.isoformat(),
         "wall_time_s": (ended - started).total_seconds(),
+        "git": git_state(),
+        "machine": fingerprint()["id"],
     }
+    return json.dumps(record, indent=2) + "\n"
 
 
 def _save(fig: plt.Figure, path: Path) -> None:
@@ -163,7 +183,13 @@ def write(
     written last, lists every file with its SHA-256 (``is_complete`` checks them).
     ``overrides`` (the ``--set`` items of a variant) are recorded in the manifest; without
     ``figures`` only the CSV tables and the manifest are written (``servo check``).
+
+    When every table and figure comes out byte for byte as the folder already holds them, the
+    manifest keeps the machine it names (the one that first computed these bytes), and if
+    nothing else in it changed either the folder is left untouched: a rerun that reproduces a
+    result changes no file. The time and commit of each run go to ``run.json`` beside them.
     """
+    previous = read_manifest(out)
 
     def write_into(folder: Path) -> list[Path]:
         written = []
@@ -183,12 +209,11 @@ def write(
                 _save(fig, path)
                 written.append(path)
         path = folder / "manifest.json"
-        record = manifest(result, started, datetime.now(UTC)) | {
-            "overrides": overrides or [],
-            "files": {p.name: sha256(p) for p in written},
-        }
+        record = manifest(result, overrides) | {"files": {p.name: sha256(p) for p in written}}
+        if previous is not None and previous.get("files") == record["files"]:
+            record["machine"] = previous.get("machine", record["machine"])
         text = json.dumps(record, indent=2)
         atomic_write(path, lambda p: p.write_text(text + "\n"))
         return [*written, path]
 
-    return publish(out, write_into)
+    return publish(out, write_into, run_log(started, datetime.now(UTC)))

@@ -3,22 +3,24 @@
 At each sample t_k = k ts the rig measures the state, the controller computes a command, the rig
 saturates it and applies its dead zone, and the control is held constant (zero-order hold) while
 the plant is integrated to t_{k+1} by the classical fourth-order Runge-Kutta method with
-``substeps`` steps per sample. All runs of a batch advance together (arrays over runs), so one
-call simulates one run or thousands.
+``substeps`` steps per sample (compiled: ``servo_cli.rk4.advance``). All runs of a batch advance
+together, each on its own, so one call simulates one run or thousands and a run's result does
+not depend on its batch.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Protocol
 
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from servo_cli.effects import LoadSchedule, Rig
+from servo_cli.effects import Rig
 from servo_cli.errors import SpecError
+from servo_cli.rk4 import RhsFunction, advance
 
 Array = NDArray[np.float64]
 
@@ -26,9 +28,11 @@ Array = NDArray[np.float64]
 class Plant(Protocol):
     """A continuous model: state rows ``x`` (angle, velocity, ...), one control per run.
 
-    ``rhs(x, u)`` takes ``x`` of shape (N, nx) and ``u`` of shape (N,) and returns dx/dt of shape
-    (N, nx); the same code serves one run and a batch. A plant that can carry an external load
-    torque (``Rig.load_torque``) also has ``rhs_torque(x, u, T_ext)``.
+    ``kernel()`` returns its compiled right-hand side and constants (``servo_cli.rk4``), which
+    ``simulate`` integrates; ``rhs(x, u, w)`` evaluates the same code on arrays (``x`` of shape
+    (N, nx), ``u`` and the external input ``w`` of shape (N,)). A plant that can carry an
+    external load torque (``Rig.load_torque``) has ``takes_load = True``; one with a stability
+    limit on the RK4 step has ``max_step`` [s].
     """
 
     @property
@@ -36,8 +40,12 @@ class Plant(Protocol):
         """Number of states (a read-only field of the frozen plant dataclasses)."""
         ...
 
-    def rhs(self, x: Array, u: Array) -> Array:
-        """Return dx/dt for states ``x`` of shape (N, nx) and controls ``u`` of shape (N,)."""
+    def kernel(self) -> tuple[RhsFunction, Array]:
+        """Return the compiled right-hand side (``servo_cli.rk4.RHS``) and its constants."""
+        ...
+
+    def rhs(self, x: Array, u: Array, w: float | Array = 0.0) -> Array:
+        """Return dx/dt for states ``x`` (N, nx), controls ``u`` (N,) and inputs ``w``."""
         ...
 
 
@@ -119,50 +127,6 @@ class Trajectory:
         )
 
 
-def rk4_step(plant: Plant, x: Array, u: Array, h: float) -> Array:
-    """Advance ``x`` by one classical Runge-Kutta step of length ``h`` with ``u`` held."""
-    k1 = plant.rhs(x, u)
-    k2 = plant.rhs(_stage(x, 0.5 * h, k1), u)
-    k3 = plant.rhs(_stage(x, 0.5 * h, k2), u)
-    k4 = plant.rhs(_stage(x, h, k3), u)
-    return _combine(x, h, k1, k2, k3, k4)
-
-
-def _stage(x: Array, a: float, k: Array) -> Array:
-    """x + a k, as a new array (one temporary, not two)."""
-    out = a * k
-    out += x
-    return out
-
-
-def _combine(x: Array, h: float, k1: Array, k2: Array, k3: Array, k4: Array) -> Array:
-    """x + (h / 6) (k1 + 2 k2 + 2 k3 + k4), the same operations in the same order, in place."""
-    acc = 2.0 * k2
-    acc += k1
-    two_k3 = 2.0 * k3
-    acc += two_k3
-    acc += k4
-    acc *= h / 6.0
-    acc += x
-    return acc
-
-
-def rk4_step_loaded(
-    plant: Any, x: Array, u: Array, h: float, t: float, load: LoadSchedule
-) -> Array:
-    """``rk4_step`` with the load torque of ``load`` at each stage's time (t, t + h/2, t + h).
-
-    The torque jumps at switch times off the sampling grid; RK4 then steps across one jump per
-    switch (first-order local error on that substep only).
-    """
-    T0, Th, T1 = load.at(t), load.at(t + 0.5 * h), load.at(t + h)
-    k1 = plant.rhs_torque(x, u, T0)
-    k2 = plant.rhs_torque(_stage(x, 0.5 * h, k1), u, Th)
-    k3 = plant.rhs_torque(_stage(x, 0.5 * h, k2), u, Th)
-    k4 = plant.rhs_torque(_stage(x, h, k3), u, T1)
-    return _combine(x, h, k1, k2, k3, k4)
-
-
 def sample_times(ts: float, t_final: float) -> Array:
     """The sampling instants k ts, k = 0 .. round(t_final / ts), of a run."""
     return np.arange(round(t_final / ts) + 1, dtype=np.float64) * ts
@@ -209,7 +173,7 @@ def simulate(
     us = np.empty((n_runs, n_steps + 1))
     e = rig.noise_draws(rngs, n_steps + 1)
     load = rig.load_schedule(rngs, t_final)
-    if load is not None and not hasattr(plant, "rhs_torque"):
+    if load is not None and not getattr(plant, "takes_load", False):
         raise SpecError(f"{type(plant).__name__} takes no load torque (rig.load_torque > 0)")
     h = ts / substeps
     max_step = getattr(plant, "max_step", None)
@@ -220,6 +184,8 @@ def simulate(
             f"{1e3 * max_step:.3g} ms that keep RK4 stable on {type(plant).__name__}; "
             f"it needs substeps >= {need}"
         )
+    rhs, p = plant.kernel()
+    no_load = np.zeros((n_runs, 0, 3))
     controller.reset(n_runs)
     for k in range(n_steps + 1):
         y = rig.measure(x, e[:, k])
@@ -227,10 +193,7 @@ def simulate(
         u = rig.actuate(u_cmd)
         xs[:, k], ys[:, k], u_cmds[:, k], us[:, k] = x, y, u_cmd, u
         if k < n_steps:
-            for i in range(substeps):
-                if load is None:
-                    x = rk4_step(plant, x, u, h)
-                else:
-                    x = rk4_step_loaded(plant, x, u, h, t[k] + i * h, load)
+            W = no_load if load is None else load.stage_inputs(float(t[k]), h, substeps)
+            x = advance(rhs, p, x, np.ascontiguousarray(u, dtype=np.float64), W, h, substeps)
     signals = controller.signals() if hasattr(controller, "signals") else {}
     return Trajectory(t=t, x=xs, y=ys, u_cmd=u_cmds, u=us, signals=signals)

@@ -179,6 +179,11 @@ class Reported(_Model):
         return self
 
 
+RESERVED_IDS = frozenset({"variants", "sweeps", "tolerance"})
+"""Folders servo keeps under the results root beside the experiments' own: no spec may take
+their names (``results/variants`` would become one experiment's folder and be replaced)."""
+
+
 class ExperimentSpec(_Model):
     """A whole experiment, as written in ``experiments/EXP.toml``.
 
@@ -203,6 +208,16 @@ class ExperimentSpec(_Model):
     analyses: list[Any] = Field(default_factory=list)
     plots: list[PlotSpec] = Field(default_factory=list)
     reported: dict[str, Reported] = Field(default_factory=dict)
+
+    @field_validator("id")
+    @classmethod
+    def _not_reserved(cls, value: str) -> str:
+        if value.lower() in RESERVED_IDS:
+            raise ValueError(
+                f"{value!r} is the name of a folder servo keeps under results/ "
+                f"({', '.join(sorted(RESERVED_IDS))}); choose another id"
+            )
+        return value
 
     @field_validator("paper")
     @classmethod

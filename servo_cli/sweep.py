@@ -346,3 +346,14 @@ def summarise(rows: pd.DataFrame, varies: tuple[Vary, ...]) -> pd.DataFrame:
     out = pd.concat(parts, axis=1)
     out.columns = [f"{metric}.{stat}" for stat, metric in out.columns]
     return pd.concat([grouped.size().rename("n"), out], axis=1).copy().reset_index()
+
+
+def builtin_plan(name: str) -> SweepPlan:
+    """Return the plan of the built-in sweep ``name`` (``experiments/sweeps/NAME.toml``) with
+    its own settings, as ``servo sweep NAME`` runs it."""
+    from servo_cli.loading import load_sweep, read, spec_path
+
+    builtin = load_sweep(name)
+    path = spec_path(builtin.experiment)
+    return make_plan(read(path), str(path), list(builtin.set), list(builtin.vary),
+                     builtin.seeds, 64, list(builtin.runs) or None)  # fmt: skip

@@ -137,7 +137,7 @@ def test_check_of_a_variant_fails_naming_the_numbers_that_left_their_bands():
     # c = 2.0 moves T by 21 % and t1 by 16 %: out of the bands their reasons explain
     result = runner.invoke(app, ["check", "exp2", "--set", "params.c=2.0"])
     assert result.exit_code == 1
-    assert "check failed: exp2.T, exp2.t1" in result.output
+    assert "check failed: 2 reported number(s) failed (exp2.T, exp2.t1)" in result.output
     assert "exp2.T: value 2.754" in result.output and "exp2.t1: value 1.84" in result.output
     result = runner.invoke(app, ["check", "exp4", "--set", "rig.dead_zone=0.3"])
     assert result.exit_code == 1 and "exp4.steady_err_optimal" in result.output
@@ -195,7 +195,7 @@ def test_every_command_has_help(command):
         assert "Examples:" in result.output
     else:  # each command's one-line summary whole, not cut with "..."
         commands = result.output.split("Commands:")[1]
-        assert "..." not in commands and len(commands.strip().splitlines()) == 6
+        assert "..." not in commands and len(commands.strip().splitlines()) == 7
 
 
 def test_solver_failure_is_one_line_and_exit_2(tmp_path):

@@ -4,15 +4,17 @@ The same comparison as ``servo check`` (``servo_cli.drift``), on the results the
 computes once (``conftest.written``).
 """
 
+import math
 import shutil
 
 import pandas as pd
 import pytest
 
 from servo_cli.defaults import shipped_experiments, spec_files
-from servo_cli.drift import RTOL, drift
+from servo_cli.drift import drift
 from servo_cli.loading import load
 from servo_cli.summary import README_END, README_START, experiments_table
+from servo_cli.tolerance import RTOL, Tolerances
 
 EXPERIMENTS_DIR = shipped_experiments()
 
@@ -62,3 +64,85 @@ def test_no_placeholder_is_left_in_a_committed_comparison(exp_id):
     notes = pd.read_csv(RESULTS / exp_id / "comparison.csv", keep_default_na=False).note
     assert not notes.str.contains("[{}]", regex=True).any()
     assert not notes.str.contains("\n", regex=False).any()
+
+
+def _copy_with(tmp_path, exp_id, metric=None, factor=1.0, note=None):
+    """A copy of committed results/EXP with one metric scaled or one note replaced."""
+    fresh = tmp_path / exp_id
+    shutil.copytree(RESULTS / exp_id, fresh)
+    if metric is not None:
+        metrics = pd.read_csv(fresh / "metrics.csv")
+        metrics.loc[metrics.metric == metric, "value"] *= factor
+        metrics.to_csv(fresh / "metrics.csv", index=False, float_format="%.17g")
+    if note is not None:
+        quantity, text = note
+        comparison = pd.read_csv(fresh / "comparison.csv", keep_default_na=False)
+        comparison.loc[comparison.quantity == quantity, "note"] = text
+        comparison.to_csv(fresh / "comparison.csv", index=False)
+    return fresh
+
+
+def test_a_metric_that_turns_nan_on_one_side_has_moved(tmp_path):
+    fresh = _copy_with(tmp_path, "exp1", "linear.T", math.nan)
+    assert set(drift("exp1", RESULTS / "exp1", fresh).what) == {"linear.T"}
+    # and the other way round: NaN committed, a number now (the edited copy's manifest no
+    # longer matches its metrics.csv, which is named too)
+    assert set(drift("exp1", fresh, RESULTS / "exp1").what) == {"linear.T", "manifest.json"}
+    both = _copy_with(tmp_path / "b", "exp1", "linear.T", math.nan)
+    assert set(drift("exp1", fresh, both).what) == {"manifest.json"}  # NaN on both: no drift
+
+
+def test_a_changed_note_is_named_and_across_machines_only_its_words_count(tmp_path):
+    note = pd.read_csv(RESULTS / "exp1" / "comparison.csv", keep_default_na=False)
+    old = note.loc[note.quantity == "T", "note"].item()
+    digits = old.replace("2", "3")  # the same words, other numbers
+    assert digits != old
+    fresh = _copy_with(tmp_path, "exp1", note=("T", digits))
+    assert set(drift("exp1", RESULTS / "exp1", fresh).what) == {"reported.T.note"}
+    measured = Tolerances("exp1", "", "", 4.0)  # another machine: no number allowed to move
+    assert drift("exp1", RESULTS / "exp1", fresh, measured).empty
+    reworded = _copy_with(tmp_path / "w", "exp1", note=("T", old.replace("the", "a")))
+    assert set(drift("exp1", RESULTS / "exp1", reworded, measured).what) == {"reported.T.note"}
+
+
+def test_across_machines_each_number_is_held_to_its_measured_tolerance(tmp_path):
+    value = pd.read_csv(RESULTS / "exp1" / "metrics.csv").set_index("metric")["value"]["linear.T"]
+    measured = Tolerances("exp1", "", "", 4.0, allowed={"linear.T": 1e-6 * value})
+    inside = _copy_with(tmp_path, "exp1", "linear.T", 1 + 0.9e-6)
+    outside = _copy_with(tmp_path / "o", "exp1", "linear.T", 1 + 1.1e-6)
+    assert set(drift("exp1", RESULTS / "exp1", inside).what) == {"linear.T"}  # same machine
+    assert drift("exp1", RESULTS / "exp1", inside, measured).empty
+    assert set(drift("exp1", RESULTS / "exp1", outside, measured).what) == {"linear.T"}
+
+
+def test_the_level_follows_the_fingerprint_and_the_tolerance_table(tmp_path, monkeypatch):
+    from servo_cli import machine
+    from servo_cli.drift import OTHER, SAME, UNMEASURED, level
+    from servo_cli.files import sha256
+    from servo_cli.tolerance import path_of, write
+
+    committed = tmp_path / "results" / "exp1"
+    shutil.copytree(RESULTS / "exp1", committed)
+    wrote = __import__("json").loads((committed / "manifest.json").read_text())["machine"]["id"]
+    monkeypatch.setattr(machine, "fingerprint", lambda: {"id": wrote})
+    assert level("exp1", committed, tmp_path / "results")[0] == SAME
+    monkeypatch.setattr(machine, "fingerprint", lambda: {"id": "another"})
+    assert level("exp1", committed, tmp_path / "results")[0] == UNMEASURED
+    table = Tolerances("exp1", sha256(committed / "metrics.csv"), "x", 4.0)
+    write(table, path_of(tmp_path / "results", "exp1"))
+    kind, tol, who = level("exp1", committed, tmp_path / "results")
+    assert (kind, tol, who) == (OTHER, table, wrote)
+    write(Tolerances("exp1", "stale", "x", 4.0), path_of(tmp_path / "results", "exp1"))
+    assert level("exp1", committed, tmp_path / "results")[0] == UNMEASURED
+
+
+@pytest.mark.parametrize("exp_id", IDS)
+def test_every_committed_result_has_its_machine_and_a_current_tolerance_table(exp_id):
+    from servo_cli.tolerance import current_for, path_of, read
+
+    record = __import__("json").loads((RESULTS / exp_id / "manifest.json").read_text())
+    assert {"id", "cpu", "numpy_simd", "blas", "libc", "arch", "os"} <= set(record["machine"])
+    assert not {"started", "ended", "git", "wall_time_s"} & set(record)  # those are in run.json
+    table = read(path_of(RESULTS, exp_id))
+    assert current_for(table, RESULTS / exp_id / "metrics.csv")
+    assert set(table.allowed) >= set(pd.read_csv(RESULTS / exp_id / "metrics.csv").metric)

@@ -65,3 +65,13 @@ def test_noise_off_draws_nothing():
 def test_rig_chains_saturation_then_dead_zone():
     rig = Rig(u_bound=1.0, dead_zone=0.1)
     np.testing.assert_allclose(rig.actuate(np.array([5.0, 0.05, -0.5])), [0.9, 0.0, -0.4])
+
+
+def test_each_sensor_adds_its_own_draws():
+    # Rig.measure: the angle reading takes column 0 of the draws, the tachogenerator column 1
+    rig = Rig(tach_noise_std=0.5, angle_noise_std=0.25)
+    x = np.array([[1.0, 2.0], [3.0, 4.0]])
+    e = np.array([[1.0, -2.0], [0.5, 3.0]])
+    y = rig.measure(x, e)
+    assert np.array_equal(y[:, 0], x[:, 0] + 0.25 * e[:, 0])
+    assert np.array_equal(y[:, 1], x[:, 1] + 0.5 * e[:, 1])

@@ -10,7 +10,6 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
@@ -75,7 +74,7 @@ def test_a_failed_write_leaves_the_old_folder_and_no_staging(tmp_path):
     out = tmp_path / "r"
 
     def write_ok(folder):
-        (folder / "manifest.json").write_text("{}")
+        (folder / "manifest.json").write_text('{"spec_hash": "x", "files": {}}')
         return [folder / "manifest.json"]
 
     def write_fails(folder):
@@ -173,12 +172,8 @@ def test_a_second_sweep_into_the_same_folder_is_refused(tmp_path):
 
 
 def test_a_released_lock_leaves_no_file_behind(tmp_path):
-    import hashlib
-    import tempfile
-
     out = tmp_path / "r"
-    key = hashlib.sha256(str(out.resolve()).encode()).hexdigest()[:16]
-    lock = Path(tempfile.gettempdir()) / f"servo-{key}.lock"
+    lock = tmp_path / ".r.lock"  # beside the folder: every writer meets it, whatever its TMPDIR
     with folder_lock(out):
         assert lock.is_file()
         with pytest.raises(ServoError, match="another servo process"):

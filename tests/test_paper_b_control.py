@@ -180,3 +180,34 @@ def test_pulse_metrics_rise_steady_state_and_first_step():
     # without u_c_before the first level is no step
     m = pulse_metrics(t, theta, uc, np.zeros(8), 6.0, t_from=0.0)
     assert m["unsettled"] == 0 and np.isnan(m["settling_max"]) and np.isnan(m["rise_mean"])
+
+
+def test_the_settling_band_is_a_fraction_of_the_step():
+    # a step of 2 rad at t = 0 with an error of 0.03 rad until t = 0.5 s: inside the 2 % band
+    # of 0.04 rad from the start (settling 0), though outside 0.02 rad (the band unscaled)
+    t = np.arange(101) * 0.01
+    u_c = np.full(101, 2.0)
+    theta = np.where(t < 0.5, 2.03, 2.0)
+    m = pulse_metrics(t, theta, u_c, np.zeros(101), 6.0, 0.0, band=0.02, u_c_before=0.0)
+    assert m["settling_mean"] == 0.0
+    m = pulse_metrics(t, theta, u_c, np.zeros(101), 6.0, 0.0, band=0.01, u_c_before=0.0)
+    assert m["settling_mean"] == pytest.approx(0.5)  # 0.02 rad: outside until t = 0.5 s
+
+
+def test_the_self_tuner_recursion_sees_the_saturated_voltage():
+    # anti-windup (Secs. 5-6): Var_{k-1} in R(q) Var = T u_c - S y is the voltage applied,
+    # Va_{k-1} + kappa g sin(y_{k-1}), not the unsaturated law. Known parameters, no arm
+    # (kappa = 0), the angle held at 0: Var_0 = t0 a, Var_1 = -r0 Var_0 + (t0 + t1) a
+    q = parameters_of(P | {"m": 0.0})
+    a, V_max = 0.35, 1.0
+    ctrl = MinimumVarianceSelfTuner(reference=PulseReference(a, 100.0), q0=q, P0=0.0,
+                                    V_max=V_max, g=P["g"], C=C)  # fmt: skip
+    ctrl.reset(1)
+    d = mv_design(q, C)
+    t0, t1 = d.t[0, 0], d.t[0, 1]
+    y = np.zeros((1, 2))
+    assert t0 * a > V_max and ctrl(0.0, y)[0] == V_max  # the first command saturates
+    applied = -d.r0[0] * V_max + (t0 + t1) * a
+    windup = -d.r0[0] * t0 * a + (t0 + t1) * a
+    assert abs(applied) < V_max and abs(applied - windup) > 5e-3  # the two readings part
+    assert ctrl(0.01, y)[0] == pytest.approx(applied, abs=1e-12)

@@ -136,10 +136,15 @@ def test_load_torque_adds_to_gravity_by_interval():
     assert np.array_equal(load.at(0.7), [0.01, 0.0]) and np.array_equal(load.at(0.2), [0.0, 0.02])
     assert np.array_equal(load.at(0.5), [0.01, 0.0])  # the new level from the switch on
     x = np.array([[0.3, 1.0], [0.3, 1.0]])
-    f = m2.rhs_torque(x, np.array([1.0, 1.0]), load.at(0.7))
+    f = m2.rhs(x, np.array([1.0, 1.0]), load.at(0.7))
     # Eq. (12) with T_d = m g l sin(theta) + T_ext (Eq. 13): the load torque enters like gravity
-    gravity = m2.rhs_torque(x, np.array([1.0, 1.0]), 0.0)
+    gravity = m2.rhs(x, np.array([1.0, 1.0]), 0.0)
     assert np.allclose(f[:, 1] - gravity[:, 1], m2.gamma * np.array([0.01, 0.0]))
+    # the simulator's stage inputs: step i of a sample from t = 0.49 s with h = 0.004 s has its
+    # stages at 0.49 + 0.004 i + (0, 0.002, 0.004); the switch at 0.5 falls inside step 2
+    stages = load.stage_inputs(0.49, 0.004, 3)
+    assert stages.shape == (2, 3, 3)
+    assert np.array_equal(stages[0], [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.01, 0.01]])
 
 
 def test_rig_draws_each_runs_load_from_its_own_generator():

@@ -1,5 +1,7 @@
 """The report layer: atomic writes, skipping current results, REPORT.md."""
 
+import json
+
 import pytest
 from typer.testing import CliRunner
 
@@ -41,9 +43,10 @@ def test_run_skips_current_results_unless_forced(tmp_path):
     assert again.exit_code == 0 and "up to date (skipped)" in again.output
     forced = cli.invoke(app, ["run", "exp1", "--out", str(out), "--force"])
     assert "ran in" in forced.output
-    # a missing manifest marks an unfinished run: it is run again
+    # without its manifest the folder is no servo result any more: it is not replaced
     (out / "manifest.json").unlink()
-    assert "ran in" in cli.invoke(app, ["run", "exp1", "--out", str(out)]).output
+    refused = cli.invoke(app, ["run", "exp1", "--out", str(out)])
+    assert refused.exit_code == 2 and "not a servo result" in refused.output
 
 
 def test_summary_counts_every_status(tmp_path):
@@ -71,3 +74,21 @@ def test_the_runner_names_each_step_as_it_starts():
         f"analysis {a.kind}" for a in spec.analyses
     ]
     assert len(spec.runs) > 1 and spec.analyses
+
+
+def test_a_rerun_that_reproduces_the_result_changes_no_file(tmp_path):
+    cli = CliRunner()
+    out = tmp_path / "exp1"
+    assert cli.invoke(app, ["run", "exp1", "--out", str(out)]).exit_code == 0
+    before = {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in out.iterdir()}
+    log = json.loads((out / "run.json").read_text())
+    assert {"started", "ended", "wall_time_s", "git", "machine"} <= set(log)
+    assert cli.invoke(app, ["run", "exp1", "--out", str(out), "--force"]).exit_code == 0
+    after = {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in out.iterdir()}
+    assert {k: v for k, v in after.items() if k != "run.json"} == {
+        k: v for k, v in before.items() if k != "run.json"
+    }  # the same bytes, not even rewritten
+    assert json.loads((out / "run.json").read_text())["started"] != log["started"]
+    record = json.loads((out / "manifest.json").read_text())
+    assert not {"started", "ended", "git", "wall_time_s"} & set(record)
+    assert record["machine"]["id"] == log["machine"]

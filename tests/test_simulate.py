@@ -103,40 +103,40 @@ def test_state_feedback_and_schedule_controllers():
     ]  # fmt: skip
 
 
-def test_in_place_arithmetic_equals_the_plain_expressions_to_the_bit(nonlinear):
-    # plants._two_terms, NonlinearServo._smoothed and simulate.rk4_step reuse temporaries; each
-    # documents that it performs the plain expression's operations in the same order
+def test_compiled_rk4_equals_the_plain_expressions_to_the_bit(linear, nonlinear):
+    # rk4.advance documents its order of operations; the linear plant has no transcendental
+    # function, so the plain numpy expressions in that order give the same bits, and the
+    # nonlinear one with servo_cli.portable's exp and arctan does too
+    from servo_cli import portable
     from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS
     from servo_cli.papers.gorczyca.plants import g_static
-    from servo_cli.simulate import rk4_step
+    from servo_cli.rk4 import advance
 
     rng = np.random.default_rng(3)
     x2 = np.concatenate((rng.uniform(0.001, 4.0, 300), -rng.uniform(0.001, 4.0, 300), [0.0]))
 
     def plain(x, a, branch):
+        e = portable.exp
         if branch > 0:
-            return (a[0] * x + (a[1] + x * (a[2] + x * (a[3] + x * a[4]))) * np.exp(a[5] * x)
-                    + (a[6] + x * (a[7] + x * (a[8] + x * a[9]))) * np.exp(a[10] * x))  # fmt: skip
-        p = a[1] + x * (a[2] + x * (a[3] + x * (a[4] + x * a[5])))
-        return (a[0] * x + p * np.exp(a[6] * x)
-                + (a[7] + x * (a[8] + x * (a[9] + x * a[10]))) * np.exp(a[11] * x))  # fmt: skip
+            return (a[0] * x + (((x * a[4] + a[3]) * x + a[2]) * x + a[1]) * e(a[5] * x)
+                    + (((x * a[9] + a[8]) * x + a[7]) * x + a[6]) * e(a[10] * x))  # fmt: skip
+        p = ((((x * a[5] + a[4]) * x + a[3]) * x + a[2]) * x + a[1]) * e(a[6] * x)
+        return a[0] * x + p + (((x * a[10] + a[9]) * x + a[8]) * x + a[7]) * e(a[11] * x)
 
-    with np.errstate(over="ignore", invalid="ignore"):
-        g = np.where(x2 > 0, plain(x2, A_PLUS, 1), np.where(x2 < 0, plain(x2, A_MINUS, -1), 0.0))
+    g = np.where(x2 > 0, plain(x2, A_PLUS, 1), np.where(x2 < 0, plain(x2, A_MINUS, -1), 0.0))
     assert np.array_equal(g_static(x2, A_MINUS, A_PLUS), g)
-    for part in (x2[:300], x2[300:600]):  # the one-branch paths
-        assert np.array_equal(g_static(part, A_MINUS, A_PLUS), g[: part.size] if part[0] > 0
-                              else g[300 : 300 + part.size])  # fmt: skip
-    smoothed = 1.0 * (2.0 / np.pi) * g * np.abs(np.arctan(nonlinear.alpha * x2))
+    smoothed = (g * (1.0 * (2.0 / np.pi))) * np.abs(portable.arctan(nonlinear.alpha * x2))
     assert np.array_equal(nonlinear.g(x2), smoothed)
     x = np.column_stack((rng.normal(size=x2.size), x2))
     u, h = rng.uniform(-1, 1, x2.size), 1e-3
-    f = nonlinear.rhs
-    k1 = f(x, u)
-    k2 = f(x + 0.5 * h * k1, u)
-    k3 = f(x + 0.5 * h * k2, u)
-    k4 = f(x + h * k3, u)
-    assert np.array_equal(k1[:, 1], nonlinear.c * (u - smoothed))
-    assert np.array_equal(
-        rk4_step(nonlinear, x, u, h), x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    )
+    for plant in (linear, nonlinear):
+        f = plant.rhs
+        k1 = f(x, u)
+        k2 = f(0.5 * h * k1 + x, u)
+        k3 = f(0.5 * h * k2 + x, u)
+        k4 = f(h * k3 + x, u)
+        step = (((2.0 * k2 + k1) + 2.0 * k3) + k4) * (h / 6.0) + x
+        rhs, p = plant.kernel()
+        assert np.array_equal(advance(rhs, p, x, u, np.zeros((x2.size, 0, 3)), h, 1), step)
+    assert np.array_equal(nonlinear.rhs(x, u)[:, 1], (u - smoothed) * nonlinear.c)
+    assert np.array_equal(linear.rhs(x, u)[:, 1], linear.a * x2 + linear.b * u)

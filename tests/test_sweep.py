@@ -1,5 +1,7 @@
 """Sweeps: batched points equal single runs, batching and workers do not change results."""
 
+import json
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -164,14 +166,23 @@ def test_cli_sweep_writes_tables_and_plot_and_resumes(tmp_path):
     assert [ln.split(",")[0] for ln in result.output.splitlines() if "done (" in ln] == [
         f"sweep exp3: batch {b} done ({b + 1}/3)" for b in range(3)
     ]
-    # a plot the sweep no longer draws (an earlier definition's) does not stay beside the new ones
+    # a plot the sweep no longer draws (an earlier definition's, listed in sweep.json as servo
+    # wrote it) does not stay beside the new ones
     (tmp_path / "old_metric.png").write_bytes(b"")
+    marker = json.loads((tmp_path / "sweep.json").read_text())
+    marker["files"].append("old_metric.png")
+    (tmp_path / "sweep.json").write_text(json.dumps(marker))
     # remove one finished batch: the rerun recomputes only that one and gives the same table
     (tmp_path / "batches" / "batch_00001.csv").unlink()
     result = cli.invoke(app, args)
     assert result.exit_code == 0 and "(2 batches reused)" in result.output
     pd.testing.assert_frame_equal(rows, pd.read_csv(tmp_path / "runs.csv"))
     assert not (tmp_path / "old_metric.png").exists() and (tmp_path / "rel_err_T.png").is_file()
+    # a plot of the user's, which sweep.json does not list, stops the sweep and stays
+    (tmp_path / "mine.png").write_bytes(b"mine")
+    result = cli.invoke(app, args)
+    assert result.exit_code == 2 and "mine.png" in result.output
+    assert (tmp_path / "mine.png").read_bytes() == b"mine"
 
 
 def test_a_spec_without_runs_is_run_whole_at_each_point():
@@ -253,7 +264,7 @@ def test_a_dense_two_field_grid_also_gets_a_heat_map(tmp_path):
     # a point that is not finite left out of the colours (masked), not drawn as a value
     from matplotlib.collections import QuadMesh
 
-    from servo_cli.sweep_files import plot_heatmap, write_sweep
+    from servo_cli.sweep_files import pending_batches, plot_heatmap, write_sweep
 
     rows = pd.DataFrame(
         [{"a": a, "b": b, "run": r, "seed": 0, "point": 0,
@@ -268,8 +279,42 @@ def test_a_dense_two_field_grid_also_gets_a_heat_map(tmp_path):
     cells = meshes[0].get_array()
     assert cells.shape == (4, 3) and int(np.ma.count_masked(cells)) == 1
     assert cells[1, 1] is np.ma.masked and cells[3, 2] == 120.0  # (b = 20, a = 2), (40, 3)
+    pending_batches(tmp_path, "a sweep", 1)  # the folder is a sweep's: it has its sweep.json
     paths = write_sweep(tmp_path, rows, summary, "a", ["m"], "t")
     assert {p.name for p in paths} >= {"m.png", "m.heatmap.png"}
     two = summarise(rows[rows.b <= 20], (Vary("a", (1.0, 2.0, 3.0)), Vary("b", (10, 20))))
     write_sweep(tmp_path, rows[rows.b <= 20], two, "a", ["m"], "t")  # 3 x 2: small multiples
     assert not (tmp_path / "m.heatmap.png").exists()
+
+
+def test_summary_quantiles_interpolate_linearly_between_order_statistics():
+    # Hyndman & Fan's type 7 (numpy's and pandas' default): q_p of 0, 1, 2, 3 is 3 p
+    rows = pd.DataFrame({"point": [0] * 4, "rig.dead_zone": [0.0] * 4, "seed": range(4),
+                         "run": ["r"] * 4, "m": [3.0, 0.0, 2.0, 1.0]})  # fmt: skip
+    summary = summarise(rows, (Vary.parse("rig.dead_zone=0:0.1:2"),)).iloc[0]
+    assert summary["m.q05"] == pytest.approx(0.15, abs=1e-15)
+    assert summary["m.q50"] == pytest.approx(1.5, abs=1e-15)
+    assert summary["m.q95"] == pytest.approx(2.85, abs=1e-15)
+    assert summary["m.std"] == pytest.approx((5.0 / 3.0) ** 0.5)
+
+
+def test_a_changed_committed_sweep_summary_fails_the_check(tmp_path):
+    import shutil
+
+    from servo_cli.defaults import shipped_experiments
+
+    root = shipped_experiments().parent / "results"
+    mine = tmp_path / "results"
+    shutil.copytree(root / "sweeps" / "exp4_M", mine / "sweeps" / "exp4_M")
+    cli = CliRunner()
+    args = ["--results", str(mine), "check", "--sweep", "exp4_M"]
+    assert cli.invoke(app, args).exit_code == 0
+    summary = pd.read_csv(mine / "sweeps" / "exp4_M" / "summary.csv")
+    column = next(
+        c for c in summary.columns
+        if c.endswith(".q95") and np.isfinite(summary.loc[3, c]) and summary.loc[3, c] != 0.0
+    )  # fmt: skip
+    summary.loc[3, column] *= 1 + 1e-6
+    summary.to_csv(mine / "sweeps" / "exp4_M" / "summary.csv", index=False, float_format="%.10g")
+    result = cli.invoke(app, args)
+    assert result.exit_code == 1 and f"summary.csv[3].{column}" in result.output

@@ -81,3 +81,15 @@ def test_nonlinear_quadrature_agrees_with_integrating_the_schedule(nonlinear, x1
     # paper: T = 2.2713 s, t1 = 1.596 s; with c = 2.99 and the corrected Table 1
     assert sol.T == pytest.approx(2.29156, abs=1e-5)
     assert sol.t1 == pytest.approx(1.60721, abs=1e-5)
+
+
+def test_the_suboptimal_band_starts_each_simulation_at_full_bound(linear):
+    # Sec. 3.1: inside |z1| < M the bound compounds down; reset() restores u_max = 1, so a
+    # second simulation with the same controller gives the first one's command
+    reg = SwitchingCurveRegulator(a=linear.a, b=linear.b, x1f=1.0, M=0.1)
+    reg.reset(1)
+    near = np.array([[0.95, 0.0]])  # |z1| = 0.05: factor 0.5
+    first = [float(reg(0.0, near)[0]) for _ in range(3)]
+    assert first == pytest.approx([0.5, 0.25, 0.125])  # compounding, with rho = +1 below
+    reg.reset(1)
+    assert float(reg(0.0, near)[0]) == pytest.approx(0.5)

@@ -6,20 +6,28 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
+from numba import njit
 from pydantic import BaseModel, ConfigDict
 
 from servo_cli.context import Output
+from servo_cli.rk4 import RHS_SIGNATURE, CompiledPlant, constants
+
+
+@njit(RHS_SIGNATURE, cache=True)
+def _rhs(x, u, w, p, out):
+    out[0] = x[1]
+    out[1] = -p[0] * x[1] + u
 
 
 @dataclass(frozen=True)
-class Integrator:
+class Integrator(CompiledPlant):
     """dx1 = x2, dx2 = -k x2 + u."""
 
     k: float
     nx: int = 2
 
-    def rhs(self, x, u):
-        return np.column_stack((x[:, 1], -self.k * x[:, 1] + u))
+    def kernel(self):
+        return _rhs, constants(self.k)
 
 
 def plant(p):

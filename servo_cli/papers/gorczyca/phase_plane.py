@@ -13,6 +13,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import quad
 from scipy.optimize import brentq
 
+from servo_cli import portable
+
 Array = NDArray[np.float64]
 
 
@@ -40,13 +42,15 @@ def switching_curve(z2: ArrayLike, a: float, b: float) -> Array:
 
     phi(z2) = (1/a) (z2 - (b/a) ln(1 + (a/b) z2)) for z2 <= 0 (the u = +1 arc into the origin)
     and (1/a) (z2 + (b/a) ln(1 - (a/b) z2)) for z2 >= 0 (the u = -1 arc). Both are Eq. (13) with
-    z(0) = 0, and follow from Eqs. (11)-(12).
+    z(0) = 0, and follow from Eqs. (11)-(12). The logarithm is ``servo_cli.portable``'s: the
+    regulator decides from it at every sample of a quantised rig, so its bits must not depend
+    on the CPU.
     """
     z2 = np.asarray(z2, dtype=float)
     r = a / b
     with np.errstate(invalid="ignore", divide="ignore"):
-        neg = (z2 - np.log1p(r * np.minimum(z2, 0.0)) / r) / a
-        pos = (z2 + np.log1p(-r * np.maximum(z2, 0.0)) / r) / a
+        neg = (z2 - portable.log1p(r * np.minimum(z2, 0.0)) / r) / a
+        pos = (z2 + portable.log1p(-r * np.maximum(z2, 0.0)) / r) / a
     return np.where(z2 <= 0.0, neg, pos)
 
 
@@ -74,9 +78,9 @@ def linear_time_optimal(a: float, b: float, x1f: float) -> BangBang:
     ``t1 = -tau ln(1 - sqrt(1 - q))`` and ``T = 2 t1 - x1f / v_inf``.
     """
     tau, v_inf = -1.0 / a, -b / a
-    q = np.exp(-x1f * a * a / b)
+    q = portable.exp(-x1f * a * a / b)
     w = 1.0 - np.sqrt(1.0 - q)
-    t1 = -tau * np.log(w)
+    t1 = -tau * portable.log(w)
     return BangBang(t1=float(t1), T=float(2.0 * t1 - x1f / v_inf), x2_peak=float(v_inf * (1 - w)))
 
 

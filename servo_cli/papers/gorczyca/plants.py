@@ -1,8 +1,10 @@
 """Right-hand sides of paper A's servo models (Sec. 2), and the builders of its plant kinds.
 
-Each plant is a small frozen dataclass with ``rhs(x, u)``: ``x`` has shape ``(N, nx)`` (one row
+Each plant is a small frozen dataclass with a compiled right-hand side (``kernel``, the form
+``servo_cli.rk4`` integrates) and, from it, ``rhs(x, u)``: ``x`` has shape ``(N, nx)`` (one row
 per run, column 0 the angle x1 [rad], column 1 the velocity x2 [rad/s]) and ``u`` shape ``(N,)``;
-it returns dx/dt of shape ``(N, nx)``. The same code serves one run and a batch of runs.
+it returns dx/dt of shape ``(N, nx)``. exp and arctan are ``servo_cli.portable``'s, so a
+simulation gives the same bits on every CPU.
 """
 
 from __future__ import annotations
@@ -11,11 +13,59 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS, linear_coefficients
+from servo_cli.portable import arctan_scalar, exp_scalar
+from servo_cli.rk4 import RHS_SIGNATURE, CompiledPlant, RhsFunction, constants
 
 Array = NDArray[np.float64]
+
+
+# Layout of a column of Table 1 in g's compiled form: g = a1 x + P(x) exp(k1 x) + Q(x) exp(k2 x),
+# the coefficients in the order of the table: a1, then P's (lowest first), k1, Q's, k2.
+_P_TERMS = {+1: 4, -1: 5}
+"""Number of coefficients of P in Eq. (8) (branch +1, x2 > 0) and Eq. (6) (branch -1, x2 < 0);
+Q has four in both."""
+
+
+@njit("float64(float64, float64[::1], int64, int64)", cache=True)
+def _two_terms(x: float, c: Array, s: int, n_p: int) -> float:
+    """a1 x + P(x) exp(k1 x) + Q(x) exp(k2 x) with the coefficients c[s:] in Table 1's order.
+
+    Horner's form, the highest coefficient first: P(x) = ((p_top x + ...) x + p1) x + p0.
+    """
+    out = c[s] * x
+    first = s + 1
+    for n in (n_p, 4):
+        acc = x * c[first + n - 1]
+        for i in range(n - 2, -1, -1):
+            acc = acc + c[first + i]
+            if i:
+                acc = acc * x
+        acc = acc * exp_scalar(c[first + n] * x)
+        out = out + acc
+        first += n + 1
+    return out
+
+
+@njit("float64(float64, float64[::1], int64, int64)", cache=True)
+def _g(x2: float, c: Array, plus: int, minus: int) -> float:
+    """g(x2) of Eqs. (6)-(8): Eq. (8) for x2 > 0, Eq. (6) for x2 < 0, 0 at x2 = 0 (Eq. 7)."""
+    if x2 > 0.0:
+        return _two_terms(x2, c, plus, 4)
+    if x2 < 0.0:
+        return _two_terms(x2, c, minus, 5)
+    return 0.0
+
+
+@njit("float64[::1](float64[::1], float64[::1])", cache=True)
+def _g_array(x2: Array, c: Array) -> Array:
+    out = np.empty_like(x2)
+    for i in range(x2.size):
+        out[i] = _g(x2[i], c, 0, 11)
+    return out
 
 
 def g_static(x2: ArrayLike, a_minus: tuple[float, ...], a_plus: tuple[float, ...]) -> Array:
@@ -31,85 +81,58 @@ def g_static(x2: ArrayLike, a_minus: tuple[float, ...], a_plus: tuple[float, ...
     Returns
     -------
     numpy.ndarray
-        g(x2), with g(0) = 0 (Eq. 7) and the dry-friction jump at zero.
+        g(x2), with g(0) = 0 (Eq. 7) and the dry-friction jump at zero; the same compiled code
+        as the rig's right-hand side (``servo_cli.portable.exp``).
     """
     x = np.asarray(x2, dtype=float)
-    if x.size and x.min() > 0.0:  # one reduction, not two masks and their all()
-        return _g_plus(x, a_plus)
-    if x.size and x.max() < 0.0:
-        return _g_minus(x, a_minus)
-    positive, negative = x > 0.0, x < 0.0
-    if x.size <= _SMALL:  # a few runs: both branches everywhere, then choose (no fancy indexing)
-        with np.errstate(over="ignore", invalid="ignore"):  # the branch not chosen may overflow
-            plus, minus = _g_plus(x, a_plus), _g_minus(x, a_minus)
-        return np.where(positive, plus, np.where(negative, minus, 0.0))
-    out = np.zeros_like(x)
-    for mask, branch, a in ((positive, _g_plus, a_plus), (negative, _g_minus, a_minus)):
-        if mask.any():  # each branch only where it applies (no overflow, half the work)
-            out[mask] = branch(x[mask], a)
-    return out
+    coef = np.array((*a_plus, *a_minus), dtype=float)
+    return _g_array(np.ascontiguousarray(x.ravel()), coef).reshape(x.shape)
 
 
-_SMALL = 64
-"""Up to this many velocities ``g_static`` evaluates both branches on all of them: numpy's
-per-call overhead of masking then dominates the arithmetic (each value is the same either way)."""
-
-
-def _g_plus(x: Array, a: tuple[float, ...]) -> Array:
-    """Eq. (8), paper A, in Horner form (in place: this runs 4 times per RK4 step)."""
-    return _two_terms(x, a[0], a[1:5], a[5], a[6:10], a[10])
-
-
-def _g_minus(x: Array, a: tuple[float, ...]) -> Array:
-    """Eq. (6), paper A, in Horner form."""
-    return _two_terms(x, a[0], a[1:6], a[6], a[7:11], a[11])
-
-
-def _two_terms(
-    x: Array, a0: float, p: tuple[float, ...], k1: float, q: tuple[float, ...], k2: float
-) -> Array:
-    """a0 x + P(x) exp(k1 x) + Q(x) exp(k2 x), P and Q by their coefficients, lowest first.
-
-    Every operation is that of the plain expression ``a0 * x + (p0 + x * (p1 + ...)) *
-    np.exp(k1 * x) + (...) * np.exp(k2 * x)``, in the same order, so the values are the same
-    to the bit; only the temporaries are reused.
-    """
-    shape = np.shape(x)
-    if len(shape) != 1:  # a 0-d x (in place needs arrays) or more dimensions: as a vector
-        x = np.ravel(x)
-    out = a0 * x
-    for coef, k in ((p, k1), (q, k2)):
-        acc = x * coef[-1]
-        for i in range(len(coef) - 2, -1, -1):
-            acc += coef[i]
-            if i:
-                acc *= x
-        e = k * x
-        np.exp(e, out=e)
-        acc *= e
-        out += acc
-    return out if len(shape) == 1 else out.reshape(shape)
+@njit(RHS_SIGNATURE, cache=True)
+def _linear_rhs(x: Array, u: float, w: float, p: Array, out: Array) -> None:
+    """Eqs. (2)-(3): dx1 = x2, dx2 = a x2 + b u with p = (a, b)."""
+    out[0] = x[1]
+    out[1] = p[0] * x[1] + p[1] * u
 
 
 @dataclass(frozen=True)
-class LinearServo:
+class LinearServo(CompiledPlant):
     """Linear model, Eqs. (2)-(3), paper A: dx1 = x2, dx2 = a x2 + b u."""
 
     a: float
     b: float
     nx: int = 2
 
-    def rhs(self, x: Array, u: Array) -> Array:
-        """Return ``(x2, a x2 + b u)`` row by row."""
-        x2 = x[:, 1]
-        out = np.empty_like(x)
-        out[:, 0] = x2
-        out[:, 1] = self.a * x2 + self.b * u
-        return out
+    def kernel(self) -> tuple[RhsFunction, Array]:
+        """Return the compiled right-hand side and its constants (a, b)."""
+        return _linear_rhs, constants(self.a, self.b)
+
+
+@njit("float64(float64, float64[::1])", cache=True)
+def _smoothed(x2: float, p: Array) -> float:
+    """(g(x2) s) |arctan(alpha x2)| of Eq. (16), in that order; p = (c, alpha, s, a+, a-)."""
+    return (_g(x2, p, 3, 14) * p[2]) * abs(arctan_scalar(p[1] * x2))
+
+
+@njit("float64[::1](float64[::1], float64[::1])", cache=True)
+def _smoothed_array(x2: Array, p: Array) -> Array:
+    out = np.empty_like(x2)
+    for i in range(x2.size):
+        out[i] = _smoothed(x2[i], p)
+    return out
+
+
+@njit(RHS_SIGNATURE, cache=True)
+def _nonlinear_rhs(x: Array, u: float, w: float, p: Array, out: Array) -> None:
+    """Eq. (16): dx1 = x2, dx2 = c (u - s g(x2) |arctan(alpha x2)|), s = friction_scale (2 / pi),
+    p = (c, alpha, s, a+, a-)."""
+    out[0] = x[1]
+    out[1] = (u - _smoothed(x[1], p)) * p[0]
 
 
 @dataclass(frozen=True)
-class NonlinearServo:
+class NonlinearServo(CompiledPlant):
     """Nonlinear model with arctan-smoothed friction, Eqs. (15)-(16), paper A.
 
     dx1 = x2, dx2 = c (u - (2 / pi) g(x2) |arctan(alpha x2)|). The factor ``friction_scale``
@@ -123,32 +146,16 @@ class NonlinearServo:
     friction_scale: float = 1.0
     nx: int = 2
 
+    def kernel(self) -> tuple[RhsFunction, Array]:
+        """Return the compiled right-hand side and its constants (c, alpha, s, a+, a-)."""
+        scale = self.friction_scale * (2.0 / np.pi)
+        return _nonlinear_rhs, constants(self.c, self.alpha, scale, *self.a_plus, *self.a_minus)
+
     def g(self, x2: ArrayLike) -> Array:
         """Return the smoothed characteristic (2 / pi) g(x2) |arctan(alpha x2)| of Eq. (16)."""
         x2 = np.asarray(x2, dtype=float)
-        return self._smoothed(np.atleast_1d(x2)).reshape(x2.shape)
-
-    def _smoothed(self, x2: Array) -> Array:
-        """``g`` of a 1-d array, as (friction_scale (2 / pi)) g(x2) |arctan(alpha x2)| in this
-        order, with the temporaries reused (this runs 4 times per RK4 step)."""
-        at = self.alpha * x2
-        np.arctan(at, out=at)
-        np.abs(at, out=at)
-        g = g_static(x2, self.a_minus, self.a_plus)  # a new array: safe to scale in place
-        g *= self.friction_scale * (2.0 / np.pi)
-        g *= at
-        return g
-
-    def rhs(self, x: Array, u: Array) -> Array:
-        """Return ``(x2, c (u - g_smoothed(x2)))`` row by row."""
-        x2 = np.ascontiguousarray(x[:, 1])  # one copy; the 25 operations on it then run 18 %
-        out = np.empty_like(x)  # faster than on the strided column. Not column_stack: this
-        out[:, 0] = x2  # runs 4 times per RK4 step
-        g = self._smoothed(x2)  # a new array: u - g and c (u - g) can go into it
-        np.subtract(u, g, out=g)
-        g *= self.c
-        out[:, 1] = g
-        return out
+        flat = np.ascontiguousarray(x2.ravel())
+        return _smoothed_array(flat, self.kernel()[1][0]).reshape(x2.shape)
 
 
 def linear_model(p: Mapping[str, float]) -> LinearServo:

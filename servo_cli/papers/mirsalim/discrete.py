@@ -26,6 +26,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import signal
 
+from servo_cli import portable
+
 Array = NDArray[np.float64]
 
 
@@ -103,7 +105,7 @@ def eq22(alpha: float, Delta: float) -> DifferenceEquation:
 
     theta_{k+2} = (E + 1) theta_{k+1} - E theta_k + (Delta / alpha)(E - 1) u_k.
     """
-    E = np.exp(alpha * Delta)
+    E = portable.exp(alpha * Delta)
     return DifferenceEquation(a1=E + 1.0, a2=-E, n1=0.0, n0=Delta / alpha * (E - 1.0))
 
 
@@ -113,7 +115,7 @@ def eq23(alpha: float, Delta: float) -> tuple[Array, Array]:
     omega_{k+1} = E omega_k + (E - 1) / alpha u_k (23a, shifted by one sample);
     theta_{k+1} = theta_k + (E - 1) / alpha omega_k - (Delta - (E - 1) / alpha) / alpha u_k (23b).
     """
-    E = np.exp(alpha * Delta)
+    E = portable.exp(alpha * Delta)
     g = (E - 1.0) / alpha
     Phi = np.array([[1.0, g], [0.0, E]])
     Gamma = np.array([[-(Delta - g) / alpha], [g]])
@@ -131,7 +133,7 @@ def eq24(alpha: float | Array, Delta: float) -> DifferenceEquation:
     theta_{k+2} = (E + 1) theta_{k+1} - E theta_k - (Delta - (E - 1) / alpha) / alpha u_{k+1}
     + (Delta E - (E - 1) / alpha) / alpha u_k.
     """
-    E = np.exp(alpha * Delta)
+    E = portable.exp(alpha * Delta)
     g = (E - 1.0) / alpha
     return DifferenceEquation(
         a1=E + 1.0, a2=-E, n1=-(Delta - g) / alpha, n0=(Delta * E - g) / alpha

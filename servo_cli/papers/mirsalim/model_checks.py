@@ -15,6 +15,7 @@ from collections.abc import Mapping
 import numpy as np
 import pandas as pd
 
+from servo_cli import portable
 from servo_cli.context import AnalysisContext, Output
 from servo_cli.papers.mirsalim.common import EQUATIONS, parameters
 from servo_cli.papers.mirsalim.discrete import MODELS, exactness, one_step_errors, zoh_difference
@@ -91,7 +92,7 @@ def discrete_models(options: DiscreteModelsOptions, ctx: AnalysisContext) -> Out
         coef = exactness(d.alpha, Delta)
         coef["eq23"] = max(coef["eq23"], coef.pop("eq23_state_space"))
         t = np.arange(round(options.duration / Delta)) * Delta
-        u = d.beta * options.input_voltage * np.sin(2.0 * np.pi * options.input_frequency * t)
+        u = d.beta * options.input_voltage * portable.sin(2.0 * np.pi * options.input_frequency * t)
         err = one_step_errors(d.alpha, Delta, u)
         for name in MODELS:
             rows.append(
@@ -121,7 +122,7 @@ def discrete_models(options: DiscreteModelsOptions, ctx: AnalysisContext) -> Out
         m[f"discrete.{name}.rel_err"] = float(s["one-step relative error [-]"])
         m[f"discrete.{name}.rms_err"] = float(s["one-step RMS error [rad]"])
         if not m[f"discrete.{name}.exact"]:
-            slope = np.polyfit(np.log(options.Deltas), np.log(rel[name]), 1)[0]
+            slope = np.polyfit(portable.log(options.Deltas), portable.log(rel[name]), 1)[0]
             m[f"discrete.{name}.slope"] = float(slope)
     coef22 = grid[grid["model"] == "eq22"]["max coefficient error [-]"].to_numpy()
     coef18 = grid[grid["model"] == "eq18"]["max coefficient error [-]"].to_numpy()

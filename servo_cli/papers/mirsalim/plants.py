@@ -3,40 +3,44 @@
 State columns: 0 the angle theta [rad] from the downward vertical (Fig. 1), 1 the velocity
 omega [rad/s], and for the third-order model 2 the armature current I [A]. The gravity torque is
 T_d = m g l sin(theta) (Eq. 13). An external load torque comes from the rig
-(``servo_cli.effects.Rig.load_torque``, through ``rhs_torque``), as does the noise on the angle
-reading.
+(``servo_cli.effects.Rig.load_torque``, the external input of the compiled right-hand side), as
+does the noise on the angle reading. sin is ``servo_cli.portable``'s: the same bits on every CPU.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from servo_cli.papers.mirsalim.params import design_coefficients
+from servo_cli.portable import sin_scalar
+from servo_cli.rk4 import RHS_SIGNATURE, CompiledPlant, RhsFunction, constants
 
 Array = NDArray[np.float64]
 
 
-class TorquePlant(Protocol):
-    """A paper B plant that also takes an external load torque."""
-
-    nx: int
-
-    def rhs_torque(self, x: Array, u: Array, T_ext: Array | float) -> Array:
-        """Return dx/dt with the load torque ``T_ext`` [N m] added to the gravity torque."""
-        ...
+@njit(RHS_SIGNATURE, cache=True)
+def _third_order_rhs(x: Array, u: float, w: float, p: Array, out: Array) -> None:
+    """Eq. (3) with the load torque T_d = mgl sin(theta) + w; p = (Ra, Ka, Kb, B, J, mu, mgl)."""
+    Ra, Ka, Kb, B, J, mu, mgl = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
+    theta, omega, current = x[0], x[1], x[2]
+    T_d = mgl * sin_scalar(theta) + w
+    out[0] = omega
+    out[1] = (-B * omega + Ka * current - T_d) / J
+    out[2] = (-current - (Kb / Ra) * omega + u / Ra) / mu
 
 
 @dataclass(frozen=True)
-class MotorArm3:
+class MotorArm3(CompiledPlant):
     """Third-order model with the armature current, Eq. (3), paper B.
 
     dtheta = omega; domega = (-B omega + Ka I - T_d) / J; mu dI = -I - (Kb / Ra) omega + Va / Ra,
-    mu = La / Ra, T_d = mgl sin(theta). The electrical pole -1 / mu is about 300 times faster than
+    mu = La / Ra, T_d = mgl sin(theta) plus the rig's load torque (the external input ``w`` of
+    ``servo_cli.rk4``). The electrical pole -1 / mu is about 300 times faster than
     the mechanical one: with the classical RK4 of ``servo_cli.simulate`` the step must stay below
     about 2.8 mu for stability, so use at least ``Delta / (2 mu)`` substeps (55 at Delta = 10 ms;
     60 substeps agree with 220 to 2e-12 rad over a 12 s self-tuning run, 40 only to 7e-5 rad).
@@ -50,6 +54,7 @@ class MotorArm3:
     mu: float
     mgl: float
     nx: int = 3
+    takes_load: bool = True
 
     @property
     def max_step(self) -> float:
@@ -62,26 +67,27 @@ class MotorArm3:
         d = design_coefficients(p)
         return cls(Ra=p["Ra"], Ka=p["Ka"], Kb=p["Kb"], B=p["B"], J=d.J, mu=d.mu, mgl=d.mgl)
 
-    def rhs_torque(self, x: Array, u: Array, T_ext: Array | float) -> Array:
-        """Return dx/dt with the load torque T_d + ``T_ext``."""
-        theta, omega, current = x[:, 0], x[:, 1], x[:, 2]
-        T_d = self.mgl * np.sin(theta) + T_ext
-        out = np.empty_like(x)  # not column_stack: this runs 4 times per RK4 step
-        out[:, 0] = omega
-        out[:, 1] = (-self.B * omega + self.Ka * current - T_d) / self.J
-        out[:, 2] = (-current - (self.Kb / self.Ra) * omega + u / self.Ra) / self.mu
-        return out
+    def kernel(self) -> tuple[RhsFunction, Array]:
+        """Return the compiled Eq. (3) and its constants (Ra, Ka, Kb, B, J, mu, mgl)."""
+        return _third_order_rhs, constants(
+            self.Ra, self.Ka, self.Kb, self.B, self.J, self.mu, self.mgl
+        )
 
-    def rhs(self, x: Array, u: Array) -> Array:
-        """Return dx/dt for armature voltages ``u`` [V], Eq. (3)."""
-        return self.rhs_torque(x, u, 0.0)
+
+@njit(RHS_SIGNATURE, cache=True)
+def _design_rhs(x: Array, u: float, w: float, p: Array, out: Array) -> None:
+    """Eq. (12) with T_d = mgl sin(theta) + w; p = (alpha, beta, gamma, mgl)."""
+    T_d = p[3] * sin_scalar(x[0]) + w
+    out[0] = x[1]
+    out[1] = p[0] * x[1] + p[1] * u + p[2] * T_d
 
 
 @dataclass(frozen=True)
-class MotorArm2:
+class MotorArm2(CompiledPlant):
     """Reduced second-order design model, Eqs. (12)-(13), paper B (Eq. 3 with mu = 0).
 
-    dtheta = omega; domega = alpha omega + beta Va + gamma T_d with T_d = mgl sin(theta).
+    dtheta = omega; domega = alpha omega + beta Va + gamma T_d with T_d = mgl sin(theta) plus
+    the rig's load torque.
     """
 
     alpha: float
@@ -89,6 +95,7 @@ class MotorArm2:
     gamma: float
     mgl: float
     nx: int = 2
+    takes_load: bool = True
 
     @classmethod
     def from_params(cls, p: Mapping[str, float]) -> MotorArm2:
@@ -96,18 +103,9 @@ class MotorArm2:
         d = design_coefficients(p)
         return cls(alpha=d.alpha, beta=d.beta, gamma=d.gamma, mgl=d.mgl)
 
-    def rhs_torque(self, x: Array, u: Array, T_ext: Array | float) -> Array:
-        """Return dx/dt with the load torque T_d + ``T_ext``."""
-        theta, omega = x[:, 0], x[:, 1]
-        T_d = self.mgl * np.sin(theta) + T_ext
-        out = np.empty_like(x)
-        out[:, 0] = omega
-        out[:, 1] = self.alpha * omega + self.beta * u + self.gamma * T_d
-        return out
-
-    def rhs(self, x: Array, u: Array) -> Array:
-        """Return dx/dt for armature voltages ``u`` [V], Eq. (12)."""
-        return self.rhs_torque(x, u, 0.0)
+    def kernel(self) -> tuple[RhsFunction, Array]:
+        """Return the compiled Eq. (12) and its constants (alpha, beta, gamma, mgl)."""
+        return _design_rhs, constants(self.alpha, self.beta, self.gamma, self.mgl)
 
 
 def third_order_plant(p: Mapping[str, float]) -> MotorArm3:

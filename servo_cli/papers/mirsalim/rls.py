@@ -19,6 +19,7 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import NDArray
 
+from servo_cli import portable
 from servo_cli.papers.mirsalim.discrete import eq24
 from servo_cli.papers.mirsalim.params import design_coefficients
 
@@ -72,7 +73,8 @@ def regressor(theta1: Array, theta0: Array, V1: Array, V0: Array, g: float) -> A
 
     ``theta1``, ``V1`` are theta_{k+1}, Va_{k+1}; ``theta0``, ``V0`` are theta_k, Va_k.
     """
-    return np.stack((theta1, theta0, V1, V0, g * np.sin(theta1), g * np.sin(theta0)), axis=-1)
+    s1, s0 = portable.sin(theta1), portable.sin(theta0)
+    return np.stack((theta1, theta0, V1, V0, g * s1, g * s0), axis=-1)
 
 
 def simulate_regression_model(
@@ -269,7 +271,7 @@ def physical_from_regression(q: Array, Delta: float) -> dict[str, float]:
     the six parameters hold: Ra, Ka, Kb, J, B, m and l enter only through alpha, beta and
     gamma m l = -m l / J, so none of them is identifiable separately from angle and voltage data.
     """
-    alpha = math.log(-q[1]) / Delta
+    alpha = float(portable.log(-q[1])) / Delta
     d = eq24(alpha, Delta)
     n = d.n1 + d.n0
     return {"alpha": alpha, "beta": (q[2] + q[3]) / n, "gamma_ml": (q[4] + q[5]) / n}

@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
+from servo_cli import portable
 from servo_cli.build import build_rig, generators
 from servo_cli.context import AnalysisContext, Output
 from servo_cli.papers.mirsalim.common import UNITS, kappa_of, metric_name, parameters, self_tuner
@@ -39,10 +40,11 @@ def combination_history(q: Array, Delta: float) -> dict[str, Array]:
     with n1, n0 of Eq. (24) (``servo_cli.papers.mirsalim.rls.physical_from_regression``); NaN where
     -a2 <= 0.
     """
-    out = {name: q @ np.asarray(w) for name, w in COMBINATIONS.items()}
+    # elementwise products and a sum, not a BLAS product: the same bits on every CPU
+    out = {name: (q * np.asarray(w)).sum(axis=-1) for name, w in COMBINATIONS.items()}
     out["kappa"] = kappa_of(q)
     with np.errstate(invalid="ignore", divide="ignore"):
-        alpha = np.log(-q[..., 1]) / Delta
+        alpha = portable.log(-q[..., 1]) / Delta
         d = eq24(alpha, Delta)
         n = d.n1 + d.n0
     out["alpha"] = alpha

@@ -25,8 +25,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from servo_cli import portable
 from servo_cli.papers.mirsalim.plants import MotorArm2, MotorArm3
-from servo_cli.simulate import Plant, rk4_step
+from servo_cli.rk4 import advance
+from servo_cli.simulate import Plant
 
 Array = NDArray[np.float64]
 
@@ -48,7 +50,7 @@ def parasitic_voltage(x: Array, Va: Array, Ra: float, Kb: float) -> Array:
 
 def sine_input(amplitude: float, frequency: float) -> Callable[[Array], Array]:
     """Return the smooth input Va(t) = amplitude sin(2 pi frequency t) [V]."""
-    return lambda t: amplitude * np.sin(2.0 * np.pi * frequency * t)
+    return lambda t: amplitude * portable.sin(2.0 * np.pi * frequency * t)
 
 
 def square_input(amplitude: float, frequency: float) -> Callable[[Array], Array]:
@@ -57,20 +59,24 @@ def square_input(amplitude: float, frequency: float) -> Callable[[Array], Array]
     The sign of a sine, as a sliding-mode or bang-bang law produces (Sec. 2: "adaptive
     controllers which ... obtain the control law using sign function").
     """
-    return lambda t: amplitude * np.where(np.sin(2.0 * np.pi * frequency * t) >= 0.0, 1.0, -1.0)
+    return lambda t: (
+        amplitude * np.where(portable.sin(2.0 * np.pi * frequency * t) >= 0.0, 1.0, -1.0)
+    )
 
 
 def _integrate(plant: Plant, x0: Array, Va: Array, h: float) -> Array:
-    """The simulator's RK4 step (``simulate.rk4_step``) with Va[n] held on [n h, (n + 1) h).
+    """The simulator's RK4 step (``rk4.advance``) with Va[n] held on [n h, (n + 1) h).
 
     Returns the states at 0, h, ..., shape (K + 1, nx). (No sampled loop here: the input is a
     function of time, and the step is a tenth of mu, far finer than a sampling period.)
     """
-    x = np.asarray(x0, dtype=float)[None, :]
+    x = np.array(x0, dtype=float)[None, :]
     out = np.empty((len(Va) + 1, x.shape[1]))
     out[0] = x[0]
+    rhs, p = plant.kernel()
+    no_load = np.zeros((1, 0, 3))
     for n, v in enumerate(Va):
-        x = rk4_step(plant, x, np.array([v]), h)
+        x = advance(rhs, p, x, np.array([float(v)]), no_load, h, 1)
         out[n + 1] = x[0]
     return out
 

@@ -1,0 +1,124 @@
+"""servo_cli.portable against mpmath, and the same bits under every arithmetic this machine offers.
+
+The accuracy bound is an independent high-precision library's value (mpmath at 120 bits); the
+portability is shown by running the same inputs under another numpy SIMD level, glibc without
+FMA and numba's generic x86-64 target, where numpy's and the C library's own functions do
+change (the control that shows the comparison can fail).
+"""
+
+import math
+import os
+import re
+import subprocess
+import sys
+
+import mpmath
+import numba
+import numpy as np
+import pytest
+
+from servo_cli import portable
+
+mpmath.mp.prec = 120
+RNG = np.random.default_rng(20261217)
+
+U = RNG.uniform
+CASES = {
+    "sin": (mpmath.sin, [U(-4, 4, 400), U(-1e4, 1e4, 200), np.arange(1, 60) * np.pi / 2,
+                         U(-1e-5, 1e-5, 50)]),
+    "exp": (mpmath.exp, [U(-5, 5, 400), U(-700, 700, 200), U(-1e-9, 1e-9, 50)]),
+    "log": (mpmath.log, [U(1e-3, 5, 400), 10 ** U(-300, 300, 200), 1 + U(-1e-6, 1e-6, 50)]),
+    "log1p": (mpmath.log1p, [U(-0.999, 5, 400), 10 ** U(-20, 300, 200), U(-1e-9, 1e-9, 50)]),
+    "arctan": (mpmath.atan, [U(-5, 5, 400), 10 ** U(-20, 30, 100), -(10 ** U(-20, 30, 100))]),
+}  # fmt: skip
+CASES = {k: (f, np.concatenate(parts)) for k, (f, parts) in CASES.items()}
+
+
+def ulp_errors(name):
+    reference, xs = CASES[name]
+    got = getattr(portable, name)(xs)
+    out = []
+    for x, y in zip(xs, got, strict=True):
+        exact = reference(mpmath.mpf(float(x)))
+        out.append(float(abs(mpmath.mpf(float(y)) - exact) / math.ulp(float(exact))))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_within_one_ulp_of_the_exact_value(name):
+    errors = ulp_errors(name)
+    assert errors.max() < 1.0, f"{name}: {errors.max():.3f} ulp"
+
+
+@pytest.mark.parametrize(
+    ("name", "x", "expected"),
+    [
+        ("exp", 0.0, 1.0), ("exp", -math.inf, 0.0), ("exp", math.inf, math.inf),
+        ("exp", 710.0, math.inf), ("exp", -746.0, 0.0), ("log", 1.0, 0.0),
+        ("log", 0.0, -math.inf), ("log", -1.0, math.nan), ("log", math.inf, math.inf),
+        ("log1p", 0.0, 0.0), ("log1p", -1.0, -math.inf), ("log1p", -2.0, math.nan),
+        ("sin", 0.0, 0.0), ("sin", math.inf, math.nan), ("sin", 2e6, math.nan),
+        ("arctan", math.inf, math.pi / 2), ("arctan", -math.inf, -math.pi / 2),
+        ("arctan", 0.0, 0.0),
+    ],
+)  # fmt: skip
+def test_special_values(name, x, expected):
+    value = float(getattr(portable, name)(x))
+    assert value == expected or (math.isnan(value) and math.isnan(expected))
+    assert math.isnan(float(getattr(portable, name)(math.nan)))
+
+
+def test_the_ufunc_is_the_scalar_function_bit_for_bit():
+    for name, (_, xs) in CASES.items():
+        scalar = getattr(portable, f"{name}_scalar")
+        assert np.array_equal(getattr(portable, name)(xs), [scalar(float(x)) for x in xs]), name
+
+
+def _fresh_asm(function, **options):
+    """The machine code of a portable function compiled now (cached code shows none)."""
+    fresh = numba.njit(**options)(function.py_func)
+    fresh.compile(function.signatures[0])
+    return fresh.inspect_asm(function.signatures[0])
+
+
+FMA = re.compile(r"\bv?f(?:n)?m(?:add|sub)\w*")
+
+
+@pytest.mark.parametrize("name", ["sin", "exp", "log", "log1p", "arctan"])
+def test_no_fused_multiply_add_in_the_machine_code(name):
+    asm = _fresh_asm(getattr(portable, f"{name}_scalar"))
+    assert "mulsd" in asm or "vmulsd" in asm  # the code is there, and it multiplies
+    assert not FMA.findall(asm)
+
+
+def test_the_fma_check_sees_a_contraction_when_there_is_one():
+    if "fma" not in open("/proc/cpuinfo").read():
+        pytest.skip("this CPU has no FMA: numba cannot emit one")
+    assert FMA.findall(_fresh_asm(portable.exp_scalar, fastmath=True))
+
+
+_HASHES = """
+import hashlib, sys
+import numpy as np
+from servo_cli import portable
+x = np.random.default_rng(5).uniform(-20.0, 20.0, 200_000)
+for name in ("sin", "exp", "log1p", "arctan"):
+    f = getattr(np, name) if sys.argv[1] == "numpy" else getattr(portable, name)
+    arg = np.abs(x) if name == "log1p" else x
+    print(name, hashlib.sha256(np.ascontiguousarray(f(arg)).tobytes()).hexdigest()[:16])
+"""
+
+
+def _hashes(which, env):
+    proc = subprocess.run([sys.executable, "-c", _HASHES, which], env={**os.environ, **env},
+                          capture_output=True, text=True, check=True, timeout=300)  # fmt: skip
+    return proc.stdout
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="glibc's tunables")
+def test_the_same_bits_under_other_arithmetic_where_numpy_and_libm_change():
+    other = {"NPY_DISABLE_CPU_FEATURES": "X86_V3", "NUMBA_CPU_NAME": "generic",
+             "GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-AVX"}  # fmt: skip
+    assert _hashes("portable", other) == _hashes("portable", {})
+    # the control: numpy's own functions (here: glibc's, without its FMA variants) do change
+    assert _hashes("numpy", other) != _hashes("numpy", {})

@@ -1,0 +1,175 @@
+"""Nothing of the user's is ever deleted or replaced, and what a spec may name stays harmless.
+
+Each command a user can point at a folder of their own (``run``, ``check``, ``sweep`` with
+``--out``, a spec whose id is a folder servo keeps, a symbolic link, two writers with different
+temporary folders, a full disk) ends in one line and leaves the user's files as they were.
+"""
+
+import errno
+import os
+import tempfile
+
+import pytest
+from typer.testing import CliRunner
+
+from servo_cli.cli import app
+from servo_cli.files import folder_lock
+
+CLI = CliRunner()
+
+
+def _bytes(folder):
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
+
+
+def _refused(result, *words):
+    assert result.exit_code == 2, result.output
+    lines = [line for line in result.output.strip().splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error:"), result.output
+    for word in words:
+        assert word in lines[0]
+
+
+def test_a_sweep_into_a_folder_of_photos_touches_none_of_them(tmp_path):
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    (photos / "holiday.png").write_bytes(os.urandom(2000))
+    (photos / "runs.csv").write_text("data\n")
+    before = _bytes(photos)
+    _refused(CLI.invoke(app, ["sweep", "exp4_M", "--out", str(photos)]), "holiday.png",
+             "not a servo sweep")  # fmt: skip
+    assert _bytes(photos) == before
+
+
+def test_a_sweep_into_the_current_folder_keeps_its_figure(tmp_path, monkeypatch):
+    (tmp_path / "figure.png").write_bytes(b"\x89PNG my figure")
+    monkeypatch.chdir(tmp_path)
+    _refused(CLI.invoke(app, ["sweep", "exp4_M", "--out", "."]), "figure.png")
+    assert (tmp_path / "figure.png").read_bytes() == b"\x89PNG my figure"
+
+
+def test_run_into_a_folder_with_a_comparison_of_its_own(tmp_path):
+    m = tmp_path / "m"
+    m.mkdir()
+    (m / "notes.txt").write_text("x\n")
+    (m / "comparison.csv").write_text("a,b\n")
+    before = _bytes(m)
+    _refused(CLI.invoke(app, ["run", "exp1", "--out", str(m)]), "notes.txt")
+    assert _bytes(m) == before
+
+
+def test_a_notebook_added_to_a_result_survives_a_forced_rerun(tmp_path):
+    r = tmp_path / "r"
+    assert CLI.invoke(app, ["run", "exp1", "--out", str(r)]).exit_code == 0
+    (r / "my_analysis.ipynb").write_text("{}")
+    before = _bytes(r)
+    _refused(CLI.invoke(app, ["run", "exp1", "--out", str(r), "--force"]), "my_analysis.ipynb")
+    assert _bytes(r) == before
+    # an edited table is the user's too
+    (r / "my_analysis.ipynb").unlink()
+    (r / "metrics.csv").write_text("metric,value\nmine,1\n")
+    _refused(CLI.invoke(app, ["run", "exp1", "--out", str(r), "--force"]), "metrics.csv",
+             "changed since servo wrote it")  # fmt: skip
+    assert (r / "metrics.csv").read_text() == "metric,value\nmine,1\n"
+
+
+def test_check_into_a_folder_whose_manifest_is_not_servos(tmp_path):
+    m3 = tmp_path / "m3"
+    m3.mkdir()
+    (m3 / "manifest.json").write_text("{}")
+    (m3 / "thesis_draft.tex").write_text("x\n")
+    before = _bytes(m3)
+    _refused(CLI.invoke(app, ["check", "exp1", "--out", str(m3)]), "thesis_draft.tex")
+    assert _bytes(m3) == before
+
+
+@pytest.mark.parametrize("name", ["variants", "sweeps", "tolerance"])
+def test_a_spec_may_not_take_the_name_of_a_folder_servo_keeps(tmp_path, name):
+    spec = tmp_path / f"{name}.toml"
+    source = (CLI.invoke(app, ["show", "exp1"]).output).replace('id = "exp1"', f'id = "{name}"')
+    spec.write_text(source)
+    _refused(CLI.invoke(app, ["run", str(spec), "--results", str(tmp_path / "r")]),
+             "choose another id")  # fmt: skip
+    assert not (tmp_path / "r").exists()
+
+
+def test_a_results_folder_that_is_a_link_is_refused_before_anything_runs(tmp_path):
+    target = tmp_path / "elsewhere"
+    target.mkdir()
+    (target / "keep.txt").write_text("mine\n")
+    link = tmp_path / "results" / "exp1"
+    link.parent.mkdir()
+    link.symlink_to(target)
+    _refused(CLI.invoke(app, ["run", "exp1", "--results", str(tmp_path / "results")]),
+             "symbolic link")  # fmt: skip
+    assert _bytes(target) == {"keep.txt": b"mine\n"}
+    assert sorted(p.name for p in link.parent.iterdir()) == ["exp1"]  # no staging left
+
+
+def test_two_writers_with_different_temporary_folders_meet_the_same_lock(tmp_path, monkeypatch):
+    out = tmp_path / "exp1"
+    with folder_lock(out):
+        other = tmp_path / "other_tmp"
+        other.mkdir()
+        monkeypatch.setenv("TMPDIR", str(other))
+        monkeypatch.setattr(tempfile, "tempdir", None)  # re-read TMPDIR
+        _refused(CLI.invoke(app, ["run", "exp1", "--out", str(out)]), "another servo process")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("code", "message"),
+    [(errno.ENOSPC, "No space left on device"), (errno.EROFS, "Read-only file system")],
+)
+def test_a_full_or_read_only_disk_names_the_path_and_keeps_the_old_result(
+    tmp_path, monkeypatch, code, message
+):
+    import pandas as pd
+
+    out = tmp_path / "exp1"
+    assert CLI.invoke(app, ["run", "exp1", "--out", str(out)]).exit_code == 0
+    before = _bytes(out)
+
+    def no_room(self, *args, **kwargs):
+        raise OSError(code, os.strerror(code))  # as a library's writer raises it: no path
+
+    monkeypatch.setattr(pd.DataFrame, "to_csv", no_room)
+    _refused(CLI.invoke(app, ["run", "exp1", "--out", str(out), "--force"]), message, ".csv")
+    assert _bytes(out) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["exp1"]
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [
+        ("runs.linear.plant", "os:system"),
+        ("runs.linear.controller.kind", "os:system"),
+        ("plots.regulator.kind", "os:system"),
+        ("paper", "os:system"),
+    ],
+)
+def test_no_spec_value_can_import_a_module(key, value):
+    result = CLI.invoke(app, ["show", "exp1", "--set", f"{key}={value}"])
+    assert result.exit_code == 2 and "os:system" in result.output
+    assert "Traceback" not in result.output
+
+
+def test_an_analysis_kind_cannot_import_a_module(tmp_path):
+    spec = tmp_path / "x.toml"
+    source = CLI.invoke(app, ["show", "exp2"]).output
+    assert '[[analyses]]\nkind = "time_optimal"\n' in source
+    spec.write_text(source.replace('kind = "time_optimal"\n', 'kind = "os:system"\n', 1))
+    result = CLI.invoke(app, ["show", str(spec)])
+    assert result.exit_code == 2 and "os:system" in result.output
+    assert "Traceback" not in result.output
+
+
+@pytest.mark.parametrize("bad", ["../exp1", "a/b", "..", "exp1/.."])
+def test_ids_with_a_path_in_them_fail_the_id_pattern(tmp_path, bad):
+    spec = tmp_path / "x.toml"
+    spec.write_text(
+        CLI.invoke(app, ["show", "exp1"]).output.replace('id = "exp1"', f'id = "{bad}"')
+    )
+    result = CLI.invoke(app, ["run", str(spec), "--results", str(tmp_path / "r")])
+    assert result.exit_code == 2 and "id" in result.output
+    assert not (tmp_path / "r").exists()
