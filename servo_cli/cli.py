@@ -54,6 +54,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=True,  # servo --install-completion
     rich_markup_mode=None,  # help text is plain: a path like [/SWEEP] is no markup
+    context_settings={"help_option_names": ["-h", "--help"]},
     pretty_exceptions_enable=False,
 )
 
@@ -315,12 +316,12 @@ def report_(
 
     results = results or results_dir()
     specs = [load(p) for p in spec_files()]
-    path = summary.write_summary(results, specs)
+    path, wrote = summary.write_summary(results, specs)
     readme_path = experiments_dir().resolve().parent / "README.md"
     if readme and summary.has_table(readme_path):
         changed = summary.update_readme(readme_path, results, specs)
         console.print(f"{'updated' if changed else 'unchanged:'} {readme_path}")
-    console.print(f"wrote {path}")
+    console.print(f"{'wrote' if wrote else 'unchanged:'} {path}")
 
 
 app.command(short_help="Rerun; check against the paper and results/.")(cli_check.check)

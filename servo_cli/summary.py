@@ -119,12 +119,20 @@ def summary_markdown(results_dir: Path, specs: list[ExperimentSpec]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_summary(results_dir: Path, specs: list[ExperimentSpec]) -> Path:
-    """Write ``results_dir/REPORT.md`` atomically and return its path."""
+def write_summary(results_dir: Path, specs: list[ExperimentSpec]) -> tuple[Path, bool]:
+    """Write ``results_dir/REPORT.md`` atomically unless it already says the same.
+
+    Returns its path and whether it changed (an unchanged report is left untouched).
+    """
     path = results_dir / "REPORT.md"
     text = summary_markdown(results_dir, specs)
+    try:
+        if path.read_text() == text:
+            return path, False
+    except OSError:
+        pass
     atomic_write(path, lambda p: p.write_text(text))
-    return path
+    return path, True
 
 
 README_START, README_END = "<!-- experiments:start -->", "<!-- experiments:end -->"

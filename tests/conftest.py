@@ -6,6 +6,7 @@ of each spec: no experiment is computed twice in one ``make test``. A test that 
 independent runs (determinism) calls ``fresh_run``, on a short variant.
 """
 
+import os
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -33,7 +34,9 @@ def cached_run(
     """Return the result of ``spec``, computed once per test session (keyed by its hash); the
     steps are told only when it is computed."""
     runner.check_size(spec, max_samples)
-    key = spec_hash(spec)
+    # mutmut (make test-mutation) forks one process per mutant after a first pass over the
+    # tests: a result cached before the fork belongs to the unmutated code
+    key = f"{spec_hash(spec)}:{os.environ.get('MUTANT_UNDER_TEST', '')}"
     if key not in _RESULTS:
         _RESULTS[key] = fresh_run(spec, max_samples, on_step)
     return _RESULTS[key]
@@ -56,11 +59,12 @@ def written(tmp_path_factory):
     """Return a function ``exp_id -> folder`` holding the session's run written as files."""
 
     def write(exp_id: str) -> Path:
-        if exp_id not in _FOLDERS:
+        key = f"{exp_id}:{os.environ.get('MUTANT_UNDER_TEST', '')}"  # as cached_run's key
+        if key not in _FOLDERS:
             folder = tmp_path_factory.mktemp("results") / exp_id
             report.write(experiment(exp_id), folder, datetime.now(UTC), figures=False)
-            _FOLDERS[exp_id] = folder
-        return _FOLDERS[exp_id]
+            _FOLDERS[key] = folder
+        return _FOLDERS[key]
 
     return write
 

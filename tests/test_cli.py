@@ -185,8 +185,8 @@ def test_a_variant_gets_its_own_folder_and_the_reference_is_untouched(tmp_path, 
     assert len(list((tmp_path / "results" / "variants" / "exp1").iterdir())) == 1
 
 
-@pytest.mark.parametrize("command", [[], ["list"], ["show"], ["run"], ["check"], ["report"],
-                                     ["sweep"]])  # fmt: skip
+@pytest.mark.parametrize("command", [[], ["list"], ["show"], ["run"], ["check"], ["tolerance"],
+                                     ["report"], ["sweep"]])  # fmt: skip
 def test_every_command_has_help(command):
     result = runner.invoke(app, [*command, "--help"])
     assert result.exit_code == 0, result.output
@@ -196,6 +196,7 @@ def test_every_command_has_help(command):
     else:  # each command's one-line summary whole, not cut with "..."
         commands = result.output.split("Commands:")[1]
         assert "..." not in commands and len(commands.strip().splitlines()) == 7
+    assert runner.invoke(app, [*command, "-h"]).output == result.output  # -h as --help
 
 
 def test_solver_failure_is_one_line_and_exit_2(tmp_path):

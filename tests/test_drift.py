@@ -25,7 +25,12 @@ IDS = [p.stem for p in spec_files(EXPERIMENTS_DIR)]  # the README's order: exp2 
 @pytest.mark.reproduction
 @pytest.mark.parametrize("exp_id", IDS)
 def test_committed_results_have_not_moved(exp_id, written):
-    moved = drift(exp_id, RESULTS / exp_id, written(exp_id))
+    # at the level servo check would use here: 1e-9 on the machine that wrote results/,
+    # the measured tolerances elsewhere (servo_cli.drift.level)
+    from servo_cli.drift import level
+
+    _, tolerances, _ = level(exp_id, RESULTS / exp_id, RESULTS)
+    moved = drift(exp_id, RESULTS / exp_id, written(exp_id), tolerances)
     assert moved.empty, "moved against results/:\n" + moved.to_string(index=False)
 
 
@@ -143,6 +148,10 @@ def test_every_committed_result_has_its_machine_and_a_current_tolerance_table(ex
     record = __import__("json").loads((RESULTS / exp_id / "manifest.json").read_text())
     assert {"id", "cpu", "numpy_simd", "blas", "libc", "arch", "os"} <= set(record["machine"])
     assert not {"started", "ended", "git", "wall_time_s"} & set(record)  # those are in run.json
+    # written by this code: else servo run reruns it and make reproduce rewrites the manifest
+    from servo_cli.report import code_hash
+
+    assert record["code_hash"] == code_hash(), "results/ predate the code: make reproduce"
     table = read(path_of(RESULTS, exp_id))
     assert current_for(table, RESULTS / exp_id / "metrics.csv")
     assert set(table.allowed) >= set(pd.read_csv(RESULTS / exp_id / "metrics.csv").metric)
