@@ -84,18 +84,6 @@ class LoadSchedule:
         """Return the torque of every run at time ``t`` [N m], shape (N,)."""
         return self.levels[:, int(np.searchsorted(self.t_switch, t, side="right"))]
 
-    def stage_inputs(self, t: float, h: float, substeps: int) -> Array:
-        """Return the torques (N, substeps, 3) at the RK4 stage instants of one sample period.
-
-        Step i starts at t + i h; its stages are at that instant, half a step and a whole step
-        later. A switch off the sampling grid then falls inside one step, which RK4 crosses with
-        a first-order error on that step only.
-        """
-        start = t + np.arange(substeps) * h
-        at = np.stack((start, start + 0.5 * h, start + h), axis=-1)
-        index = np.searchsorted(self.t_switch, at.ravel(), side="right")
-        return np.ascontiguousarray(self.levels[:, index].reshape(-1, substeps, 3))
-
 
 @dataclass(frozen=True)
 class Rig:

@@ -24,7 +24,9 @@ from __future__ import annotations
 
 import math
 
-from numba import njit, vectorize
+import numpy as np
+
+from servo_cli.compiled import njit, vectorize
 
 _SIG = "float64(float64)"
 
@@ -39,6 +41,8 @@ _P4 = -1.65339022054652515390e-06
 _P5 = 4.13813679705723846039e-08
 _EXP_OVER = 7.09782712893383973096e02  # exp(x) overflows above
 _EXP_UNDER = -7.45133219101941108420e02  # exp(x) rounds to 0 below
+_POW2_MIN = -1021
+_POW2 = np.ldexp(1.0, np.arange(_POW2_MIN, 1024))  # 2^k for the normal exponents, exact
 _HALF_LN2 = 0.3465735912322998  # 0x3fd62e4300000000, about ln(2) / 2: reduce from here on
 _THREE_HALF_LN2 = 1.0397205352783203  # 0x3ff0a2b200000000, about 1.5 ln(2): k = +-1 below
 
@@ -73,7 +77,12 @@ def exp_scalar(x: float) -> float:
     y = 1.0 + (r * c / (2.0 - c) - lo + hi)
     if k == 0:
         return y
-    return math.ldexp(y, k)
+    # y 2^k: an exact product by a power of two while the result is normal, one rounding below
+    if k > 1023:
+        return (y * 2.0) * _POW2[1023 - _POW2_MIN]
+    if k < -1021:
+        return (y * _POW2[k + 64 - _POW2_MIN]) * _POW2[-64 - _POW2_MIN]
+    return y * _POW2[k - _POW2_MIN]
 
 
 # --- log, log1p: msun e_log.c, s_log1p.c ----------------------------------------------------------
@@ -211,14 +220,15 @@ def sin_scalar(x: float) -> float:
     r = x - fn * _PIO2_1  # exact: fn has at most 20 bits, _PIO2_1 33
     w = fn * _PIO2_1T
     y0 = r - w
-    ex = math.frexp(x)[1]
-    if ex - math.frexp(y0)[1] > 16:  # cancellation: a second round, good to 118 bits
+    # msun compares the exponents of x and y0; comparing the magnitudes is the same test to
+    # within a factor of two (it only decides whether more of pi/2's bits are spent)
+    if abs(y0) < ax * 1.52587890625e-05:  # 16 bits or more cancelled: a second round, 118 bits
         t = r
         w = fn * _PIO2_2
         r = t - w
         w = fn * _PIO2_2T - ((t - r) - w)
         y0 = r - w
-        if ex - math.frexp(y0)[1] > 49:  # a third, good to 151 bits
+        if abs(y0) < ax * 1.7763568394002505e-15:  # 2^-49: a third, good to 151 bits
             t = r
             w = fn * _PIO2_3
             r = t - w

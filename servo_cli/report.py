@@ -8,7 +8,6 @@ physics.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import platform
 import subprocess
@@ -24,6 +23,7 @@ import matplotlib.pyplot as plt
 import pandas as pd
 
 from servo_cli import __version__, registry
+from servo_cli.compiled import source_hash
 from servo_cli.errors import ServoError
 from servo_cli.files import atomic_write, is_complete, publish, sha256
 from servo_cli.machine import fingerprint
@@ -70,12 +70,7 @@ def git_state() -> dict[str, object]:
 
 def code_hash() -> str:
     """Return the SHA-256 over the package's Python sources (what ``servo run`` skips on)."""
-    digest = hashlib.sha256()
-    package = Path(__file__).resolve().parent
-    for path in sorted(package.rglob("*.py")):
-        digest.update(path.relative_to(package).as_posix().encode())
-        digest.update(path.read_bytes())
-    return digest.hexdigest()
+    return source_hash()
 
 
 def read_manifest(out: Path) -> dict | None:

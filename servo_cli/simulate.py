@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from servo_cli.effects import Rig
 from servo_cli.errors import SpecError
-from servo_cli.rk4 import RhsFunction, advance
+from servo_cli.rk4 import NO_INPUT, Integrator, RhsFunction
 
 Array = NDArray[np.float64]
 
@@ -42,6 +42,10 @@ class Plant(Protocol):
 
     def kernel(self) -> tuple[RhsFunction, Array]:
         """Return the compiled right-hand side (``servo_cli.rk4.RHS``) and its constants."""
+        ...
+
+    def integrator(self) -> Integrator:
+        """Return the compiled integrator of one sample period (``servo_cli.rk4.Integrator``)."""
         ...
 
     def rhs(self, x: Array, u: Array, w: float | Array = 0.0) -> Array:
@@ -184,8 +188,11 @@ def simulate(
             f"{1e3 * max_step:.3g} ms that keep RK4 stable on {type(plant).__name__}; "
             f"it needs substeps >= {need}"
         )
-    rhs, p = plant.kernel()
-    no_load = np.zeros((n_runs, 0, 3))
+    _, p = plant.kernel()
+    integrate = plant.integrator()
+    levels, t_switch = NO_INPUT if load is None else (load.levels, load.t_switch)
+    levels = np.ascontiguousarray(levels, dtype=np.float64)
+    t_switch = np.ascontiguousarray(t_switch, dtype=np.float64)
     controller.reset(n_runs)
     for k in range(n_steps + 1):
         y = rig.measure(x, e[:, k])
@@ -193,7 +200,7 @@ def simulate(
         u = rig.actuate(u_cmd)
         xs[:, k], ys[:, k], u_cmds[:, k], us[:, k] = x, y, u_cmd, u
         if k < n_steps:
-            W = no_load if load is None else load.stage_inputs(float(t[k]), h, substeps)
-            x = advance(rhs, p, x, np.ascontiguousarray(u, dtype=np.float64), W, h, substeps)
+            u = np.ascontiguousarray(u, dtype=np.float64)
+            x = integrate(p, x, u, levels, t_switch, float(t[k]), h, substeps)
     signals = controller.signals() if hasattr(controller, "signals") else {}
     return Trajectory(t=t, x=xs, y=ys, u_cmd=u_cmds, u=us, signals=signals)

@@ -140,11 +140,27 @@ def test_load_torque_adds_to_gravity_by_interval():
     # Eq. (12) with T_d = m g l sin(theta) + T_ext (Eq. 13): the load torque enters like gravity
     gravity = m2.rhs(x, np.array([1.0, 1.0]), 0.0)
     assert np.allclose(f[:, 1] - gravity[:, 1], m2.gamma * np.array([0.01, 0.0]))
-    # the simulator's stage inputs: step i of a sample from t = 0.49 s with h = 0.004 s has its
-    # stages at 0.49 + 0.004 i + (0, 0.002, 0.004); the switch at 0.5 falls inside step 2
-    stages = load.stage_inputs(0.49, 0.004, 3)
-    assert stages.shape == (2, 3, 3)
-    assert np.array_equal(stages[0], [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.01, 0.01]])
+    # the simulator's stages: step j of a sample from t = 0.49 s with h = 0.004 s has its stages
+    # at 0.49 + 0.004 j + (0, 0.002, 0.004); the switch at 0.5 falls inside step 2, where the
+    # torque of 0.01 N m enters from its second stage on (run 0; run 1 loses its 0.02 there)
+    from servo_cli.rk4 import advance
+
+    rhs, p = m2.kernel()
+    h, u = 0.004, np.array([1.0, 1.0])
+
+    def step(x, w0, wh, w1):
+        k1 = m2.rhs(x, u, w0)
+        k2 = m2.rhs(0.5 * h * k1 + x, u, wh)
+        k3 = m2.rhs(0.5 * h * k2 + x, u, wh)
+        k4 = m2.rhs(h * k3 + x, u, w1)
+        return (((2.0 * k2 + k1) + 2.0 * k3) + k4) * (h / 6.0) + x
+
+    before, after = load.levels[:, 0], load.levels[:, 1]
+    by_hand = step(step(x, before, before, before), before, before, before)
+    by_hand = step(by_hand, before, after, after)
+    kernel = advance(rhs, p, x, u, load.levels, load.t_switch, 0.49, h, 3)
+    assert np.array_equal(kernel, by_hand)
+    assert np.array_equal(m2.integrator()(p, x, u, load.levels, load.t_switch, 0.49, h, 3), kernel)
 
 
 def test_rig_draws_each_runs_load_from_its_own_generator():

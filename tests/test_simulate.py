@@ -110,7 +110,7 @@ def test_compiled_rk4_equals_the_plain_expressions_to_the_bit(linear, nonlinear)
     from servo_cli import portable
     from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS
     from servo_cli.papers.gorczyca.plants import g_static
-    from servo_cli.rk4 import advance
+    from servo_cli.rk4 import NO_INPUT, advance
 
     rng = np.random.default_rng(3)
     x2 = np.concatenate((rng.uniform(0.001, 4.0, 300), -rng.uniform(0.001, 4.0, 300), [0.0]))
@@ -137,6 +137,9 @@ def test_compiled_rk4_equals_the_plain_expressions_to_the_bit(linear, nonlinear)
         k4 = f(h * k3 + x, u)
         step = (((2.0 * k2 + k1) + 2.0 * k3) + k4) * (h / 6.0) + x
         rhs, p = plant.kernel()
-        assert np.array_equal(advance(rhs, p, x, u, np.zeros((x2.size, 0, 3)), h, 1), step)
+        assert np.array_equal(advance(rhs, p, x, u, *NO_INPUT, 0.0, h, 1), step)
+        # the plant's own integrator (its right-hand side inlined) gives the same bits
+        assert np.array_equal(plant.integrator()(p, x, u, *NO_INPUT, 0.0, h, 7),
+                              advance(rhs, p, x, u, *NO_INPUT, 0.0, h, 7))  # fmt: skip
     assert np.array_equal(nonlinear.rhs(x, u)[:, 1], (u - smoothed) * nonlinear.c)
     assert np.array_equal(linear.rhs(x, u)[:, 1], linear.a * x2 + linear.b * u)

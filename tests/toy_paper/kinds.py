@@ -6,9 +6,9 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
-from numba import njit
 from pydantic import BaseModel, ConfigDict
 
+from servo_cli.compiled import njit
 from servo_cli.context import Output
 from servo_cli.rk4 import RHS_SIGNATURE, CompiledPlant, constants
 

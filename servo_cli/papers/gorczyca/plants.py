@@ -13,12 +13,20 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from servo_cli.compiled import njit
 from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS, linear_coefficients
 from servo_cli.portable import arctan_scalar, exp_scalar
-from servo_cli.rk4 import RHS_SIGNATURE, CompiledPlant, RhsFunction, constants
+from servo_cli.rk4 import (
+    INTEGRATOR_SIGNATURE,
+    RHS_SIGNATURE,
+    CompiledPlant,
+    Integrator,
+    RhsFunction,
+    constants,
+    rk4_lanes,
+)
 
 Array = NDArray[np.float64]
 
@@ -96,6 +104,14 @@ def _linear_rhs(x: Array, u: float, w: float, p: Array, out: Array) -> None:
     out[1] = p[0] * x[1] + p[1] * u
 
 
+@njit(INTEGRATOR_SIGNATURE, cache=True)
+def _integrate_linear(
+    p: Array, X: Array, U: Array, levels: Array, t_switch: Array, t0: float, h: float, substeps: int
+) -> Array:
+    """``rk4_lanes`` with Eqs. (2)-(3) inlined."""
+    return rk4_lanes(_linear_rhs, p, X, U, levels, t_switch, t0, h, substeps)
+
+
 @dataclass(frozen=True)
 class LinearServo(CompiledPlant):
     """Linear model, Eqs. (2)-(3), paper A: dx1 = x2, dx2 = a x2 + b u."""
@@ -107,6 +123,10 @@ class LinearServo(CompiledPlant):
     def kernel(self) -> tuple[RhsFunction, Array]:
         """Return the compiled right-hand side and its constants (a, b)."""
         return _linear_rhs, constants(self.a, self.b)
+
+    def integrator(self) -> Integrator:
+        """Return the compiled RK4 with Eqs. (2)-(3) inlined."""
+        return _integrate_linear
 
 
 @njit("float64(float64, float64[::1])", cache=True)
@@ -131,6 +151,14 @@ def _nonlinear_rhs(x: Array, u: float, w: float, p: Array, out: Array) -> None:
     out[1] = (u - _smoothed(x[1], p)) * p[0]
 
 
+@njit(INTEGRATOR_SIGNATURE, cache=True)
+def _integrate_nonlinear(
+    p: Array, X: Array, U: Array, levels: Array, t_switch: Array, t0: float, h: float, substeps: int
+) -> Array:
+    """``rk4_lanes`` with Eq. (16) inlined."""
+    return rk4_lanes(_nonlinear_rhs, p, X, U, levels, t_switch, t0, h, substeps)
+
+
 @dataclass(frozen=True)
 class NonlinearServo(CompiledPlant):
     """Nonlinear model with arctan-smoothed friction, Eqs. (15)-(16), paper A.
@@ -150,6 +178,10 @@ class NonlinearServo(CompiledPlant):
         """Return the compiled right-hand side and its constants (c, alpha, s, a+, a-)."""
         scale = self.friction_scale * (2.0 / np.pi)
         return _nonlinear_rhs, constants(self.c, self.alpha, scale, *self.a_plus, *self.a_minus)
+
+    def integrator(self) -> Integrator:
+        """Return the compiled RK4 with Eq. (16) inlined."""
+        return _integrate_nonlinear
 
     def g(self, x2: ArrayLike) -> Array:
         """Return the smoothed characteristic (2 / pi) g(x2) |arctan(alpha x2)| of Eq. (16)."""

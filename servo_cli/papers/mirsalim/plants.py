@@ -13,12 +13,20 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
+from servo_cli.compiled import njit
 from servo_cli.papers.mirsalim.params import design_coefficients
 from servo_cli.portable import sin_scalar
-from servo_cli.rk4 import RHS_SIGNATURE, CompiledPlant, RhsFunction, constants
+from servo_cli.rk4 import (
+    INTEGRATOR_SIGNATURE,
+    RHS_SIGNATURE,
+    CompiledPlant,
+    Integrator,
+    RhsFunction,
+    constants,
+    rk4_lanes,
+)
 
 Array = NDArray[np.float64]
 
@@ -32,6 +40,14 @@ def _third_order_rhs(x: Array, u: float, w: float, p: Array, out: Array) -> None
     out[0] = omega
     out[1] = (-B * omega + Ka * current - T_d) / J
     out[2] = (-current - (Kb / Ra) * omega + u / Ra) / mu
+
+
+@njit(INTEGRATOR_SIGNATURE, cache=True)
+def _integrate_third_order(
+    p: Array, X: Array, U: Array, levels: Array, t_switch: Array, t0: float, h: float, substeps: int
+) -> Array:
+    """``rk4_lanes`` with Eq. (3) inlined."""
+    return rk4_lanes(_third_order_rhs, p, X, U, levels, t_switch, t0, h, substeps)
 
 
 @dataclass(frozen=True)
@@ -73,6 +89,10 @@ class MotorArm3(CompiledPlant):
             self.Ra, self.Ka, self.Kb, self.B, self.J, self.mu, self.mgl
         )
 
+    def integrator(self) -> Integrator:
+        """Return the compiled RK4 with Eq. (3) inlined."""
+        return _integrate_third_order
+
 
 @njit(RHS_SIGNATURE, cache=True)
 def _design_rhs(x: Array, u: float, w: float, p: Array, out: Array) -> None:
@@ -80,6 +100,14 @@ def _design_rhs(x: Array, u: float, w: float, p: Array, out: Array) -> None:
     T_d = p[3] * sin_scalar(x[0]) + w
     out[0] = x[1]
     out[1] = p[0] * x[1] + p[1] * u + p[2] * T_d
+
+
+@njit(INTEGRATOR_SIGNATURE, cache=True)
+def _integrate_design(
+    p: Array, X: Array, U: Array, levels: Array, t_switch: Array, t0: float, h: float, substeps: int
+) -> Array:
+    """``rk4_lanes`` with Eq. (12) inlined."""
+    return rk4_lanes(_design_rhs, p, X, U, levels, t_switch, t0, h, substeps)
 
 
 @dataclass(frozen=True)
@@ -106,6 +134,10 @@ class MotorArm2(CompiledPlant):
     def kernel(self) -> tuple[RhsFunction, Array]:
         """Return the compiled Eq. (12) and its constants (alpha, beta, gamma, mgl)."""
         return _design_rhs, constants(self.alpha, self.beta, self.gamma, self.mgl)
+
+    def integrator(self) -> Integrator:
+        """Return the compiled RK4 with Eq. (12) inlined."""
+        return _integrate_design
 
 
 def third_order_plant(p: Mapping[str, float]) -> MotorArm3:

@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from servo_cli import portable
 from servo_cli.papers.mirsalim.plants import MotorArm2, MotorArm3
-from servo_cli.rk4 import advance
+from servo_cli.rk4 import NO_INPUT
 from servo_cli.simulate import Plant
 
 Array = NDArray[np.float64]
@@ -65,7 +65,7 @@ def square_input(amplitude: float, frequency: float) -> Callable[[Array], Array]
 
 
 def _integrate(plant: Plant, x0: Array, Va: Array, h: float) -> Array:
-    """The simulator's RK4 step (``rk4.advance``) with Va[n] held on [n h, (n + 1) h).
+    """The simulator's RK4 step (``rk4.rk4_lanes``) with Va[n] held on [n h, (n + 1) h).
 
     Returns the states at 0, h, ..., shape (K + 1, nx). (No sampled loop here: the input is a
     function of time, and the step is a tenth of mu, far finer than a sampling period.)
@@ -73,10 +73,10 @@ def _integrate(plant: Plant, x0: Array, Va: Array, h: float) -> Array:
     x = np.array(x0, dtype=float)[None, :]
     out = np.empty((len(Va) + 1, x.shape[1]))
     out[0] = x[0]
-    rhs, p = plant.kernel()
-    no_load = np.zeros((1, 0, 3))
+    _, p = plant.kernel()
+    integrate = plant.integrator()
     for n, v in enumerate(Va):
-        x = advance(rhs, p, x, np.array([float(v)]), no_load, h, 1)
+        x = integrate(p, x, np.array([float(v)]), *NO_INPUT, n * h, h, 1)
         out[n + 1] = x[0]
     return out
 
