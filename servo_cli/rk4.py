@@ -19,7 +19,11 @@ plant module may compile its own integrator with the right-hand side inlined (ab
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import contextlib
+import itertools
+import os
+from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 from numpy.typing import NDArray
@@ -121,7 +125,7 @@ def rk4_lanes(
     return out
 
 
-@njit(_MAT(RHS, *INTEGRATOR_SIGNATURE.args), cache=True)
+@njit(_MAT(RHS, *INTEGRATOR_SIGNATURE.args), cache=True, nogil=True)
 def advance(
     rhs: RhsFunction, p: Array, X: Array, U: Array, levels: Array, t_switch: Array,
     t0: float, h: float, substeps: int,
@@ -151,6 +155,48 @@ def evaluate(rhs: RhsFunction, p: Array, X: Array, U: Array, W: Array) -> Array:
 
 NO_INPUT = (np.zeros((1, 1)), np.zeros(0))
 """``levels`` and ``t_switch`` of no external input."""
+
+BLOCK = 128
+"""Fewest runs per thread: below this, splitting a batch costs more than it saves."""
+
+
+def cores() -> int:
+    """The number of CPUs this process may use (``SERVO_THREADS`` overrides it)."""
+    if os.environ.get("SERVO_THREADS", "").isdigit():
+        return max(1, int(os.environ["SERVO_THREADS"]))
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+@contextlib.contextmanager
+def on_cores(integrate: Integrator, n_runs: int) -> Iterator[Integrator]:
+    """Yield ``integrate`` spread over the CPUs: the runs in contiguous blocks, one thread each.
+
+    The compiled integrators release the GIL (``nogil``), so the blocks advance in parallel;
+    each run is integrated on its own either way, so the result is the same to the bit as one
+    call over all runs. A batch of fewer than ``2 BLOCK`` runs, or one CPU, stays in one call.
+    The threads live only inside the ``with`` block (nothing is left to a forked child).
+    """
+    workers = min(cores(), n_runs // BLOCK)
+    if workers < 2:
+        yield integrate
+        return
+    edges = np.linspace(0, n_runs, workers + 1).astype(int)
+    with ThreadPoolExecutor(workers, thread_name_prefix="servo-rk4") as pool:
+
+        def spread(p: Array, X: Array, U: Array, levels: Array, t_switch: Array,
+                   t0: float, h: float, substeps: int) -> Array:  # fmt: skip
+            def block(a: int, b: int) -> Array:
+                return integrate(p[a:b] if p.shape[0] > 1 else p, X[a:b], U[a:b],
+                                 levels[a:b] if levels.shape[0] > 1 else levels, t_switch,
+                                 t0, h, substeps)  # fmt: skip
+
+            parts = [pool.submit(block, int(a), int(b)) for a, b in itertools.pairwise(edges)]
+            return np.concatenate([part.result() for part in parts])
+
+        yield spread
 
 
 def constants(*values: float | Array) -> Array:

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from servo_cli.effects import Rig
 from servo_cli.errors import SpecError
-from servo_cli.rk4 import NO_INPUT, Integrator, RhsFunction
+from servo_cli.rk4 import NO_INPUT, Integrator, RhsFunction, on_cores
 
 Array = NDArray[np.float64]
 
@@ -189,18 +189,18 @@ def simulate(
             f"it needs substeps >= {need}"
         )
     _, p = plant.kernel()
-    integrate = plant.integrator()
     levels, t_switch = NO_INPUT if load is None else (load.levels, load.t_switch)
     levels = np.ascontiguousarray(levels, dtype=np.float64)
     t_switch = np.ascontiguousarray(t_switch, dtype=np.float64)
     controller.reset(n_runs)
-    for k in range(n_steps + 1):
-        y = rig.measure(x, e[:, k])
-        u_cmd = controller(float(t[k]), y)
-        u = rig.actuate(u_cmd)
-        xs[:, k], ys[:, k], u_cmds[:, k], us[:, k] = x, y, u_cmd, u
-        if k < n_steps:
-            u = np.ascontiguousarray(u, dtype=np.float64)
-            x = integrate(p, x, u, levels, t_switch, float(t[k]), h, substeps)
+    with on_cores(plant.integrator(), n_runs) as integrate:
+        for k in range(n_steps + 1):
+            y = rig.measure(x, e[:, k])
+            u_cmd = controller(float(t[k]), y)
+            u = rig.actuate(u_cmd)
+            xs[:, k], ys[:, k], u_cmds[:, k], us[:, k] = x, y, u_cmd, u
+            if k < n_steps:
+                u = np.ascontiguousarray(u, dtype=np.float64)
+                x = integrate(p, x, u, levels, t_switch, float(t[k]), h, substeps)
     signals = controller.signals() if hasattr(controller, "signals") else {}
     return Trajectory(t=t, x=xs, y=ys, u_cmd=u_cmds, u=us, signals=signals)

@@ -5,6 +5,7 @@ computes once (``conftest.written``).
 """
 
 import math
+import os
 import shutil
 
 import pandas as pd
@@ -149,9 +150,11 @@ def test_every_committed_result_has_its_machine_and_a_current_tolerance_table(ex
     assert {"id", "cpu", "numpy_simd", "blas", "libc", "arch", "os"} <= set(record["machine"])
     assert not {"started", "ended", "git", "wall_time_s"} & set(record)  # those are in run.json
     # written by this code: else servo run reruns it and make reproduce rewrites the manifest
+    # (not in make test-mutation, whose copy of the package is rewritten by mutmut)
     from servo_cli.report import code_hash
 
-    assert record["code_hash"] == code_hash(), "results/ predate the code: make reproduce"
+    if "MUTANT_UNDER_TEST" not in os.environ:
+        assert record["code_hash"] == code_hash(), "results/ predate the code: make reproduce"
     table = read(path_of(RESULTS, exp_id))
     assert current_for(table, RESULTS / exp_id / "metrics.csv")
     assert set(table.allowed) >= set(pd.read_csv(RESULTS / exp_id / "metrics.csv").metric)

@@ -104,7 +104,7 @@ def _linear_rhs(x: Array, u: float, w: float, p: Array, out: Array) -> None:
     out[1] = p[0] * x[1] + p[1] * u
 
 
-@njit(INTEGRATOR_SIGNATURE, cache=True)
+@njit(INTEGRATOR_SIGNATURE, cache=True, nogil=True)
 def _integrate_linear(
     p: Array, X: Array, U: Array, levels: Array, t_switch: Array, t0: float, h: float, substeps: int
 ) -> Array:
@@ -151,7 +151,7 @@ def _nonlinear_rhs(x: Array, u: float, w: float, p: Array, out: Array) -> None:
     out[1] = (u - _smoothed(x[1], p)) * p[0]
 
 
-@njit(INTEGRATOR_SIGNATURE, cache=True)
+@njit(INTEGRATOR_SIGNATURE, cache=True, nogil=True)
 def _integrate_nonlinear(
     p: Array, X: Array, U: Array, levels: Array, t_switch: Array, t0: float, h: float, substeps: int
 ) -> Array:

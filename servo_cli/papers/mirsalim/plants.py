@@ -42,7 +42,7 @@ def _third_order_rhs(x: Array, u: float, w: float, p: Array, out: Array) -> None
     out[2] = (-current - (Kb / Ra) * omega + u / Ra) / mu
 
 
-@njit(INTEGRATOR_SIGNATURE, cache=True)
+@njit(INTEGRATOR_SIGNATURE, cache=True, nogil=True)
 def _integrate_third_order(
     p: Array, X: Array, U: Array, levels: Array, t_switch: Array, t0: float, h: float, substeps: int
 ) -> Array:
@@ -102,7 +102,7 @@ def _design_rhs(x: Array, u: float, w: float, p: Array, out: Array) -> None:
     out[1] = p[0] * x[1] + p[1] * u + p[2] * T_d
 
 
-@njit(INTEGRATOR_SIGNATURE, cache=True)
+@njit(INTEGRATOR_SIGNATURE, cache=True, nogil=True)
 def _integrate_design(
     p: Array, X: Array, U: Array, levels: Array, t_switch: Array, t0: float, h: float, substeps: int
 ) -> Array:
