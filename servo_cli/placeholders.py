@@ -6,13 +6,41 @@ Kept apart from ``servo_cli.metrics`` (no numpy, no pandas) so that validating a
 from __future__ import annotations
 
 import difflib
+import math
 import re
 
 PLACEHOLDER = re.compile(r"\{([^{}:]+)(?::([^{}]*))?\}")
 """``{metric}`` or ``{metric:fmt}`` in a note or reason; a metric name is anything but ``{}:``."""
 
-FORMAT_SPEC = re.compile(r"[+\- ]?#?0?\d{0,2}(\.\d{1,2})?[eEfFgG%]?")
-"""The format specs a placeholder may use: sign, width and precision of at most two digits."""
+FORMAT_SPEC = re.compile(r"[+\- ]?#?0?\d{0,2}(\.\d{1,2})?[eEfFgG%]?|verdict")
+"""The format specs a placeholder may use: sign, width and precision of at most two digits, or
+``verdict`` (a verdict code in words, ``VERDICTS``)."""
+
+VERDICTS = {
+    1.0: "holds",
+    0.5: "goes the claimed way, but by less than the margin",
+    0.0: "shows no difference at this sample size",
+    -0.5: "goes the other way, but by less than the margin",
+    -1.0: "is reversed: the opposite holds",
+}
+"""The words of a verdict code, as they follow "the claim" (``verdict``)."""
+
+
+def verdict(t: float, effect: float, z: float, margin: float) -> float:
+    """Return the verdict code of a claimed advantage from its test statistic and effect size.
+
+    ``t`` is the paired t statistic of the claimed-better minus the other (negative: the claim's
+    way) and ``effect`` the relative advantage (positive: the claim's way). With the threshold
+    ``z`` and the least advantage ``margin``: 1 if t <= -z and effect >= margin (holds), 0.5 if
+    t <= -z but effect < margin, -1 if t >= z and effect <= -margin (the opposite), -0.5 if
+    t >= z but effect > -margin, and 0 if |t| < z or t is not finite (no difference at this
+    sample size). ``VERDICTS`` gives the words.
+    """
+    if not math.isfinite(t) or abs(t) < z:
+        return 0.0
+    if t <= -z:
+        return 1.0 if effect >= margin else 0.5
+    return -1.0 if effect <= -margin else -0.5
 
 
 def placeholders(text: str) -> list[tuple[str, str]]:
@@ -58,7 +86,10 @@ def fill(text: str, metrics: dict[str, float]) -> str:
     """
 
     def sub(m: re.Match[str]) -> str:
-        return format(metrics[m.group(1).strip()], m.group(2) or ".4g")
+        value = metrics[m.group(1).strip()]
+        if m.group(2) == "verdict":
+            return VERDICTS.get(float(value), f"(no verdict {value!r})")
+        return format(value, m.group(2) or ".4g")
 
     placeholders(text)  # refuses malformed braces and format specs
     return " ".join(PLACEHOLDER.sub(sub, text).split())

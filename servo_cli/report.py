@@ -133,7 +133,8 @@ def run_log(started: datetime, ended: datetime) -> str:
 
 
 def _save(fig: plt.Figure, path: Path) -> None:
-    fig.tight_layout()
+    if fig.get_layout_engine() is None:  # a figure with its own layout keeps it
+        fig.tight_layout()
     atomic_write(path, lambda p: fig.savefig(p, format="png"))
     plt.close(fig)
 

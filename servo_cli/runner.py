@@ -32,7 +32,7 @@ from servo_cli.defaults import MAX_SAMPLES
 from servo_cli.errors import SolverError, SpecError
 from servo_cli.metrics import compare
 from servo_cli.simulate import Trajectory, simulate
-from servo_cli.spec import ExperimentSpec, RunSpec
+from servo_cli.spec import ExperimentSpec, RunSpec, spec_values
 
 
 @dataclass
@@ -197,5 +197,5 @@ def run(
     params = {f"params.{k}": v for k, v in spec.param_values().items()}
     result = Result(spec=spec, trajectories=output.trajectories, metrics=output.metrics,
                     tables=output.tables)  # fmt: skip
-    result.comparison = compare(result.metrics | params, spec.reported)
+    result.comparison = compare(result.metrics | params | spec_values(spec), spec.reported)
     return result

@@ -327,6 +327,12 @@ class ExperimentSpec(_Model):
         """
         run_name, _, name = metric.partition(".")
         runs = {r.name: r for r in self.runs}
+        if run_name == "spec":
+            if metric not in spec_values(self):
+                near = difflib.get_close_matches(metric, list(spec_values(self)), n=3, cutoff=0.6)
+                hint = f" (nearest: {', '.join(near)})" if near else ""
+                raise ValueError(f"{where}: the spec has no number {metric!r}{hint}")
+            return
         if run_name == "params":
             if name not in self.parameter_table():
                 raise ValueError(f"{where}: paper {self.paper}'s table has no parameter {name!r}")
@@ -403,6 +409,34 @@ def resolved(spec: ExperimentSpec) -> dict[str, Any]:
         "params": spec.param_values(),
         "metrics": spec.metric_values(),
     }
+
+
+def spec_values(spec: ExperimentSpec) -> dict[str, float]:
+    """Return every number of the resolved spec as ``spec.PATH`` (runs and analyses by name).
+
+    A note or reason names a setting of the experiment this way (``{spec.rig.angle_noise}``,
+    ``{spec.runs.mv_noise.replicates:.0f}``) instead of restating its value, so the words follow
+    the spec.
+    """
+    out: dict[str, float] = {}
+
+    def walk(prefix: str, value: Any) -> None:
+        if isinstance(value, bool):
+            return
+        if isinstance(value, int | float):
+            out[prefix] = float(value)
+        elif isinstance(value, dict):
+            for k, v in value.items():
+                walk(f"{prefix}.{k}", v)
+        elif isinstance(value, list | tuple):
+            for i, v in enumerate(value):
+                key = v.get("name", v.get("kind", i)) if isinstance(v, dict) else i
+                walk(f"{prefix}.{key}", v)
+
+    walk(
+        "spec", spec.model_dump(mode="python", exclude_none=True) | {"params": spec.param_values()}
+    )
+    return out
 
 
 def to_toml(spec: ExperimentSpec) -> str:

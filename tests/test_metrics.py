@@ -118,3 +118,50 @@ def test_fill_puts_measured_numbers_into_notes():
     assert fill(text, metrics) == "MV 0.0123 rad, PP 2 rad, dT/da7+ = 9.00"
     with pytest.raises(KeyError):
         fill("{nosuch}", metrics)
+
+
+@pytest.mark.parametrize(
+    ("t", "effect", "code"),
+    [
+        (-3.0, 0.10, 1.0),  # better by more than z standard errors and by the margin: holds
+        (-2.0, 0.05, 1.0),  # both thresholds are inclusive
+        (-3.0, 0.01, 0.5),  # the claimed way, short of the margin
+        (1.9, 0.30, 0.0),  # |t| < z: no difference at this sample size, whatever the effect
+        (math.nan, 0.2, 0.0),  # no spread at all: no test
+        (3.0, -0.10, -1.0),  # the other way by both thresholds: the opposite
+        (3.0, -0.01, -0.5),  # the other way, short of the margin
+    ],
+)
+def test_a_verdict_follows_from_its_statistics(t, effect, code):
+    from servo_cli.placeholders import VERDICTS, fill, verdict
+
+    assert verdict(t, effect, 2.0, 0.05) == code
+    assert fill("the claim {v:verdict}", {"v": code}) == f"the claim {VERDICTS[code]}"
+
+
+def test_no_shipped_claim_states_its_verdict_in_words_of_its_own():
+    # a claim of exp9 (paired_claims) has its verdict from the code's statistics, through a
+    # {...verdict:verdict} placeholder; no spec writes a verdict word by hand
+    import re
+
+    from servo_cli.defaults import spec_files
+    from servo_cli.loading import load
+    from servo_cli.placeholders import PLACEHOLDER, VERDICTS
+
+    words = re.compile(
+        "|".join([*map(re.escape, VERDICTS.values()), "the opposite", "not by a margin",
+                  "no advantage", "does not hold"]), re.IGNORECASE)  # fmt: skip
+    checked = 0
+    for path in spec_files():
+        spec = load(path)
+        for name, rep in spec.reported.items():
+            if rep.unit != "claim":
+                continue
+            text = f"{rep.reason or ''} {rep.note or ''}"
+            assert not words.search(PLACEHOLDER.sub("", text)), f"{spec.id}.{name}"
+            if rep.metric.endswith(".holds") and rep.metric.split(".")[0] in (
+                "less_sensitive_dev", "less_sensitive_steady", "more_rapid", "high_frequency"
+            ):  # fmt: skip
+                assert f"{rep.metric[: -len('holds')]}verdict:verdict" in text, name
+                checked += 1
+    assert checked == 8

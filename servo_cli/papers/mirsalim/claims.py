@@ -21,6 +21,7 @@ from servo_cli.context import AnalysisContext, Output
 from servo_cli.papers.mirsalim.kinds import PairedClaimsOptions
 from servo_cli.papers.mirsalim.metrics import pulse_metrics
 from servo_cli.papers.mirsalim.tracking import command_table
+from servo_cli.placeholders import VERDICTS, verdict
 
 LAWS = ("mv", "pp")
 
@@ -101,10 +102,11 @@ def paired_claims(options: PairedClaimsOptions, ctx: AnalysisContext) -> Output:
 
     Per claim (``CLAIMS``) and condition: the mean of its measure for MV and PP, the mean
     paired difference MV - PP with its standard error, the number of seeds in which MV is
-    better, and whether the claim holds (MV better by more than ``z`` standard errors and by at
-    least ``min_effect``). Also the claim of Sec. 6 that MV "is also able to maintain the system
-    performance in more noisy environments": every step settles under sensor noise in every
-    seed.
+    better, and the verdict (``servo_cli.placeholders.verdict``: holds if MV is better by more
+    than ``z`` standard errors and by at least ``min_effect``; the opposite if PP is, by the same
+    rule; otherwise which way and short of which threshold). Also the claim of Sec. 6 that MV "is
+    also able to maintain the system performance in more noisy environments": every step settles
+    under sensor noise in every seed.
 
     Returns tables ``claims``, ``per_seed``, ``tracking`` (the clean runs' commands) and
     ``disturbed`` (the first replicate of each disturbed run), metrics ``CLAIM.CONDITION.{mv,
@@ -136,7 +138,9 @@ def claims_table(
 
     For each claim and condition the paired differences d_s = MV_s - PP_s over the seeds give
     the mean, the standard error std(d) / sqrt(n), t = mean / SE and the effect -mean / mean(PP)
-    (how much better MV is); the claim holds if t <= -z and effect >= min_effect. Also adds
+    (how much better MV is), and the verdict code from t, the effect, z and min_effect
+    (``servo_cli.placeholders.verdict``; ``holds`` is the code 1). Also adds ``claims.z``,
+    ``claims.min_effect``,
     ``maintains.noise.*`` (Sec. 6) and ``clean.{mv, pp}.{nominal, fast}.*``.
     """
     rows = []
@@ -160,7 +164,9 @@ def claims_table(
                 "effect": -mean / float(np.mean(pp)),
                 "wins": float(np.sum(diff < 0.0)),
             }
-            stats["holds"] = float(t <= -options.z and stats["effect"] >= options.min_effect)
+            stats["n"] = float(len(diff))
+            stats["verdict"] = verdict(t, stats["effect"], options.z, options.min_effect)
+            stats["holds"] = float(stats["verdict"] == 1.0)
             m |= {f"{name}.{cond}.{key}": value for key, value in stats.items()}
             rows.append(
                 {
@@ -176,9 +182,10 @@ def claims_table(
                     "t": t,
                     "MV better by": stats["effect"],
                     "MV better in": f"{int(stats['wins'])}/{len(diff)}",
-                    "verdict": "holds" if stats["holds"] else "does not hold",
+                    "verdict": VERDICTS[stats["verdict"]],
                 }
             )
+    m["claims.z"], m["claims.min_effect"] = options.z, options.min_effect
     noisy = per_seed[(per_seed["condition"] == "noise") & (per_seed["pulse"] == "nominal")]
     for kind in ("mv", "pp"):
         sel = noisy[noisy["controller"] == kind]

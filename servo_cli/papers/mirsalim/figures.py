@@ -9,6 +9,8 @@ analyses of paper B (``model_checks``, ``rls_analysis``, ``tracking``, ``claims`
 
 from __future__ import annotations
 
+import textwrap
+
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
@@ -21,6 +23,10 @@ from servo_cli.papers.mirsalim.rls import NAMES
 from servo_cli.papers.mirsalim.rls_analysis import combination_history
 from servo_cli.runner import Result
 from servo_cli.spec import PlotSpec
+
+VERDICT_SHORT = {1.0: "holds", 0.5: "MV better, below the margin", 0.0: "no difference",
+                 -0.5: "PP better, below the margin", -1.0: "the opposite"}  # fmt: skip
+"""A verdict code (``servo_cli.placeholders.verdict``) in the few words a panel title holds."""
 
 
 def discrete_errors(result: Result, plot: PlotSpec) -> plt.Figure:
@@ -219,7 +225,8 @@ def disturbed(result: Result, plot: PlotSpec) -> plt.Figure:
 def paired(result: Result, plot: PlotSpec) -> plt.Figure:
     """Each claim's measure, MV against PP per seed, under each condition (below y = x: MV wins)."""
     per_seed = result.tables["per_seed"]
-    fig, axes = plt.subplots(len(CONDITIONS), len(CLAIMS), figsize=(11.0, 5.5))
+    fig, axes = plt.subplots(len(CONDITIONS), len(CLAIMS), figsize=(11.0, 6.2),
+                             layout="constrained")  # fmt: skip
     for i, cond in enumerate(CONDITIONS):
         for j, (name, claim) in enumerate(CLAIMS.items()):
             ax = axes[i, j]
@@ -228,12 +235,27 @@ def paired(result: Result, plot: PlotSpec) -> plt.Figure:
                 sel[sel["controller"] == kind].sort_values("seed")[claim.measure].to_numpy()
                 for kind in ("mv", "pp")
             )
-            ax.plot(pp, mv, "o", ms=3)
+            ax.plot(pp, mv, "o", ms=3, label="one seed")
             lo, hi = min(mv.min(), pp.min()), max(mv.max(), pp.max())
-            ax.plot([lo, hi], [lo, hi], "k:", lw=0.8)
-            verdict = "holds" if result.metrics[f"{name}.{cond}.holds"] else "does not hold"
-            ax.set_title(f"{name}, {cond}: {verdict}", fontsize=8)
+            margin = result.metrics["claims.min_effect"]
+            ax.plot([lo, hi], [lo, hi], "k:", lw=0.8, label="MV = PP")
+            ax.plot([lo, hi], [(1 - margin) * lo, (1 - margin) * hi], "k--", lw=0.6,
+                    label=f"MV better by {margin:.0%} (this project's margin)")  # fmt: skip
+            m = result.metrics
+            code, t = m[f"{name}.{cond}.verdict"], m[f"{name}.{cond}.t"]
+            effect, wins = m[f"{name}.{cond}.effect"], m[f"{name}.{cond}.wins"]
+            n = m[f"{name}.{cond}.n"]
+            ax.set_title(f"{claim.measure}, {cond}: {VERDICT_SHORT[code]}\n"
+                         f"t = {t:+.2f}, MV better by {effect:.1%}, in {wins:.0f} of {n:.0f}",
+                         fontsize=7)  # fmt: skip
             ax.set_xlabel(f"PP {claim.measure} [{claim.unit}]", fontsize=7)
             ax.set_ylabel(f"MV {claim.measure} [{claim.unit}]", fontsize=7)
-    fig.suptitle(plot.title)
+            ax.tick_params(labelsize=6)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=7, frameon=False)
+    said: dict[str, list[str]] = {}
+    for c in CLAIMS.values():
+        said.setdefault(c.statement, []).append(c.measure)
+    statements = "; ".join(f"{' and '.join(m)}: '{text}'" for text, m in said.items())
+    fig.suptitle("\n".join([plot.title, *textwrap.wrap(statements, 150)]), fontsize=8)
     return fig

@@ -251,4 +251,4 @@ def paired_claims_metrics(a: PairedClaimsOptions) -> tuple[str, ...]:
     """``CLAIM.CONDITION.*``, ``maintains.noise.*``, ``clean.LAW.PULSE.*``."""
     claims = ("less_sensitive_dev", "less_sensitive_steady", "more_rapid", "high_frequency")
     return (*(f"{c}.{cond}.*" for c in claims for cond in ("noise", "load")),
-            "maintains.noise.*", "clean.*")  # fmt: skip
+            "maintains.noise.*", "clean.*", "claims.*")  # fmt: skip
