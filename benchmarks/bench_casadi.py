@@ -1,18 +1,43 @@
 """Benchmark: the structural solvers against CasADi/IPOPT on paper A's two optimal-control problems.
 
-The same problems, built independently in CasADi (``pip install -e '.[bench]'``):
+The same problems, built independently in CasADi (``pip install -e '.[bench]'``) the way an expert
+would and the way a user writes them first:
 
 * exp2, nonlinear time-optimal (Eqs. 15-16, corrected Table 1): min T subject to the model,
-  |u| <= 1, rest to rest at x1f; direct multiple shooting with one RK4 step per interval on a
-  uniform mesh of N = 400 intervals of length T / N. Reference: the phase-plane quadrature.
-* exp5, quadratic index (Eq. 10) on the nonlinear model, |u| <= 1, from rest to x1f over 60 s
-  (the tail beyond is below 1e-8): trapezoidal collocation (implicit: the smoothed friction is
-  stiff near rest), N = 800 intervals graded as the project's direct method (600 uniform to
-  5 s, 200 geometric to 60 s). Reference: the structural solver with the split at 60 s.
+  |u| <= 1, rest to rest at x1f. Reference: the phase-plane quadrature (T and t1).
 
-Prints for each problem the wall time (median of ``REPEATS`` solves) and error of both methods
-and their ratios (the targets of issue 11: structural at most 1/10 of CasADi's time on exp2, 1/3
-on exp5), or says that CasADi is absent.
+  - plain: direct collocation, Radau IIA with 3 points (order 5, L-stable) on a uniform mesh of
+    N = 400 intervals of length T / N, T free, u free in [-1, 1] and constant on each interval;
+    t1 is read as the time u spends at +1, sum h (1 + u) / 2.
+  - structured: the bang-bang structure imposed, u = +1 on [0, t1] and u = -1 on [t1, t1 + t2],
+    the same Radau IIA on N / 2 intervals in each phase, graded as the cube of the interval index
+    towards the phase's rest end (t = 0, t = T), where the smoothed friction (alpha = 1000) turns
+    on within |x2| ~ 1e-3 rad/s; the unknowns are the states and t1, t2 (a square system).
+  - Opti: the form users write first, ``casadi.Opti`` on MX with one RK4 step per interval on a
+    uniform mesh of N = 400 intervals (direct multiple shooting), not expanded, IPOPT's defaults;
+    built into a function with ``Opti.to_function`` so that building and solving are timed apart.
+
+* exp5, quadratic index (Eq. 10) on the nonlinear model, |u| <= 1, from rest to x1f over 60 s
+  (the tail beyond is below 1e-8), on the mesh of N = 800 intervals graded as the project's direct
+  method (600 uniform to 5 s, 200 geometric to 60 s). Reference: the structural solver with the
+  split at 60 s.
+
+  - plain: direct collocation, the same Radau IIA (implicit: the smoothed friction is stiff near
+    rest, about 190 1/s), u constant on each interval, S by the Radau quadrature.
+  - Opti: ``casadi.Opti`` with the implicit trapezoid, as users write it first.
+
+The collocation problems are built as one SX function of an interval (the collocation defects and,
+for exp5, the cost), mapped over the mesh and expanded into one SX graph by ``nlpsol`` (``expand``);
+IPOPT runs with MUMPS, the adaptive barrier update, tol 1e-10 and MUMPS's own scaling off
+(``IPOPT``): IPOPT scales the problem already, and with MUMPS's scaling the structured problem's
+factorisation is a hundred times slower. The IPOPT plugin is loaded before any timing.
+
+Each CasADi formulation is timed twice: its build (the model, the symbolic construction and the
+creation of the solver, expansion included; once) and its solve (the solver call only; median of
+``REPEATS`` calls from the same guess), each in CPU seconds (``time.process_time``) and wall
+seconds. The structural solvers have no separate build: their time is the whole call (median of
+``REPEATS``), everything they do included. The ratios are structural time / CasADi solve time,
+so CasADi's build is in no ratio.
 """
 
 from __future__ import annotations
@@ -23,6 +48,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import time  # noqa: E402
+from collections.abc import Callable  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -33,10 +59,26 @@ from servo_cli.papers.gorczyca.plants import NonlinearServo  # noqa: E402
 
 P = {k: v.value for k, v in PAPER_A.items()}
 X1F = P["x1f"]
+REPEATS = 5  # each solve time is the median of this many calls (this VM's timings vary by 30 %)
+DEGREE = 3  # Radau IIA collocation points per interval
+GRADE = 3.0  # the structured mesh: interval boundaries at d (i / n)^GRADE from the rest end
+IPOPT = {
+    "expand": True,
+    "error_on_fail": True,
+    "print_time": False,
+    "ipopt.print_level": 0,
+    "ipopt.sb": "yes",
+    "ipopt.linear_solver": "mumps",
+    "ipopt.mumps_scaling": 0,  # IPOPT scales already (see the module docstring)
+    "ipopt.mu_strategy": "adaptive",
+    "ipopt.tol": 1e-10,
+}
+OPTI_OPTIONS = ({"print_time": False, "error_on_fail": True}, {"print_level": 0, "sb": "yes"})
+"""The Opti forms' (casadi, ipopt) options: IPOPT's defaults, its output off."""
 
 
 def casadi_model(ca, model: NonlinearServo):
-    """dx/dt of Eqs. (15)-(16) as a CasADi function of (x, u)."""
+    """dx/dt of Eqs. (15)-(16) as a CasADi SX function of (x, u), as ``model.rhs``."""
     x = ca.SX.sym("x", 2)
     u = ca.SX.sym("u")
     x2 = x[1]
@@ -57,11 +99,158 @@ def casadi_model(ca, model: NonlinearServo):
         am[0] * x2 + horner(am[1:6]) * ca.exp(am[6] * x2) + horner(am[7:11]) * ca.exp(am[11] * x2)
     )
     g = ca.if_else(x2 > 0, g_plus, ca.if_else(x2 < 0, g_minus, 0))
-    smooth = (2.0 / np.pi) * g * ca.fabs(ca.atan(model.alpha * x2))
+    scale = model.friction_scale * 2.0 / np.pi
+    smooth = scale * g * ca.fabs(ca.atan(model.alpha * x2))
     return ca.Function("f", [x, u], [ca.vertcat(x2, model.c * (u - smooth))])
 
 
+def model_deviation(ca, model: NonlinearServo) -> float:
+    """Return max |dx2/dt| difference of ``casadi_model`` and ``model.rhs`` on |x2| <= 4 rad/s."""
+    near = np.geomspace(1e-7, 1e-1, 61)  # the smoothing's layer, |x2| < 1e-3 rad/s
+    x2 = np.concatenate((np.linspace(-4.0, 4.0, 801), near, -near, [0.0]))
+    f = casadi_model(ca, model).map(x2.size)
+    worst = 0.0
+    for u in (-1.0, 0.3, 1.0):
+        ours = model.rhs(np.column_stack((np.zeros_like(x2), x2)), np.full(x2.size, u))[:, 1]
+        theirs = f(np.vstack((np.zeros_like(x2), x2)), u).full()[1]
+        worst = max(worst, float(np.max(np.abs(ours - theirs))))
+    return worst
+
+
+def radau(ca) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return Radau IIA's points tau (0 first), C[j, r] = L_j'(tau_r) and B[j] = int_0^1 L_j.
+
+    L_j is the Lagrange polynomial of the points 0 = tau_0 < tau_1 < ... < tau_DEGREE = 1 (the
+    collocation points and the interval's start); the last point is the interval's end (the
+    method is stiffly accurate), so consecutive intervals share it.
+    """
+    tau = np.array([0.0, *ca.collocation_points(DEGREE, "radau")])
+    C = np.empty((DEGREE + 1, DEGREE + 1))
+    B = np.empty(DEGREE + 1)
+    for j in range(DEGREE + 1):
+        others = np.delete(tau, j)
+        L = np.polynomial.Polynomial.fromroots(others) / np.prod(tau[j] - others)
+        C[j] = L.deriv()(tau)
+        B[j] = L.integ()(1.0)
+    return tau, C, B
+
+
+def radau_interval(ca, f, running: Callable | None = None):
+    """Return the SX function (X, u, h) -> defects [, cost] of one collocation interval.
+
+    X (2 x (DEGREE + 1)) holds the states at the interval's start and at its collocation points,
+    u the control (constant on the interval), h the interval's length. The defects (2 x DEGREE)
+    are sum_j X_j L_j'(tau_r) - h f(X_r, u) at the collocation points r; the cost, if
+    ``running(x, u)`` (row-wise in the points) is given, is its integral by Radau's quadrature.
+    """
+    _, C, B = radau(ca)
+    X = ca.SX.sym("X", 2, DEGREE + 1)
+    u = ca.SX.sym("u")
+    h = ca.SX.sym("h")
+    U = ca.repmat(u, 1, DEGREE)
+    out = [X @ C[:, 1:] - h * f.map(DEGREE)(X[:, 1:], U)]
+    if running is not None:
+        out.append(h * (running(X[:, 1:], U) @ B[1:]))
+    return ca.Function("interval", [X, u, h], out)
+
+
+def interval_columns(N: int) -> list[int]:
+    """Columns of the N intervals' X blocks in the states (2 x (DEGREE N + 1)), in order."""
+    return [DEGREE * k + r for k in range(N) for r in range(DEGREE + 1)]
+
+
+def point_times(ca, grid: np.ndarray) -> np.ndarray:
+    """Times of the states' columns on a mesh: each interval's start and collocation points."""
+    tau, _, _ = radau(ca)
+    starts = grid[:-1, None] + np.diff(grid)[:, None] * tau[None, :-1]
+    return np.append(starts.ravel(), grid[-1])
+
+
+def state_bounds(n_points: int, start, end=None) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds of the states' part of the NLP's x: free, but fixed at the start (and end)."""
+    lb, ub = np.full(2 * n_points, -np.inf), np.full(2 * n_points, np.inf)
+    lb[:2] = ub[:2] = start
+    if end is not None:
+        lb[-2:] = ub[-2:] = end
+    return lb, ub
+
+
+def nlpsol_call(solver, x0: np.ndarray, lbx: np.ndarray, ubx: np.ndarray):
+    """Return the solve: one call of ``solver`` (g = 0), giving x, the objective and iterations."""
+
+    def solve() -> tuple[np.ndarray, float, int]:
+        res = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=0.0, ubg=0.0)
+        return res["x"].full().ravel(), float(res["f"]), int(solver.stats()["iter_count"])
+
+    return solve
+
+
+T_GUESS, SWITCH_GUESS = 2.3, 0.7  # exp2's guess: T, and t1 / T; x1 linear in t, x2 = 0
+
+
+def exp2_guess(t: np.ndarray) -> np.ndarray:
+    """The states' guess at the times t: x1 = x1f t / T_GUESS, x2 = 0."""
+    return np.column_stack((X1F * t / T_GUESS, np.zeros_like(t))).ravel()
+
+
+def exp2_plain(ca, model: NonlinearServo, N: int):
+    """Build exp2's plain collocation (uniform mesh scaled by T, u free); return its solve."""
+    f = casadi_model(ca, model)
+    X = ca.MX.sym("X", 2, DEGREE * N + 1)
+    U = ca.MX.sym("U", 1, N)
+    T = ca.MX.sym("T")
+    defects = radau_interval(ca, f).map(N)(X[:, interval_columns(N)], U, ca.repmat(T / N, 1, N))
+    nlp = {"x": ca.vertcat(ca.vec(X), ca.vec(U), T), "f": T, "g": ca.vec(defects)}
+    solver = ca.nlpsol("plain", "ipopt", nlp, IPOPT)
+    lbs, ubs = state_bounds(X.shape[1], (0.0, 0.0), (X1F, 0.0))
+    grid = np.linspace(0.0, T_GUESS, N + 1)
+    u0 = np.where(grid[:-1] < SWITCH_GUESS * T_GUESS, 1.0, -1.0)
+    call = nlpsol_call(
+        solver,
+        np.concatenate((exp2_guess(point_times(ca, grid)), u0, [T_GUESS])),
+        np.concatenate((lbs, -np.ones(N), [0.5])),
+        np.concatenate((ubs, np.ones(N), [np.inf])),
+    )
+
+    def solve() -> tuple[tuple[float, float], int]:
+        x, T_opt, iterations = call()
+        u = x[-1 - N : -1]
+        return (T_opt, float(np.sum(T_opt / N * (1.0 + u) / 2.0))), iterations
+
+    return solve
+
+
+def exp2_structured(ca, model: NonlinearServo, N: int):
+    """Build exp2 with its bang-bang structure imposed (two graded phases); return its solve."""
+    f = casadi_model(ca, model)
+    n = N // 2
+    ds = np.diff((np.arange(n + 1) / n) ** GRADE)  # fine at t = 0; reversed, fine at t = T
+    X = ca.MX.sym("X", 2, DEGREE * N + 1)
+    t = ca.MX.sym("t", 2)  # the durations t1 (u = +1) and t2 (u = -1)
+    h = ca.horzcat(t[0] * ca.DM(ds).T, t[1] * ca.DM(ds[::-1]).T)
+    u = ca.DM(np.repeat([1.0, -1.0], n)).T
+    defects = radau_interval(ca, f).map(N)(X[:, interval_columns(N)], u, h)
+    nlp = {"x": ca.vertcat(ca.vec(X), t), "f": t[0] + t[1], "g": ca.vec(defects)}
+    solver = ca.nlpsol("structured", "ipopt", nlp, IPOPT)
+    lbs, ubs = state_bounds(X.shape[1], (0.0, 0.0), (X1F, 0.0))
+    t0 = T_GUESS * np.array([SWITCH_GUESS, 1.0 - SWITCH_GUESS])
+    grid = np.concatenate((t0[0] * np.cumsum([0.0, *ds]), t0[0] + t0[1] * np.cumsum(ds[::-1])))
+    call = nlpsol_call(
+        solver,
+        np.concatenate((exp2_guess(point_times(ca, grid)), t0)),
+        np.concatenate((lbs, [0.1, 0.1])),
+        np.concatenate((ubs, [np.inf, np.inf])),
+    )
+
+    def solve() -> tuple[tuple[float, float], int]:
+        x, T_opt, iterations = call()
+        return (T_opt, x[-2]), iterations
+
+    return solve
+
+
 def rk4(f, x, u, h):
+    """One classical RK4 step of dx/dt = f(x, u), u held."""
     k1 = f(x, u)
     k2 = f(x + h / 2 * k1, u)
     k3 = f(x + h / 2 * k2, u)
@@ -69,7 +258,8 @@ def rk4(f, x, u, h):
     return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
-def casadi_time_optimal(ca, model: NonlinearServo, N: int) -> float:
+def exp2_opti(ca, model: NonlinearServo, N: int):
+    """Build exp2 as users write it first (Opti, RK4 multiple shooting); return its solve."""
     f = casadi_model(ca, model)
     opti = ca.Opti()
     X = opti.variable(2, N + 1)
@@ -82,24 +272,68 @@ def casadi_time_optimal(ca, model: NonlinearServo, N: int) -> float:
     opti.subject_to(X[:, 0] == 0)
     opti.subject_to(X[:, N] == ca.vertcat(X1F, 0))
     opti.subject_to(T >= 0.5)
-    opti.set_initial(T, 2.3)
-    opti.set_initial(X[0, :], np.linspace(0, X1F, N + 1))
-    opti.set_initial(U, np.where(np.arange(N) < 0.7 * N, 1.0, -1.0))
-    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "max_iter": 3000})
-    return float(opti.solve().value(T))
+    opti.solver("ipopt", *OPTI_OPTIONS)
+    solver = opti.to_function("exp2_opti", [X, U, T], [T, U])  # the variables' initial guesses in
+    grid = np.linspace(0.0, T_GUESS, N + 1)
+    X0 = exp2_guess(grid).reshape(-1, 2).T
+    U0 = np.where(grid[:-1] < SWITCH_GUESS * T_GUESS, 1.0, -1.0)
+
+    def solve() -> tuple[tuple[float, float], None]:
+        T_opt, u = (v.full().ravel() for v in solver(X0, U0, T_GUESS))
+        return (float(T_opt[0]), float(np.sum(T_opt[0] / N * (1.0 + u) / 2.0))), None
+
+    return solve
 
 
-def casadi_quadratic(ca, model: NonlinearServo, index: QuadraticIndex, grid: np.ndarray) -> float:
+TAU_GUESS = 0.8  # exp5's guess: x1 = x1f (1 - exp(-t / tau)), u = 0 (x1 = x1f is infeasible at 0)
+
+
+def exp5_guess(t: np.ndarray) -> np.ndarray:
+    """The states' guess at the times t, a smooth rest-to-target path."""
+    decay = np.exp(-t / TAU_GUESS)
+    return np.column_stack((X1F * (1.0 - decay), X1F / TAU_GUESS * decay)).ravel()
+
+
+def exp5_plain(ca, model: NonlinearServo, index: QuadraticIndex, grid: np.ndarray):
+    """Build exp5's plain collocation on the mesh ``grid``; return its solve."""
     f = casadi_model(ca, model)
-    N = len(grid) - 1
+    N = grid.size - 1
+    X = ca.MX.sym("X", 2, DEGREE * N + 1)
+    U = ca.MX.sym("U", 1, N)
+
+    def running(x, u):
+        e, v = x[0, :] - index.x1f, x[1, :]
+        return 0.5 * (index.q1 * e**2 + index.q2 * v**2 + index.R * u**2)
+
+    interval = radau_interval(ca, f, running).map(N)
+    defects, cost = interval(X[:, interval_columns(N)], U, ca.DM(np.diff(grid)).T)
+    nlp = {"x": ca.vertcat(ca.vec(X), ca.vec(U)), "f": ca.sum2(cost), "g": ca.vec(defects)}
+    solver = ca.nlpsol("plain", "ipopt", nlp, IPOPT)
+    lbs, ubs = state_bounds(X.shape[1], (0.0, 0.0))
+    call = nlpsol_call(
+        solver,
+        np.concatenate((exp5_guess(point_times(ca, grid)), np.zeros(N))),
+        np.concatenate((lbs, -np.ones(N))),
+        np.concatenate((ubs, np.ones(N))),
+    )
+
+    def solve() -> tuple[tuple[float], int]:
+        _, S, iterations = call()
+        return (S,), iterations
+
+    return solve
+
+
+def exp5_opti(ca, model: NonlinearServo, index: QuadraticIndex, grid: np.ndarray):
+    """Build exp5 as users write it first (Opti, implicit trapezoid); return its solve."""
+    f = casadi_model(ca, model)
+    N = grid.size - 1
     h = np.diff(grid)
     opti = ca.Opti()
     X = opti.variable(2, N + 1)
     U = opti.variable(1, N)
     cost = 0
     for k in range(N):
-        # implicit trapezoid (A-stable): near rest the smoothed friction makes the model stiff
-        # (alpha = 1000: about 190 1/s), which explicit RK4 on the long late intervals is not
         xk, xn = X[:, k], X[:, k + 1]
         opti.subject_to(xn == xk + h[k] / 2 * (f(xk, U[k]) + f(xn, U[k])))
         # trapezoid on the states, exact for the held control
@@ -110,23 +344,76 @@ def casadi_quadratic(ca, model: NonlinearServo, index: QuadraticIndex, grid: np.
     opti.minimize(cost)
     opti.subject_to(opti.bounded(-1, U, 1))
     opti.subject_to(X[:, 0] == 0)
-    tau = 0.8  # a smooth rest-to-target guess (a constant x1 = x1f is infeasible at t = 0)
-    opti.set_initial(X[0, :], X1F * (1 - np.exp(-grid / tau)))
-    opti.set_initial(X[1, :], X1F / tau * np.exp(-grid / tau))
-    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "max_iter": 3000})
-    return float(opti.solve().value(cost))
+    opti.solver("ipopt", *OPTI_OPTIONS)
+    solver = opti.to_function("exp5_opti", [X, U], [cost])  # the variables' initial guesses in
+    X0 = exp5_guess(grid).reshape(-1, 2).T
+
+    def solve() -> tuple[tuple[float], None]:
+        return (float(solver(X0, np.zeros(N))),), None
+
+    return solve
 
 
-REPEATS = 3  # each time is the median of this many solves (this VM's timings vary by 30 %)
+def clock() -> np.ndarray:
+    """Return (CPU, wall) seconds."""
+    return np.array([time.process_time(), time.perf_counter()])
 
 
-def timed(f, *args, **kwargs):
+def timed(f: Callable, *args, repeats: int = 1):
+    """Return f(*args) (the last call's) and the median (CPU, wall) seconds of ``repeats`` calls."""
     times = []
-    for _ in range(REPEATS):
-        start = time.perf_counter()
-        out = f(*args, **kwargs)
-        times.append(time.perf_counter() - start)
-    return out, sorted(times)[REPEATS // 2]
+    for _ in range(repeats):
+        start = clock()
+        out = f(*args)
+        times.append(clock() - start)
+    return out, np.median(times, axis=0)
+
+
+Row = tuple[str, np.ndarray | None, np.ndarray, int | None, tuple[float, ...]]
+"""A table row: method, build and solve (CPU, wall) seconds, IPOPT iterations, errors."""
+
+
+def casadi_row(label: str, build: Callable, args: tuple, reference: tuple[float, ...]) -> Row | str:
+    """Build and solve one CasADi formulation; its row, or why IPOPT failed (a result too)."""
+    try:
+        solve, t_build = timed(build, *args)
+        (values, iterations), t_solve = timed(solve, repeats=REPEATS)
+    except RuntimeError as exc:
+        return f"{label}: IPOPT failed ({str(exc).splitlines()[-1][:80]})"
+    errors = tuple(abs(v - r) for v, r in zip(values, reference, strict=True))
+    return label, t_build, t_solve, iterations, errors
+
+
+def print_table(title: str, error_names: tuple[str, ...], rows: list[Row | str]) -> None:
+    """Print the rows, the first the structural solver's; times as CPU/wall seconds."""
+    print(title)
+    errors = "".join(f"{name:>14}" for name in error_names)
+    print(f"  {'method':<34}{'build [s]':>12}{'solve [s]':>14}{'iter':>6}{errors}"
+          f"{'structural/solve':>19}")  # fmt: skip
+    base = rows[0][2]
+    for row in rows:
+        if isinstance(row, str):
+            print(f"  {row}")
+            continue
+        label, t_build, t_solve, iterations, errs = row
+        build = "-" if t_build is None else f"{t_build[0]:.2f}/{t_build[1]:.2f}"
+        ratio = base / t_solve
+        print(f"  {label:<34}{build:>12}{t_solve[0]:>8.3f}/{t_solve[1]:.3f}"
+              f"{'-' if iterations is None else iterations:>6}"
+              + "".join(f"{e:>14.2e}" for e in errs)
+              + f"{ratio[0]:>13.3f}/{ratio[1]:.3f}")  # fmt: skip
+    print("  (times CPU/wall; build once, solve the median of "
+          f"{REPEATS} calls; ratio = structural time / solve time)")  # fmt: skip
+
+
+def ratio_line(name: str, rows: list[Row | str], label: str, target: float) -> str:
+    """One headline ratio: structural time over the solve time of the row ``label``."""
+    row = next((r for r in rows if not isinstance(r, str) and r[0] == label), None)
+    if row is None:
+        return f"{name}: {label} failed, no ratio"
+    ratio = rows[0][2] / row[2]
+    return (f"{name}: structural / {label} solve = {ratio[0]:.3f} CPU, {ratio[1]:.3f} wall "
+            f"(target <= {target})")  # fmt: skip
 
 
 def main() -> None:
@@ -136,35 +423,47 @@ def main() -> None:
         print("CasADi is not installed (pip install -e '.[bench]'): nothing to compare against")
         return
     model = NonlinearServo(c=P["c"], alpha=P["alpha"], a_minus=A_MINUS, a_plus=A_PLUS)
+    ca.load_nlpsol("ipopt")  # the plugin's loading is no formulation's build
+    print(f"CasADi {ca.__version__}; its model against the project's, max |dx2/dt difference| = "
+          f"{model_deviation(ca, model):.1e} rad/s^2")  # fmt: skip
 
     def accel(x2: float, u: float) -> float:
         return float(model.rhs(np.array([[0.0, x2]]), np.array([u]))[0, 1])
 
-    T_ref = nonlinear_time_optimal(accel, X1F).T
-    s, t_s = timed(solve_time_optimal, model, X1F)
-    T_ca, t_ca = timed(casadi_time_optimal, ca, model, 400)
-    print(f"exp2, nonlinear time-optimal (reference: quadrature, T = {T_ref:.10f} s)")
-    print(f"  structural: {t_s:8.3f} s, |T error| = {abs(s.T - T_ref):.2e}")
-    print(f"  CasADi/IPOPT, N = 400: {t_ca:8.3f} s, |T error| = {abs(T_ca - T_ref):.2e}")
-    err_s, err_ca = abs(s.T - T_ref), abs(T_ca - T_ref)
-    print(f"  time structural / CasADi = {t_s / t_ca:.2f} (target <= 0.1); "
-          f"error CasADi / structural = {err_ca / max(err_s, 1e-16):.1e}")  # fmt: skip
+    ref = nonlinear_time_optimal(accel, X1F)
+    s, t_s = timed(solve_time_optimal, model, X1F, repeats=REPEATS)
+    exp2: list[Row | str] = [
+        ("structural (solve_time_optimal)", None, t_s, None, (abs(s.T - ref.T), abs(s.t1 - ref.t1)))
+    ]
+    for label, build in (("plain collocation, N = 400", exp2_plain),
+                         ("structured collocation, N = 400", exp2_structured),
+                         ("Opti, RK4 shooting, N = 400", exp2_opti)):  # fmt: skip
+        exp2.append(casadi_row(label, build, (ca, model, 400), (ref.T, ref.t1)))
+    print_table(
+        f"\nexp2, nonlinear time-optimal (reference: quadrature, T = {ref.T:.10f} s, "
+        f"t1 = {ref.t1:.10f} s)",
+        ("|T - T_ref|", "|t1 - t1_ref|"),
+        exp2,
+    )
 
     index = QuadraticIndex(X1F, q1=P["q1"], q2=P["q2"], R=P["R"])
     S_ref = solve_quadratic(model, index, T=60.0).S_total
-    q, t_q = timed(solve_quadratic, model, index)
+    q, t_q = timed(solve_quadratic, model, index, repeats=REPEATS)
     grid = np.unique(np.concatenate((np.linspace(0.0, 5.0, 601), np.geomspace(5.0, 60.0, 201))))
-    try:
-        S_ca, t_qca = timed(casadi_quadratic, ca, model, index, grid)
-    except RuntimeError as exc:  # IPOPT's failure is a measured result too
-        print(f"exp5: CasADi/IPOPT did not converge ({str(exc).splitlines()[-1][:80]})")
-        return
-    err_q, err_qca = abs(q.S_total - S_ref), abs(S_ca - S_ref)
-    print(f"exp5, quadratic index, nonlinear model (reference: split at 60 s, S = {S_ref:.6f})")
-    print(f"  structural (split at 30 s): {t_q:8.3f} s, |S error| = {err_q:.2e}")
-    print(f"  CasADi/IPOPT, N = {len(grid) - 1}: {t_qca:8.3f} s, |S error| = {err_qca:.2e}")
-    print(f"  time structural / CasADi = {t_q / t_qca:.2f} (target <= 1/3); "
-          f"error CasADi / structural = {err_qca / max(err_q, 1e-16):.1e}")  # fmt: skip
+    exp5: list[Row | str] = [
+        ("structural (solve_quadratic, 30 s)", None, t_q, None, (abs(q.S_total - S_ref),))
+    ]
+    for label, build in (("plain collocation, N = 800", exp5_plain),
+                         ("Opti, trapezoid, N = 800", exp5_opti)):  # fmt: skip
+        exp5.append(casadi_row(label, build, (ca, model, index, grid), (S_ref,)))
+    print_table(
+        f"\nexp5, quadratic index, nonlinear model (reference: split at 60 s, S = {S_ref:.8f})",
+        ("|S - S_ref|",),
+        exp5,
+    )
+    print()
+    print(ratio_line("exp2", exp2, "structured collocation, N = 400", 0.5))
+    print(ratio_line("exp5", exp5, "plain collocation, N = 800", 0.2))
 
 
 if __name__ == "__main__":
