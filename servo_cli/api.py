@@ -50,10 +50,64 @@ def load(
     servo_cli.errors.SpecError
         The spec or an override is invalid (one-line message).
     """
+    from servo_cli.errors import SpecError
     from servo_cli.loading import load as load_spec
     from servo_cli.loading import spec_path
 
-    return load_spec(spec_path(str(experiment)), overrides, seed)
+    try:
+        return load_spec(spec_path(str(experiment)), overrides, seed)
+    except SpecError as exc:  # the messages name the command line's option; here it is Python
+        raise SpecError(_for_python(str(exc))) from None
+
+
+def _for_python(message: str) -> str:
+    return message.replace("--set ", "overrides item ").replace("--vary ", "vary item ")
+
+
+def sweep(
+    experiment: str | Path,
+    vary: list[str],
+    seeds: int = 1,
+    overrides: list[str] | None = None,
+    runs: list[str] | None = None,
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Sweep spec fields over a grid and noise seeds, in this process; nothing is written.
+
+    The same points, seeds and per-run metrics as ``servo sweep EXP --vary ... --seeds N``.
+
+    Parameters
+    ----------
+    experiment : str or pathlib.Path
+        Experiment id or spec file.
+    vary : list of str
+        ``key.path=start:stop:count``, ``start:stop:count:log`` or ``v1,v2,...`` per field.
+    seeds : int
+        Noise seeds per grid point.
+    overrides : list of str, optional
+        ``key.path=value`` items applied to every point.
+    runs : list of str, optional
+        Simulate only these runs.
+
+    Returns
+    -------
+    tuple of pandas.DataFrame
+        The rows (one per point, seed and run, as ``runs.csv``) and the summary (mean, std and
+        quantiles per grid point and run, as ``summary.csv``).
+    """
+    import pandas as pd
+
+    from servo_cli import sweeps as sw
+    from servo_cli.errors import SpecError
+    from servo_cli.loading import read, spec_path
+
+    try:
+        path = spec_path(str(experiment))
+        plan = sw.make_plan(read(path), str(path), overrides or [], vary, seeds, 64, runs)
+    except SpecError as exc:
+        raise SpecError(_for_python(str(exc))) from None
+    parts = [rows for _, rows in sw.iter_batches(plan, list(range(plan.n_batches)))]
+    rows = pd.concat(parts, ignore_index=True)
+    return rows, sw.summarise(rows, plan.varies)
 
 
 def run(
@@ -88,24 +142,39 @@ class RunTrajectory:
         return self.trajectory.t
 
     @property
+    def replicates(self) -> int:
+        """Number of replicates (noise seeds) of the run; ``.x`` and the others are the first's,
+        ``replicate(i)`` gives the others."""
+        return self.trajectory.n_runs
+
+    def replicate(self, i: int) -> RunTrajectory:
+        """Return replicate ``i`` of the run (0 is what ``.x``, ``.y``, ``.u`` show)."""
+        return RunTrajectory(f"{self.name}[{i}]", self.trajectory.lane(i), self.u_unit)
+
+    @property
     def x(self):
-        """True states (K + 1, nx): x1 [rad], x2 [rad/s], ..."""
+        """True states (K + 1, nx) of the first replicate: x1 [rad], x2 [rad/s], ..."""
         return self.trajectory.x[0]
 
     @property
     def y(self):
-        """Measured outputs (K + 1, 2): y1 [rad] (encoder), y2 [rad/s]."""
+        """Measured outputs (K + 1, 2) of the first replicate: y1 [rad] (encoder), y2 [rad/s]."""
         return self.trajectory.y[0]
 
     @property
+    def u_cmd(self):
+        """Commanded control (K + 1,) of the first replicate, before saturation and dead zone."""
+        return self.trajectory.u_cmd[0]
+
+    @property
     def u(self):
-        """Control applied to the plant (K + 1,)."""
+        """Control applied to the plant (K + 1,) of the first replicate."""
         return self.trajectory.u[0]
 
     def to_pandas(self) -> pd.DataFrame:
         """Return the run as a table with units in the headers (as ``trajectories.csv``).
 
-        A run with replicates gives its first (``trajectory`` holds them all).
+        A run with replicates gives its first (``replicate(i)`` the others).
         """
         return self.trajectory.lane(0).to_frame([self.name], self.u_unit)
 

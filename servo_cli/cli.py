@@ -28,6 +28,7 @@ from servo_cli.cli_common import (
     SeedOption,
     SetOption,
     comparison_records,
+    complete_experiment,
     console,
     err_console,
     experiment_ids,
@@ -128,7 +129,12 @@ def list_(fmt: FormatOption = OutputFormat.table) -> None:
 @app.command(short_help="Print an experiment's resolved spec, as TOML.")
 @guarded
 def show(
-    exp_id: Annotated[str, typer.Argument(metavar="EXP", help="Experiment id or spec file.")],
+    exp_id: Annotated[
+        str,
+        typer.Argument(
+            metavar="EXP", autocompletion=complete_experiment, help="Experiment id or spec file."
+        ),
+    ],
     set_: SetOption = None,
     seed: SeedOption = None,
     as_json: Annotated[bool, typer.Option("--json", help="JSON instead of TOML.")] = False,
@@ -204,7 +210,11 @@ def _timed_run_one(
 def run(
     exp_ids: Annotated[
         list[str] | None,
-        typer.Argument(metavar="EXP...", help="Experiment ids (servo list) or spec files."),
+        typer.Argument(
+            metavar="EXP...",
+            autocompletion=complete_experiment,
+            help="Experiment ids (servo list) or spec files.",
+        ),
     ] = None,
     all_: Annotated[bool, typer.Option("--all", help="Run every experiment.")] = False,
     out: Annotated[
@@ -287,7 +297,7 @@ def run(
         write_records([r for i in ids for r in comparison_records(i, done[i][1])], fmt)
         return
     for exp_id in ids:
-        console.print(comparison_table(*done[exp_id], console.width))
+        console.print(comparison_table(*done[exp_id], console.width, not console.is_terminal))
 
 
 @app.command("report", short_help="Write results/REPORT.md and the README table.")

@@ -23,6 +23,7 @@ from servo_cli.cli_common import (
     SeedOption,
     SetOption,
     comparison_records,
+    complete_experiment,
     console,
     err_console,
     experiment_ids,
@@ -47,7 +48,11 @@ if TYPE_CHECKING:
 def check(
     exp_ids: Annotated[
         list[str] | None,
-        typer.Argument(metavar="EXP...", help="Experiment ids (servo list) or spec files."),
+        typer.Argument(
+            metavar="EXP...",
+            autocompletion=complete_experiment,
+            help="Experiment ids (servo list) or spec files.",
+        ),
     ] = None,
     out: Annotated[
         Path | None,
@@ -127,7 +132,11 @@ def check(
                     progress.console.print(f"{spec.id}: checked in {seconds:.1f} s",
                                            highlight=False)  # fmt: skip
                 else:
-                    progress.console.print(comparison_table(spec, comparison, shown, console.width))
+                    progress.console.print(
+                        comparison_table(
+                            spec, comparison, shown, console.width, not console.is_terminal
+                        )
+                    )
                 for row in comparison[comparison.status == "fail"].itertuples():
                     failed.append(f"{spec.id}.{row.quantity}")
                     progress.console.print(
@@ -190,7 +199,11 @@ def check(
 def tolerance(
     exp_ids: Annotated[
         list[str] | None,
-        typer.Argument(metavar="EXP...", help="Experiment ids (default: every one)."),
+        typer.Argument(
+            metavar="EXP...",
+            autocompletion=complete_experiment,
+            help="Experiment ids (default: every one).",
+        ),
     ] = None,
     trials: Annotated[
         int, typer.Option("--trials", min=1, help="One-ulp perturbation trials per experiment.")
@@ -277,8 +290,8 @@ def _sweep_names(names: list[str]) -> list[str]:
 
 def _check_sweep(name: str, tmp: Path, progress: Progress) -> pd.DataFrame:
     """Rerun a built-in sweep into ``tmp`` and return what moved against results/sweeps/."""
-    from servo_cli import sweep as sw
     from servo_cli import sweep_files
+    from servo_cli import sweeps as sw
     from servo_cli.drift import sweep_drift
     from servo_cli.report import write_csv
 

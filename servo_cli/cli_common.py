@@ -85,6 +85,11 @@ MaxSamplesOption = Annotated[
 ]
 
 
+def complete_experiment(incomplete: str) -> list[str]:
+    """The experiment ids that start with what was typed (shell completion of an EXP)."""
+    return [p.stem for p in spec_files() if p.stem.startswith(incomplete)]
+
+
 def experiment_ids(ids: list[str] | None, all_: bool) -> list[str]:
     if all_ or not ids:
         return [p.stem for p in spec_files()]

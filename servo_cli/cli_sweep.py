@@ -1,6 +1,6 @@
 """``servo sweep``: a grid of spec fields times noise seeds, batched, resumable, plotted.
 
-The grid and the batches come from ``servo_cli.sweep``, the files and plots from
+The grid and the batches come from ``servo_cli.sweeps``, the files and plots from
 ``servo_cli.sweep_files``; this module parses and displays.
 """
 
@@ -82,7 +82,7 @@ def sweep(
     from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
     from servo_cli import registry, sweep_files
-    from servo_cli import sweep as sw
+    from servo_cli import sweeps as sw
     from servo_cli.files import folder_lock
     from servo_cli.loading import load_sweep, read, spec_path, validate
     from servo_cli.placeholders import unknown_metrics

@@ -1,9 +1,12 @@
 """Locations and limits known before any heavy import (the CLI starts without numpy or pandas).
 
-Specs: the folder given by ``--experiments`` (or ``SERVO_EXPERIMENTS``), else ``experiments/`` in
-the working directory if there is one, else the specs shipped inside the package. Results: the
-folder given by ``--results`` (or ``SERVO_RESULTS``), else ``results/`` in the working directory.
-``MAX_SAMPLES`` bounds one trajectory (``servo_cli.runner.check_size``).
+Specs: the folder given by ``--experiments`` (or ``SERVO_EXPERIMENTS``), else the checkout's
+``experiments/`` when the working directory is inside a checkout of servo (``project_root``),
+else ``experiments/`` in the working directory if there is one, else the specs shipped inside
+the package. Results: the folder given by ``--results`` (or ``SERVO_RESULTS``), else the
+checkout's ``results/`` inside a checkout (``cd tests && servo run exp1`` writes the project's
+results, not ``tests/results/``), else ``results/`` in the working directory. ``MAX_SAMPLES``
+bounds one trajectory (``servo_cli.runner.check_size``).
 """
 
 from __future__ import annotations
@@ -29,11 +32,32 @@ def shipped_experiments() -> Path:
     return inside if inside.is_dir() else _PACKAGE.parent / "experiments"
 
 
+def project_root() -> Path | None:
+    """Return the checkout of servo the working directory is in (or under), if any.
+
+    A checkout is a folder holding ``pyproject.toml`` of the ``servo-cli`` project and an
+    ``experiments/`` folder of specs; its path is given relative to the working directory, as
+    the CLI prints paths.
+    """
+    here = Path.cwd()
+    for level, folder in enumerate((here, *here.parents)):
+        try:
+            project = (folder / "pyproject.toml").read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError):
+            continue
+        if 'name = "servo-cli"' in project and any((folder / "experiments").glob("*.toml")):
+            return Path(*([".."] * level)) if level else Path()
+    return None
+
+
 def experiments_dir() -> Path:
     """Return the folder the CLI reads specs from (see the module docstring)."""
     given = os.environ.get("SERVO_EXPERIMENTS")
     if given:
         return Path(given)
+    root = project_root()
+    if root is not None:
+        return root / "experiments"
     here = Path("experiments")
     return here if here.is_dir() and any(here.glob("*.toml")) else shipped_experiments()
 
@@ -45,7 +69,11 @@ def sweeps_dir() -> Path:
 
 def results_dir() -> Path:
     """Return the folder results are written to (see the module docstring)."""
-    return Path(os.environ.get("SERVO_RESULTS") or "results")
+    given = os.environ.get("SERVO_RESULTS")
+    if given:
+        return Path(given)
+    root = project_root()
+    return root / "results" if root is not None else Path("results")
 
 
 def spec_files(folder: Path | None = None) -> list[Path]:

@@ -69,7 +69,9 @@ def _apply(data: dict[str, Any], path: list[str], value: Any, item: str) -> None
         if isinstance(node, list):
             matches = _entries(node, part, item)
             if not matches:
-                raise SpecError(f"--set {item}: no entry named {part!r} in {'.'.join(path[:i])}")
+                names = [str(r.get("name") or r.get("kind")) for r in node if isinstance(r, dict)]
+                raise SpecError(f"--set {item}: no entry named {part!r} in "
+                                f"{'.'.join(path[:i])} (entries: {', '.join(names)})")  # fmt: skip
             node = matches[0]
         else:
             node = node.setdefault(part, {})

@@ -25,7 +25,7 @@ def format_error(
 def describe_error(
     err: ValidationError, data: Any = None, model: type[BaseModel] | None = None
 ) -> tuple[str, str]:
-    """Return the key path and the message (with the count of further errors) of an error.
+    """Return the key path and the message (with the further errors) of an error.
 
     With the raw ``data`` that failed, a run or plot is named by its name as ``--set`` addresses
     it (``runs.mv.controller.law``, not ``runs.0...``); with the ``model`` that failed, an
@@ -48,10 +48,19 @@ SUBPATH = "@"
 def first_error(
     err: ValidationError, data: Any = None, model: type[BaseModel] | None = None
 ) -> tuple[str, str, str]:
+    """Return the key path and message of the first error, and the others (" (also: ...)")."""
     # a typo'd key also makes its correct spelling "missing": name the typo first
     errors = sorted(err.errors(), key=lambda e: e["type"] != "extra_forbidden")
-    first = errors[0]
-    parts = list(first["loc"])
+    described = [_one(e, data, model) for e in errors]
+    loc, msg = described[0]
+    others = [f"{m}" if lc == TOP_LEVEL else f"{lc}: {m}" for lc, m in described[1:]]
+    extra = f" (also: {'; '.join(dict.fromkeys(others))})" if others else ""
+    return loc, msg, extra
+
+
+def _one(error: Any, data: Any, model: type[BaseModel] | None) -> tuple[str, str]:
+    """The key path (runs and plots by name) and the message of one pydantic error."""
+    parts = list(error["loc"])
     known = _keys_at(model, parts[:-1])
     if len(parts) > 1 and parts[0] in ("runs", "plots") and isinstance(parts[1], int):
         entries = data.get(parts[0]) if isinstance(data, dict) else None
@@ -60,8 +69,8 @@ def first_error(
             if isinstance(name, str) and name:
                 parts[1] = name
     loc = ".".join(_key(p) for p in parts) or TOP_LEVEL
-    msg = " ".join(first["msg"].removeprefix("Value error, ").split())
-    if first["type"] == "extra_forbidden":
+    msg = " ".join(error["msg"].removeprefix("Value error, ").split())
+    if error["type"] == "extra_forbidden":
         near = difflib.get_close_matches(str(parts[-1]), known, n=2, cutoff=0.6)
         if near:
             msg = f"unknown key (a typo? nearest: {', '.join(near)})"
@@ -69,8 +78,7 @@ def first_error(
             msg = f"unknown key (keys here: {', '.join(known)})"
         else:
             msg = "unknown key (a typo?)"
-    extra = f" (and {err.error_count() - 1} more)" if err.error_count() > 1 else ""
-    return loc, msg, extra
+    return loc, msg
 
 
 def _keys_at(model: type[BaseModel] | None, parts: list[Any]) -> list[str]:

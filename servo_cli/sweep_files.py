@@ -1,6 +1,6 @@
 """Sweep results on disk: batch files, their collection, the summary table and its plots.
 
-``servo_cli.sweep`` computes the rows; this module persists them (each batch atomically, so an
+``servo_cli.sweeps`` computes the rows; this module persists them (each batch atomically, so an
 interrupted sweep resumes at the first missing batch) and draws one plot per metric.
 """
 

@@ -64,11 +64,17 @@ def _cells(row: _ComparisonRow) -> list[str]:
 
 
 def comparison_table(
-    spec: ExperimentSpec, comparison: pd.DataFrame, folder: Path | None, width: int
+    spec: ExperimentSpec,
+    comparison: pd.DataFrame,
+    folder: Path | None,
+    width: int,
+    whole_notes: bool = False,
 ) -> Table:
     """Return paper against reproduced as a table for a console ``width`` wide.
 
-    The quantity, unit, numbers and status are never cut; the note takes what is left.
+    The quantity, unit, numbers and status are never cut; the note takes what is left, cut
+    with an ellipsis on a terminal, or whole and wrapped with ``whole_notes`` (a log or a pipe,
+    where nobody can widen the window).
     """
     from rich.table import Table
 
@@ -83,7 +89,11 @@ def comparison_table(
         column = max([len(col), *(len(r[i]) for r in rows)])
         table.add_column(col, no_wrap=True, min_width=column)
         used += column + 3
-    table.add_column("note", no_wrap=True, overflow="ellipsis", max_width=max(width - used - 4, 4))
+    if whole_notes:
+        table.add_column("note", overflow="fold", min_width=max(min(width - used - 4, 60), 20))
+    else:
+        table.add_column("note", no_wrap=True, overflow="ellipsis",
+                         max_width=max(width - used - 4, 4))  # fmt: skip
     for r in rows:
         style = STATUS_STYLE[r[5]]
         table.add_row(*r[:5], f"[{style}]{r[5]}[/{style}]", r[6])

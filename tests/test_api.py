@@ -1,5 +1,7 @@
 """The Python API as the README uses it: load, run, comparison, metrics, trajectories, plot."""
 
+import numpy as np
+import pandas as pd
 import pytest
 
 import servo_cli
@@ -28,8 +30,28 @@ def test_the_readme_example(tmp_path):
     assert (tmp_path / "exp1" / "manifest.json") in paths
 
 
-def test_a_bad_override_is_the_same_one_line_error_as_on_the_command_line():
-    with pytest.raises(SpecError, match=r"--set ts=-1: Input should be greater than 0"):
+def test_a_bad_override_is_the_command_lines_one_line_error_in_pythons_words():
+    with pytest.raises(SpecError, match=r"^overrides item ts=-1: Input should be greater than 0"):
         servo_cli.load("exp1", overrides=["ts=-1"])
+    with pytest.raises(SpecError, match=r"^vary item"):
+        servo_cli.sweep("exp4", ["rig.dead_zone=oops"])
     with pytest.raises(AttributeError):
         servo_cli.nosuch  # noqa: B018
+    assert {"load", "run", "sweep", "RunResult"} <= set(dir(servo_cli))
+
+
+def test_a_sweep_from_python_gives_the_rows_and_summary_of_servo_sweep(tmp_path):
+    from typer.testing import CliRunner
+
+    from servo_cli.cli import app
+
+    args = ("exp4", ["rig.dead_zone=0:0.04:3"])
+    rows, summary = servo_cli.sweep(*args, seeds=2, runs=["suboptimal"])
+    out = tmp_path / "sw"
+    result = CliRunner().invoke(app, ["sweep", args[0], "--vary", args[1][0], "--seeds", "2",
+                                      "--run", "suboptimal", "--out", str(out)])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    written = pd.read_csv(out / "runs.csv")
+    assert list(written.columns) == list(rows.columns) and len(written) == len(rows) == 6
+    np.testing.assert_allclose(written["x1_final"], rows["x1_final"], rtol=1e-9)
+    assert len(summary) == 3 and "x1_final.q95" in summary.columns

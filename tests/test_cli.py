@@ -435,3 +435,28 @@ def test_a_sweep_with_nothing_to_plot_says_what_it_could_plot(tmp_path):
     assert result.exit_code == 0, result.output
     assert "no plots" in result.output and "--metric: first.overshoot" in result.output
     assert not list(tmp_path.glob("*.png")) and (tmp_path / "summary.csv").is_file()
+
+
+def test_inside_a_checkout_the_commands_use_its_specs_and_results(monkeypatch):
+    # cd tests && servo run exp1 wrote a stray tests/results/ before
+    from servo_cli.defaults import experiments_dir, results_dir, shipped_experiments
+
+    root = shipped_experiments().parent
+    monkeypatch.delenv("SERVO_RESULTS", raising=False)
+    monkeypatch.delenv("SERVO_EXPERIMENTS", raising=False)
+    monkeypatch.chdir(root / "tests")
+    assert results_dir().resolve() == root / "results"
+    assert experiments_dir().resolve() == root / "experiments"
+
+
+def test_experiment_ids_complete_in_the_shell():
+    from servo_cli.cli_common import complete_experiment
+
+    assert complete_experiment("exp1") == ["exp1", "exp10"]
+    assert complete_experiment("nothing") == []
+
+
+def test_piped_tables_show_the_notes_whole(tmp_path):
+    result = runner.invoke(app, ["run", "exp1", "--out", str(tmp_path / "exp1")])
+    assert result.exit_code == 0
+    assert "…" not in result.output and "identification of the linear model" in result.output

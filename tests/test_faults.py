@@ -140,7 +140,7 @@ def test_a_worker_killed_mid_sweep_loses_nothing():
 
     distributed = pytest.importorskip("dask.distributed")
     from servo_cli.loading import read, spec_path
-    from servo_cli.sweep import iter_batches, make_plan
+    from servo_cli.sweeps import iter_batches, make_plan
 
     path = spec_path("exp4")
     plan = make_plan(read(path), str(path), ["t_final=3.0"], ["rig.dead_zone=0:0.04:8"], 2, 2)

@@ -12,7 +12,7 @@ from servo_cli.build import generators, run_metrics, seed_sequences
 from servo_cli.cli import app
 from servo_cli.errors import SpecError
 from servo_cli.loading import read, spec_path
-from servo_cli.sweep import Vary, iter_batches, make_plan, run_batch, summarise
+from servo_cli.sweeps import Vary, iter_batches, make_plan, run_batch, summarise
 
 EXP4 = spec_path("exp4")
 SHORT = ["t_final=3.0"]  # keeps the tests quick; the physics is the same
