@@ -42,7 +42,7 @@ test-mutation: $(STAMP)
 reproduce: $(STAMP)
 	$(BIN)/servo run --all --force --workers 2
 	$(BIN)/servo tolerance
-	$(BIN)/servo report
+	$(BIN)/servo report --html
 
 tolerance: $(STAMP)
 	$(BIN)/servo tolerance --force

@@ -309,6 +309,10 @@ def report_(
     readme: Annotated[
         bool, typer.Option("--readme/--no-readme", help="Also update README's experiment table.")
     ] = True,
+    html: Annotated[
+        bool,
+        typer.Option("--html", help="Also write REPORT.html: one page, figures inside, offline."),
+    ] = False,
 ) -> None:
     """Write results/REPORT.md from the results folders (and the README's table).
 
@@ -319,6 +323,7 @@ def report_(
 
     \b
       servo report                                  # after servo run --all
+      servo report --html                           # and results/REPORT.html
       servo report --results /tmp/r --no-readme     # a results root of its own
     """
     from servo_cli import summary
@@ -327,6 +332,11 @@ def report_(
     results = results or results_dir()
     specs = [load(p) for p in spec_files()]
     path, wrote = summary.write_summary(results, specs)
+    if html:
+        from servo_cli.summary_html import write_report_html
+
+        page, changed = write_report_html(results, specs)
+        console.print(f"{'wrote' if changed else 'unchanged:'} {page}")
     readme_path = experiments_dir().resolve().parent / "README.md"
     if readme and summary.has_table(readme_path):
         changed = summary.update_readme(readme_path, results, specs)

@@ -172,8 +172,9 @@ def check(
     if machine:
         write_records(records, fmt)
     say = err_console if machine else console
-    if levels:
-        say.print(escape(level_line(levels)), highlight=False, soft_wrap=True)
+    line = level_line(levels) if levels else ""
+    if line:
+        say.print(escape(line), highlight=False, soft_wrap=True)
     if failed or moved:
         if moved:
             err_console.print(f"[bold red]moved against results/:[/] {escape(', '.join(moved))}",
@@ -187,12 +188,33 @@ def check(
                            f"their level allows ({', '.join(per_exp)})")  # fmt: skip
         err_console.print(f"[bold red]check failed:[/] {escape('; '.join(verdict))}",
                           soft_wrap=True)  # fmt: skip
+        _record(levels, line, f"check failed: {'; '.join(verdict)}", False, set_, seed)
         raise typer.Exit(code=1)
     against = f"no committed results for {', '.join(uncompared)}" if uncompared else "nothing moved"
-    say.print(
-        "[green]check passed: every reported number is reproduced, calibrated, "
-        f"by construction or a deviation inside its band; {against}[/]"
+    passed = (
+        "check passed: every reported number is reproduced, calibrated, "
+        f"by construction or a deviation inside its band; {against}"
     )
+    say.print(f"[green]{passed}[/]")
+    _record(levels, line, passed, True, set_, seed)
+
+
+def _record(
+    levels: dict[str, tuple[str, str]], line: str, verdict: str, passed: bool,
+    overrides: list[str] | None, seed: int | None,
+) -> None:  # fmt: skip
+    """Keep the verdict of a check of the committed results for the HTML report (check.json)."""
+    import json
+
+    from servo_cli.files import atomic_write
+    from servo_cli.summary_html import CHECK_FILE
+
+    if not levels or overrides or seed is not None:  # a variant or nothing compared: no record
+        return
+    record = {"when": datetime.now(UTC).isoformat(timespec="seconds"), "passed": passed,
+              "verdict": verdict, "level": line, "experiments": sorted(levels)}  # fmt: skip
+    atomic_write(results_dir() / CHECK_FILE,
+                 lambda p: p.write_text(json.dumps(record, indent=2) + "\n"))  # fmt: skip
 
 
 @guarded

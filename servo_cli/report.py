@@ -42,6 +42,8 @@ STYLE: dict[RcKeyType, Any] = {
     "font.size": 9,
     "legend.fontsize": 8,
     "lines.linewidth": 1.4,
+    # every figure lays itself out: a plain fig.savefig of result.plot() keeps it whole
+    "figure.constrained_layout.use": True,
 }
 PACKAGES = ("numpy", "scipy", "pandas", "matplotlib", "pydantic", "typer", "rich")
 

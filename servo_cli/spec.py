@@ -189,13 +189,16 @@ class ExperimentSpec(_Model):
 
     ``paper`` is the key of a registered paper (``servo_cli.registry``): ``[params]`` overrides
     its parameter table. ``[metrics]`` sets the definitions behind the per-run metrics (each
-    controller kind names the settings it reads and their defaults).
+    controller kind names the settings it reads and their defaults). ``cross_paper`` marks an
+    experiment of this project's that neither paper has (its rows are counted apart from the
+    papers' values in the report).
     """
 
     id: Name
     title: str
     paper: str
     source: str
+    cross_paper: bool = False
     description: str = ""
     seed: Annotated[int, Field(ge=0)]
     ts: PositiveFloat = 0.01

@@ -136,6 +136,24 @@ def write_summary(results_dir: Path, specs: list[ExperimentSpec]) -> tuple[Path,
 
 
 README_START, README_END = "<!-- experiments:start -->", "<!-- experiments:end -->"
+TALLY_START, TALLY_END = "<!-- tally:start -->", "<!-- tally:end -->"
+
+
+def tally_table(results_dir: Path, specs: list[ExperimentSpec]) -> str:
+    """Return the Markdown table of statuses per paper (cross-paper experiments apart)."""
+    rows = []
+    groups = [(f"paper {k}", [s for s in specs if s.paper == k and not s.cross_paper])
+              for k in sorted({s.paper for s in specs})]  # fmt: skip
+    groups.append(("cross-paper (this project's)", [s for s in specs if s.cross_paper]))
+    for label, members in groups:
+        frames = [read_comparison(results_dir / s.id / "comparison.csv") for s in members
+                  if (results_dir / s.id / "comparison.csv").is_file()]  # fmt: skip
+        if not frames:
+            continue
+        counts = pd.concat(frames)["status"].value_counts()
+        rows.append({"": label, **{s: int(counts.get(s, 0)) for s in STATUSES},
+                     "rows": int(sum(len(f) for f in frames))})  # fmt: skip
+    return _md_table(pd.DataFrame(rows))
 
 
 def has_table(readme: Path) -> bool:
@@ -147,12 +165,20 @@ def has_table(readme: Path) -> bool:
     return README_START in text and README_END in text
 
 
+def _between(text: str, start: str, end: str, table: str) -> str:
+    if start not in text or end not in text:
+        return text
+    head, rest = text.split(start, 1)
+    _, tail = rest.split(end, 1)
+    return f"{head}{start}\n{table}\n{end}{tail}"
+
+
 def update_readme(readme: Path, results_dir: Path, specs: list[ExperimentSpec]) -> bool:
-    """Replace the experiments table between the README's markers; return whether it changed."""
+    """Replace the experiments table and the tally between the README's markers; return whether
+    it changed."""
     text = readme.read_text()
-    head, rest = text.split(README_START, 1)
-    _, tail = rest.split(README_END, 1)
-    new = f"{head}{README_START}\n{experiments_table(results_dir, specs)}\n{README_END}{tail}"
+    new = _between(text, README_START, README_END, experiments_table(results_dir, specs))
+    new = _between(new, TALLY_START, TALLY_END, tally_table(results_dir, specs))
     if new == text:
         return False
     atomic_write(readme, lambda p: p.write_text(new))

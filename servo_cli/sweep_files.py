@@ -142,13 +142,22 @@ def plot_sweep(
     third and further fields are named in the legend. With the spec (as committed, without the
     swept values), runs are named by their labels, the axes carry units, the paper's value of a
     reported quantity on this metric is a dashed line in the run's colour, and a calibrated rig
-    constant on the x-axis is marked at its calibrated value. A point whose metric is not finite
-    is a cross at 0, not dropped; a verdict (only 0 and 1) is drawn as markers on two named
-    levels.
+    constant on the x-axis is marked at its calibrated value. Runs are named by their names (a
+    spec's label may state the value that the sweep varies), and the title says what is swept
+    over which range. A point whose metric is not finite is a named marker at the top edge, not
+    dropped; a verdict (only 0 and 1) is drawn as markers on two named levels; a spread over
+    seeds is a 5-95 % band, and a run whose seeds all agree says so.
     """
-    labels = {r.name: r.label for r in spec.runs} if spec is not None else {}
+    labels: dict[str, str] = {}
     if spec is not None and not spec.runs:
         labels = {spec.id: f"{spec.id}, the whole experiment at each point"}
+    values = summary[x]
+    if pd.api.types.is_numeric_dtype(values) and not pd.api.types.is_bool_dtype(values):
+        swept = f"{x} swept from {_short(values.min())} to {_short(values.max())}"
+    else:
+        swept = f"{x} swept over {', '.join(_short(v) for v in dict.fromkeys(values))}"
+    seeds = int(summary["n"].max())
+    title = f"{title}\n{swept}" + (f", {seeds} seeds per point" if seeds > 1 else "")
     means = summary[f"{metric}.mean"].to_numpy(dtype=float)
     boolean = bool(np.isin(means[np.isfinite(means)], (0.0, 1.0)).all())
     others = [c for c in summary.columns[: summary.columns.get_loc("n")] if c not in (x, "run")]
@@ -157,7 +166,8 @@ def plot_sweep(
     ncols = min(len(panels), 4)
     nrows = -(-len(panels) // ncols)
     size = (7.0 if ncols == 1 else 3.6 * ncols, 4.2 + 2.6 * (nrows - 1))
-    fig, axes = plt.subplots(nrows, ncols, sharey=True, squeeze=False, figsize=size)
+    fig, axes = plt.subplots(nrows, ncols, sharey=True, squeeze=False, figsize=size,
+                             layout="constrained")  # fmt: skip
     unit = registry.metric_unit(metric)
     for k, value in enumerate(panels):
         ax = axes.flat[k]
@@ -179,7 +189,9 @@ def plot_sweep(
         ax.set_xlabel(f"{x} [{x_unit}]" if x_unit else x)
     for ax in axes[:, 0]:
         ax.set_ylabel(f"{metric} [{unit}]" if unit else metric)
-    axes.flat[len(panels) - 1].legend(loc="best", fontsize=7)
+    # below the plots: a legend inside one covers points wherever the curves go
+    handles, names = axes.flat[len(panels) - 1].get_legend_handles_labels()
+    fig.legend(handles, names, loc="outside lower center", ncol=2, fontsize=7, frameon=False)
     if panel_field is None:
         axes[0, 0].set_title(title)
     else:
@@ -201,15 +213,24 @@ def _draw(ax: Axes, summary: pd.DataFrame, x: str, metric: str, others: list[str
         style: dict[str, Any] = (
             {"ls": "none", "marker": "s", "ms": 6} if boolean else {"marker": "o", "ms": 3}
         )
+        n = int(grp["n"].max())
+        spread = grp[f"{metric}.std"].to_numpy(dtype=float)
+        if n > 1 and not boolean and not np.any(np.nan_to_num(spread) > 0.0):
+            label += f" (all {n} seeds the same: no spread)"
         line = ax.plot(grp[x], mean, label=label, **style)[0]
         colours.setdefault(str(key[0]), line.get_color())
         missing = grp[x][~np.isfinite(mean.to_numpy(dtype=float))]
-        if len(missing):
-            ax.plot(missing, np.zeros(len(missing)), "x", color=line.get_color(), ms=7,
-                    label=f"{run}: not finite (drawn at 0)")  # fmt: skip
-        if grp["n"].max() > 1 and not boolean:
+        if len(missing):  # at the top edge of the axes, named, not at a value it does not have
+            edge = ax.get_xaxis_transform()
+            ax.plot(missing, np.full(len(missing), 0.97), "^", color=line.get_color(), ms=7,
+                    transform=edge, clip_on=False,
+                    label=f"{run}: not finite (inf: never settled), at the top edge")  # fmt: skip
+        flat = int(np.sum(np.nan_to_num(spread) == 0.0))
+        if n > 1 and not boolean and flat < len(spread):
+            note = f", no spread at {flat} of {len(spread)} points" if flat else ""
             ax.fill_between(grp[x], grp[f"{metric}.q05"], grp[f"{metric}.q95"],
-                            color=line.get_color(), alpha=0.2)  # fmt: skip
+                            color=line.get_color(), alpha=0.2,
+                            label=f"{run}: 5-95 % of {n} seeds{note}")  # fmt: skip
     return colours
 
 

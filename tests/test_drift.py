@@ -58,11 +58,15 @@ def test_drift_names_a_moved_metric_a_changed_status_and_a_missing_file(tmp_path
 
 
 def test_readme_table_agrees_with_the_report():
+    from servo_cli.summary import TALLY_END, TALLY_START, tally_table
+
     specs = [load(EXPERIMENTS_DIR / f"{i}.toml") for i in IDS]
     table = experiments_table(RESULTS, specs)
     readme = (EXPERIMENTS_DIR.parent / "README.md").read_text()
     assert readme.split(README_START, 1)[1].split(README_END, 1)[0].strip() == table
     assert table in (RESULTS / "REPORT.md").read_text()
+    tally = readme.split(TALLY_START, 1)[1].split(TALLY_END, 1)[0].strip()
+    assert tally == tally_table(RESULTS, specs) and "| paper A |" in tally
 
 
 @pytest.mark.parametrize("exp_id", IDS)

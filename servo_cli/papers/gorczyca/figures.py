@@ -28,9 +28,9 @@ def state_axes(title: str, measured: bool = False) -> tuple[plt.Figure, np.ndarr
     ``measured`` labels the rows as the rig's readings y1 (encoder), y2 (tachogenerator)
     rather than the states x1, x2.
     """
-    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7.0, 6.5))
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7.0, 7.2))
     labels = (
-        ("y1 [rad] (encoder)", "y2 [rad/s] (tachogenerator)", "u [-] (applied)")
+        ("y1 [rad]\n(encoder)", "y2 [rad/s]\n(tachogenerator)", "u [-]\n(applied)")
         if measured
         else ("x1 [rad]", "x2 [rad/s]", "u [-] (applied)")
     )
@@ -69,6 +69,9 @@ def plot_states(result: Result, plot: PlotSpec) -> plt.Figure:
     for (colour, marker), mark in zip(MARK_STYLES, plot.marks, strict=False):
         rep = result.spec.reported[mark.quantity]
         if mark.kind == "time":
+            assert result.comparison is not None  # runner.run compares
+            rows = result.comparison.set_index("quantity")
+            now = float(rows.loc[mark.quantity, "reproduced"])
             for i, ax in enumerate(axes):
                 ax.axvline(
                     rep.paper,
@@ -77,13 +80,17 @@ def plot_states(result: Result, plot: PlotSpec) -> plt.Figure:
                     ls="--",
                     label=f"paper: {mark.quantity} = {rep.paper:g} s" if i == 0 else None,
                 )
+                if np.isfinite(now) and abs(now - rep.paper) > 1e-3:  # the reproduced one too
+                    ax.axvline(now, color=colour, lw=0.9, ls="-", alpha=0.6,
+                               label=f"reproduced: {mark.quantity} = {now:.3g} s"
+                               if i == 0 else None)  # fmt: skip
         elif mark.kind == "angle_error":
             assert mark.t is not None  # the spec refuses an angle_error mark without t
             label = f"paper: {mark.quantity} = {rep.paper:g} % at t = {mark.t:g} s"
             points.append((mark.t, x1f * (1 + rep.paper / 100), colour, marker, label))
         else:  # steady_error: a magnitude, drawn short of the target
             t_end = mark.t if mark.t is not None else max(ends)
-            label = f"paper: {mark.quantity} = {rep.paper:g} % (drawn short of x1f)"
+            label = f"paper: {mark.quantity} = {rep.paper:g} %, drawn short of x1f"
             points.append((t_end, x1f * (1 - rep.paper / 100), colour, marker, label))
     for t, angle, colour, marker, label in points:
         axes[0].plot([t], [angle], marker=marker, color=colour, ls="none", ms=8, label=label)
@@ -103,11 +110,12 @@ def plot_states(result: Result, plot: PlotSpec) -> plt.Figure:
             axis.set_major_locator(MaxNLocator(4))
         inset.set_title("final approach", fontsize=7)
         axes[0].indicate_inset_zoom(inset, edgecolor="0.5")
-    # above the plots, outside the data: every row of a run has traces where a legend could go
+    # marks at the end of a run sit inside the frame, not on its edge
+    axes[0].set_xlim(min(tr.t[0] for tr in (result.trajectories[n] for n in plot.runs)),
+                     max(ends) * 1.04)  # fmt: skip
+    # below the plots, outside the data: every row of a run has traces where a legend could go
     handles, names = axes[0].get_legend_handles_labels()
-    ncol = 2 if max(map(len, names), default=0) <= 48 else 1  # two columns if they fit
-    axes[0].legend(handles, names, loc="lower left", bbox_to_anchor=(0.0, 1.02), ncol=ncol,
-                   fontsize=7, frameon=False, borderaxespad=0.0)  # fmt: skip
+    fig.legend(handles, names, loc="outside lower center", ncol=2, fontsize=7, frameon=False)
     fig.suptitle(axes[0].get_title())
     axes[0].set_title("")
     return fig
@@ -173,10 +181,20 @@ def plot_g(result: Result, plot: PlotSpec) -> plt.Figure:
     ax.plot(neg, corrected[x2 < 0], "C0", label=label)
     ax.plot(pos, corrected[x2 > 0], "C0")
     printed = g_static(pos, A_MINUS, A_PLUS_PRINTED)
+    top = 1.3
     ax.plot(pos, printed, "C3--", label="g(x2), a+ column as printed")
     ax.axhline(1.0, color="k", lw=0.8, ls=":")
     ax.axhline(-1.0, color="k", lw=0.8, ls=":", label="|u| = 1: top speed where g crosses it")
-    ax.set_ylim(-1.3, 1.3)
+    ax.set_ylim(-top, top)
+    # the printed curve leaves the frame: say where, and what it would mean
+    rising = pos[printed < top]
+    exit_x = float(rising.max()) if rising.size else float(pos[0])
+    speed = float(pos[np.argmax(printed >= 1.0)])
+    at_one = float(g_static(np.array([1.0]), A_MINUS, A_PLUS_PRINTED)[0])
+    ax.annotate(f"as printed: g = 1 at x2 = {speed:.3g} rad/s (the top speed),\n"
+                f"g(1 rad/s) = {at_one:.3g}; off the scale from x2 = {exit_x:.2g} rad/s",
+                xy=(exit_x, top), xytext=(1.3, 0.15), fontsize=7, color="C3",
+                arrowprops={"arrowstyle": "->", "color": "C3", "lw": 0.8})  # fmt: skip
     ax.set_xlabel("x2 [rad/s]")
     ax.set_ylabel("u = g(x2) [-]")
     ax.legend(loc="upper left")

@@ -111,8 +111,11 @@ def rls_errors(result: Result, plot: PlotSpec) -> plt.Figure:
         ax.set_xlabel("t [s]")
     axes[0, 0].set_ylabel("|estimate / true - 1| [-]")
     axes[0, 0].set_ylim(1e-5, 1e2)
-    axes[0, 0].legend(loc="lower left", ncol=2)
-    fig.suptitle(plot.title)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), fontsize=7,
+               frameon=False)  # fmt: skip
+    fig.suptitle(f"{plot.title}\nE = exp(alpha Delta), the mechanical pole of Eq. (24)",
+                 fontsize=9)  # fmt: skip
     return fig
 
 
@@ -143,8 +146,11 @@ def _label(result: Result, name: str) -> str:
 
 
 def _style(k: int) -> dict[str, object]:
-    """Line style of the k-th run: the first (the paper's case) bold and on top."""
-    return {"color": f"C{k}", "lw": 1.8 if k == 0 else 0.9, "zorder": 3 if k == 0 else 2}
+    """Line style of the k-th run: the first (the paper's case) wide and underneath, the others
+    thin and dashed on top of it, so that a run that follows it exactly stays visible."""
+    if k == 0:
+        return {"color": "C0", "lw": 2.4, "alpha": 0.75, "zorder": 2}
+    return {"color": f"C{k}", "lw": 1.0, "ls": ("--", "-.", ":")[(k - 1) % 3], "zorder": 3}
 
 
 def _angle_and_voltage(
