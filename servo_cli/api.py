@@ -20,7 +20,9 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -142,6 +144,45 @@ class RunTrajectory:
         return self.trajectory.t
 
     @property
+    def labels(self) -> dict[str, object]:
+        """Names and units of the signals: ``x`` (one per state), ``y`` (the two sensors),
+        ``u_cmd`` and ``u``."""
+        tr = self.trajectory
+        return {"t": "t [s]", "x": list(tr.state_labels), "y": list(tr.output_labels),
+                "u_cmd": f"u_cmd [{self.u_unit}]", "u": f"u [{self.u_unit}]"}  # fmt: skip
+
+    def plot(self) -> Figure:
+        """Return a figure of the run (first replicate): each state and what the sensors read,
+        then the commanded and the applied control, against t."""
+        import matplotlib.pyplot as plt
+
+        from servo_cli.report import STYLE
+
+        tr = self.trajectory
+        nx = tr.x.shape[2]
+        states = tr.state_labels or tuple(f"x{i + 1}" for i in range(nx))
+        with plt.rc_context(STYLE):
+            fig, axes = plt.subplots(nx + 1, 1, sharex=True, figsize=(7.0, 1.9 * (nx + 1) + 0.6))
+            for i, ax in enumerate(axes[:-1]):
+                ax.plot(tr.t, tr.x[0, :, i], label=states[i])
+                ax.set_ylabel(states[i])
+            for j, output in enumerate(tr.output_labels):  # what each sensor read, beside it
+                unit = output.partition(" ")[2]
+                match = [k for k, label in enumerate(states) if label.endswith(unit)]
+                if match:
+                    axes[match[0]].plot(tr.t, tr.y[0, :, j], lw=0.8, alpha=0.8, label=output)
+            for ax in axes[:-1]:
+                ax.legend(loc="best", fontsize=7)
+            u_cmd, u = f"u_cmd [{self.u_unit}]", f"u [{self.u_unit}]"
+            axes[-1].step(tr.t, tr.u_cmd[0], where="post", lw=0.8, label=u_cmd)
+            axes[-1].step(tr.t, tr.u[0], where="post", label=u)
+            axes[-1].set_ylabel(u)
+            axes[-1].set_xlabel("t [s]")
+            axes[-1].legend(loc="best", fontsize=7)
+            fig.suptitle(self.name)
+        return fig
+
+    @property
     def replicates(self) -> int:
         """Number of replicates (noise seeds) of the run; ``.x`` and the others are the first's,
         ``replicate(i)`` gives the others."""
@@ -229,6 +270,35 @@ class RunResult:
         from servo_cli.report import draw_figures
 
         return draw_figures(self._result, name)
+
+    def state_space(self, run: str) -> Any:
+        """Return run ``run``'s plant, linearised about rest, as a python-control ``StateSpace``.
+
+        Every state is an output; the states carry their names and units. Needs python-control
+        (``pip install control``, or the project's ``bench`` extra). Paper A's nonlinear model
+        has no linearisation at rest (its friction is not differentiable at x2 = 0).
+        """
+        try:
+            import control
+        except ImportError:
+            raise ImportError("state_space needs python-control: pip install control") from None
+        from servo_cli.build import build_plant
+        from servo_cli.errors import SpecError
+
+        runs = {r.name: r for r in self.spec.runs}
+        if run not in runs:
+            known = f"[[runs]]: {', '.join(runs)}" if runs else "it has no [[runs]]"
+            raise SpecError(f"{self.spec.id}: no run {run!r} among the spec's [[runs]] (an "
+                            f"analysis's runs build their plants themselves; {known})")  # fmt: skip
+        plant, _ = build_plant(self.spec, runs[run])
+        if not hasattr(plant, "linearised"):
+            raise SpecError(f"{self.spec.id}: run {run!r}: {type(plant).__name__} has no "
+                            "linearisation about rest")  # fmt: skip
+        A, B = plant.linearised()
+        states = list(plant.state_labels)
+        return control.ss(A, B, np.eye(len(states)), np.zeros((len(states), 1)),
+                          states=states, outputs=states,
+                          inputs=[f"u [{self.trajectories[run].u_unit}]"], name=run)  # fmt: skip
 
     def write(self, folder: str | Path) -> list[Path]:
         """Write the files of ``servo run --out FOLDER`` and return their paths."""

@@ -24,6 +24,7 @@ import itertools
 import os
 from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -214,6 +215,11 @@ class CompiledPlant:
     this right-hand side unless the plant compiles its own); other code (solvers, figures,
     tests) calls ``rhs``, so both use one implementation.
     """
+
+    state_labels: ClassVar[tuple[str, ...]] = ()
+    """Each state's name and unit (``servo_cli.simulate.Plant``); a plant class sets them."""
+    measured: ClassVar[tuple[int, int]] = (0, 1)
+    """The states the encoder and the tachogenerator read: the first two by default."""
 
     def kernel(self) -> tuple[RhsFunction, Array]:
         """Return the compiled right-hand side (type ``RHS``) and its constants ``p``."""

@@ -33,11 +33,25 @@ class Plant(Protocol):
     (N, nx), ``u`` and the external input ``w`` of shape (N,)). A plant that can carry an
     external load torque (``Rig.load_torque``) has ``takes_load = True``; one with a stability
     limit on the RK4 step has ``max_step`` [s].
+
+    ``state_labels`` names each state with its unit, in the paper's symbols (``x1 [rad]``,
+    ``theta [rad]``, ``I [A]``); ``measured`` gives the states the two sensors read: the encoder
+    (quantised, with angle noise) and the tachogenerator (with velocity noise).
     """
 
     @property
     def nx(self) -> int:
         """Number of states (a read-only field of the frozen plant dataclasses)."""
+        ...
+
+    @property
+    def state_labels(self) -> tuple[str, ...]:
+        """Each state's name and unit, ``NAME [UNIT]``."""
+        ...
+
+    @property
+    def measured(self) -> tuple[int, int]:
+        """Indices of the states the encoder and the tachogenerator read."""
         ...
 
     def kernel(self) -> tuple[RhsFunction, Array]:
@@ -82,6 +96,9 @@ class Trajectory:
         True plant states at the samples, shape (N, K + 1, nx).
     y : numpy.ndarray
         Measured outputs (encoder angle, tachogenerator velocity), shape (N, K + 1, 2).
+    state_labels, output_labels : tuple of str
+        Names and units of the states (the plant's) and of the two outputs (``y1 [UNIT]``,
+        ``y2 [UNIT]``, in the units of the states they read).
     u_cmd : numpy.ndarray
         Commanded control at each sample, shape (N, K + 1).
     u : numpy.ndarray
@@ -94,6 +111,8 @@ class Trajectory:
     u_cmd: Array
     u: Array
     signals: dict[str, Array] = field(default_factory=dict)
+    state_labels: tuple[str, ...] = ()
+    output_labels: tuple[str, ...] = ()
 
     @property
     def n_runs(self) -> int:
@@ -104,7 +123,9 @@ class Trajectory:
         """Return runs ``start`` to ``start + n`` of the batch (signals included)."""
         sl = slice(start, start + n)
         return Trajectory(t=self.t, x=self.x[sl], y=self.y[sl], u_cmd=self.u_cmd[sl], u=self.u[sl],
-                          signals={k: v[sl] for k, v in self.signals.items()})  # fmt: skip
+                          signals={k: v[sl] for k, v in self.signals.items()},
+                          state_labels=self.state_labels,
+                          output_labels=self.output_labels)  # fmt: skip
 
     def lane(self, i: int) -> Trajectory:
         """Return run ``i`` of the batch as a one-run trajectory (signals included)."""
@@ -117,18 +138,14 @@ class Trajectory:
         paper B's voltage.
         """
         n_runs, n_t = self.u.shape
-        return pd.DataFrame(
-            {
-                "run": np.repeat(run_names, n_t),
-                "t [s]": np.tile(self.t, n_runs),
-                "x1 [rad]": self.x[:, :, 0].ravel(),
-                "x2 [rad/s]": self.x[:, :, 1].ravel(),
-                "y1 [rad]": self.y[:, :, 0].ravel(),
-                "y2 [rad/s]": self.y[:, :, 1].ravel(),
-                f"u_cmd [{u_unit}]": self.u_cmd.ravel(),
-                f"u [{u_unit}]": self.u.ravel(),
-            }
-        )
+        states = self.state_labels or tuple(f"x{i + 1}" for i in range(self.x.shape[2]))
+        outputs = self.output_labels or ("y1", "y2")
+        columns: dict[str, object] = {"run": np.repeat(run_names, n_t),
+                                      "t [s]": np.tile(self.t, n_runs)}  # fmt: skip
+        columns |= {label: self.x[:, :, i].ravel() for i, label in enumerate(states)}
+        columns |= {label: self.y[:, :, i].ravel() for i, label in enumerate(outputs)}
+        columns |= {f"u_cmd [{u_unit}]": self.u_cmd.ravel(), f"u [{u_unit}]": self.u.ravel()}
+        return pd.DataFrame(columns)
 
 
 def sample_times(ts: float, t_final: float) -> Array:
@@ -192,10 +209,11 @@ def simulate(
     levels, t_switch = NO_INPUT if load is None else (load.levels, load.t_switch)
     levels = np.ascontiguousarray(levels, dtype=np.float64)
     t_switch = np.ascontiguousarray(t_switch, dtype=np.float64)
+    read = list(plant.measured)
     controller.reset(n_runs)
     with on_cores(plant.integrator(), n_runs) as integrate:
         for k in range(n_steps + 1):
-            y = rig.measure(x, e[:, k])
+            y = rig.measure(x[:, read], e[:, k])
             u_cmd = controller(float(t[k]), y)
             u = rig.actuate(u_cmd)
             xs[:, k], ys[:, k], u_cmds[:, k], us[:, k] = x, y, u_cmd, u
@@ -203,4 +221,7 @@ def simulate(
                 u = np.ascontiguousarray(u, dtype=np.float64)
                 x = integrate(p, x, u, levels, t_switch, float(t[k]), h, substeps)
     signals = controller.signals() if hasattr(controller, "signals") else {}
-    return Trajectory(t=t, x=xs, y=ys, u_cmd=u_cmds, u=us, signals=signals)
+    units = [label.partition("[")[2].rstrip("]") for label in plant.state_labels]
+    outputs = tuple(f"y{i + 1} [{units[j]}]" for i, j in enumerate(read))
+    return Trajectory(t=t, x=xs, y=ys, u_cmd=u_cmds, u=us, signals=signals,
+                      state_labels=tuple(plant.state_labels), output_labels=outputs)  # fmt: skip

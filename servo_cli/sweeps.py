@@ -19,6 +19,7 @@ of the experiment is recorded. Nothing here writes files.
 from __future__ import annotations
 
 import dataclasses
+import gc
 import hashlib
 import itertools
 import json
@@ -318,13 +319,19 @@ def iter_batches(
         # bind it to a free loopback port instead of 8787 on every interface
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                dashboard_address="127.0.0.1:0")  # fmt: skip
+    failure = ""
     try:
         client = Client(scheduler or cluster, timeout=connect_timeout)
     except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        failure = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    if failure:
         if cluster is not None:
             cluster.close()
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise SolverError(f"cannot reach the Dask scheduler {scheduler!r}: {first}") from None
+        # finalise the half-built Client here, with no lock held: collected later, inside the
+        # next Client's LoopRunner start, its __del__ waits on that start's lock for ever
+        # (a sweep after a failed connect in one process hung; tests/test_cli.py reproduces it)
+        gc.collect()
+        raise SolverError(f"cannot reach the Dask scheduler {scheduler!r}: {failure}")
     try:
         futures = {client.submit(run_batch, plan, b, pure=False): b for b in batches}
         for future in as_completed(futures):

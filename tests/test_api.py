@@ -55,3 +55,47 @@ def test_a_sweep_from_python_gives_the_rows_and_summary_of_servo_sweep(tmp_path)
     assert list(written.columns) == list(rows.columns) and len(written) == len(rows) == 6
     np.testing.assert_allclose(written["x1_final"], rows["x1_final"], rtol=1e-9)
     assert len(summary) == 3 and "x1_final.q95" in summary.columns
+
+
+def test_trajectories_carry_the_plants_names_and_units():
+    # paper A's servo has the angle and velocity of Eqs. (2)-(3); paper B's arm also the
+    # armature current of Eq. (3); the sensors read the first two
+    a = servo_cli.run("exp1").trajectories["reg_x0"]
+    assert a.labels["x"] == ["x1 [rad]", "x2 [rad/s]"]
+    assert a.labels["y"] == ["y1 [rad]", "y2 [rad/s]"]
+    b = servo_cli.run("exp8", overrides=["t_final=0.5"]).trajectories["mv"]
+    assert b.labels["x"] == ["theta [rad]", "omega [rad/s]", "I [A]"] and b.x.shape[1] == 3
+    assert list(b.to_pandas().columns[2:5]) == b.labels["x"]
+    fig = b.plot()
+    assert [ax.get_ylabel() for ax in fig.axes] == [*b.labels["x"], b.labels["u"]]
+    assert fig.axes[-1].get_xlabel() == "t [s]"
+
+
+def test_the_linearised_plants_are_the_jacobians_of_the_simulated_physics():
+    from servo_cli.build import build_plant
+
+    result = servo_cli.run("exp1")
+    sys = result.state_space("reg_x0")  # Eqs. (2)-(3): x1 / u = b / (s (s - a))
+    plant, _ = build_plant(result.spec, result.spec.runs[0])
+    assert sorted(np.real(sys.poles())) == pytest.approx(sorted([plant.a, 0.0]), abs=1e-12)
+    assert sys.state_labels == ["x1 [rad]", "x2 [rad/s]"]
+    # paper B, Eq. (3): A and B against central differences of the compiled right-hand side
+    arm = servo_cli.run("exp8", overrides=["t_final=0.1"])
+    run = arm.spec.runs[0]
+    plant, _ = build_plant(arm.spec, run)
+    rhs, p = plant.kernel()
+    A, B = plant.linearised()
+
+    def f(x, u):
+        out = np.zeros(3)
+        rhs(np.asarray(x, dtype=float), u, 0.0, p[0], out)  # one lane of the constants
+        return out
+
+    eps = 1e-6
+    jac = np.column_stack([(f(eps * e, 0.0) - f(-eps * e, 0.0)) / (2 * eps) for e in np.eye(3)])
+    assert A == pytest.approx(jac, rel=1e-7, abs=1e-9)
+    assert B[:, 0] == pytest.approx((f(np.zeros(3), eps) - f(np.zeros(3), -eps)) / (2 * eps))
+    with pytest.raises(SpecError, match="no run 'nosuch'"):
+        arm.state_space("nosuch")
+    with pytest.raises(SpecError, match="it has no \\[\\[runs\\]\\]"):
+        servo_cli.run("exp7", overrides=["t_final=0.1"]).state_space("ideal")

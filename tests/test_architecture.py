@@ -130,6 +130,14 @@ def test_a_third_paper_is_a_package_and_a_spec(toy_paper, tmp_path):
     assert result.metrics["step.x1_final"] == pytest.approx(0.7545789097221836, abs=1e-9)
     files = report.write(result, tmp_path / "toy", datetime.now(UTC))
     assert {p.name for p in files} >= {"angle.png", "comparison.csv", "manifest.json"}
+    # three states with the plant's names, the sensors on the states it names (not the first)
+    import pandas as pd
+
+    table = pd.read_csv(tmp_path / "toy" / "trajectories.csv")
+    assert list(table.columns)[2:7] == ["z [s]", "x1 [rad]", "x2 [rad/s]", "y1 [rad]",
+                                        "y2 [rad/s]"]  # fmt: skip
+    assert (table["y1 [rad]"] == table["x1 [rad]"]).all()
+    assert table["z [s]"].iloc[-1] == pytest.approx(2.0)
 
 
 def test_kind_names_belong_to_one_paper(toy_paper):

@@ -9,6 +9,7 @@ from typer.testing import CliRunner
 from servo_cli.cli import app
 from servo_cli.defaults import shipped_experiments
 from servo_cli.metrics import COMPARISON_COLUMNS
+from servo_cli.summary_html import CHECK_FILE
 
 EXPERIMENTS_DIR = shipped_experiments()
 
@@ -120,13 +121,18 @@ def test_check_fails_on_an_unexplained_deviation(tmp_path):
 
 
 @pytest.mark.reproduction
-def test_check_passes_on_the_shipped_specs_and_writes_nothing_into_results():
-    # the session's one run of each spec (conftest) against the committed results/
-    before = _tree(RESULTS)
+def test_check_passes_on_the_shipped_specs_and_writes_only_its_verdict():
+    # the session's one run of each spec (conftest) against the committed results/; the one file
+    # it writes is its own git-ignored verdict for REPORT.html, never a committed result
+    verdict = RESULTS / CHECK_FILE
+    before = {p: m for p, m in _tree(RESULTS).items() if p != verdict}
     result = runner.invoke(app, ["check"])
     assert result.exit_code == 0, result.output
     assert "check passed" in result.output and "moved against" not in result.output
-    assert _tree(RESULTS) == before
+    assert {p: m for p, m in _tree(RESULTS).items() if p != verdict} == before
+    record = json.loads(verdict.read_text())
+    assert record["passed"] is True
+    assert len(record["experiments"]) == len(list(RESULTS.glob("exp*")))
 
 
 def _tree(folder):
@@ -460,3 +466,28 @@ def test_piped_tables_show_the_notes_whole(tmp_path):
     result = runner.invoke(app, ["run", "exp1", "--out", str(tmp_path / "exp1")])
     assert result.exit_code == 0
     assert "…" not in result.output and "identification of the linear model" in result.output
+
+
+def test_a_sweep_after_a_failed_connect_does_not_hang(tmp_path):
+    # a failed connect leaves a half-built dask Client; a garbage collection inside the next
+    # Client's start (forced here at every thread start) used to deadlock on its finaliser
+    import subprocess
+    import sys
+
+    script = """
+import gc, threading
+from typer.testing import CliRunner
+from servo_cli.cli import app
+start = threading.Thread.start
+def collecting_start(self):
+    gc.collect()
+    return start(self)
+threading.Thread.start = collecting_start
+for address in ("not a url", "tcp://127.0.0.1:1"):
+    result = CliRunner().invoke(app, ["sweep", "exp3", "--vary", "params.c=2.9:3.1:2",
+        "--scheduler", address, "--connect-timeout", "1", "--out", OUT + address[:3]])
+    print(result.exit_code)
+"""
+    done = subprocess.run([sys.executable, "-c", f"OUT = {str(tmp_path / 'o')!r}\n" + script],
+                          capture_output=True, text=True, timeout=90, check=False)  # fmt: skip
+    assert done.stdout.split() == ["2", "2"], done.stderr[-2000:]

@@ -15,16 +15,22 @@ from servo_cli.rk4 import RHS_SIGNATURE, CompiledPlant, constants
 
 @njit(RHS_SIGNATURE, cache=True)
 def _rhs(x, u, w, p, out):
-    out[0] = x[1]
-    out[1] = -p[0] * x[1] + u
+    out[0] = 1.0
+    out[1] = x[2]
+    out[2] = -p[0] * x[2] + u
 
 
 @dataclass(frozen=True)
 class Integrator(CompiledPlant):
-    """dx1 = x2, dx2 = -k x2 + u."""
+    """dz = 1 (a clock), dx1 = x2, dx2 = -k x2 + u: three states, the sensors on the last two.
+
+    A core that took the first two states for the angle and the velocity would read the clock.
+    """
 
     k: float
-    nx: int = 2
+    nx: int = 3
+    state_labels = ("z [s]", "x1 [rad]", "x2 [rad/s]")
+    measured = (1, 2)
 
     def kernel(self):
         return _rhs, constants(self.k)
@@ -56,7 +62,7 @@ def build(options, ctx):
 
 
 def metrics(options, ctx, tr):
-    return {"x1_final": float(tr.x[0, -1, 0])}
+    return {"x1_final": float(tr.y[0, -1, 0])}  # what the encoder reads: the angle x1
 
 
 def metric_names(options):
@@ -74,7 +80,7 @@ class PeakOptions(BaseModel):
 
 def peak(options, ctx):
     tr = ctx.trajectories[options.run]
-    return Output(metrics={"peak.x2": float(tr.x[0, :, 1].max())})
+    return Output(metrics={"peak.x2": float(tr.x[0, :, 2].max())})
 
 
 def figure(result, plot):
@@ -82,7 +88,7 @@ def figure(result, plot):
 
     fig, ax = plt.subplots()
     for name in plot.runs:
-        ax.plot(result.trajectories[name].t, result.trajectories[name].x[0, :, 0], label=name)
+        ax.plot(result.trajectories[name].t, result.trajectories[name].x[0, :, 1], label=name)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("x1 [rad]")
     ax.legend()

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -116,6 +117,8 @@ def _integrate_linear(
 class LinearServo(CompiledPlant):
     """Linear model, Eqs. (2)-(3), paper A: dx1 = x2, dx2 = a x2 + b u."""
 
+    state_labels: ClassVar[tuple[str, ...]] = ("x1 [rad]", "x2 [rad/s]")
+
     a: float
     b: float
     nx: int = 2
@@ -127,6 +130,10 @@ class LinearServo(CompiledPlant):
     def integrator(self) -> Integrator:
         """Return the compiled RK4 with Eqs. (2)-(3) inlined."""
         return _integrate_linear
+
+    def linearised(self) -> tuple[Array, Array]:
+        """Return (A, B) of dx/dt = A x + B u: Eqs. (2)-(3) are linear already."""
+        return np.array([[0.0, 1.0], [0.0, self.a]]), np.array([[0.0], [self.b]])
 
 
 @njit("float64(float64, float64[::1])", cache=True)
@@ -173,6 +180,7 @@ class NonlinearServo(CompiledPlant):
     a_plus: tuple[float, ...]
     friction_scale: float = 1.0
     nx: int = 2
+    state_labels: ClassVar[tuple[str, ...]] = ("x1 [rad]", "x2 [rad/s]")
 
     def kernel(self) -> tuple[RhsFunction, Array]:
         """Return the compiled right-hand side and its constants (c, alpha, s, a+, a-)."""

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -71,6 +72,7 @@ class MotorArm3(CompiledPlant):
     mgl: float
     nx: int = 3
     takes_load: bool = True
+    state_labels: ClassVar[tuple[str, ...]] = ("theta [rad]", "omega [rad/s]", "I [A]")
 
     @property
     def max_step(self) -> float:
@@ -92,6 +94,13 @@ class MotorArm3(CompiledPlant):
     def integrator(self) -> Integrator:
         """Return the compiled RK4 with Eq. (3) inlined."""
         return _integrate_third_order
+
+    def linearised(self) -> tuple[Array, Array]:
+        """Return (A, B) of Eq. (3) linearised about the arm at rest hanging down (sin theta ~
+        theta), input Va [V]."""
+        A = np.array([[0.0, 1.0, 0.0], [-self.mgl / self.J, -self.B / self.J, self.Ka / self.J],
+                      [0.0, -self.Kb / (self.Ra * self.mu), -1.0 / self.mu]])  # fmt: skip
+        return A, np.array([[0.0], [0.0], [1.0 / (self.Ra * self.mu)]])
 
 
 @njit(RHS_SIGNATURE, cache=True)
@@ -124,6 +133,7 @@ class MotorArm2(CompiledPlant):
     mgl: float
     nx: int = 2
     takes_load: bool = True
+    state_labels: ClassVar[tuple[str, ...]] = ("theta [rad]", "omega [rad/s]")
 
     @classmethod
     def from_params(cls, p: Mapping[str, float]) -> MotorArm2:
@@ -138,6 +148,11 @@ class MotorArm2(CompiledPlant):
     def integrator(self) -> Integrator:
         """Return the compiled RK4 with Eq. (12) inlined."""
         return _integrate_design
+
+    def linearised(self) -> tuple[Array, Array]:
+        """Return (A, B) of Eq. (12) linearised about the arm at rest hanging down."""
+        A = np.array([[0.0, 1.0], [self.gamma * self.mgl, self.alpha]])
+        return A, np.array([[0.0], [self.beta]])
 
 
 def third_order_plant(p: Mapping[str, float]) -> MotorArm3:
