@@ -62,6 +62,35 @@ def placeholders(text: str) -> list[tuple[str, str]]:
     return found
 
 
+REFERENCE = re.compile(
+    r"\b(?:Eqs?|Secs?|Figs?|Tables?|Refs?)\.?\s*\(?\d+[a-z]?\)?"
+    r"(?:(?:\s*(?:-|,|and)\s*|\.)\(?\d+[a-z]?\)?)*"  # Eqs. (15)-(16), Secs. 5 and 6, Sec. 3.3
+    r"|\b(?:19|20)\d\d\b|\[\d+\]"  # years, citations [7]
+    r"|(?<![\w.])1/(?=[A-Za-z])|\^-?\d+"  # units: 1/s, rad/s^2
+)
+"""What a number in a note may be without a placeholder: a reference to the paper's equations,
+sections, figures or tables, a year, a citation, the digits of a unit."""
+
+FORMULA = re.compile(r"`[^`]*`")
+"""A formula in a note, in backticks (```1 - E = a1 + 2 a2```): its integer coefficients and
+exponents are part of the algebra; a decimal in it is still a number that needs a placeholder."""
+
+NUMBER = re.compile(r"(?<![\w.])[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
+"""A number in words; not the digits of a name (``x1``, ``b1_plus_b2``, ``exp8``)."""
+
+
+def unplaced_numbers(text: str) -> list[str]:
+    """Return every number in ``text`` that no placeholder produces, in order.
+
+    Allowed without a placeholder: references (``REFERENCE``) and the integers of a formula in
+    backticks (``FORMULA``). Any other number in a note or reason is typed text that nothing
+    recomputes; it should be a placeholder of a metric or of the spec (``{spec.params.Ts}``).
+    """
+    rest = REFERENCE.sub(" ", PLACEHOLDER.sub(" ", text))
+    rest = FORMULA.sub(lambda m: " ".join(re.findall(r"\d+\.\d+", m.group(0))) + " ", rest)
+    return NUMBER.findall(rest)
+
+
 def unknown_metrics(names: list[str], metrics: dict[str, float]) -> list[str]:
     """Return each name of ``names`` that is no metric, with the nearest metric names."""
     out = []

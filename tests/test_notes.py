@@ -1,0 +1,49 @@
+"""Notes and reasons say only what their numbers say: every number a placeholder (issue 19)."""
+
+import pytest
+
+from servo_cli.defaults import spec_files
+from servo_cli.loading import load
+from servo_cli.placeholders import unplaced_numbers
+
+# specs whose words still carry typed numbers (issue 19, being placed); strict: a spec that
+# becomes clean turns this red until it leaves the list
+NOT_YET_PLACED = {"exp1", "exp2", "exp3", "exp4", "exp5", "exp6", "exp7", "exp8", "exp9", "exp10"}
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("see Eqs. (15)-(16), Sec. 3.3, Secs. 5 and 6, Fig. 4, Table 1, Eq. 28a, 2024 [7]", []),
+        ("a = {params.a:.4f} 1/s, b in rad/s^2, in exp8 x1, b1_plus_b2 and a1", []),
+        ("`1 - E = a1 + 2 a2` is exact", []),  # a formula's integers are its algebra
+        ("`0.5 c (1 + g(0-)) dt^2`", ["0.5"]),  # a decimal in a formula is a typed value
+        ("4 of 4 steps, T = 2.34 s, -0.7692 1/s, 1e-4 s", ["4", "4", "2.34", "-0.7692", "1e-4"]),
+    ],
+)
+def test_a_typed_number_is_found_and_a_reference_is_not(text, expected):
+    assert unplaced_numbers(text) == expected
+
+
+def _typed(spec_id):
+    spec = load(next(p for p in spec_files() if p.stem == spec_id))
+    found = {}
+    for name, rep in spec.reported.items():
+        for field in ("note", "reason"):
+            numbers = unplaced_numbers(getattr(rep, field) or "")
+            if numbers:
+                found[f"{name}.{field}"] = numbers
+    return found
+
+
+@pytest.mark.parametrize(
+    "spec_id",
+    [
+        pytest.param(p.stem, marks=pytest.mark.xfail(strict=True, reason="issue 19"))
+        if p.stem in NOT_YET_PLACED
+        else p.stem
+        for p in spec_files()
+    ],
+)
+def test_every_number_in_a_shipped_note_or_reason_is_a_placeholder(spec_id):
+    assert _typed(spec_id) == {}
