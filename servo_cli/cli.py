@@ -178,7 +178,7 @@ def _run_one(
     spec = load_spec(exp_id, set_, seed)
     folder = results_folder(spec, out, results)
     if not force and report.is_current(folder, spec):
-        from servo_cli.summary import read_comparison
+        from servo_cli.tally import read_comparison
 
         return spec, read_comparison(folder / "comparison.csv"), folder, False
     started = datetime.now(UTC)
@@ -337,10 +337,15 @@ def report_(
 
         page, changed = write_report_html(results, specs)
         console.print(f"{'wrote' if changed else 'unchanged:'} {page}")
-    readme_path = experiments_dir().resolve().parent / "README.md"
+    checkout = experiments_dir().resolve().parent
+    readme_path = checkout / "README.md"
     if readme and summary.has_table(readme_path):
-        changed = summary.update_readme(readme_path, results, specs)
-        console.print(f"{'updated' if changed else 'unchanged:'} {readme_path}")
+        if results.resolve() != (checkout / "results").resolve():
+            # the README describes the checkout's own results, never another folder's
+            console.print(f"README left alone: {results} is not {checkout / 'results'}")
+        else:
+            changed = summary.update_readme(readme_path, results, specs)
+            console.print(f"{'updated' if changed else 'unchanged:'} {readme_path}")
     console.print(f"{'wrote' if wrote else 'unchanged:'} {path}")
 
 

@@ -7,6 +7,7 @@ compares named numbers with the values a spec's ``[reported]`` section quotes.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -14,6 +15,9 @@ from numpy.typing import NDArray
 
 from servo_cli.errors import SpecError
 from servo_cli.placeholders import fill, placeholders, unknown_metrics
+
+if TYPE_CHECKING:
+    from servo_cli.spec import Reported
 
 Array = NDArray[np.float64]
 
@@ -43,6 +47,15 @@ STATUSES = ("reproduced", "calibrated", "by_construction", "deviation", "fail")
 def in_band(value: float, band: tuple[float, float] | None) -> bool:
     """Whether ``value`` lies in the closed interval ``band`` (True without a band)."""
     return band is None or (math.isfinite(value) and band[0] <= value <= band[1])
+
+
+def _relative(abs_dev: float, rep: Reported) -> float:
+    """Return the relative deviation (reproduced - paper) / |paper|: positive where the
+    reproduction is larger, for negative paper values too; NaN for a claim (a 0/1 verdict has
+    no relative size) and for a paper value of zero."""
+    if rep.unit == "claim" or rep.paper == 0:
+        return math.nan
+    return abs_dev / abs(rep.paper)
 
 
 def _status(rep, value: float, metrics: dict[str, float]) -> tuple[str, str]:
@@ -119,7 +132,7 @@ def compare(metrics: dict[str, float], reported: dict) -> pd.DataFrame:
                 "paper": rep.paper,
                 "reproduced": value,
                 "abs_dev": abs_dev,
-                "rel_dev": abs_dev / rep.paper if rep.paper != 0 else math.nan,
+                "rel_dev": _relative(abs_dev, rep),
                 "tolerance": rep.tolerance,
                 "relative": rep.relative,
                 "expected_lo": lo,

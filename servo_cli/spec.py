@@ -163,6 +163,9 @@ class Reported(_Model):
     calibrated: str | None = None
     by_construction: str | None = None
     note: str | None = None
+    reading_of: str | None = None
+    """The row whose paper value this row reads another way (exp3's angle at T and at rest):
+    the report counts the paper's value once, with its readings under it."""
 
     @model_validator(mode="after")
     def _how_obtained(self) -> Reported:
@@ -262,6 +265,7 @@ class ExperimentSpec(_Model):
                 if ref not in names:
                     raise ValueError(f"analysis {a.kind!r} names unknown run {ref!r}")
         for name, rep in self.reported.items():
+            self._check_reading(name, rep)
             texts = f"{rep.reason or ''} {rep.note or ''}"
             for metric in [rep.metric, *rep.evidence, *(m for m, _ in placeholders(texts))]:
                 self._check_run_metric(f"reported.{name}", metric)
@@ -275,6 +279,23 @@ class ExperimentSpec(_Model):
                 if mark.kind == "angle_error" and mark.t is None:
                     raise ValueError(f"plot {p.name!r}: an angle_error mark needs t")
         return self
+
+    def _check_reading(self, name: str, rep: Reported) -> None:
+        """A reading names another row of the same paper value that is no reading itself."""
+        if rep.reading_of is None:
+            return
+        first = self.reported.get(rep.reading_of)
+        if first is None or rep.reading_of == name:
+            raise ValueError(f"reported.{name}: reading_of names no other row "
+                             f"{rep.reading_of!r}; rows: {', '.join(self.reported)}")  # fmt: skip
+        if first.reading_of is not None:
+            raise ValueError(f"reported.{name}: reading_of {rep.reading_of!r}, which is itself a "
+                             f"reading of {first.reading_of!r}; name that row")  # fmt: skip
+        if (first.paper, first.unit) != (rep.paper, rep.unit):
+            raise ValueError(
+                f"reported.{name}: a reading of {rep.reading_of!r} has its paper value "
+                f"({first.paper} {first.unit}, not {rep.paper} {rep.unit})"
+            )
 
     def _check_run(self, r: RunSpec) -> None:
         try:

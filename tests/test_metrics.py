@@ -70,6 +70,17 @@ def test_compare_statuses():
     assert rows.loc["relative", "tolerance"] == 0.01 and rows.loc["relative", "relative"]
 
 
+def test_a_relative_deviation_is_positive_where_the_reproduction_is_larger_and_none_for_claims():
+    # (reproduced - paper) / |paper|: exp3's -2.91 % read as -2.62 % is 10 % larger, not -10 %
+    reported = {
+        "negative": Reported(paper=-2.91, unit="%", source="s", metric="n", tolerance=1.0),
+        "claim": Reported(paper=1, unit="claim", source="s", metric="c", tolerance=0),
+    }
+    rows = compare({"n": -2.62, "c": 1.0}, reported).set_index("quantity")
+    assert rows.loc["negative", "rel_dev"] == pytest.approx((-2.62 + 2.91) / 2.91)
+    assert math.isnan(rows.loc["claim", "rel_dev"])
+
+
 def test_a_calibrated_or_constructed_number_that_misses_fails():
     reported = {"c": _rep(calibrated="fitted"), "b": _rep(by_construction="an input")}
     rows = compare({"m": 2.5}, reported).set_index("quantity")

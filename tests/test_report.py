@@ -52,11 +52,20 @@ def test_run_skips_current_results_unless_forced(tmp_path):
 def test_summary_counts_every_status(tmp_path):
     cli = CliRunner()
     assert cli.invoke(app, ["run", "exp1", "--out", str(tmp_path / "exp1")]).exit_code == 0
-    specs = [load(EXPERIMENTS_DIR / "exp1.toml"), load(EXPERIMENTS_DIR / "exp3.toml")]
-    text = summary_markdown(tmp_path, specs)
-    # exp1 reports t1 (reproduced), T and T_regulator (deviations); exp3 has not been run here
-    expected = "1 reproduced, 0 calibrated, 0 by_construction, 2 deviation, 0 fail"
-    assert f"**3 reported quantities: {expected}.**" in text
+    # exp1 reports t1 (reproduced) and the horizon 2.34 s, here read twice: as the closed form
+    # (T) and as the regulator's arrival (T_regulator), both deviations; exp3 is not run here
+    exp1 = load(EXPERIMENTS_DIR / "exp1.toml", ["reported.T_regulator.reading_of=T"])
+    text = summary_markdown(tmp_path, [exp1, load(EXPERIMENTS_DIR / "exp3.toml")])
+    assert (
+        "Of the 2 values paper A reports in 2 experiments (1 of them read a second way, in rows "
+        "of their own): 1 reproduced within their tolerance, 0 fitted (calibrated), 0 by "
+        "construction; 1 deviates, each with a measured reason and the band it explains; 0 fail."
+    ) in text
+    rows = [line for line in text.splitlines() if line.startswith("| exp1 | ")]
+    assert [r.split(" | ")[1] for r in rows[1:4]] == [
+        "t1", "T", "↳ T_regulator (another reading of T)"
+    ]  # fmt: skip
+    assert "-0.0372 (-1.6 %)" in rows[2]  # reproduced - paper, and in percent of |paper|
     assert "| exp3 | A |" in text and "not run" in text
     assert "![Fig. 3" in text and "exp1/phase_plane.png" in text
 

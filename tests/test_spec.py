@@ -164,3 +164,22 @@ def test_every_metric_an_analysis_returns_is_one_it_declares(exp_id):
     undeclared = [m for m in result.metrics if m.split(".")[0] not in runs
                   and not any(fnmatch.fnmatchcase(m, p) for p in patterns)]  # fmt: skip
     assert not undeclared, undeclared
+
+
+@pytest.mark.parametrize(
+    ("reading_of", "match"),
+    [
+        ("nosuch", "reading_of names no other row 'nosuch'"),
+        ("T_regulator", "names no other row 'T_regulator'"),  # itself
+        ("t1", r"a reading of 't1' has its paper value \(1.6 s, not 2.34 s\)"),
+    ],
+)
+def test_a_reading_names_another_row_of_the_same_paper_value(reading_of, match):
+    with pytest.raises(SpecError, match=match):
+        load(spec_path("exp1"), [f"reported.T_regulator.reading_of={reading_of}"])
+    assert (
+        load(spec_path("exp1"), ["reported.T_regulator.reading_of=T"])
+        .reported["T_regulator"]
+        .reading_of
+        == "T"
+    )

@@ -173,3 +173,17 @@ def test_ids_with_a_path_in_them_fail_the_id_pattern(tmp_path, bad):
     result = CLI.invoke(app, ["run", str(spec), "--results", str(tmp_path / "r")])
     assert result.exit_code == 2 and "id" in result.output
     assert not (tmp_path / "r").exists()
+
+
+def test_a_report_of_another_results_folder_leaves_the_checkouts_readme_alone(tmp_path):
+    # the README's tables describe the checkout's results/; a report of a folder of one's own
+    # (here: empty) used to overwrite them with "not run"
+    from servo_cli.defaults import experiments_dir
+
+    readme = experiments_dir().resolve().parent / "README.md"
+    before = (readme.read_bytes(), readme.stat().st_mtime_ns)
+    result = CLI.invoke(app, ["report", "--results", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    assert "README left alone" in result.output
+    assert (readme.read_bytes(), readme.stat().st_mtime_ns) == before
+    assert (tmp_path / "REPORT.md").is_file()
