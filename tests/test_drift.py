@@ -162,3 +162,104 @@ def test_every_committed_result_has_its_machine_and_a_current_tolerance_table(ex
     table = read(path_of(RESULTS, exp_id))
     assert current_for(table, RESULTS / exp_id / "metrics.csv")
     assert set(table.allowed) >= set(pd.read_csv(RESULTS / exp_id / "metrics.csv").metric)
+
+
+def test_the_drift_table_says_what_moved_from_what_to_what_and_what_was_allowed(tmp_path):
+    # every kind of row servo check prints, whole: the user reads committed, now and allowed
+    from servo_cli.drift import DRIFT_COLUMNS
+    from servo_cli.tolerance import allowed
+
+    committed, fresh = RESULTS / "exp1", tmp_path / "exp1"
+    shutil.copytree(committed, fresh)
+    assert list(drift("exp1", committed, fresh).columns) == DRIFT_COLUMNS  # empty, with columns
+    metrics = pd.read_csv(fresh / "metrics.csv")
+    values = metrics.set_index("metric")["value"]
+    T, gone = values["linear.T"], values["reg_a.arrival_time"]
+    metrics.loc[metrics.metric == "linear.T", "value"] = T * (1 + 1e-6)
+    metrics = metrics[metrics.metric != "reg_a.arrival_time"]
+    metrics = pd.concat([metrics, pd.DataFrame({"metric": ["zz.new"], "value": [1.5]})])
+    metrics.to_csv(fresh / "metrics.csv", index=False, float_format="%.17g")
+    comparison = pd.read_csv(fresh / "comparison.csv", keep_default_na=False)
+    old = comparison.set_index("quantity")
+    comparison.loc[comparison.quantity == "t1", "status"] = "fail"
+    comparison.loc[comparison.quantity == "T", "note"] = "another text"
+    comparison.loc[comparison.quantity == "T_regulator", "reproduced"] = 2.5
+    comparison = comparison[comparison.quantity != "t1"].pipe(
+        lambda c: pd.concat([c, comparison[comparison.quantity == "t1"].assign(quantity="t1b")])
+    )
+    comparison.to_csv(fresh / "comparison.csv", index=False)
+    limit_T = allowed(T, T * (1 + 1e-6))
+    limit_reg = allowed(old.loc["T_regulator", "reproduced"], 2.5)
+    rows = drift("exp1", committed, fresh).to_dict("records")
+    assert rows == [
+        {"experiment": "exp1", "what": "linear.T", "committed": T, "now": T * (1 + 1e-6),
+         "allowed": f"{limit_T:.2g}"},
+        {"experiment": "exp1", "what": "reg_a.arrival_time", "committed": gone, "now": "absent",
+         "allowed": ""},
+        {"experiment": "exp1", "what": "zz.new", "committed": "absent", "now": 1.5,
+         "allowed": ""},
+        {"experiment": "exp1", "what": "reported.T.note", "committed": "(committed text)",
+         "now": "(changed text)", "allowed": "equal"},
+        {"experiment": "exp1", "what": "reported.T_regulator",
+         "committed": old.loc["T_regulator", "reproduced"], "now": 2.5,
+         "allowed": f"{limit_reg:.2g}"},
+        {"experiment": "exp1", "what": "reported.t1", "committed": "present", "now": "absent",
+         "allowed": ""},
+        {"experiment": "exp1", "what": "reported.t1b", "committed": "absent", "now": "present",
+         "allowed": ""},
+    ]  # fmt: skip
+    # across machines a reworded note is held to its words, and a missing file is named
+    measured = Tolerances("exp1", "", "", 4.0)
+    notes = [r for r in drift("exp1", committed, fresh, measured).to_dict("records")
+             if r["what"] == "reported.T.note"]  # fmt: skip
+    assert notes[0]["allowed"] == "equal words"
+    (fresh / "comparison.csv").unlink()
+    (fresh / "manifest.json").unlink()
+    assert drift("exp1", fresh, committed).to_dict("records")[:2] == [
+        {"experiment": "exp1", "what": "manifest.json", "committed": "incomplete or missing",
+         "now": "", "allowed": "a finished run"},
+        {"experiment": "exp1", "what": "comparison.csv", "committed": "missing",
+         "now": "present", "allowed": ""},
+    ]  # fmt: skip
+    rows = drift("exp1", committed, fresh).to_dict("records")
+    assert {"experiment": "exp1", "what": "comparison.csv", "committed": "present",
+            "now": "missing", "allowed": ""} in rows  # fmt: skip
+
+
+def test_the_level_line_names_each_level_its_experiments_and_who_wrote_them(monkeypatch):
+    from servo_cli import machine
+    from servo_cli.drift import OTHER, SAME, UNMEASURED, level_line
+    from servo_cli.tolerance import FACTOR
+
+    monkeypatch.setattr(machine, "fingerprint", lambda: {"id": "here"})
+    monkeypatch.setattr(machine, "describe", lambda record: f"<{record['id']}>")
+    head = "drift: this machine is <here>; "
+    same = f"numbers held to relative {RTOL:g}"
+    assert level_line({"exp1": (SAME, "here"), "exp2": (SAME, "here")}) == (
+        f"{head}all: written on this machine, {same}"
+    )
+    line = level_line({"exp1": (SAME, "here"), "exp2": (OTHER, "m2"), "exp3": (OTHER, "m1"),
+                       "exp4": (UNMEASURED, "m2")})  # fmt: skip
+    assert line == (
+        f"{head}exp1: written on this machine, {same}; exp2, exp3: written on another machine "
+        f"(m1, m2), numbers held to the tolerances measured in results/tolerance/ ({FACTOR:g} x "
+        "the largest deviation under one-ulp perturbations and other arithmetic), statuses and "
+        "note words exactly; exp4: written on another machine with no current tolerance table "
+        f"(servo tolerance), {same.replace('numbers ', '')}"
+    )
+
+
+def test_a_result_without_a_machine_was_written_by_an_unknown_one(tmp_path):
+    import json
+
+    from servo_cli.drift import UNMEASURED, level
+
+    committed = tmp_path / "results" / "exp1"
+    shutil.copytree(RESULTS / "exp1", committed)
+    record = json.loads((committed / "manifest.json").read_text())
+    del record["machine"]
+    (committed / "manifest.json").write_text(json.dumps(record))
+    assert level("exp1", committed, tmp_path / "results") == (UNMEASURED, None, "?")
+    record["machine"] = {"cpu": "a fingerprint without its id"}
+    (committed / "manifest.json").write_text(json.dumps(record))
+    assert level("exp1", committed, tmp_path / "results") == (UNMEASURED, None, "?")

@@ -92,14 +92,16 @@ def test_known_parameters_place_the_closed_loop_poles(kind):
     assert np.max(np.abs(y[5:])) > 1e-3  # the loop is not trivially at rest
 
 
-def test_known_parameters_give_the_designed_reference_responses():
+@pytest.mark.parametrize("p_o", [0.0, 0.3])
+def test_known_parameters_give_the_designed_reference_responses(p_o):
     # MV, Eq. (40) in its causal form T(q) / q: y_k = (b1 u_c(k-1) + b2 u_c(k-2)) / (b1 + b2)
     q, tr, uc = _known_loop(MinimumVarianceSelfTuner, 0.05, np.zeros(2), 2.0, C=C)
     y = tr.y[0, :, 0]
     b1, b2 = q[2], q[3]
     assert y[2:] == pytest.approx((b1 * uc[1:-1] + b2 * uc[:-2]) / (b1 + b2), abs=1e-10)
-    # pole placement: y = t0 A(q) / A_m(q) u_c, t0 = A_m(1) / A(1) (Astrom & Wittenmark)
-    q, tr, uc = _known_loop(PolePlacementSelfTuner, 0.05, np.zeros(2), 2.0, Am=AM, p_o=0.0)
+    # pole placement: y = t0 A(q) / A_m(q) u_c, t0 = A_m(1) / A(1) (Astrom & Wittenmark): the
+    # observer A_o = q - p_o cancels from the reference response whatever its root
+    q, tr, uc = _known_loop(PolePlacementSelfTuner, 0.05, np.zeros(2), 2.0, Am=AM, p_o=p_o)
     t0 = AM.sum() / (q[2] + q[3])
     _, y_model = signal.dlsim((t0 * np.array([q[2], q[3]]), AM, DELTA), uc)
     assert tr.y[0, :, 0] == pytest.approx(y_model[:, 0], abs=1e-10)

@@ -1,0 +1,98 @@
+"""How a results folder is replaced (``servo_cli.files.publish``): an atomic exchange where
+the kernel has one (Linux ``renameat2``), a rename through a hidden folder where it has not,
+and nothing at all when the new files are the old ones."""
+
+import ctypes
+import errno
+import json
+
+import pytest
+
+from servo_cli import files
+from servo_cli.files import is_complete, publish
+
+
+def _writer(contents):
+    """Write ``contents`` and a servo manifest that lists them (what publish may replace)."""
+
+    def write_into(folder):
+        for name, text in contents.items():
+            (folder / name).write_text(text)
+        listed = {name: files.sha256(folder / name) for name in contents}
+        (folder / "manifest.json").write_text(json.dumps({"spec_hash": "x", "files": listed}))
+        return [folder / name for name in [*contents, "manifest.json"]]
+
+    return write_into
+
+
+def _tree(folder):
+    return {p.name: p.read_text() for p in folder.iterdir() if p.name != "manifest.json"}
+
+
+def test_exchange_swaps_two_folders_atomically_and_names_a_missing_one(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    a.mkdir()
+    b.mkdir()
+    (a / "x").write_text("from a")
+    (b / "y").write_text("from b")
+    assert files._exchange(a, b) is True  # glibc >= 2.28 on Linux >= 3.15: this machine
+    assert _tree(a) == {"y": "from b"} and _tree(b) == {"x": "from a"}
+    with pytest.raises(OSError) as raised:
+        files._exchange(a, tmp_path / "missing")
+    assert raised.value.errno == errno.ENOENT
+    assert raised.value.filename == str(tmp_path / "missing")
+    assert raised.value.strerror == "No such file or directory"
+
+
+class _NoExchange:
+    """A C library whose renameat2 fails with ``err`` (a kernel or file system without it)."""
+
+    def __init__(self, err):
+        self.err = err
+
+    def renameat2(self, *args):
+        ctypes.set_errno(self.err)
+        return -1
+
+
+@pytest.mark.parametrize("err", [errno.ENOSYS, errno.EINVAL, errno.ENOTSUP])
+def test_without_an_exchange_a_folder_is_still_replaced_whole(tmp_path, monkeypatch, err):
+    out = tmp_path / "exp"
+    publish(out, _writer({"a.csv": "old", "b.csv": "old"}))
+    monkeypatch.setattr(ctypes, "CDLL", lambda *a, **k: _NoExchange(err))
+    assert files._exchange(out, out) is False
+    publish(out, _writer({"a.csv": "new"}))
+    assert _tree(out) == {"a.csv": "new"}
+    assert [p.name for p in tmp_path.iterdir()] == ["exp"]  # no hidden folder left
+
+
+def test_a_c_library_without_renameat2_falls_back_too(tmp_path, monkeypatch):
+    def no_library(*args, **kwargs):
+        raise OSError("no libc")
+
+    monkeypatch.setattr(ctypes, "CDLL", no_library)
+    out = tmp_path / "exp"
+    publish(out, _writer({"a.csv": "old"}))
+    publish(out, _writer({"a.csv": "new"}))
+    assert _tree(out) == {"a.csv": "new"}
+
+
+def test_a_new_file_beside_the_same_old_ones_is_a_new_result(tmp_path):
+    out = tmp_path / "exp"
+    publish(out, _writer({"a.csv": "same"}))
+    publish(out, _writer({"a.csv": "same", "b.csv": "added"}))
+    assert _tree(out) == {"a.csv": "same", "b.csv": "added"}
+    publish(out, _writer({"a.csv": "same"}))  # and a file fewer too
+    assert _tree(out) == {"a.csv": "same"}
+
+
+def test_a_folder_whose_listed_file_is_gone_is_not_complete(tmp_path):
+    out = tmp_path / "exp"
+    out.mkdir()
+    (out / "a.csv").write_text("1")
+    digest = files.sha256(out / "a.csv")
+    manifest = {"spec_hash": "x", "files": {"a.csv": digest}}
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    assert is_complete(out)
+    (out / "a.csv").unlink()
+    assert not is_complete(out)
