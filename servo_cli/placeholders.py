@@ -75,8 +75,9 @@ FORMULA = re.compile(r"`[^`]*`")
 """A formula in a note, in backticks (```1 - E = a1 + 2 a2```): its integer coefficients and
 exponents are part of the algebra; a decimal in it is still a number that needs a placeholder."""
 
-NUMBER = re.compile(r"(?<![\w.])[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
-"""A number in words; not the digits of a name (``x1``, ``b1_plus_b2``, ``exp8``)."""
+NUMBER = re.compile(r"(?<![\w.])[-+]?(?:\d+(?:\.\d+)?(?:e[-+]?\d+)?|(?i:nan|inf)\b)")
+"""A number in words, ``nan`` and ``inf`` included (a value typed as a word); not the digits of
+a name (``x1``, ``b1_plus_b2``, ``exp8``)."""
 
 
 def unplaced_numbers(text: str) -> list[str]:

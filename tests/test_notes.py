@@ -19,6 +19,9 @@ NOT_YET_PLACED = {"exp1", "exp2", "exp3", "exp4", "exp5", "exp6", "exp7", "exp8"
         ("`1 - E = a1 + 2 a2` is exact", []),  # a formula's integers are its algebra
         ("`0.5 c (1 + g(0-)) dt^2`", ["0.5"]),  # a decimal in a formula is a typed value
         ("4 of 4 steps, T = 2.34 s, -0.7692 1/s, 1e-4 s", ["4", "4", "2.34", "-0.7692", "1e-4"]),
+        # a value typed as a word: exp7 said "after {n} (nan: not at the end)" while n was 1002
+        ("b1 + b2 after {n:.0f} (nan: not at the end), -inf", ["nan", "-inf"]),
+        ("infinite bias, a NaNo, x_nan", []),
     ],
 )
 def test_a_typed_number_is_found_and_a_reference_is_not(text, expected):
