@@ -419,7 +419,8 @@ def spec_values(spec: ExperimentSpec) -> dict[str, float]:
 
     A note or reason names a setting of the experiment this way (``{spec.rig.angle_noise}``,
     ``{spec.runs.mv_noise.replicates:.0f}``) instead of restating its value, so the words follow
-    the spec.
+    the spec. Resolved as in ``resolved``: the whole parameter table and every ``[metrics]``
+    setting the spec's controllers read, defaults included (``{spec.metrics.band:.0%}``).
     """
     out: dict[str, float] = {}
 
@@ -436,9 +437,7 @@ def spec_values(spec: ExperimentSpec) -> dict[str, float]:
                 key = v.get("name", v.get("kind", i)) if isinstance(v, dict) else i
                 walk(f"{prefix}.{key}", v)
 
-    walk(
-        "spec", spec.model_dump(mode="python", exclude_none=True) | {"params": spec.param_values()}
-    )
+    walk("spec", resolved(spec))
     return out
 
 

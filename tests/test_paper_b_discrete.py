@@ -10,6 +10,7 @@ from servo_cli.papers.mirsalim.discrete import (
     eq23_difference,
     eq24,
     exactness,
+    missing_input_error,
     one_step_errors,
     zoh_difference,
     zoh_state_space,
@@ -78,3 +79,15 @@ def test_one_step_error_of_the_approximate_models_on_a_sine(Delta):
         assert err[name]["rel"] == pytest.approx(np.pi * f * Delta, rel=0.06), name
     for name in ("eq23", "eq24"):
         assert err[name]["rel"] < 1e-10, name
+
+
+@pytest.mark.parametrize("Delta", [0.002, 0.01])
+@pytest.mark.parametrize("f", [0.2, 1.0])
+def test_the_missing_input_term_is_eq22s_one_step_error(f, Delta):
+    # Eq. (22) has the exact a1, a2 and lacks only the u_k+1 term: its relative one-step error
+    # is missing_input_error, pi f Delta sqrt(1 + (alpha / (2 pi f))^2), because the second
+    # difference follows theta'' = s / (s - alpha) u (Eq. 12), not u; pi f Delta alone is 4 % low
+    # at 1 Hz and 44 % low at 0.2 Hz (the 3 % left: the transient from rest within 20 s)
+    t = np.arange(round(20 / Delta)) * Delta
+    err = one_step_errors(ALPHA, Delta, 500.0 * np.sin(2 * np.pi * f * t))
+    assert err["eq22"]["rel"] == pytest.approx(missing_input_error(ALPHA, f, Delta), rel=0.03)

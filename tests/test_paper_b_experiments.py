@@ -7,11 +7,16 @@ import pytest
 from conftest import experiment, fresh_run
 
 from servo_cli import registry, report, runner
+from servo_cli.build import context
+from servo_cli.context import AnalysisContext
 from servo_cli.errors import SpecError
 from servo_cli.loading import load, spec_path
-from servo_cli.papers.mirsalim.claims import CLAIMS, CONDITIONS
+from servo_cli.papers.mirsalim.claims import CLAIMS, CONDITIONS, per_seed_table
+from servo_cli.papers.mirsalim.metrics import pulse_metrics
+from servo_cli.papers.mirsalim.model_checks import better_from
 from servo_cli.papers.mirsalim.params import design_coefficients, nominal
 from servo_cli.papers.mirsalim.rls import parameters_of
+from servo_cli.papers.mirsalim.tracking import tracking_metrics
 
 P = nominal()
 D = design_coefficients(P)
@@ -109,6 +114,12 @@ def test_exp6_discrete_models_and_time_scales():
     assert m["timescales.switching.V_ud_max"] == pytest.approx(6.0, rel=1e-3)
     assert m["timescales.switching.domega_max"] == pytest.approx(D.mu * D.beta * 3.0, rel=0.1)
     assert m["timescales.V_ud_ratio"] > 30
+    # the numbers exp6's words cite: mu = La / Ra, mu beta A (A = 3 V, the spec's amplitude),
+    # the period from which Eq. (22) predicts better (discrete_models.csv), the missing term
+    assert m["timescales.mu"] == pytest.approx(P["La"] / P["Ra"], rel=1e-12)
+    assert m["timescales.mu_beta_A"] == pytest.approx(D.mu * D.beta * 3.0, rel=1e-12)
+    assert m["discrete.eq22_better_from"] == 0.05
+    assert m["discrete.missing_input_err"] == pytest.approx(m["discrete.eq22.rel_err"], rel=0.01)
 
 
 @pytest.mark.reproduction
@@ -133,6 +144,13 @@ def test_exp7_rls_in_the_loop():
     assert list(table.loc[["c1", "c2"], "identified, ideal"]) == ["only as c1+c2"] * 2
     history = result.tables["rls_estimates"]
     assert len(history) == 2 * len(result.trajectories["ideal"].t)
+    # samples_to_within recomputed from the history: b1 + b2 on the rig leaves the 1 % band for
+    # the last time at sample 1001 and ends inside it (the reason of converge_rig cites 1002)
+    rig = history[history.run == "rig"]
+    b = (rig["b1 [rad/V]"] + rig["b2 [rad/V]"]).to_numpy()
+    outside = np.flatnonzero(np.abs(b / m["rls.true.b1_plus_b2"] - 1.0) > 0.01)
+    assert outside[-1] < len(b) - 1
+    assert m["rls.rig.b1_plus_b2.samples"] == outside[-1] + 1 == 1002
 
 
 @pytest.mark.reproduction
@@ -148,6 +166,26 @@ def test_exp8_minimum_variance_tracking():
     assert m["mv.first.overshoot"] > 5.0 and m["mv_gravity_known.first.overshoot"] > 5.0
     assert m["mv_linear_known.first.overshoot"] < 1.0
     assert m["claims.initial_transient"] == 1.0 and m["claims.transient_is_gravity"] == 0.0
+    assert m["claims.encoder_step"] == pytest.approx(ENCODER, rel=1e-12)
+
+
+@pytest.mark.reproduction
+def test_the_rise_fraction_of_the_spec_reaches_every_rise_time():
+    # [metrics] rise_fraction, set to 0.5, reaches the per-run metrics (exp8's mv run) and the
+    # per-seed table of exp9, on the trajectories already computed
+    result = experiment("exp8")
+    spec = load(spec_path("exp8"), ["metrics.rise_fraction=0.5"])
+    run = next(r for r in spec.runs if r.name == "mv")
+    tr = result.trajectories["mv"]
+    half = tracking_metrics(run.controller, context(spec, run), tr)
+    again = pulse_metrics(tr.t, tr.x[0, :, 0], tr.signals["u_c"][0], tr.u[0], 6.0, 4.0,
+                          rise_fraction=0.5)  # fmt: skip
+    assert half["rise_mean"] == again["rise_mean"] < result.metrics["mv.rise_mean"]
+    nine = experiment("exp9")
+    spec = load(spec_path("exp9"), ["metrics.rise_fraction=0.5"])
+    ctx = AnalysisContext(spec, spec.param_values(), nine.trajectories, nine.metrics)
+    faster = per_seed_table(spec.analyses[0], ctx)
+    assert (faster["rise_mean"] < nine.tables["per_seed"]["rise_mean"]).all()
 
 
 @pytest.mark.reproduction
@@ -204,6 +242,14 @@ def test_same_spec_and_seed_give_byte_identical_csv_files(tmp_path):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
 
 
+def test_better_from_is_the_period_from_which_a_model_stays_better():
+    Deltas = [0.01, 0.02, 0.05, 0.1]
+    assert better_from(Deltas, np.array([3, 3, 1, 1]), np.full(4, 2)) == 0.05
+    assert better_from(Deltas, np.array([1, 3, 1, 1]), np.full(4, 2)) == 0.05  # not from 0.01
+    assert better_from(Deltas, np.ones(4), np.full(4, 2)) == 0.01
+    assert np.isnan(better_from(Deltas, np.array([1, 1, 1, 3]), np.full(4, 2)))
+
+
 def test_exp6_reports_the_datasheet_inconsistencies():
     # tau_m = Jm Ra / (Ka Kb) = 25.7 ms against the printed 30 ms, and P_max with friction
     # (T_stall omega_nl / 4) against the friction-free printed value: the two found by
@@ -214,3 +260,7 @@ def test_exp6_reports_the_datasheet_inconsistencies():
     assert result.metrics["datasheet.tau_m.rel_dev"] == pytest.approx(-0.144, abs=0.001)
     row = result.comparison.set_index("quantity").loc["datasheet_consistent"]
     assert row.status == "deviation" and "-14.4%" in row.note
+    # the other checks agree within the largest of their deviations: the efficiency's 0.95 %
+    agree = table.loc[table.consistent, "rel_dev [-]"].abs()
+    assert result.metrics["datasheet.consistent_max_dev"] == agree.max() == agree["eta_max"]
+    assert "within 0.95%" in row.note

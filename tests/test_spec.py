@@ -7,7 +7,7 @@ import pytest
 from servo_cli.defaults import shipped_experiments, spec_files
 from servo_cli.errors import SpecError
 from servo_cli.loading import load, spec_path
-from servo_cli.spec import spec_hash
+from servo_cli.spec import spec_hash, spec_values
 
 EXPERIMENTS_DIR = shipped_experiments()
 
@@ -164,3 +164,18 @@ def test_every_metric_an_analysis_returns_is_one_it_declares(exp_id):
     undeclared = [m for m in result.metrics if m.split(".")[0] not in runs
                   and not any(fnmatch.fnmatchcase(m, p) for p in patterns)]  # fmt: skip
     assert not undeclared, undeclared
+
+
+def test_spec_values_name_every_metric_setting_defaults_included(tmp_path):
+    # exp8 without its [metrics] table: the settings its self-tuners read still have numbers a
+    # note can cite ({spec.metrics.band:.0%}), the defaults; set, they follow the spec
+    text = (EXPERIMENTS_DIR / "exp8.toml").read_text()
+    head, _, tail = text.partition("[metrics]")
+    bare = tmp_path / "exp8.toml"
+    bare.write_text(head + tail[tail.index("\n[[runs]]") :])
+    values = spec_values(load(bare))
+    assert values["spec.metrics.band"] == 0.02 and values["spec.metrics.rise_fraction"] == 0.9
+    assert "spec.metrics.t_from" not in values  # None: one pulse period, computed per run
+    assert (
+        spec_values(load(bare, ["metrics.rise_fraction=0.5"]))["spec.metrics.rise_fraction"] == 0.5
+    )

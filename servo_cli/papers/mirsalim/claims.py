@@ -62,8 +62,8 @@ CLAIMS = {
 Sensitivity twice: ``dev_rms``, the RMS difference between the disturbed run and the same
 self-tuner's undisturbed run after the first transient (how far the disturbance moves the
 response), and ``steady_rms``, the RMS error over the second half of each level (what is left
-at rest). Rapidity: the mean 90 % rise time. High-frequency commands: the RMS tracking error at
-the faster pulse.
+at rest). Rapidity: the mean rise time to ``[metrics] rise_fraction`` of the step (90 % by
+default). High-frequency commands: the RMS tracking error at the faster pulse.
 """
 
 CONDITIONS = ("noise", "load")
@@ -79,7 +79,7 @@ def per_seed_table(options: PairedClaimsOptions, ctx: AnalysisContext) -> pd.Dat
     """
     settings = ctx.spec.metric_settings("self_tuner")
     t_from = settings["t_from"] if settings["t_from"] is not None else ctx.params["pulse_period"]
-    band = settings["band"]
+    band, rise_fraction = settings["band"], settings["rise_fraction"]
     rows = []
     for law in LAWS:
         for pulse, suffix in (("nominal", ""), ("fast", "_fast")):
@@ -89,7 +89,8 @@ def per_seed_table(options: PairedClaimsOptions, ctx: AnalysisContext) -> pd.Dat
                 tr = ctx.trajectories[f"{law}_{cond}{suffix}"]
                 for s in range(tr.n_runs):
                     numbers = pulse_metrics(tr.t, tr.x[s, :, 0], tr.signals["u_c"][s], tr.u[s],
-                                            ctx.spec.rig.u_bound, t_from, band)  # fmt: skip
+                                            ctx.spec.rig.u_bound, t_from, band,
+                                            rise_fraction=rise_fraction)  # fmt: skip
                     dev = tr.x[s, late, 0] - clean.x[0, late, 0]
                     numbers["dev_rms"] = float(np.sqrt(np.mean(dev**2)))
                     rows.append({"controller": law, "condition": cond, "pulse": pulse, "seed": s}

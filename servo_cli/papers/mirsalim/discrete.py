@@ -181,6 +181,19 @@ def exact_samples(alpha: float, Delta: float, u: Array, x0: tuple[float, float])
     return theta
 
 
+def missing_input_error(alpha: float, f: float, Delta: float) -> float:
+    """Return the relative one-step error of Eqs. (18) and (22), paper B, on a sine, to O(Delta).
+
+    Both models put a sample's input on u_k alone, where the exact Eq. (24) has
+    n1 u_{k+1} + n0 u_k with n1, n0 = Delta^2 / 2 + O(Delta^3): they miss
+    Delta^2 (u_{k+1} - u_k) / 2, whose amplitude under u = sin(2 pi f t) is pi f Delta^3. The
+    second difference of theta is Delta^2 theta'' with theta'' = s / (s - alpha) u (Eq. 12), of
+    amplitude Delta^2 / sqrt(1 + (alpha / (2 pi f))^2). Their ratio, the ``rel`` of
+    ``one_step_errors``, is pi f Delta sqrt(1 + (alpha / (2 pi f))^2) + O(Delta^2).
+    """
+    return float(np.pi * f * Delta * np.sqrt(1.0 + (alpha / (2.0 * np.pi * f)) ** 2))
+
+
 def one_step_errors(
     alpha: float, Delta: float, u: Array, x0: tuple[float, float] = (0.0, 0.0)
 ) -> dict[str, dict[str, float]]:

@@ -93,9 +93,10 @@ def rls_convergence(result: Result, plot: PlotSpec) -> plt.Figure:
 
 
 def rls_errors(result: Result, plot: PlotSpec) -> plt.Figure:
-    """Relative errors of the sums and of what they hold, against the 1 % band, per run."""
+    """Relative errors of the sums and of what they hold, against the analysis's band ``tol``."""
     table = result.tables["rls_estimates"]
     delta = result.spec.param("Delta")
+    tol = next(a.tol for a in result.spec.analyses if a.kind == "rls_convergence")
     shown = ("a1+2a2", "b1+b2", "c1+c2", "kappa", "b1", "c1")
     runs = list(dict.fromkeys(table["run"]))
     fig, axes = plt.subplots(1, len(runs), sharey=True, figsize=(9.0, 4.2), squeeze=False)
@@ -106,7 +107,7 @@ def rls_errors(result: Result, plot: PlotSpec) -> plt.Figure:
         for name in shown:
             true = result.metrics[f"rls.true.{name.replace('+', '_plus_')}"]
             ax.semilogy(grp["t [s]"], np.abs(est[name] / true - 1.0), label=name, lw=1.0)
-        ax.axhline(0.01, color="k", ls=":", lw=0.9, label="1 %")
+        ax.axhline(tol, color="k", ls=":", lw=0.9, label=f"{100 * tol:g} %")
         ax.set_title(f"{run} sensors")
         ax.set_xlabel("t [s]")
     axes[0, 0].set_ylabel("|estimate / true - 1| [-]")

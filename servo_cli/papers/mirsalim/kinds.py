@@ -22,9 +22,10 @@ TRACKING_UNITS = {
 }  # fmt: skip
 """Units of a self-tuner run's per-run metrics (``tracking.tracking_metrics``)."""
 
-SETTINGS: dict[str, float | None] = {"t_from": None, "band": 0.02}
+SETTINGS: dict[str, float | None] = {"t_from": None, "band": 0.02, "rise_fraction": 0.9}
 """``[metrics]`` of a pulse-tracking run: the end of the first transient [s] (one pulse period
-by default) and the settling band (a fraction of the step)."""
+by default), the settling band and the share of the step that ends the rise time (fractions of
+the step; ``metrics.pulse_metrics``)."""
 
 
 class _Model(BaseModel):
@@ -242,9 +243,11 @@ def rls_metrics(a: RLSOptions) -> tuple[str, ...]:
 
 
 def tracking_claims_metrics(a: TrackingClaimsOptions) -> tuple[str, ...]:
-    """``NAME.follows``, ``NAME.initial_transient`` (and ``NAME.transient_is_gravity``)."""
+    """``NAME.follows``, ``NAME.initial_transient``, ``NAME.encoder_step`` (and
+    ``NAME.transient_is_gravity``)."""
     gravity = (f"{a.name}.transient_is_gravity",) if a.gravity_known and a.linear_known else ()
-    return (f"{a.name}.follows", f"{a.name}.initial_transient", *gravity)
+    return (f"{a.name}.follows", f"{a.name}.initial_transient", f"{a.name}.encoder_step",
+            *gravity)  # fmt: skip
 
 
 def paired_claims_metrics(a: PairedClaimsOptions) -> tuple[str, ...]:

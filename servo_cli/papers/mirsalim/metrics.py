@@ -6,8 +6,8 @@ next switch):
 * ``settling`` [s]: time from the switch to the first sample from which
   |theta - u_c| <= band |step| holds until the next switch; NaN if it never holds.
 * ``rise`` [s]: time from the switch to the first sample at which theta has covered
-  ``rise_fraction`` (90 %) of the step, sgn(step) (theta - u_c before) >= 0.9 |step|; NaN if it
-  never does. Unlike ``settling`` it stays defined under an offset (a load torque).
+  ``rise_fraction`` of the step, sgn(step) (theta - u_c before) >= rise_fraction |step|; NaN if
+  it never does. Unlike ``settling`` it stays defined under an offset (a load torque).
 * ``overshoot`` [%]: 100 max(sgn(step) (theta - u_c)) / |step| over the step, at least 0.
 * ``rms_error`` [rad]: RMS of theta - u_c over t >= t_from.
 * ``steady_rms`` [rad]: RMS of theta - u_c over the second half of each step (from halfway to
@@ -73,7 +73,8 @@ def pulse_metrics(
         The command before the first sample (e.g. the initial angle): the first level then
         counts as a step at t[0].
     rise_fraction : float
-        Share of the step that defines ``rise``.
+        Share of the step that defines ``rise`` (``[metrics] rise_fraction``; 0.9, the 90 %
+        rise time, by default).
     """
     switches = np.flatnonzero(np.diff(u_c) != 0.0) + 1
     if u_c_before is not None and u_c[0] != u_c_before:

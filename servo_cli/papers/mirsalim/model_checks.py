@@ -9,16 +9,24 @@
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Mapping
 
 import numpy as np
 import pandas as pd
+from numpy.typing import NDArray
 
 from servo_cli import portable
 from servo_cli.context import AnalysisContext, Output
 from servo_cli.papers.mirsalim.common import EQUATIONS, parameters
-from servo_cli.papers.mirsalim.discrete import MODELS, exactness, one_step_errors, zoh_difference
+from servo_cli.papers.mirsalim.discrete import (
+    MODELS,
+    exactness,
+    missing_input_error,
+    one_step_errors,
+    zoh_difference,
+)
 from servo_cli.papers.mirsalim.kinds import (
     DatasheetOptions,
     DiscreteModelsOptions,
@@ -39,7 +47,8 @@ def datasheet(options: DatasheetOptions, ctx: AnalysisContext) -> Output:
 
     Returns the table ``datasheet`` (each entry recomputed from the others) and the metrics
     ``datasheet.n_inconsistent``, ``datasheet.consistent`` (1 if every check is within
-    ``rel_tol``) and ``datasheet.<quantity>.rel_dev``.
+    ``rel_tol``), ``datasheet.<quantity>.rel_dev`` and ``datasheet.consistent_max_dev`` (the
+    largest |rel_dev| of the checks within ``rel_tol``; NaN if none is).
     """
     checks = datasheet_consistency(parameters(ctx.spec))
     bad = inconsistent(checks, options.rel_tol)
@@ -54,9 +63,11 @@ def datasheet(options: DatasheetOptions, ctx: AnalysisContext) -> Output:
             "consistent": [c not in bad for c in checks],
         }
     )
+    agree = [abs(c.rel_dev) for c in checks if c not in bad]
     result.metrics |= {
         "datasheet.n_inconsistent": float(len(bad)),
         "datasheet.consistent": float(not bad),
+        "datasheet.consistent_max_dev": max(agree) if agree else math.nan,
     } | {f"datasheet.{_slug(c.quantity)}.rel_dev": c.rel_dev for c in checks}
     return result
 
@@ -79,7 +90,10 @@ def discrete_models(options: DiscreteModelsOptions, ctx: AnalysisContext) -> Out
     periods), ``.exact`` (0/1), ``.rel_err`` / ``.rms_err`` (one-step error at the spec's Delta),
     ``.slope`` (approximate models: log-log slope of the relative one-step error against Delta),
     ``discrete.eq22_over_eq18`` (ratio of the one-step errors at the spec's Delta; ``_min``,
-    ``_max`` over the periods), the claim metrics ``discrete.two_exact_two_approximate``,
+    ``_max`` over the periods), ``discrete.eq22_better_from`` [s] (``better_from``: the period
+    from which Eq. 22 predicts better than Eq. 18), ``discrete.missing_input_err`` (the error of
+    a model without the u_k+1 term at the spec's Delta, ``discrete.missing_input_error``), the
+    claim metrics ``discrete.two_exact_two_approximate``,
     ``discrete.eq22_more_accurate`` (smaller one-step error at every period),
     ``discrete.eq22_coef_better``, ``discrete.eq18_depends_on_Delta`` (error growing with
     Delta), and ``eq26.*`` (``eq26_check``).
@@ -136,9 +150,22 @@ def discrete_models(options: DiscreteModelsOptions, ctx: AnalysisContext) -> Out
     m["discrete.eq22_over_eq18"] = m["discrete.eq22.rel_err"] / m["discrete.eq18.rel_err"]
     m["discrete.eq22_over_eq18_min"] = float(np.min(ratio))
     m["discrete.eq22_over_eq18_max"] = float(np.max(ratio))
+    m["discrete.eq22_better_from"] = better_from(options.Deltas, rel["eq22"], rel["eq18"])
+    m["discrete.missing_input_err"] = missing_input_error(
+        d.alpha, options.input_frequency, p["Delta"]
+    )
     m["discrete.eq18_depends_on_Delta"] = float(np.all(np.diff(rel["eq18"]) > 0.0))
     m |= eq26_check(p)
     return result
+
+
+def better_from(Deltas: list[float], err: NDArray[np.float64], other: NDArray[np.float64]) -> float:
+    """Return the least of ``Deltas`` (increasing) from which ``err < other`` holds at every
+    larger period too; NaN if it does not hold at the largest."""
+    worse = np.flatnonzero(~(np.asarray(err) < np.asarray(other)))
+    if worse.size and worse[-1] == len(Deltas) - 1:
+        return math.nan
+    return float(Deltas[worse[-1] + 1]) if worse.size else float(Deltas[0])
 
 
 def eq26_check(p: Mapping[str, float]) -> dict[str, float]:
@@ -174,7 +201,12 @@ def time_scales(options: TimeScalesOptions, ctx: AnalysisContext) -> Output:
     wave of the same amplitude (``servo_cli.papers.mirsalim.timescales``); the parasitic voltage
     V_ud = Ra I - (Va - Kb omega) (Eqs. 6-8) is recorded. Returns table ``time_scales`` and metrics
     ``timescales.INPUT.{dtheta_max, domega_max, domega_rel, V_ud_max, V_ud_rms, V_ud_rel}``,
-    ``timescales.V_ud_ratio``, ``timescales.domega_ratio`` (switching over smooth) and the claim
+    ``timescales.V_ud_ratio``, ``timescales.domega_ratio`` (switching over smooth),
+    ``timescales.mu`` [s] (La / Ra, the time constant of the parasitic pole -1 / mu of Eq. 8),
+    ``timescales.mu_beta_A`` [rad/s] (the current of Eq. 4b lags a jump dV of Va as
+    exp(-t / mu), which costs the velocity beta mu dV against Eq. 12b; the square wave's first
+    jump, from rest to A, leaves it mu beta A behind and each later one, by 2 A, swings it as far
+    ahead or behind) and the claim
     metrics ``timescales.switching_excites`` (V_ud_ratio >= ``excitation_ratio``),
     ``timescales.smooth_agrees`` and ``timescales.switching_degrades`` (the velocity difference
     under the smooth / switching input within / beyond ``agreement``).
@@ -211,6 +243,8 @@ def time_scales(options: TimeScalesOptions, ctx: AnalysisContext) -> Output:
     result.tables["time_scales"] = pd.concat(frames, ignore_index=True)
     s, w = summary["smooth"], summary["switching"]
     m = result.metrics
+    m["timescales.mu"] = m3.mu
+    m["timescales.mu_beta_A"] = m3.mu * design_coefficients(p).beta * options.amplitude
     m["timescales.V_ud_ratio"] = w["V_ud_rel"] / s["V_ud_rel"]
     m["timescales.domega_ratio"] = w["domega_rel"] / s["domega_rel"]
     m["timescales.switching_excites"] = float(

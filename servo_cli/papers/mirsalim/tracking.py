@@ -17,7 +17,7 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from servo_cli import registry
-from servo_cli.build import RunContext
+from servo_cli.build import RunContext, build_rig
 from servo_cli.context import AnalysisContext, Output
 from servo_cli.papers.mirsalim import common
 from servo_cli.papers.mirsalim.common import kappa_of, kappa_unit
@@ -57,12 +57,14 @@ def pulse_and_first_step(
     t_from: float,
     band: float,
     theta0: float,
+    rise_fraction: float,
 ) -> dict[str, float]:
     """Return ``pulse_metrics`` after ``t_from`` and ``first.*`` of the first step from theta0."""
-    out = pulse_metrics(t, theta, u_c, Va, V_max, t_from, band)
+    out = pulse_metrics(t, theta, u_c, Va, V_max, t_from, band, rise_fraction=rise_fraction)
     first = np.flatnonzero(np.diff(u_c) != 0.0)
     end = first[0] + 1 if first.size else len(t)
-    head = pulse_metrics(t[:end], theta[:end], u_c[:end], Va[:end], V_max, 0.0, band, theta0)
+    head = pulse_metrics(t[:end], theta[:end], u_c[:end], Va[:end], V_max, 0.0, band, theta0,
+                         rise_fraction)  # fmt: skip
     for key in ("settling", "rise", "overshoot"):
         out[f"first.{key}"] = head[f"{key}_max"]
     return out
@@ -116,10 +118,11 @@ def tracking_metrics(options: SelfTunerSpec, ctx: RunContext, tr: Trajectory) ->
     ref = reference(options, p)
     period = float(ref.period)
     t_from = period if ctx.settings["t_from"] is None else ctx.settings["t_from"]
-    band = ctx.settings["band"]
+    band, rise_fraction = ctx.settings["band"], ctx.settings["rise_fraction"]
     theta, u_c, Va = tr.x[0, :, 0], tr.signals["u_c"][0], tr.u[0]
     V_max = ctx.rig.u_bound
-    out = pulse_and_first_step(tr.t, theta, u_c, Va, V_max, t_from, band, float(theta[0]))
+    out = pulse_and_first_step(tr.t, theta, u_c, Va, V_max, t_from, band, float(theta[0]),
+                               rise_fraction)  # fmt: skip
     q_end = tr.signals["q"][0, -1]
     out["gain_final"] = float(q_end[2] + q_end[3])  # b1 + b2: the static gain RLS ends with
     plant_paper, _ = registry.kind("plants", ctx.run.plant)
@@ -162,14 +165,17 @@ def tracking_claims(options: TrackingClaimsOptions, ctx: AnalysisContext) -> Out
     that the nonlinear part of the system dynamics have not been compensated yet"
     (``claims.transient_is_gravity``: the transient is there when only the gravity coefficient
     is unknown, run ``linear_known``, and gone when it is known from the start,
-    ``gravity_known``).
+    ``gravity_known``). ``claims.encoder_step`` [rad] is the angle increment of ``run``'s encoder
+    (2 pi / ``rig.encoder_counts``, 0 without one), the resolution its errors are read against.
     """
     m, limit = ctx.metrics, options.transient_overshoot
     c, g, lin = options.run, options.gravity_known, options.linear_known
     first, rest = m[f"{c}.first.overshoot"], m[f"{c}.overshoot_max"]
+    run = next(r for r in ctx.spec.runs if r.name == c)
     metrics = {
         f"{options.name}.follows": float(m[f"{c}.unsettled"] == 0.0),
         f"{options.name}.initial_transient": float(first > limit >= rest),
+        f"{options.name}.encoder_step": float(build_rig(ctx.spec, run).encoder_step),
     }
     if g is not None and lin is not None:
         metrics[f"{options.name}.transient_is_gravity"] = float(
