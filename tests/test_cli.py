@@ -275,6 +275,8 @@ def test_check_warns_when_the_running_versions_differ_from_the_lock(tmp_path, mo
                 "exp3",
                 "--vary",
                 "params.c=2.9:3.1:2",
+                "--metric",
+                "rel_err_T",  # exp3 reports analyses' metrics only: no plot by default
                 "--scheduler",
                 "not a url",
                 "--out",
@@ -341,12 +343,14 @@ def test_version():
 
 
 def test_a_misspelled_run_metric_is_refused_at_load(tmp_path):
-    text = (EXPERIMENTS_DIR / "exp3.toml").read_text()
+    text = (EXPERIMENTS_DIR / "exp4.toml").read_text()
     bad = tmp_path / "typo.toml"
-    bad.write_text(text.replace('metric = "nl_t162.rel_err_T"', 'metric = "nl_t162.rel_error_T"'))
+    assert 'metric = "optimal.steady_err"' in text
+    bad.write_text(text.replace('metric = "optimal.steady_err"', 'metric = "optimal.steady_error"'))
     result = runner.invoke(app, ["show", str(bad)])  # show loads, runs nothing
     assert result.exit_code == 2
-    assert "run 'nl_t162' has no metric 'rel_error_T' (nearest: nl_t162.rel_err_T" in result.output
+    expected = "run 'optimal' has no metric 'steady_error' (nearest: optimal.steady_err"
+    assert expected in result.output
 
 
 @pytest.mark.reproduction

@@ -1,6 +1,7 @@
 """Whole experiments: determinism, calibration, and the paper's numbers (reproduction tier)."""
 
 from datetime import UTC, datetime
+from fractions import Fraction
 
 import pytest
 from conftest import experiment, fresh_run
@@ -43,8 +44,9 @@ def test_exp3_calibration_reproduces_the_spec_value_and_the_paper():
     # the dead zone in the spec is the calibration's result rounded to 3 significant digits
     assert result.metrics["readings.at_T.dead_zone"] == pytest.approx(spec_value, abs=5e-5)
     assert "dead_zone" in result.spec.rig.calibrated
-    # the encoder reads the calibrated -1.31 % to within one increment (0.09 % of x1f)
-    assert result.metrics["nl_t162.rel_err_T"] == pytest.approx(-1.31, abs=0.09)
+    # the rig's encoder reads the true -1.31 % of the spec's rig to within one increment
+    # (0.09 % of x1f), always below it (it counts whole increments)
+    assert -1.31 - 0.09 < result.metrics["nl_t162.rel_err_T"] < -1.31
     # t1 = 1.60 s is too short on the rig (Sec. 3.3): the angle falls short at both horizons
     assert result.metrics["nl_t160.rel_err_T"] < result.metrics["nl_t162.rel_err_T"] < 0
     # the search moves the switch later, onto the grid, and brings the error within 0.5 %
@@ -70,24 +72,183 @@ def test_exp4_optimal_beats_suboptimal_as_the_paper_says():
 def test_exp3_reports_both_readings_each_calibrated_then_predicted():
     result = experiment("exp3")
     table = result.tables["readings"]
-    assert sorted(zip(table.reading, table.role, strict=True)) == [
+    true = table[table["encoder [counts/rev]"] == 0]
+    assert sorted(zip(true.reading, true.role, strict=True)) == [
         ("at_T", "calibrated"), ("at_T", "predicted"),
         ("at_rest", "calibrated"), ("at_rest", "predicted"),
     ]  # fmt: skip
     m = result.metrics
-    # each reading's own calibration hits -1.31 % to within one encoder increment (0.09 %)
+    # on the true angle each reading's own calibration hits -1.31 % (the root to 1e-9)
     for reading in ("at_T", "at_rest"):
-        assert m[f"readings.{reading}.nl_t162"] == pytest.approx(-1.31, abs=0.09)
+        assert m[f"readings.{reading}.nl_t162"] == pytest.approx(-1.31, abs=1e-6)
     # reading A's calibration is the spec's dead zone (rounded to 3 digits)
     assert m["readings.at_T.dead_zone"] == pytest.approx(result.spec.rig.dead_zone, abs=5e-5)
-    # reading B needs a larger dead zone and predicts -2.91 % within 0.3 points, reading A not
+    # reading B needs a larger dead zone and predicts -2.91 % within 0.4 points, reading A not
     assert m["readings.at_rest.dead_zone"] > m["readings.at_T.dead_zone"]
     assert (
-        abs(m["readings.at_rest.lin_t162"] + 2.91) < 0.3 < abs(m["readings.at_T.lin_t162"] + 2.91)
+        abs(m["readings.at_rest.lin_t162"] + 2.91) < 0.4 < abs(m["readings.at_T.lin_t162"] + 2.91)
     )
     status = result.comparison.set_index("quantity").status
     assert status["rel_err_nl"] == status["rel_err_nl_at_rest"] == "calibrated"
     assert status["rel_err_lin"] == status["rel_err_lin_at_rest"] == "deviation"
+    for quantity in ("rel_err_lin_quadrature", "rel_err_lin_at_rest_quadrature"):
+        assert status[quantity] == "deviation"
+
+
+def _true_errors(spec, dead_zone, run, reading):
+    """The relative angle error [%] of ``run`` on the rig with ``dead_zone`` and no encoder."""
+    from servo_cli.papers.gorczyca.analyses import ideal_sensors, rel_errors, with_rig
+
+    run_spec = next(r for r in spec.runs if r.name == run)
+    return rel_errors([(with_rig(ideal_sensors(spec), dead_zone=dead_zone), run_spec, reading)])[0]
+
+
+def test_exp3_true_angle_predictions_are_the_true_angle_of_the_calibrated_rig():
+    # one sensor per reading: the comparison's predictions are the true angle of a run on the
+    # rig calibrated on the true angle, recomputed here on a rig without an encoder (the old
+    # analysis read the prediction through the 2000-count encoder: -2.62 % for a true -2.551 %)
+    result = experiment("exp3")
+    m = result.metrics
+    for reading in ("at_T", "at_rest"):
+        dz = m[f"readings.{reading}.dead_zone"]
+        assert m[f"readings.{reading}.lin_t162"] == pytest.approx(
+            _true_errors(result.spec, dz, "lin_t162", reading), abs=1e-9
+        )
+    # reading A's rig at rest (exp4's time-optimal run): the calibrated run's other reading
+    assert m["readings.at_T.nl_t162.at_rest"] == pytest.approx(
+        _true_errors(result.spec, m["readings.at_T.dead_zone"], "nl_t162", "at_rest"), abs=1e-9
+    )
+
+
+def _levels_exact(counts, value):
+    """The encoder levels [%] around ``value`` in exact arithmetic: with x1f = 10 pi / 9 and an
+    increment 2 pi / counts, level k is 100 (k 2 pi / counts) / x1f - 100 = 180 k / counts - 100;
+    returns the nearest level and its distance from ``value`` (a decimal string)."""
+    p = Fraction(value)
+    k = round((p + 100) * counts / 180)
+    nearest = min((Fraction(180 * j, counts) - 100 for j in (k - 1, k, k + 1)),
+                  key=lambda lv: abs(lv - p))  # fmt: skip
+    return nearest, abs(nearest - p)
+
+
+def test_encoder_levels_and_what_prints_as_the_paper_match_exact_arithmetic():
+    # every encoder from 100 to 20000 counts: the nearest level (reading_cell) and whether it
+    # prints as the paper's value (prints_as), against exact rational arithmetic
+    import math
+
+    from servo_cli.papers.gorczyca.analyses import prints_as, reading_cell
+
+    x1f = 10 * math.pi / 9
+    for n in range(100, 20001):
+        for paper in ("-1.31", "-2.91"):
+            level = reading_cell(x1f, 2 * math.pi / n, float(paper))[0]
+            exact, distance = _levels_exact(n, paper)
+            # a nearest level (two at a tie, 9000 counts: -1.30 and -1.32 %)
+            assert abs(level - float(paper)) == pytest.approx(float(distance), abs=1e-9)
+            assert float(exact) == pytest.approx(level, abs=1e-9) or distance > Fraction(1, 200)
+            assert prints_as(level, float(paper), 0.01) == (distance <= Fraction(1, 200)), n
+
+
+def test_exp3_encoder_levels_and_readability_match_exact_arithmetic():
+    result = experiment("exp3")
+    m = result.metrics
+    counts = result.spec.analyses[0].encoder_counts
+    assert len(counts) == 12
+    both = []
+    for n in counts:
+        # the quantisation step of every prediction: 100 q / x1f = 180 / N % (closed form)
+        assert m[f"encoder.{n}.step"] == pytest.approx(180.0 / n, rel=1e-12)
+        readable = []
+        for run, paper in (("nl_t162", "-1.31"), ("lin_t162", "-2.91")):
+            level, distance = _levels_exact(n, paper)
+            assert m[f"encoder.{n}.level.{run}"] == pytest.approx(float(level), abs=1e-9)
+            # readable: a level within half the paper's last digit (0.005 %), the bound included
+            readable.append(distance <= Fraction(1, 200))
+            assert m[f"encoder.{n}.readable.{run}"] == float(readable[-1]), (n, run)
+        if all(readable):
+            both.append(n)
+    # the issue's reading of the 2000-count encoder: levels -1.36 / -1.27 and -2.98 / -2.89 %
+    assert m["encoder.2000.level.nl_t162"] == pytest.approx(-1.27)
+    assert m["encoder.2000.level.lin_t162"] == pytest.approx(-2.89)
+    assert both == [8000, 10000, 20000]
+    assert m["encoder.both_readable"] == len(both) and m["encoder.coarsest_both"] == both[0]
+
+
+def test_exp3_each_encoder_calibrates_and_predicts_on_its_own_levels():
+    # calibrated on the encoder's reading: the calibrated run reads the level nearest -1.31 %
+    # (on 2000 counts -1.27 %, where the true-angle fit reads -1.36 %); the dead-zone interval
+    # is the level's cell, whose edges put the true error on that level and the next; the
+    # prediction is the floor-quantised true angle (Rig.measure), recomputed here without encoder
+    import math
+
+    result = experiment("exp3")
+    m, spec = result.metrics, result.spec
+    x1f = spec.param("x1f")
+    for n in (500, 2000, 8000):
+        q = 2 * math.pi / n
+        step = 100 * q / x1f
+        for reading in ("at_T", "at_rest"):
+            head = f"encoder.{n}.{reading}"
+            level = m[f"encoder.{n}.level.nl_t162"]
+            assert m[f"{head}.nl_t162"] == pytest.approx(level, abs=1e-9)
+            lo, mid, hi = (m[f"{head}.dead_zone{end}"] for end in (".lo", "", ".hi"))
+            assert lo < mid < hi
+            true_edges = [_true_errors(spec, dz, "nl_t162", reading) for dz in (hi, mid, lo)]
+            assert true_edges == pytest.approx([level, level + step / 2, level + step], abs=1e-6)
+            true = _true_errors(spec, mid, "lin_t162", reading)
+            read = 100 * (math.floor(x1f * (1 + true / 100) / q) * q - x1f) / x1f
+            assert m[f"{head}.lin_t162"] == pytest.approx(read, abs=1e-9)
+            assert m[f"{head}.lin_t162.lo"] <= m[f"{head}.lin_t162"] <= m[f"{head}.lin_t162.hi"]
+    # no listed encoder predicts -2.91 % in reading B anywhere in its calibrated interval
+    assert m["encoder.at_rest.lin_t162.lowest"] > -2.91 + 0.1
+
+
+def test_exp3_braking_bound_is_eq16_with_friction_opposing_the_backward_motion():
+    # the arithmetic of rel_err_lin's reason (issue 19, item 4): from v >= 0, u = -1 for
+    # tau = 2.34 - 2.27 s lowers the angle at most as much as from rest; moving backwards the
+    # friction of Eq. (16) opposes the motion, so the deceleration is c (1 + g(0-)) with
+    # g(0-) = a2- + a8- < 0 (Eq. 6 at 0-: the exponentials are 1): 0.0068 rad, not the 0.008
+    # of c (1 - g(0-)) the old text printed
+    from scipy.integrate import solve_ivp
+
+    from servo_cli.papers.gorczyca.params import A_MINUS
+    from servo_cli.papers.gorczyca.plants import nonlinear_model
+
+    result = experiment("exp3")
+    m = result.metrics
+    p = result.spec.param_values()
+    g_0m = A_MINUS[1] + A_MINUS[7]
+    assert m["braking.g_0m"] == pytest.approx(g_0m, abs=1e-12) and g_0m < 0
+    tau = 2.34 - 2.27
+    assert m["braking.tau"] == pytest.approx(tau, abs=1e-12)
+    assert m["braking.decel"] == pytest.approx(p["c"] * (1 + g_0m), rel=1e-12)
+    assert m["braking.drop_closed_form"] == pytest.approx(0.5 * p["c"] * (1 + g_0m) * tau**2)
+    assert m["braking.drop_closed_form"] == pytest.approx(0.0068, abs=5e-5)
+    nl = nonlinear_model(p)
+
+    def drop_from(v0):
+        sol = solve_ivp(lambda t, z: nl.rhs(z[None, :], -1.0)[0], (0.0, tau), [0.0, v0],
+                        method="LSODA", rtol=1e-11, atol=1e-13)  # fmt: skip
+        return -sol.y[0, -1]
+
+    # the simulated bound is Eq. (16) from rest (an independent integrator) ...
+    assert m["braking.drop"] == pytest.approx(drop_from(0.0), abs=1e-7)
+    # ... the most of any v0 >= 0, within the arctan band's 2 % of the closed form, and well
+    # below the value with the friction's sign flipped
+    assert all(drop_from(v0) < m["braking.drop"] for v0 in (0.01, 0.1))
+    assert m["braking.drop_closed_form"] < m["braking.drop"] < 1.02 * m["braking.drop_closed_form"]
+    assert m["braking.drop"] < 0.5 * p["c"] * (1 - g_0m) * tau**2 * 0.95
+    assert m["braking.drop_pct"] == pytest.approx(100 * m["braking.drop"] / p["x1f"])
+    # the velocities the reason quotes are the true states, not the noisy tachogenerator
+    for run, T in (("nl_t162", 2.27), ("lin_t162", 2.34)):
+        x = result.trajectories[run].x[0, round(T / 0.01)]
+        assert m[f"braking.x2_true.{run}"] == x[1]
+        assert abs(m[f"braking.x2_true.{run}"] - m[f"{run}.x2_T"]) > 1e-3  # the tach's is noisy
+    x1_T = result.trajectories["nl_t162"].x[0, 227, 0]
+    assert m["braking.needed"] == pytest.approx(x1_T - p["x1f"] * (1 - 0.0291), abs=1e-12)
+    v = result.trajectories["lin_t162"].x[0, :, 1]
+    k = int(m["braking.t_stop"] / 0.01)
+    assert v[k] > 0 >= v[k + 1] and 2.27 < m["braking.t_stop"] < 2.34
 
 
 def test_the_calibration_analysis_recomputes_the_spec_constant_in_either_reading():

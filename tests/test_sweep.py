@@ -154,7 +154,8 @@ def test_local_cluster_gives_the_in_process_results():
 
 def test_cli_sweep_writes_tables_and_plot_and_resumes(tmp_path):
     args = ["sweep", "exp3", "--vary", "rig.dead_zone=0.01:0.03:3", "--seeds", "2",
-            "--out", str(tmp_path), "--batch-size", "2", "--set", "t_final=2.5"]  # fmt: skip
+            "--out", str(tmp_path), "--batch-size", "2", "--set", "t_final=2.5",
+            "--metric", "rel_err_T"]  # fmt: skip
     cli = CliRunner()
     result = cli.invoke(app, args)
     assert result.exit_code == 0, result.output

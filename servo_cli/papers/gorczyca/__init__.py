@@ -70,6 +70,7 @@ PAPER = Paper(
             ),
             ("calibration", "Calibration", "analyses", "calibration", "calibration_metrics"),
             ("readings", "Readings", "analyses", "readings", "readings_metrics"),
+            ("braking_bound", "BrakingBound", "analyses", "braking_bound", "braking_metrics"),
             ("model_error", "ModelError", "analyses", "model_error", "no_metrics"),
             (
                 "time_optimal_mse",

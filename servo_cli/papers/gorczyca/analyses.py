@@ -4,7 +4,9 @@
   phase-plane quadrature (Secs. 3.1-3.2).
 * ``switching_time_search``: the switching time that zeroes the rig's angle error (Sec. 3.3).
 * ``calibration``, ``readings``: the dead zone that gives a run's angle error, in both
-  readings of the error, and the prediction of another run (exp3).
+  readings of the error, and the prediction of another run, each on one sensor: the true angle
+  and encoders of several resolutions (exp3).
+* ``braking_bound``: how far ``u = -1`` can lower the angle between two horizons (exp3).
 * ``model_error``: eps = nominal model minus rig (Fig. 5).
 """
 
@@ -18,11 +20,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from servo_cli.build import build_plant, initial_state, stack
+from servo_cli.build import build_plant, build_rig, initial_state, stack
 from servo_cli.context import AnalysisContext, Output
+from servo_cli.effects import Rig
 from servo_cli.errors import SolverError
 from servo_cli.papers.gorczyca.controllers import OpenLoopBangBang
 from servo_cli.papers.gorczyca.kinds import (
+    READINGS,
+    BrakingBound,
     Calibration,
     ModelError,
     Reading,
@@ -35,7 +40,7 @@ from servo_cli.papers.gorczyca.phase_plane import (
     linear_time_optimal,
     nonlinear_time_optimal,
 )
-from servo_cli.papers.gorczyca.plants import linear_model, nonlinear_model
+from servo_cli.papers.gorczyca.plants import g_static, linear_model, nonlinear_model
 from servo_cli.simulate import simulate
 from servo_cli.spec import ExperimentSpec, RunSpec
 
@@ -176,8 +181,9 @@ def calibrate(spec: ExperimentSpec, run: RunSpec, a: Calibration) -> float:
     """Return the value of rig constant ``a.param`` giving the run's error ``a.target`` [%].
 
     The root is found on the true angle (no encoder, no noise), where the error is a smooth
-    function of the constant; the encoder then reads it to within one increment. Every round
-    simulates a grid of candidate values in one batch (``batched_roots``).
+    function of the constant: the constant is fitted on the true angle (``readings`` fits it on
+    an encoder's reading through the edges of the encoder's levels). Every round simulates a
+    grid of candidate values in one batch (``batched_roots``).
     """
     return calibrate_all(spec, run, [a])[0]
 
@@ -186,7 +192,8 @@ def calibrate_all(spec: ExperimentSpec, run: RunSpec, calibs: list[Calibration])
     """``calibrate`` for several calibrations of one run (readings, targets), in one batch.
 
     Each round simulates every calibration's grid side by side (a lane's trajectory depends
-    only on its own constant), so k calibrations cost the simulations of one.
+    only on its own constant), each distinct value once, so k calibrations cost the
+    simulations of one.
     """
     exact = ideal_sensors(spec)
     plant, rig = build_plant(exact, run)
@@ -198,7 +205,8 @@ def calibrate_all(spec: ExperimentSpec, run: RunSpec, calibs: list[Calibration])
         raise SolverError(f"calibrations of one batch must fit one rig constant (got {params})")
 
     def miss(grids: list[np.ndarray]) -> list[np.ndarray]:
-        values = np.concatenate(grids)
+        # each distinct value once: calibrations on one grid (the first round) share its lanes
+        values, lane = np.unique(np.concatenate(grids), return_inverse=True)
         changes: dict[str, Any] = {calibs[0].param: values}
         rigs = dataclasses.replace(rig, **changes)
         rngs = [np.random.default_rng(0) for _ in values]  # no noise: only the shape is used
@@ -206,7 +214,8 @@ def calibrate_all(spec: ExperimentSpec, run: RunSpec, calibs: list[Calibration])
                       spec.ts, run.t_final or spec.t_final, rngs, spec.substeps)  # fmt: skip
         edges = np.cumsum([0, *(len(g) for g in grids)])
         spans = zip(calibs, ks, edges[:-1], edges[1:], strict=True)
-        return [100.0 * (tr.x[lo:hi, k, 0] - x1f) / x1f - a.target for a, k, lo, hi in spans]
+        return [100.0 * (tr.x[lane[lo:hi], k, 0] - x1f) / x1f - a.target
+                for a, k, lo, hi in spans]  # fmt: skip
 
     what = f"calibration of rig.{calibs[0].param} on run {run.name!r}"
     return batched_roots(miss, [a.bracket for a in calibs], what)
@@ -257,37 +266,212 @@ def batched_roots(
     return [float(lo - f_lo * (hi - lo) / (f_hi - f_lo)) for lo, hi, f_lo, f_hi in state]
 
 
+def reading_cell(x1f: float, step: float, value: float) -> tuple[float, float]:
+    """Return the encoder level nearest ``value`` and the level above it [%].
+
+    An encoder of increment ``step`` [rad] reads the angle as ``floor(x1 / step) step``
+    (``servo_cli.effects.quantise``), so the relative error it reads takes only the levels
+    ``100 (k step - x1f) / x1f`` (steps of ``100 step / x1f`` %), and level k is read for every
+    true error in [level k, level k + 1). ``step = 0``, the true angle, reads every value:
+    ``(value, value)``.
+    """
+    if step == 0.0:
+        return value, value
+    k = round(x1f * (1.0 + value / 100.0) / step)
+    return 100.0 * (k * step - x1f) / x1f, 100.0 * ((k + 1) * step - x1f) / x1f
+
+
+READABLE_SLACK = 1e-9
+"""Relative slack of the readability bound: a level at exactly half the paper's last digit
+(8000 counts read -1.315 % for -1.31 %) stays readable when the arithmetic moves by an ulp."""
+
+
+def prints_as(level: float, paper: float, resolution: float) -> bool:
+    """Whether a sensor's ``level`` [%] can be printed as the paper's ``paper`` [%].
+
+    The paper prints to ``resolution`` (its last digit), so a reading prints as ``paper`` if it
+    lies within half of it: ``|level - paper| <= resolution / 2``, the bound included (a level
+    exactly half a digit away prints either way, depending on the rounding; ``READABLE_SLACK``).
+    """
+    return abs(level - paper) <= 0.5 * resolution * (1.0 + READABLE_SLACK)
+
+
 def readings(a: Readings, ctx: AnalysisContext) -> Output:
-    """Both readings of a bang-bang angle error: calibrate on one run, predict another (exp3).
+    """Both readings of a bang-bang angle error, each on one sensor: calibrate, then predict.
 
-    For each reading (``kinds.Reading``) the rig constant is calibrated on run ``a.calibrate``
-    alone (``calibrate``), then both runs are simulated on the full rig (encoder, noise, the
-    spec's seed) with that constant: the calibrated run hits the target to within an encoder
-    increment by construction, the other run is a prediction.
+    For each reading (``kinds.Reading``) and each sensor, the true angle and then every encoder
+    of ``a.encoder_counts``, the rig constant is calibrated on run ``a.calibrate`` through that
+    sensor and run ``a.predict`` is predicted through the same sensor. An encoder of increment
+    q reads only the levels of ``reading_cell``, so the calibration aims at the level nearest
+    ``a.target``: every constant whose true error falls in that level's cell gives the same
+    reading; the constant reported is the one putting the true error at the cell's centre, with
+    the interval of constants that read the level (``calibrate_all`` at the cell's two edges).
+    Both runs are then simulated on the full rig with that encoder (``rel_errors``): the
+    calibrated run reads its level, the other run's reading is the prediction, and its readings
+    over the whole interval are its range. A paper value is readable on an encoder if a level
+    lies within half of ``a.resolution`` of it (the bound included, ``READABLE_SLACK``).
 
-    Metrics ``readings.READING.param`` (the calibrated constant) and ``readings.READING.RUN`` (the
-    run's error in that reading [%]) for both runs and readings; the table ``readings``, one row
-    per reading and run: the constant, the paper's value, the simulated value.
+    Metrics: on the true angle ``readings.READING.PARAM`` and ``readings.READING.RUN`` [%] (the
+    spec's calibrated constant is the true angle's reading A), and
+    ``readings.READING.CALIBRATE.OTHER``, the calibrated run's other reading on that reading's
+    rig (reading A's rig at rest: exp4's time-optimal run); per encoder N
+    ``encoder.N.counts``, ``encoder.N.step`` (the quantisation step [%]), ``encoder.N.level.RUN``
+    and ``encoder.N.readable.RUN`` (the level nearest the paper's value of RUN, 1 if it prints
+    as that value), ``encoder.N.READING.PARAM`` with ``.lo`` and ``.hi``, ``encoder.N.READING.RUN``
+    for both runs and ``.lo`` / ``.hi`` for the predicted one; over the encoders
+    ``encoder.both_readable`` (how many read both paper values), ``encoder.coarsest_both``
+    (the fewest counts that do, NaN if none) and ``encoder.READING.PREDICT.{lowest, highest}``
+    (the range of every encoder's predictions). Table ``readings``: one row per sensor,
+    reading and run, the true angle as encoder 0 with step 0.
     """
     spec = ctx.spec
-    metrics: dict[str, float] = {}
-    rows = []
-    calibs = [Calibration(kind="calibration", param=a.param, run=a.calibrate, target=a.target,
+    x1f = spec.param("x1f")
+    sensors = [0, *a.encoder_counts]
+    steps = {n: float(build_rig(with_rig(spec, encoder_counts=n)).encoder_step) for n in sensors}
+    cells = {n: reading_cell(x1f, steps[n], a.target) for n in sensors}
+    # per sensor and reading: the true error at the cell's centre, its lower and upper edge
+    cases = [(n, reading) for n in sensors for reading in READINGS]
+    targets = [(0.5 * (cells[n][0] + cells[n][1]), cells[n][0], cells[n][1]) for n, _ in cases]
+    # one calibration per distinct (reading, target): encoders share levels, the true angle's
+    # three targets are one
+    distinct = list(dict.fromkeys((reading, t) for (_, reading), three in zip(cases, targets,
+                                                                              strict=True)
+                                  for t in three))  # fmt: skip
+    calibs = [Calibration(kind="calibration", param=a.param, run=a.calibrate, target=target,
                           bracket=a.bracket, reading=reading)
-              for reading in ("at_T", "at_rest")]  # fmt: skip
-    fitted = calibrate_all(spec, _run(spec, a.calibrate), calibs)
-    roles = ((a.calibrate, a.target, "calibrated"), (a.predict, a.paper_prediction, "predicted"))
-    cases = [(calib.reading, value, role) for calib, value in zip(calibs, fitted, strict=True)
-             for role in roles]  # fmt: skip
-    errors = rel_errors([(with_rig(spec, **{a.param: value}), _run(spec, name), reading)
-                         for reading, value, (name, _, _) in cases])  # fmt: skip
-    for (reading, value, (name, paper, role)), error in zip(cases, errors, strict=True):
-        metrics[f"readings.{reading}.{a.param}"] = value
-        metrics[f"readings.{reading}.{name}"] = error
-        rows.append({"reading": reading, f"rig.{a.param}": value, "run": name, "role": role,
-                     "paper [%]": paper, "simulated [%]": error,
-                     "deviation [%]": error - paper})  # fmt: skip
+              for reading, target in distinct]  # fmt: skip
+    fitted = dict(zip(distinct, calibrate_all(spec, _run(spec, a.calibrate), calibs), strict=True))
+    constants = {case: [fitted[(case[1], t)] for t in three]
+                 for case, three in zip(cases, targets, strict=True)}  # fmt: skip
+    variants = []
+    for n, reading in cases:
+        centre, *edges = constants[(n, reading)]
+        on = [with_rig(spec, **{a.param: v, "encoder_counts": n}) for v in (centre, *edges)]
+        variants += [(on[0], _run(spec, a.calibrate), reading),
+                     *((s, _run(spec, a.predict), reading) for s in on)]  # fmt: skip
+    # on the true angle also the calibrated run's other reading, on each reading's rig
+    other: dict[Reading, Reading] = {"at_T": "at_rest", "at_rest": "at_T"}
+    variants += [(with_rig(spec, **{a.param: constants[(0, r)][0], "encoder_counts": 0}),
+                  _run(spec, a.calibrate), other[r]) for r in READINGS]  # fmt: skip
+    errors = rel_errors(variants)
+    metrics: dict[str, float] = {
+        f"readings.{r}.{a.calibrate}.{other[r]}": value
+        for r, value in zip(READINGS, errors[4 * len(cases) :], strict=True)
+    }
+    rows = []
+    papers = {a.calibrate: a.target, a.predict: a.paper_prediction}
+    for i, (n, reading) in enumerate(cases):
+        centre, *edges = constants[(n, reading)]
+        calibrated, predicted, *ends = errors[4 * i : 4 * i + 4]
+        step = 100.0 * steps[n] / x1f
+        levels = {run: reading_cell(x1f, steps[n], p)[0] for run, p in papers.items()}
+        readable = {run: float(prints_as(levels[run], p, a.resolution))
+                    for run, p in papers.items()}  # fmt: skip
+        spread = {a.calibrate: (calibrated, calibrated),
+                  a.predict: (min(predicted, *ends), max(predicted, *ends))}  # fmt: skip
+        for run, value, role in ((a.calibrate, calibrated, "calibrated"),
+                                 (a.predict, predicted, "predicted")):  # fmt: skip
+            rows.append({
+                "encoder [counts/rev]": n, "step [%]": step, "reading": reading, "run": run,
+                "role": role, "paper [%]": papers[run], "nearest level [%]": levels[run],
+                "readable": readable[run], f"rig.{a.param}": centre,
+                f"rig.{a.param} lo": min(edges), f"rig.{a.param} hi": max(edges),
+                "simulated [%]": value, "simulated lo [%]": spread[run][0],
+                "simulated hi [%]": spread[run][1], "deviation [%]": value - papers[run],
+            })  # fmt: skip
+        if n == 0:
+            metrics[f"readings.{reading}.{a.param}"] = centre
+            metrics[f"readings.{reading}.{a.calibrate}"] = calibrated
+            metrics[f"readings.{reading}.{a.predict}"] = predicted
+            continue
+        head = f"encoder.{n}"
+        metrics[f"{head}.counts"] = float(n)
+        metrics[f"{head}.step"] = step
+        for run in papers:
+            metrics[f"{head}.level.{run}"] = levels[run]
+            metrics[f"{head}.readable.{run}"] = readable[run]
+        metrics |= {
+            f"{head}.{reading}.{a.param}": centre,
+            f"{head}.{reading}.{a.param}.lo": min(edges),
+            f"{head}.{reading}.{a.param}.hi": max(edges),
+            f"{head}.{reading}.{a.calibrate}": calibrated,
+            f"{head}.{reading}.{a.predict}": predicted,
+            f"{head}.{reading}.{a.predict}.lo": spread[a.predict][0],
+            f"{head}.{reading}.{a.predict}.hi": spread[a.predict][1],
+        }
+    if a.encoder_counts:
+        both = [n for n in a.encoder_counts
+                if all(metrics[f"encoder.{n}.readable.{run}"] for run in papers)]  # fmt: skip
+        metrics["encoder.both_readable"] = float(len(both))
+        metrics["encoder.coarsest_both"] = float(min(both)) if both else math.nan
+        for reading in READINGS:
+            key = f"{reading}.{a.predict}"
+            metrics[f"encoder.{key}.lowest"] = min(
+                metrics[f"encoder.{n}.{key}.lo"] for n in a.encoder_counts
+            )
+            metrics[f"encoder.{key}.highest"] = max(
+                metrics[f"encoder.{n}.{key}.hi"] for n in a.encoder_counts
+            )
     return Output(metrics=metrics, tables={"readings": pd.DataFrame(rows)})
+
+
+def braking_bound(a: BrakingBound, ctx: AnalysisContext) -> Output:
+    """How far braking can lower the angle between two horizons (Eqs. 15-16, paper A).
+
+    The runs share the schedule up to the earlier horizon T0, where the velocity v0 = x2(T0) is
+    still >= 0; the later run then brakes with ``u = -1`` for tau = T1 - T0. By Eq. (16) the
+    velocity of ``dx2 = c (u - (2 / pi) g(x2) |arctan(alpha x2)|)`` depends monotonically on
+    its initial value, so of all v0 >= 0 starting at rest lowers the angle most. Once moving
+    backwards (x2 < 0) the friction term opposes the motion: ``g(x2) <= g(0-) < 0`` (Eq. 6),
+    so the deceleration is at most ``c (1 + g(0-))`` away from the arctan's band around 0
+    (|x2| of order 1 / alpha), and the drop over tau is about ``c (1 + g(0-)) tau^2 / 2``.
+    ``drop`` simulates the nominal model (no dead zone: the rig's dead zone brakes with only
+    1 - dead_zone and lowers it less) from rest with ``u = -1`` for tau; ``drop_closed_form`` is
+    the formula. The angle the paper's error at T1 needs is held against it.
+
+    Metrics ``braking.*``: ``tau`` [s], ``g_0m`` (g(0-), Eq. 6 at x2 -> 0-), ``decel``
+    (c (1 + g(0-)) [rad/s^2]), ``drop`` and ``drop_closed_form`` [rad], ``drop_pct`` (drop as
+    % of x1f), ``needed`` (the true angle of the earlier run at T0 minus x1f (1 + paper_later /
+    100) [rad]) and ``needed_pct`` [%], ``t_stop`` (the later run's true velocity crosses zero
+    after T0, interpolated between samples [s]) and ``x2_true.RUN`` (each run's true velocity at
+    its horizon [rad/s]; the tachogenerator's ``RUN.x2_T`` is noisy).
+    """
+    spec, p = ctx.spec, ctx.params
+    early, late = _run(spec, a.earlier), _run(spec, a.later)
+    T0, T1 = early.controller.T, late.controller.T
+    tau = T1 - T0
+    nl = nonlinear_model(p)
+    g_0m = float(g_static(-np.finfo(float).tiny, nl.a_minus, nl.a_plus))
+    decel = nl.c * (1.0 + g_0m)
+    rest = simulate(nl, OpenLoopBangBang(t1=0.0, T=tau), Rig(u_bound=1.0), np.zeros(nl.nx),
+                    spec.ts, tau, [np.random.default_rng(0)], spec.substeps)  # fmt: skip
+    drop = float(-rest.x[0, -1, 0])
+    x1f = p["x1f"]
+    tr_early, tr_late = ctx.trajectories[a.earlier], ctx.trajectories[a.later]
+    k0, k1 = round(T0 / spec.ts), round(T1 / spec.ts)
+    needed = float(tr_early.x[0, k0, 0] - x1f * (1.0 + a.paper_later / 100.0))
+    v = tr_late.x[0, :, 1]
+    after = np.flatnonzero((tr_late.t >= T0 - 1e-9)[:-1] & (v[:-1] > 0.0) & (v[1:] <= 0.0))
+    if after.size:
+        j = int(after[0])
+        t_stop = float(tr_late.t[j] - v[j] * (tr_late.t[j + 1] - tr_late.t[j]) / (v[j + 1] - v[j]))
+    else:
+        t_stop = math.nan
+    return Output(
+        metrics={
+            "braking.tau": tau,
+            "braking.g_0m": g_0m,
+            "braking.decel": decel,
+            "braking.drop": drop,
+            "braking.drop_closed_form": 0.5 * decel * tau**2,
+            "braking.drop_pct": 100.0 * drop / x1f,
+            "braking.needed": needed,
+            "braking.needed_pct": 100.0 * needed / x1f,
+            "braking.t_stop": t_stop,
+            f"braking.x2_true.{a.earlier}": float(tr_early.x[0, k0, 1]),
+            f"braking.x2_true.{a.later}": float(tr_late.x[0, k1, 1]),
+        }
+    )
 
 
 def model_error(a: ModelError, ctx: AnalysisContext) -> Output:

@@ -134,6 +134,10 @@ class Readings(_Bracketed):
 
     For each reading the rig constant ``param`` is calibrated so that run ``calibrate`` gives
     ``target`` [%]; run ``predict`` is then simulated on that rig (a prediction, not a fit).
+    Calibration and prediction read the angle through one sensor: the true angle, and then each
+    encoder of ``encoder_counts`` (counts per revolution) in turn. ``resolution`` is the last
+    digit the paper prints [%]: an encoder can give the paper's value only if one of its levels
+    lies within half of it.
     """
 
     kind: Literal["readings"]
@@ -142,10 +146,36 @@ class Readings(_Bracketed):
     target: float
     predict: str
     paper_prediction: float
+    resolution: PositiveFloat = 0.01
+    encoder_counts: list[Annotated[int, Field(gt=0)]] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _distinct(self) -> Readings:
+        if len(set(self.encoder_counts)) != len(self.encoder_counts):
+            raise ValueError(f"encoder_counts = {self.encoder_counts}: each encoder once")
+        return self
 
     def runs_named(self) -> list[str]:
         """Return the runs this analysis reads."""
         return [self.calibrate, self.predict]
+
+
+class BrakingBound(_Model):
+    """How far ``u = -1`` can lower the angle between two horizons of one bang-bang schedule.
+
+    Runs ``earlier`` and ``later`` share the schedule up to the earlier horizon; from there the
+    later one brakes on to its own horizon. ``paper_later`` is the paper's angle error of the
+    later run [%], the value the bound is held against.
+    """
+
+    kind: Literal["braking_bound"]
+    earlier: str
+    later: str
+    paper_later: float
+
+    def runs_named(self) -> list[str]:
+        """Return the runs this analysis reads."""
+        return [self.earlier, self.later]
 
 
 class ModelError(_Model):
@@ -201,10 +231,43 @@ def calibration_metrics(a: Calibration) -> tuple[str, ...]:
     return (f"calibration.{a.param}" + ("" if a.reading == "at_T" else f".{a.reading}"),)
 
 
+READINGS: tuple[Reading, ...] = ("at_T", "at_rest")
+"""Both readings of a bang-bang run's angle error, in the order the analyses report them."""
+
+
 def readings_metrics(a: Readings) -> tuple[str, ...]:
-    """``readings.READING.{PARAM, CALIBRATE_RUN, PREDICT_RUN}`` for both readings."""
-    return tuple(f"readings.{r}.{k}" for r in ("at_T", "at_rest")
-                 for k in (a.param, a.calibrate, a.predict))  # fmt: skip
+    """``readings.READING.{PARAM, CALIBRATE_RUN, PREDICT_RUN}`` and
+    ``readings.READING.CALIBRATE_RUN.OTHER_READING`` (true angle), and per encoder N
+    ``encoder.N.{counts, step}``, ``encoder.N.{level, readable}.RUN`` for both runs,
+    ``encoder.N.READING.{PARAM, PARAM.lo, PARAM.hi, CALIBRATE_RUN, PREDICT_RUN,
+    PREDICT_RUN.lo, PREDICT_RUN.hi}``; with encoders, ``encoder.both_readable``,
+    ``encoder.coarsest_both`` and ``encoder.READING.PREDICT_RUN.{lowest, highest}``."""
+    true = tuple(f"readings.{r}.{k}" for r in READINGS for k in (a.param, a.calibrate, a.predict))
+    crossed = zip(READINGS, READINGS[::-1], strict=True)
+    true += tuple(f"readings.{r}.{a.calibrate}.{o}" for r, o in crossed)
+    per_encoder = tuple(
+        f"encoder.{n}.{k}"
+        for n in a.encoder_counts
+        for k in (
+            "counts", "step",
+            *(f"{what}.{run}" for what in ("level", "readable") for run in a.runs_named()),
+            *(f"{r}.{name}" for r in READINGS
+              for name in (a.param, f"{a.param}.lo", f"{a.param}.hi", a.calibrate, a.predict,
+                           f"{a.predict}.lo", f"{a.predict}.hi")),
+        )
+    )  # fmt: skip
+    summary = ("encoder.both_readable", "encoder.coarsest_both",
+               *(f"encoder.{r}.{a.predict}.{end}" for r in READINGS
+                 for end in ("lowest", "highest")))  # fmt: skip
+    return true + per_encoder + (summary if a.encoder_counts else ())
+
+
+def braking_metrics(a: BrakingBound) -> tuple[str, ...]:
+    """``braking.{tau, g_0m, decel, drop, drop_closed_form, drop_pct, needed, needed_pct,
+    t_stop}`` and ``braking.x2_true.{EARLIER, LATER}``."""
+    names = ("tau", "g_0m", "decel", "drop", "drop_closed_form", "drop_pct", "needed",
+             "needed_pct", "t_stop", f"x2_true.{a.earlier}", f"x2_true.{a.later}")  # fmt: skip
+    return tuple(f"braking.{n}" for n in names)
 
 
 def no_metrics(a: BaseModel) -> tuple[str, ...]:
