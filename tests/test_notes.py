@@ -8,7 +8,7 @@ from servo_cli.placeholders import unplaced_numbers
 
 # specs whose words still carry typed numbers (issue 19, being placed); strict: a spec that
 # becomes clean turns this red until it leaves the list
-NOT_YET_PLACED = {"exp1", "exp2", "exp3", "exp4", "exp5", "exp6", "exp7", "exp8", "exp9", "exp10"}
+NOT_YET_PLACED = {"exp1", "exp2", "exp3", "exp4", "exp5", "exp6", "exp7", "exp8", "exp9"}
 
 
 @pytest.mark.parametrize(

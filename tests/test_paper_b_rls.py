@@ -1,15 +1,19 @@
 """Regression model (Eqs. 25-28) and recursive least squares (Eq. 29) of paper B."""
 
 import math
+import typing
 
 import numpy as np
 import pytest
+from pydantic import ValidationError
 
 from servo_cli.effects import Rig
 from servo_cli.papers.mirsalim.discrete import eq24
+from servo_cli.papers.mirsalim.kinds import Parameter, SelfTunerSpec
 from servo_cli.papers.mirsalim.params import design_coefficients, nominal
 from servo_cli.papers.mirsalim.plants import MotorArm2
 from servo_cli.papers.mirsalim.rls import (
+    NAMES,
     RLS,
     identifiability,
     parameters_of,
@@ -109,6 +113,33 @@ def test_rls_equals_regularised_batch_least_squares():
         H = phi.T @ (w[:, None] * phi) + lam**300 / 10.0 * np.eye(6)
         q_ls = np.linalg.solve(H, phi.T @ (w * y) + lam**300 / 10.0 * Q0)
         assert est.q[0] == pytest.approx(q_ls, rel=1e-8, abs=1e-12)
+
+
+def test_rls_with_zeros_on_the_diagonal_of_p0_holds_those_parameters_and_fits_the_others():
+    # P0 = diag(0, 0, p, p, 0, 0): a1, a2, c1, c2 keep q0's bits (their gain P Phi is zero) and
+    # b1, b2 are the regularised least squares of the regression with the held terms moved to
+    # the target, y - Phi_held q0_held = Phi_b q_b (Goodwin & Sin 1984, Sec. 3.3, on two
+    # parameters): the controller option estimate = ["b1", "b2"] (exp10, run mv_rig_b_only)
+    rng = np.random.default_rng(2)
+    phi = rng.normal(size=(300, 6))
+    y = phi @ Q + 1e-3 * rng.normal(size=300)
+    b = np.array([False, False, True, True, False, False])
+    est = RLS(Q0, P0=np.where(b, 10.0, 0.0), n_runs=1)
+    for k in range(300):
+        est.update(phi[None, k], y[None, k])
+    assert np.array_equal(est.q[0, ~b], Q0[~b])
+    target = y - phi[:, ~b] @ Q0[~b]
+    H = phi[:, b].T @ phi[:, b] + np.eye(2) / 10.0
+    q_b = np.linalg.solve(H, phi[:, b].T @ target + Q0[b] / 10.0)
+    assert est.q[0, b] == pytest.approx(q_b, rel=1e-8, abs=1e-12)
+
+
+def test_the_spec_names_the_parameters_of_eq28b_in_their_order():
+    # the controller option estimate maps names to the columns of q by rls.NAMES
+    assert typing.get_args(Parameter) == NAMES
+    assert SelfTunerSpec(kind="self_tuner").estimate == NAMES  # all six by default
+    with pytest.raises(ValidationError, match="twice"):
+        SelfTunerSpec(kind="self_tuner", estimate=["b1", "b1"])
 
 
 def test_samples_to_within():

@@ -13,6 +13,8 @@ sections:
 * ``selftuning``, ``tracking``: Secs. 5-6, feedback linearisation (Eq. 33) with minimum-variance
   (Eqs. 38-40) and pole-placement self-tuners (controller kind ``self_tuner``), their per-run
   metrics (``metrics``) and the claims of Sec. 6 (exp8).
+* ``final_design``: the design a self-tuner run ends with, at rest and frozen in the loop, as
+  estimated and with parameters put back to the prior's (exp10).
 * ``claims``: Sec. 7, MV against PP, paired over replicates (exp9).
 * ``figures``: Figs. 2-4.
 """
@@ -74,6 +76,13 @@ PAPER = Paper(
                 "tracking",
                 "tracking_claims",
                 "tracking_claims_metrics",
+            ),
+            (
+                "final_design",
+                "FinalDesignOptions",
+                "final_design",
+                "final_design",
+                "final_design_metrics",
             ),
             (
                 "paired_claims",

@@ -88,7 +88,7 @@ def per_seed_table(options: PairedClaimsOptions, ctx: AnalysisContext) -> pd.Dat
             for cond in ("clean", *CONDITIONS):
                 tr = ctx.trajectories[f"{law}_{cond}{suffix}"]
                 for s in range(tr.n_runs):
-                    numbers = pulse_metrics(tr.t, tr.x[s, :, 0], tr.signals["u_c"][s], tr.u[s],
+                    numbers = pulse_metrics(tr.t, tr.x[s, :, 0], tr.signals["u_c"][s], tr.u_cmd[s],
                                             ctx.spec.rig.u_bound, t_from, band)  # fmt: skip
                     dev = tr.x[s, late, 0] - clean.x[0, late, 0]
                     numbers["dev_rms"] = float(np.sqrt(np.mean(dev**2)))

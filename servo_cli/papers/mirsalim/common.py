@@ -71,16 +71,23 @@ class _TunerArgs(TypedDict):
     V_max: float
     g: float
     lam: float
+    estimated: Array
 
 
 def self_tuner(
-    kind: str, p: Mapping[str, float], reference: PulseReference, q0: Array, V_max: float
+    kind: str,
+    p: Mapping[str, float],
+    reference: PulseReference,
+    q0: Array,
+    V_max: float,
+    estimated: Array | None = None,
 ) -> SelfTuner:
     """Return the minimum-variance (``mv``, Eqs. 38-40) or pole-placement (``pp``) self-tuner.
 
     Both use feedback linearisation (Eq. 33) and RLS (Eq. 29) with the table's P0 and lam; C and
     A_m are double poles at omega_c and omega_m, A_o = q - p_o
-    (``servo_cli.papers.mirsalim.params``).
+    (``servo_cli.papers.mirsalim.params``). ``estimated`` marks the parameters of Eq. (28b) RLS
+    estimates (1) or holds at ``q0`` (0); all six by default.
     """
     common: _TunerArgs = {
         "reference": reference,
@@ -89,6 +96,7 @@ def self_tuner(
         "V_max": V_max,
         "g": p["g"],
         "lam": p["lam"],
+        "estimated": np.ones(6) if estimated is None else estimated,
     }
     if kind == "mv":
         return MinimumVarianceSelfTuner(**common, C=double_pole(p["omega_c"], p["Delta"]))

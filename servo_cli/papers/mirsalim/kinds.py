@@ -12,13 +12,16 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 Fraction = Annotated[float, Field(gt=0, lt=1)]
+Parameter = Literal["a1", "a2", "b1", "b2", "c1", "c2"]
+"""A parameter of Eq. (28b), as ``rls.NAMES`` orders them."""
 
 TRACKING_UNITS = {
     "settling_mean": "s", "settling_max": "s", "rise_mean": "s", "rise_max": "s",
     "overshoot_mean": "%", "overshoot_max": "%", "unsettled": "-", "rms_error": "rad",
     "steady_rms": "rad", "saturated": "-", "first.settling": "s", "first.rise": "s",
     "first.overshoot": "%", "gain_final": "rad per control unit", "kappa_err": "-",
-    "kappa_err_first": "-", "kappa_err_late": "-",
+    "kappa_err_first": "-", "kappa_err_late": "-", "steps": "-", "gain_ratio": "-",
+    "B_at_1_final": "-", "kappa_final": "control unit s^2/m",
 }  # fmt: skip
 """Units of a self-tuner run's per-run metrics (``tracking.tracking_metrics``)."""
 
@@ -48,6 +51,9 @@ class SelfTunerSpec(_Model):
         The design poles [rad/s]: C(q) of Eq. (34) (MV) and A_m(q) (PP) as double poles at
         exp(-omega Delta); the parameter table's by default (a design choice of the run, so a
         spec of another paper can set it).
+    estimate : list of {"a1", "a2", "b1", "b2", "c1", "c2"}
+        The parameters of Eq. (28b) RLS estimates; the others stay at the prior (all six by
+        default, the paper's; none: a fixed design from the prior).
     """
 
     kind: Literal["self_tuner"]
@@ -60,6 +66,13 @@ class SelfTunerSpec(_Model):
     amplitude: PositiveFloat | None = None
     omega_c: PositiveFloat | None = None
     omega_m: PositiveFloat | None = None
+    estimate: tuple[Parameter, ...] = ("a1", "a2", "b1", "b2", "c1", "c2")
+
+    @model_validator(mode="after")
+    def _once_each(self) -> SelfTunerSpec:
+        if len(set(self.estimate)) != len(self.estimate):
+            raise ValueError(f"estimate names a parameter twice: {list(self.estimate)}")
+        return self
 
 
 def tracking_metric_names(controller: BaseModel) -> tuple[str, ...]:
@@ -193,6 +206,40 @@ class TrackingClaimsOptions(_Model):
         return [*named, *self.compare]
 
 
+class FinalDesignOptions(_Model):
+    """Options of ``final_design`` (exp10): a run's final estimate at rest and frozen in the loop.
+
+    Attributes
+    ----------
+    name : str
+        Prefix of the metrics (``NAME.DESIGN.*``), of the table ``NAME_design`` and of the
+        frozen runs' trajectories ``NAME_DESIGN``.
+    run : str
+        The minimum-variance self-tuner run whose final estimate is taken apart.
+    substitute : dict of str to list of {"a1", "a2", "b1", "b2", "c1", "c2"}
+        Further designs by name: the final estimate with these parameters of Eq. (28b) replaced
+        by the run's prior (``estimated``, the final estimate itself, is always there).
+    """
+
+    kind: Literal["final_design"]
+    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")] = "final"
+    run: str
+    substitute: dict[
+        Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")],
+        Annotated[tuple[Parameter, ...], Field(min_length=1)],
+    ] = Field(default_factory=dict)
+
+    @model_validator(mode="after")
+    def _not_estimated(self) -> FinalDesignOptions:
+        if "estimated" in self.substitute:
+            raise ValueError("substitute: 'estimated' names the final estimate itself")
+        return self
+
+    def runs_named(self) -> list[str]:
+        """Return the runs this analysis reads."""
+        return [self.run]
+
+
 class PairedClaimsOptions(_Model):
     """Options of ``paired_claims`` (exp9, Sec. 7): MV against PP, paired over replicates.
 
@@ -245,6 +292,11 @@ def tracking_claims_metrics(a: TrackingClaimsOptions) -> tuple[str, ...]:
     """``NAME.follows``, ``NAME.initial_transient`` (and ``NAME.transient_is_gravity``)."""
     gravity = (f"{a.name}.transient_is_gravity",) if a.gravity_known and a.linear_known else ()
     return (f"{a.name}.follows", f"{a.name}.initial_transient", *gravity)
+
+
+def final_design_metrics(a: FinalDesignOptions) -> tuple[str, ...]:
+    """``NAME.C_at_1`` and ``NAME.DESIGN.*`` for ``estimated`` and each substitution."""
+    return (f"{a.name}.C_at_1", *(f"{a.name}.{d}.*" for d in ("estimated", *a.substitute)))
 
 
 def paired_claims_metrics(a: PairedClaimsOptions) -> tuple[str, ...]:

@@ -12,10 +12,13 @@ next switch):
 * ``rms_error`` [rad]: RMS of theta - u_c over t >= t_from.
 * ``steady_rms`` [rad]: RMS of theta - u_c over the second half of each step (from halfway to
   the next switch): what is left once the step response has died out (noise, offsets).
-* ``saturated`` [-]: share of samples with t >= t_from at the supply bound.
+* ``saturated`` [-]: share of samples with t >= t_from at which the command sits at the supply
+  bound. Measured on the controller's command, before the rig's dead zone: after it the
+  control never reaches the bound (|u| <= 1 - dead zone).
 
 ``settling_mean``, ``settling_max``, ``rise_mean``, ``rise_max``, ``overshoot_mean``,
-``overshoot_max`` summarise the steps; ``unsettled`` counts the steps that never settle.
+``overshoot_max`` summarise the steps; ``steps`` counts them and ``unsettled`` counts those that
+never settle.
 """
 
 from __future__ import annotations
@@ -44,7 +47,7 @@ def pulse_metrics(
     t: Array,
     theta: Array,
     u_c: Array,
-    Va: Array,
+    u_cmd: Array,
     V_max: float,
     t_from: float,
     band: float = 0.02,
@@ -61,8 +64,9 @@ def pulse_metrics(
         Angle (K,) [rad], true or measured.
     u_c : numpy.ndarray
         Reference at the samples (K,) [rad].
-    Va : numpy.ndarray
-        Applied voltage (K,) [V].
+    u_cmd : numpy.ndarray
+        Commanded control (K,) [V, or the unit of another paper's control], before the rig's
+        dead zone.
     V_max : float
         Supply bound [V].
     t_from : float
@@ -107,6 +111,7 @@ def pulse_metrics(
     return {
         "settling_mean": settling_mean,
         "settling_max": settling_max,
+        "steps": float(len(settling)),
         "unsettled": float(np.sum(~np.isfinite(np.array(settling)))),
         "rise_mean": rise_mean,
         "rise_max": rise_max,
@@ -114,7 +119,7 @@ def pulse_metrics(
         "overshoot_max": overshoot_max,
         "rms_error": math.sqrt(mean_or_nan((theta[late] - u_c[late]) ** 2)),
         "steady_rms": math.sqrt(mean_or_nan(tails**2)),
-        "saturated": mean_or_nan(np.abs(Va[late]) >= V_max * (1.0 - 1e-9)),
+        "saturated": mean_or_nan(np.abs(u_cmd[late]) >= V_max * (1.0 - 1e-9)),
     }
 
 

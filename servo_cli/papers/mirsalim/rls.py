@@ -116,20 +116,24 @@ class RLS:
     ----------
     q0 : numpy.ndarray
         Initial estimate, shape (p,) for all runs or (N, p).
-    P0 : float
-        Initial covariance P_0 = P0 I.
+    P0 : float or numpy.ndarray
+        Initial covariance P_0 = P0 I, or its diagonal, shape (p,) or (N, p). A zero on the
+        diagonal holds that parameter at q0: its row and column of P stay zero, so its gain
+        K is zero at every update, and the others are estimated as by RLS on the regression
+        with the held parameters' terms moved to the target.
     n_runs : int
         Number of runs N.
     lam : float
         Forgetting factor in (0, 1]; 1 (none) by default.
     """
 
-    def __init__(self, q0: Array, P0: float, n_runs: int, lam: float = 1.0) -> None:
+    def __init__(self, q0: Array, P0: float | Array, n_runs: int, lam: float = 1.0) -> None:
         q0 = np.asarray(q0, dtype=float)
         n_par = q0.shape[-1]
         self.lam = lam
         self.q = np.broadcast_to(q0, (n_runs, n_par)).copy()
-        self.P = np.broadcast_to(P0 * np.eye(n_par), (n_runs, n_par, n_par)).copy()
+        diagonal = np.broadcast_to(np.asarray(P0, dtype=float), (n_runs, n_par))
+        self.P = diagonal[:, :, None] * np.eye(n_par)
 
     def update(self, phi: Array, y: Array, active: NDArray[np.bool_] | None = None) -> Array:
         """Update with regressors ``phi`` (N, p) and targets ``y`` (N,); return the estimates.

@@ -233,9 +233,13 @@ class SelfTuner(ABC):
         Gravitational acceleration of Eq. (28a) [m/s^2].
     lam : float
         RLS forgetting factor.
+    estimated : numpy.ndarray
+        1 for each parameter of q that RLS estimates, 0 for one held at ``q0``, shape (6,) or
+        (N, 6); all six by default. P_0 is P0 times this diagonal (``rls.RLS``).
     """
 
-    PER_RUN_ARRAYS = ("q0",)  # servo_cli.build.stack: q0 may hold one estimate per run
+    # servo_cli.build.stack: q0 and estimated may hold one row per run
+    PER_RUN_ARRAYS = ("q0", "estimated")
 
     reference: PulseReference
     q0: Array
@@ -243,6 +247,7 @@ class SelfTuner(ABC):
     V_max: float
     g: float
     lam: float = 1.0
+    estimated: Array = field(default_factory=lambda: np.ones(6))
     _k: int = field(default=0, init=False, repr=False)
     _hist: list[Array] = field(default_factory=list, init=False, repr=False)
     _uc_hist: list[Array] = field(default_factory=list, init=False, repr=False)
@@ -256,7 +261,8 @@ class SelfTuner(ABC):
         self._k = 0
         self._hist = []
         self._uc_hist = []
-        self._rls = RLS(self.q0, self.P0, n_runs, self.lam)
+        P0 = np.asarray(self.P0, dtype=float)[..., None] * self.estimated
+        self._rls = RLS(self.q0, P0, n_runs, self.lam)
         self._q_used = self._rls.q.copy()
         if not np.all(self._valid(self._q_used)):
             raise SolverError("self-tuner: the initial estimate q0 gives no valid design")

@@ -24,7 +24,7 @@ from servo_cli.papers.mirsalim.common import kappa_of, kappa_unit
 from servo_cli.papers.mirsalim.kinds import SelfTunerSpec, TrackingClaimsOptions
 from servo_cli.papers.mirsalim.metrics import mean_or_nan, pulse_metrics
 from servo_cli.papers.mirsalim.params import design_coefficients
-from servo_cli.papers.mirsalim.rls import parameters_of, prior_without_arm
+from servo_cli.papers.mirsalim.rls import NAMES, parameters_of, prior_without_arm
 from servo_cli.papers.mirsalim.selftuning import PulseReference, SelfTuner
 from servo_cli.simulate import Trajectory
 
@@ -52,17 +52,17 @@ def pulse_and_first_step(
     t: Array,
     theta: Array,
     u_c: Array,
-    Va: Array,
+    u_cmd: Array,
     V_max: float,
     t_from: float,
     band: float,
     theta0: float,
 ) -> dict[str, float]:
     """Return ``pulse_metrics`` after ``t_from`` and ``first.*`` of the first step from theta0."""
-    out = pulse_metrics(t, theta, u_c, Va, V_max, t_from, band)
+    out = pulse_metrics(t, theta, u_c, u_cmd, V_max, t_from, band)
     first = np.flatnonzero(np.diff(u_c) != 0.0)
     end = first[0] + 1 if first.size else len(t)
-    head = pulse_metrics(t[:end], theta[:end], u_c[:end], Va[:end], V_max, 0.0, band, theta0)
+    head = pulse_metrics(t[:end], theta[:end], u_c[:end], u_cmd[:end], V_max, 0.0, band, theta0)
     for key in ("settling", "rise", "overshoot"):
         out[f"first.{key}"] = head[f"{key}_max"]
     return out
@@ -87,7 +87,8 @@ def self_tuner(options: SelfTunerSpec, ctx: RunContext) -> SelfTuner:
     """Controller kind ``self_tuner``: MV (Eqs. 38-40) or PP, feedback linearisation (Eq. 33).
 
     The supply bound is the run's ``rig.u_bound`` [V]; the estimator and design constants come
-    from paper B's table (``common.self_tuner``), the design poles from the options if given.
+    from paper B's table (``common.self_tuner``), the design poles from the options if given;
+    RLS estimates the parameters ``options.estimate`` names and holds the others at the prior.
     The sampling period of the design is the spec's ``ts``, which must equal ``params.Delta`` in
     a paper B spec (``common.parameters``).
     """
@@ -97,31 +98,45 @@ def self_tuner(options: SelfTunerSpec, ctx: RunContext) -> SelfTuner:
     else:
         p["Delta"] = ctx.spec.ts
     p |= {k: v for k in ("omega_c", "omega_m") if (v := getattr(options, k)) is not None}
+    estimated = np.array([float(name in options.estimate) for name in NAMES])
     return common.self_tuner(options.law, p, reference(options, p), prior(options, p),
-                             ctx.rig.u_bound)  # fmt: skip
+                             ctx.rig.u_bound, estimated)  # fmt: skip
+
+
+def evaluation_window(options: SelfTunerSpec, ctx: RunContext) -> tuple[float, float]:
+    """Return ``t_from`` [s] (``[metrics]``; one pulse period by default) and the settling band."""
+    t_from = ctx.settings["t_from"]
+    if t_from is None:
+        t_from = float(reference(options, ctx.params).period)
+    return t_from, ctx.settings["band"]
 
 
 def tracking_metrics(options: SelfTunerSpec, ctx: RunContext, tr: Trajectory) -> dict[str, float]:
     """Per-run metrics of a pulse-tracking run, on the true angle (``metrics.pulse_metrics``).
 
     The steps after ``t_from`` (``[metrics]``; one pulse period by default): settling, rise and
-    overshoot, RMS error, steady-state RMS error, share of samples at the supply bound; the
-    first step from rest: ``first.settling``, ``first.rise``, ``first.overshoot``; the final
-    estimate of b1 + b2 (``gain_final``, the voltage-to-angle gain of Eq. 25). On paper B's
-    motor also the error of kappa (Eq. 33) against gamma m l / beta: final (``kappa_err``) and
-    RMS over the first level and after ``t_from`` (NaN on another paper's plant, which has no
-    arm to compare with).
+    overshoot, RMS error, steady-state RMS error, share of samples with the command at the
+    supply bound; the first step from rest: ``first.settling``, ``first.rise``,
+    ``first.overshoot``. The final estimate q of Eq. (25): ``gain_final`` = b1 + b2 (the
+    control-to-angle gain A(1) of Eq. 34) and ``gain_ratio``, its ratio to the prior's;
+    ``B_at_1_final`` = 1 - a1 - a2, the pole polynomial B(q) of Eq. (34) at q = 1, which is 0
+    for every model with the integrator theta' = omega (Eq. 26: a1 + a2 = 1);
+    ``kappa_final`` = (c1 + c2) / (b1 + b2), the gravity coefficient of Eq. (33). On paper B's
+    motor also the error of kappa against gamma m l / beta: final (``kappa_err``) and RMS over
+    the first level and after ``t_from`` (NaN on another paper's plant, which has no arm to
+    compare with).
     """
     p = ctx.params
-    ref = reference(options, p)
-    period = float(ref.period)
-    t_from = period if ctx.settings["t_from"] is None else ctx.settings["t_from"]
-    band = ctx.settings["band"]
-    theta, u_c, Va = tr.x[0, :, 0], tr.signals["u_c"][0], tr.u[0]
+    period = float(reference(options, p).period)
+    t_from, band = evaluation_window(options, ctx)
+    theta, u_c, u_cmd = tr.x[0, :, 0], tr.signals["u_c"][0], tr.u_cmd[0]
     V_max = ctx.rig.u_bound
-    out = pulse_and_first_step(tr.t, theta, u_c, Va, V_max, t_from, band, float(theta[0]))
-    q_end = tr.signals["q"][0, -1]
+    out = pulse_and_first_step(tr.t, theta, u_c, u_cmd, V_max, t_from, band, float(theta[0]))
+    q_end, q0 = tr.signals["q"][0, -1], prior(options, p)
     out["gain_final"] = float(q_end[2] + q_end[3])  # b1 + b2: the static gain RLS ends with
+    out["gain_ratio"] = out["gain_final"] / float(q0[2] + q0[3])
+    out["B_at_1_final"] = float(1.0 - q_end[0] - q_end[1])
+    out["kappa_final"] = float(kappa_of(q_end))
     plant_paper, _ = registry.kind("plants", ctx.run.plant)
     nan = {"kappa_err": math.nan, "kappa_err_first": math.nan, "kappa_err_late": math.nan}
     if plant_paper.key != "B":
