@@ -439,7 +439,7 @@ def test_a_sweep_with_nothing_to_plot_says_what_it_could_plot(tmp_path):
             "--set", "t_final=1", "--out", str(tmp_path)]  # fmt: skip
     result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output
-    assert "no plots" in result.output and "--metric: first.overshoot" in result.output
+    assert "no plots" in result.output and "--metric: B_at_1_final, first." in result.output
     assert not list(tmp_path.glob("*.png")) and (tmp_path / "summary.csv").is_file()
 
 

@@ -4,17 +4,18 @@ loop frozen at it, as estimated and with some parameters put back to the prior's
 At rest (theta, Var and u_c constant) the law R(q) Var = T(q) u_c - S(q) y of
 ``selftuning`` reads R(1) Var = T(1) u_c - S(1) y, and with the feedback linearisation of
 Eq. (33), Va = Var - kappa g sin y, a plant with an integrator rests only where the control it
-receives is zero. With Eq. (38) at q = 1, B(1) R(1) + A(1) S(1) = C(1), and T(1) = C(1) / A(1)
-(Eq. 40), the rest angle y of the level u_c solves
+receives is zero (behind a dead zone: anywhere |Va| is inside it, a band around that angle).
+With Eq. (38) at q = 1, B(1) R(1) + A(1) S(1) = C(1), and T(1) = C(1) / A(1) (Eq. 40), the
+rest angle y of the level u_c solves
 
     (C(1) - B(1) R(1)) y + R(1) (c1 + c2) g sin y = C(1) u_c,
 
 so y = u_c exactly when the estimated model keeps the integrator (B(1) = 1 - a1 - a2 = 0) and
 has no gravity term (c1 + c2 = 0), whatever b1 and b2 are. For small angles sin y = y, and a
-model with B(1) = (c1 + c2) g rests at u_c too: the columns theta and g sin theta of the
-regressor of Eq. (28a) differ only by g (theta - sin theta), about g theta^3 / 6, so RLS can
-trade the integrator for a gravity term on a plant without gravity, and the trade shows only at
-the levels, as an offset set by the remainder against C(1).
+model with B(1) = (c1 + c2) g rests at u_c too: the columns g sin theta and theta of the
+regressor of Eq. (28a) are proportional up to g (theta - sin theta), about g theta^3 / 6, so RLS
+can trade the integrator for a gravity term on a plant without gravity, and the trade shows only
+at the levels, as an offset set by the remainder against C(1).
 """
 
 from __future__ import annotations
