@@ -178,7 +178,7 @@ def test_the_rise_fraction_of_the_spec_reaches_every_rise_time():
     run = next(r for r in spec.runs if r.name == "mv")
     tr = result.trajectories["mv"]
     half = tracking_metrics(run.controller, context(spec, run), tr)
-    again = pulse_metrics(tr.t, tr.x[0, :, 0], tr.signals["u_c"][0], tr.u[0], 6.0, 4.0,
+    again = pulse_metrics(tr.t, tr.x[0, :, 0], tr.signals["u_c"][0], tr.u_cmd[0], 6.0, 4.0,
                           rise_fraction=0.5)  # fmt: skip
     assert half["rise_mean"] == again["rise_mean"] < result.metrics["mv.rise_mean"]
     nine = experiment("exp9")
