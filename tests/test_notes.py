@@ -4,11 +4,12 @@ import pytest
 
 from servo_cli.defaults import spec_files
 from servo_cli.loading import load
-from servo_cli.placeholders import unplaced_numbers
+from servo_cli.placeholders import fill, unplaced_numbers
+from servo_cli.spec import spec_values
 
 # specs whose words still carry typed numbers (issue 19, being placed); strict: a spec that
 # becomes clean turns this red until it leaves the list
-NOT_YET_PLACED = {"exp1", "exp2", "exp3", "exp4", "exp5", "exp6", "exp7", "exp8", "exp9", "exp10"}
+NOT_YET_PLACED = {"exp3", "exp6", "exp7", "exp8", "exp9", "exp10"}
 
 
 @pytest.mark.parametrize(
@@ -47,3 +48,13 @@ def _typed(spec_id):
 )
 def test_every_number_in_a_shipped_note_or_reason_is_a_placeholder(spec_id):
     assert _typed(spec_id) == {}
+
+
+def test_a_rows_paper_value_is_a_placeholder():
+    # a reason quotes the paper's number of its own or another row, not a typed copy of it
+    spec = load(next(p for p in spec_files() if p.stem == "exp5"))
+    values = spec_values(spec)
+    text = "{spec.reported.S_lq.paper:.1f} and {spec.reported.S_opt.paper:.2f}"
+    assert fill(text, values) == "13341.2 and 12465.24"
+    for name, rep in spec.reported.items():
+        assert values[f"spec.reported.{name}.paper"] == rep.paper

@@ -2,6 +2,7 @@
 
 from datetime import UTC, datetime
 
+import numpy as np
 import pytest
 from conftest import experiment, fresh_run
 
@@ -112,3 +113,62 @@ def test_the_calibration_analysis_recomputes_the_spec_constant_in_either_reading
     assert result.metrics["calibration.dead_zone.at_rest"] == pytest.approx(
         readings["readings.at_rest.dead_zone"], rel=1e-12
     )
+
+
+def test_exp1_quotes_the_inverse_and_the_rounded_coefficients_from_the_closed_form():
+    from servo_cli.papers.gorczyca.phase_plane import linear_time_optimal
+
+    result = experiment("exp1")
+    m, spec = result.metrics, result.spec
+    # the inverse is asked for the paper's own (t1, T) of rows t1 and T
+    inverse = next(a for a in spec.analyses if a.kind == "time_optimal_inverse")
+    assert (inverse.t1, inverse.T) == (spec.reported["t1"].paper, spec.reported["T"].paper)
+    x1f = spec.param("x1f")
+    forward = linear_time_optimal(m["inverse.a"], m["inverse.b"], x1f)
+    assert [forward.t1, forward.T] == pytest.approx([inverse.t1, inverse.T], abs=1e-9)
+    assert m["inverse.Ts"] == pytest.approx(-1 / m["inverse.a"], rel=1e-15)
+    assert m["inverse.v_inf"] == pytest.approx(-m["inverse.b"] / m["inverse.a"], rel=1e-15)
+    # Sec. 2.1 prints a = -0.7692, b = 2.954: the closed form on those, 8e-5 s below linear.T
+    rounded = linear_time_optimal(-0.7692, 2.954, x1f)
+    assert m["printed_ab.T"] == rounded.T and m["printed_ab.t1"] == rounded.t1
+    assert 0 < m["linear.T"] - m["printed_ab.T"] < 1e-4
+
+
+def test_exp4_band_metrics_are_the_runs_and_the_models_own():
+    result = experiment("exp4")
+    m, x1f = result.metrics, result.spec.param("x1f")
+    M = next(r for r in result.spec.runs if r.name == "suboptimal").controller.M
+    assert m["band.M_rel"] == pytest.approx(100 * M / x1f, rel=1e-15)
+    for name in ("suboptimal", "suboptimal_prop"):
+        tr = result.trajectories[name]
+        k = int(np.flatnonzero(np.abs(tr.y[0, :, 0] - x1f) < M)[0])
+        assert abs(tr.y[0, k - 1, 0] - x1f) >= M  # the sample before is outside the band
+        assert m[f"band.{name}.x2_entry"] == tr.y[0, k, 1]
+        assert m[f"band.{name}.u_cmd_final"] == abs(tr.u_cmd[0, -1])
+        assert m[f"band.{name}.u_final"] == abs(tr.u[0, -1])
+    # the other reading holds a command beyond the dead zone whose applied part exceeds u_off:
+    # the control time of Sec. 3.4 never comes (control_time_suboptimal's reason)
+    dz, u_off = result.spec.rig.dead_zone, result.spec.metrics["u_off"]
+    assert m["band.suboptimal_prop.u_final"] == pytest.approx(
+        m["band.suboptimal_prop.u_cmd_final"] - dz, abs=1e-12
+    )
+    assert m["band.suboptimal_prop.u_final"] > u_off and np.isnan(m["suboptimal_prop.control_time"])
+    # the curve enters the band below the speed the sampled run has on its first sample inside
+    assert m["band.x2_curve"] < m["band.suboptimal.x2_entry"]
+
+
+@pytest.mark.parametrize("runs", [["optimal"], ["suboptimal", "sub_wide"]])
+def test_the_band_refuses_runs_without_one_suboptimal_bound(runs):
+    # a bang-bang run has no band; two runs with different M have no one band
+    from servo_cli import runner
+    from servo_cli.context import Output
+    from servo_cli.errors import SpecError
+    from servo_cli.loading import read, validate
+
+    data = read(spec_path("exp4"))
+    data["reported"], data["plots"] = {}, []
+    data["runs"].append({"name": "sub_wide", "label": "M = 0.2 rad", "plant": "rig",
+                         "controller": {"kind": "switching_curve", "M": 0.2}})  # fmt: skip
+    data["analyses"] = [{"kind": "suboptimal_band", "runs": runs}]
+    with pytest.raises(SpecError, match=r"must be switching_curve runs with one M"):
+        runner.analyse(validate(data, "exp4 with a band of other runs"), Output())

@@ -66,6 +66,20 @@ def test_suboptimal_bound_must_be_positive(tmp_path):
         load(path, ["runs.suboptimal.controller.M=0"])
 
 
+@pytest.mark.parametrize(
+    ("item", "match"),
+    [
+        ("analyses.printed_ab.b=-1", r"greater than 0"),
+        ("analyses.printed_ab.model='nonlinear'", r"a and b are the linear model's"),
+        ("analyses.time_optimal_inverse.T=1.5", r"need t1 < T < 2 t1"),  # T below t1
+        ("analyses.time_optimal_inverse.T=3.3", r"need t1 < T < 2 t1"),  # T beyond 2 t1
+    ],
+)
+def test_exp1s_closed_form_variants_are_checked_when_the_spec_loads(item, match):
+    with pytest.raises(SpecError, match=match):
+        load(EXPERIMENTS_DIR / "exp1.toml", [item])
+
+
 def test_unknown_model_parameter_is_rejected():
     with pytest.raises(SpecError, match=r"unknown parameter 'cc'"):
         load(EXP3, ["params.cc=3.0"])

@@ -3,14 +3,19 @@
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+from scipy.special import lambertw
 
 from servo_cli.effects import Rig
 from servo_cli.papers.gorczyca.controllers import SwitchingCurveRegulator
 from servo_cli.papers.gorczyca.phase_plane import (
+    coasting_angle,
     linear_time_optimal,
+    linear_time_optimal_inverse,
     nonlinear_time_optimal,
     regulator,
     switching_curve,
+    switching_curve_entry,
 )
 from servo_cli.simulate import simulate
 
@@ -93,3 +98,44 @@ def test_the_suboptimal_band_starts_each_simulation_at_full_bound(linear):
     assert first == pytest.approx([0.5, 0.25, 0.125])  # compounding, with rho = +1 below
     reg.reset(1)
     assert float(reg(0.0, near)[0]) == pytest.approx(0.5)
+
+
+def test_the_inverse_gives_the_model_whose_closed_form_has_the_papers_t1_and_T(linear, x1f):
+    # Sec. 3.1 prints (t1, T) = (1.6, 2.34) s; issue 19's reviewer solved independently for
+    # a = -0.6931 1/s, b = 2.8131 rad/s^2
+    a, b, residual = linear_time_optimal_inverse(1.6, 2.34, x1f, linear.a, linear.b)
+    forward = linear_time_optimal(a, b, x1f)
+    assert [forward.t1, forward.T] == pytest.approx([1.6, 2.34], abs=1e-9)
+    assert residual < 1e-9
+    assert [a, b] == pytest.approx([-0.6931, 2.8131], abs=5e-5)
+    # independent: T = 2 t1 - x1f / v_inf gives v_inf; with s = -a the closed form's
+    # w (2 - w) = q, w = exp(-s t1), q = exp(-s x1f / v_inf), is one equation in s (> 0)
+    t1, T = 1.6, 2.34
+    v_inf = x1f / (2 * t1 - T)
+
+    def f(s):
+        return 2 * np.exp(-s * t1) - np.exp(-2 * s * t1) - np.exp(-s * x1f / v_inf)
+
+    s = brentq(f, 1e-3, 20.0, xtol=1e-15)
+    assert [a, b] == pytest.approx([-s, s * v_inf], rel=1e-9)
+
+
+def test_the_switching_curve_enters_the_band_where_lamberts_w_says(linear):
+    # phi(z2) = -M on the u = -1 arc: with y = 1 + z2 / v_inf, ln y - y = -1 - a^2 M / b, so
+    # -y = W_-1(-exp(-1 - a^2 M / b)) (y > 1: the lower branch)
+    a, b = linear.a, linear.b
+    for M in (0.01, 0.1, 2.0):
+        y = -lambertw(-np.exp(-1 - a * a * M / b), -1).real
+        assert switching_curve_entry(M, a, b) == pytest.approx((y - 1) * (-b / a), rel=1e-10)
+
+
+def test_the_coasting_angle_is_the_distance_integrated_in_time(nonlinear):
+    # Eq. (16) with u = 0 from x2 = V, integrated in time until the motor is (nearly) at rest:
+    # the angle it covers is the phase-plane integral int_0^V x2 / decel(x2) dx2
+    def decel(x2):
+        return float(-nonlinear.rhs(np.array([[0.0, x2]]), np.array([0.0]))[0, 1])
+
+    V = 0.82
+    at_rest = _ivp(nonlinear, 0.0, [0.0, V], (0.0, 20.0))
+    assert at_rest.y[1, -1] < 1e-9
+    assert coasting_angle(decel, V) == pytest.approx(at_rest.y[0, -1], abs=1e-8)

@@ -3,7 +3,8 @@
 The package registers, as ``PAPER`` (entry point ``servo.papers``, key ``A``): the parameter
 table (``params``), the plants (``plants``: linear, nonlinear, rig), the controllers
 (``controllers``: bang-bang, switching curve), the analyses (``analyses``: time-optimal
-solutions, switching-time search, calibration of the dead zone, model errors;
+solutions and their inverse, the suboptimal band, switching-time search, calibration of the
+dead zone, model errors;
 ``optimal_analyses``: the structural (MSE) solvers of Secs. 3.2 and 3.5 in ``mse``) and the
 figures (``figures``, ``optimal_figures``).
 """
@@ -60,6 +61,20 @@ PAPER = Paper(
                 "analyses",
                 "time_optimal",
                 "time_optimal_metrics",
+            ),
+            (
+                "time_optimal_inverse",
+                "TimeOptimalInverse",
+                "analyses",
+                "time_optimal_inverse",
+                "time_optimal_inverse_metrics",
+            ),
+            (
+                "suboptimal_band",
+                "SuboptimalBand",
+                "analyses",
+                "suboptimal_band",
+                "suboptimal_band_metrics",
             ),
             (
                 "switching_time_search",

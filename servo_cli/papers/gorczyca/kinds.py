@@ -85,6 +85,41 @@ class TimeOptimalAnalysis(_Model):
     model: Literal["linear", "nonlinear"]
     name: Name | None = None
     params: dict[str, float] = Field(default_factory=dict)
+    a: Annotated[float, Field(lt=0)] | None = None
+    """The linear model's a [1/s] as given (the rounded -0.7692 printed in Sec. 2.1) instead of
+    Eq. (3) from the parameters; with ``b``, for ``model = "linear"`` only."""
+    b: PositiveFloat | None = None
+    """The linear model's b [rad/s^2] as given, with ``a``."""
+
+    @model_validator(mode="after")
+    def _coefficients(self) -> TimeOptimalAnalysis:
+        if (self.a is None) != (self.b is None):
+            raise ValueError("give both a and b of the linear model, or neither")
+        if self.a is not None and self.model != "linear":
+            raise ValueError("a and b are the linear model's coefficients (model = 'linear')")
+        return self
+
+
+class TimeOptimalInverse(_Model):
+    """The linear model (a, b) whose closed-form time-optimal solution has a given (t1, T).
+
+    Inverts the closed form of Sec. 3.1 (``phase_plane.linear_time_optimal_inverse``), starting
+    from the spec's linear model. Metrics ``NAME.a`` [1/s], ``NAME.b`` [rad/s^2], ``NAME.Ts``
+    = -1/a [s] (Eq. 3), ``NAME.v_inf`` = -b/a [rad/s] (the top speed) and ``NAME.residual`` [s]
+    (the forward closed form's miss at the solution); ``NAME`` is ``name`` or ``inverse``.
+    """
+
+    kind: Literal["time_optimal_inverse"]
+    name: Name | None = None
+    t1: PositiveFloat
+    T: PositiveFloat
+
+    @model_validator(mode="after")
+    def _reachable(self) -> TimeOptimalInverse:
+        if not self.t1 < self.T < 2.0 * self.t1:
+            raise ValueError(f"no linear model has t1 = {self.t1} s, T = {self.T} s: "
+                             "need t1 < T < 2 t1")  # fmt: skip
+        return self
 
 
 class _Bracketed(_Model):
@@ -160,6 +195,28 @@ class ModelError(_Model):
         return [n for pair in self.pairs for n in pair]
 
 
+class SuboptimalBand(_Model):
+    """The band |z1| < M of the time-suboptimal regulator (Sec. 3.1, paper A) and its runs.
+
+    ``runs`` are time-suboptimal runs (``switching_curve`` with one M). From M and the spec's
+    models: ``band.M_rel`` = 100 M / x1f [%], the band's half-width as a relative angle error;
+    ``band.x2_curve`` [rad/s], the velocity at which the linear model's switching curve enters
+    the band (``phase_plane.switching_curve_entry``); ``band.coast`` [rad], the angle the
+    nominal nonlinear model (Eq. 16) covers from that velocity to rest with u = 0
+    (``phase_plane.coasting_angle``). Per run: ``band.RUN.x2_entry`` [rad/s], the measured
+    velocity at the first sample inside the band; ``band.RUN.u_cmd_final`` and
+    ``band.RUN.u_final`` [-], |u_cmd| and the |u| applied after the dead zone at the end of the
+    run.
+    """
+
+    kind: Literal["suboptimal_band"]
+    runs: Annotated[list[str], Field(min_length=1)]
+
+    def runs_named(self) -> list[str]:
+        """Return the runs this analysis reads."""
+        return list(self.runs)
+
+
 class TimeOptimalOptions(_Model):
     """Options of ``time_optimal_mse`` (exp2)."""
 
@@ -180,6 +237,14 @@ class QuadraticOptions(_Model):
     T: Annotated[float, Field(gt=5, le=200)] = 30.0
     T_lq: Annotated[float, Field(gt=5, le=5000)] = 1500.0
     rig: bool = True
+    name: Name | None = None
+    """Prefix of every metric (``NAME.lq.S``): a variant beside the reference, with ``params``;
+    its readings table is ``NAME_readings``."""
+    params: dict[str, float] = Field(default_factory=dict)
+    """Overrides of the spec's parameters for this analysis only (c = 3.05 beside 2.99)."""
+    paper: tuple[PositiveFloat, PositiveFloat] | None = None
+    """The paper's (S_lq, S_opt) of Sec. 3.5: each reading's costs are then also given as their
+    excess over these [%]."""
 
 
 # --- the metric names of the analyses (light: checked when a spec loads) -------------------------
@@ -189,6 +254,17 @@ def time_optimal_metrics(a: TimeOptimalAnalysis) -> tuple[str, ...]:
     """``NAME.t1``, ``NAME.T``, ``NAME.x2_peak``."""
     name = a.name or a.model
     return (f"{name}.t1", f"{name}.T", f"{name}.x2_peak")
+
+
+def time_optimal_inverse_metrics(a: TimeOptimalInverse) -> tuple[str, ...]:
+    """``NAME.{a, b, Ts, v_inf, residual}``."""
+    return tuple(f"{a.name or 'inverse'}.{k}" for k in ("a", "b", "Ts", "v_inf", "residual"))
+
+
+def suboptimal_band_metrics(a: SuboptimalBand) -> tuple[str, ...]:
+    """``band.{M_rel, x2_curve, coast}`` and ``band.RUN.{x2_entry, u_cmd_final, u_final}``."""
+    per_run = tuple(f"band.{r}.{k}" for r in a.runs for k in ("x2_entry", "u_cmd_final", "u_final"))
+    return ("band.M_rel", "band.x2_curve", "band.coast", *per_run)
 
 
 def search_metrics(a: SwitchingTimeSearch) -> tuple[str, ...]:
@@ -220,7 +296,11 @@ def time_optimal_mse_metrics(a: TimeOptimalOptions) -> tuple[str, ...]:
 
 def quadratic_metrics(a: QuadraticOptions) -> tuple[str, ...]:
     """LQ, optimal and rig costs, their ratios, the readings' extremes, the residuals."""
-    rig = ("rig_lq.S", "rig_opt.S", "rig_ratio") if a.rig else ()
-    return ("lq.K1", "lq.K2", "lq.S", "lq.remainder", "opt.S", "opt.remainder", "opt.s.residual.*",
-            "ratio", "max_ratio", "volts_no_half.S_lq", "volts_no_half.S_opt",
-            "volts_no_half.ratio", *rig)  # fmt: skip
+    rig = tuple(f"{run}.{k}" for run in ("rig_lq", "rig_opt") for k in ("S", "S_cmd", "z1_end"))
+    rig += ("rig_ratio", "rig_ratio_cmd")
+    volts = ["S_lq", "S_opt", "ratio"]
+    volts += [f"{k}_vs_paper" for k in volts] if a.paper else []
+    names = ("lq.K1", "lq.K2", "lq.S", "lq.remainder", "opt.S", "opt.remainder", "opt.s.residual.*",
+             "ratio", "max_ratio", *(f"volts_no_half.{k}" for k in volts),
+             *(rig if a.rig else ()))  # fmt: skip
+    return tuple(f"{a.name}.{n}" for n in names) if a.name else names

@@ -13,6 +13,7 @@ import pandas as pd
 
 from servo_cli.build import Stacked, build_rig
 from servo_cli.context import AnalysisContext, Output
+from servo_cli.effects import saturate
 from servo_cli.papers.gorczyca.analyses import solve_time_optimal_phase_plane
 from servo_cli.papers.gorczyca.controllers import OpenLoopSchedule, StateFeedback
 from servo_cli.papers.gorczyca.kinds import QuadraticOptions, TimeOptimalOptions
@@ -26,6 +27,7 @@ from servo_cli.papers.gorczyca.mse.solution import OptimalControl
 from servo_cli.papers.gorczyca.plants import linear_model, nonlinear_model
 from servo_cli.papers.gorczyca.readings import readings_table, standard_readings
 from servo_cli.simulate import Controller, sample_times, simulate
+from servo_cli.spec import ExperimentSpec
 
 
 def _solver_metrics(prefix: str, sol: OptimalControl) -> dict[str, float]:
@@ -78,12 +80,35 @@ def quadratic_optimal(options: QuadraticOptions, ctx: AnalysisContext) -> Output
 
     On the nominal nonlinear model (Fig. 7): ``lq.K1``, ``lq.K2``; ``lq.S`` and ``opt.S``, Eq.
     (10) on [0, T] plus the estimated remainder beyond T (``*.remainder``), and ``ratio``. The
-    table ``readings`` gives S_lq, S_opt and their ratio under readings of units and weights. On
-    the rig (Fig. 8, ``options.rig``): the LQ law sampled at ts and the optimal control applied
-    open loop, their costs ``rig_lq.S`` and ``rig_opt.S`` (on [0, t_final] of the spec, sampled
-    states by the trapezoidal rule, the held control exactly).
+    table ``readings`` gives S_lq, S_opt and their ratio under readings of units and weights
+    (``volts_no_half.*`` the one nearest the paper's; with ``options.paper`` also their excess
+    over the paper's, ``*_vs_paper`` [%]).
+
+    On the rig (Fig. 8, ``options.rig``): the LQ law sampled at ts and the optimal control
+    applied open loop. Their costs are Eq. (10) on [0, t_final] of the spec only (no tail: on
+    the rig both runs come to rest short of the target, their true angle x1(t_final) - x1f is
+    ``rig_lq.z1_end``, ``rig_opt.z1_end`` [rad], so the infinite integral would not converge),
+    the true sampled states by the trapezoidal rule and the held control exactly. ``rig_lq.S``
+    and ``rig_opt.S`` integrate the control that reaches the motor, u after saturation and dead
+    zone; ``rig_lq.S_cmd`` and ``rig_opt.S_cmd`` the saturated command sat(u_cmd) the controller
+    asks for; ``rig_ratio`` and ``rig_ratio_cmd`` are S_lq / S_opt of each.
+
+    ``options.params`` overrides the parameters and ``options.name`` prefixes every metric
+    (``NAME.lq.S``) and rig trajectory: a variant such as c = 3.05 beside the reference. A
+    variant keeps its readings table (``NAME_readings``) but not the nominal trajectories
+    (``nominal``), which only the reference's figure draws.
     """
-    spec, p = ctx.spec, ctx.params
+    out = _quadratic(options, ctx.spec, {**ctx.params, **options.params})
+    if not options.name:
+        return out
+    name = options.name
+    return Output(metrics={f"{name}.{k}": v for k, v in out.metrics.items()},
+                  tables={f"{name}_readings": out.tables["readings"]},
+                  trajectories={f"{name}_{k}": v for k, v in out.trajectories.items()})  # fmt: skip
+
+
+def _quadratic(options: QuadraticOptions, spec: ExperimentSpec, p: dict[str, float]) -> Output:
+    """``quadratic_optimal`` on the parameters ``p``, its names unprefixed."""
     out = Output()
     x1f = p["x1f"]
     index = QuadraticIndex(x1f=x1f, q1=p["q1"], q2=p["q2"], R=p["R"])
@@ -103,14 +128,13 @@ def quadratic_optimal(options: QuadraticOptions, ctx: AnalysisContext) -> Output
     } | {f"opt.{k}": v for k, v in _solver_metrics("s", opt).items() if "residual" in k}
     assert opt.integrals is not None  # solve_quadratic records them
     rows = readings_table(index, lq.integrals, opt.integrals,
-                          standard_readings(p["vmax"], p["n"]))  # fmt: skip
+                          standard_readings(p["vmax"], p["n"]), options.paper)  # fmt: skip
     out.tables["readings"] = pd.DataFrame(rows)
     out.metrics["max_ratio"] = float(rows[0]["max_ratio"])
     for row in rows:
         if row["reading"] == "u in volts (v = 8 u), no factor 1/2":
-            out.metrics |= {"volts_no_half.S_lq": float(row["S_lq"]),
-                               "volts_no_half.S_opt": float(row["S_opt"]),
-                               "volts_no_half.ratio": float(row["ratio"])}  # fmt: skip
+            out.metrics |= {f"volts_no_half.{k}": float(v) for k, v in row.items()
+                            if k.startswith(("S_", "ratio"))}  # fmt: skip
     out.tables["nominal"] = pd.concat(
         [
             pd.DataFrame({"solution": "lq", "t [s]": lq.t, "x1 [rad]": lq.x[:, 0],
@@ -138,5 +162,10 @@ def quadratic_optimal(options: QuadraticOptions, ctx: AnalysisContext) -> Output
     for i, name in enumerate(controllers):
         out.trajectories[name] = tr.lane(i)
         out.metrics[f"{name}.S"] = cost(tr.t, tr.x[i], tr.u[i], index)
-    out.metrics["rig_ratio"] = out.metrics["rig_lq.S"] / out.metrics["rig_opt.S"]
+        out.metrics[f"{name}.S_cmd"] = cost(tr.t, tr.x[i], saturate(tr.u_cmd[i], rig.u_bound),
+                                            index)  # fmt: skip
+        out.metrics[f"{name}.z1_end"] = float(tr.x[i, -1, 0] - x1f)
+    for suffix in ("", "_cmd"):
+        out.metrics[f"rig_ratio{suffix}"] = (out.metrics[f"rig_lq.S{suffix}"]
+                                             / out.metrics[f"rig_opt.S{suffix}"])  # fmt: skip
     return out

@@ -86,14 +86,17 @@ def quadratic_nominal(result: Result, plot: PlotSpec) -> plt.Figure:
 
 
 def quadratic_rig(result: Result, plot: PlotSpec) -> plt.Figure:
-    """Fig. 8 of paper A: the same two controls on the rig (LQ sampled, optimal open loop)."""
+    """Fig. 8 of paper A: the same two controls on the rig (LQ sampled, optimal open loop).
+
+    The legend gives each run's S on [0, t_final] with the applied u and with the command.
+    """
     m = result.metrics
+    t_final = result.spec.t_final
     frames = {}
-    runs = (
-        ("rig_lq", "--", f"suboptimal LQ on the rig, S = {m['rig_lq.S']:.2f}"),
-        ("rig_opt", "-", f"optimal, open loop on the rig, S = {m['rig_opt.S']:.2f}"),
-    )
-    for name, style, label in runs:
+    for name, style, what in (("rig_lq", "--", "suboptimal LQ on the rig"),
+                              ("rig_opt", "-", "optimal, open loop on the rig")):  # fmt: skip
+        label = (f"{what}, S(0, {t_final:g} s) = {m[f'{name}.S']:.2f} (applied u), "
+                 f"{m[f'{name}.S_cmd']:.2f} (command)")  # fmt: skip
         tr = result.trajectories[name]
         frames[label] = (tr.t, tr.y[0, :, 0], tr.y[0, :, 1], tr.u[0], style)
     return _lq_opt(frames, plot.title)

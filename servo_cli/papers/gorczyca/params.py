@@ -44,10 +44,10 @@ A_MINUS: tuple[float, ...] = (
 # * Of the 143 single edits of the a+ column tried (a sign flip, a power of ten from 1e-3 to
 #   1e3, or both, on each coefficient), this one comes closest to the paper's
 #   (t1, T) = (1.596, 2.2713) s; the next-best is 16 times further away in |dt1| + |dT|.
-# * With c = 3.05 instead of the printed 2.99, this g reproduces both printed values of Sec. 3.2
-#   to their last digit (t1 = 1.5966 s, T = 2.2713 s): one parameter matching two numbers at
-#   once is evidence that the shape of g is the authors'. (c itself is kept at 2.99; exp2
-#   reports the difference.)
+# * With c = 3.05 instead of the printed 2.99, this g reproduces both printed values of Sec. 3.2:
+#   T = 2.2713 s to its last digit and t1 = 1.5966 s, 6e-4 s above the printed 1.596: one
+#   parameter matching two numbers at once is evidence that the shape of g is the authors'.
+#   (c itself is kept at 2.99; exp2 reports the difference, analysis c305.)
 A_PLUS_PRINTED: tuple[float, ...] = (
     5.354005768873343e-1,
     2.478875435258108e-1,

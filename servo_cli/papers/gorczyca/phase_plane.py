@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import quad
-from scipy.optimize import brentq
+from scipy.optimize import brentq, root
 
 from servo_cli import portable
 
@@ -84,6 +84,70 @@ def linear_time_optimal(a: float, b: float, x1f: float) -> BangBang:
     return BangBang(t1=float(t1), T=float(2.0 * t1 - x1f / v_inf), x2_peak=float(v_inf * (1 - w)))
 
 
+def linear_time_optimal_inverse(
+    t1: float, T: float, x1f: float, a0: float, b0: float
+) -> tuple[float, float, float]:
+    """Return the linear model (a, b) whose time-optimal solution has switch t1 and horizon T.
+
+    Inverts ``linear_time_optimal`` (Sec. 3.1, paper A): the two equations t1(a, b) = t1 and
+    T(a, b) = T of the closed form are solved by ``scipy.optimize.root`` from (a0, b0), in the
+    variables ln(-a) and ln(b) (so the iterates keep a < 0 < b). A solution exists for
+    t1 < T < 2 t1: the top speed -b/a is then x1f / (2 t1 - T) (``linear_time_optimal``).
+
+    Returns
+    -------
+    a, b : float
+        Coefficients of Eq. (3) [1/s, rad/s^2].
+    residual : float
+        max(|t1(a, b) - t1|, |T(a, b) - T|) [s] of the forward closed form at the solution.
+
+    Raises
+    ------
+    ValueError
+        The solver did not bring the residual down to 1e-12 T.
+    """
+
+    def miss(v: Array) -> list[float]:
+        sol = linear_time_optimal(-float(portable.exp(v[0])), float(portable.exp(v[1])), x1f)
+        return [sol.t1 - t1, sol.T - T]
+
+    start = [float(portable.log(-a0)), float(portable.log(b0))]
+    found = root(miss, start, method="hybr", options={"xtol": 1e-14})
+    residual = float(np.max(np.abs(miss(found.x))))
+    if not residual <= 1e-12 * T:  # converged to rounding, whether or not xtol was reached
+        raise ValueError(f"no (a, b) gives t1 = {t1} s, T = {T} s: {found.message}")
+    return -float(portable.exp(found.x[0])), float(portable.exp(found.x[1])), residual
+
+
+def switching_curve_entry(M: float, a: float, b: float) -> float:
+    """Return the velocity z2 > 0 at which the switching curve enters the band |z1| < M.
+
+    The root of phi(z2) = -M on the u = -1 arc (``switching_curve``, Sec. 3.1, paper A): the
+    time-suboptimal regulator of Sec. 3.1 starts shrinking its bound there. phi falls from 0
+    without bound on z2 >= 0, so the root exists for every M > 0.
+    """
+    hi = -b / a
+    while switching_curve(hi, a, b) + M > 0.0:
+        hi *= 2.0
+    return float(brentq(lambda z2: float(switching_curve(z2, a, b)) + M, 0.0, hi, xtol=1e-14))
+
+
+def coasting_angle(decel: Callable[[float], float], V: float) -> float:
+    """Return the angle covered from x2 = V > 0 to rest with the control off (u = 0).
+
+    With dx2/dt = -decel(x2), decel > 0 for x2 > 0, dx1 = x2 dt = x2 dx2 / -decel(x2), so the
+    angle is ``int_0^V x2 / decel(x2) dx2``, finite although the arctan smoothing of Eq. (16)
+    makes the time to rest infinite.
+    """
+    return _integral(lambda x: x / decel(x), V)
+
+
+def _integral(f: Callable[[float], float], V: float) -> float:
+    """Return int_0^V f dx2 by adaptive quadrature, refined near the friction jump at 0."""
+    pts = [p for p in (1e-5, 1e-4, 1e-3, 1e-2) if p < V]
+    return float(quad(f, 0.0, V, points=pts or None, limit=400, epsabs=1e-12, epsrel=1e-11)[0])
+
+
 def nonlinear_time_optimal(
     accel: Callable[[float, float], float], x1f: float, x2_search: float = 20.0
 ) -> BangBang:
@@ -109,17 +173,13 @@ def nonlinear_time_optimal(
         If the top speed or the peak velocity is not bracketed.
     """
 
-    def integral(f: Callable[[float], float], V: float) -> float:
-        pts = [p for p in (1e-5, 1e-4, 1e-3, 1e-2) if p < V]
-        return quad(f, 0.0, V, points=pts or None, limit=400, epsabs=1e-12, epsrel=1e-11)[0]
-
     def angle(V: float) -> float:
-        up = integral(lambda x: x / accel(x, 1.0), V)
-        down = integral(lambda x: -x / accel(x, -1.0), V)
+        up = _integral(lambda x: x / accel(x, 1.0), V)
+        down = _integral(lambda x: -x / accel(x, -1.0), V)
         return up + down - x1f
 
     top = brentq(lambda v: accel(v, 1.0), 1e-3, x2_search, xtol=1e-14)
     V = brentq(angle, 1e-6, top * (1.0 - 1e-6), xtol=1e-14, rtol=1e-14)
-    t1 = integral(lambda x: 1.0 / accel(x, 1.0), V)
-    t2 = integral(lambda x: -1.0 / accel(x, -1.0), V)
+    t1 = _integral(lambda x: 1.0 / accel(x, 1.0), V)
+    t2 = _integral(lambda x: -1.0 / accel(x, -1.0), V)
     return BangBang(t1=t1, T=t1 + t2, x2_peak=V)

@@ -48,9 +48,9 @@ def standard_readings(vmax: float, n: float) -> tuple[Reading, ...]:
     Eq. (10) as printed gives S_lq = 435.67, S_opt = 423.27 (ratio 1.0293) with c = 2.99, 31 times
     less than the paper. Only "u in volts, no factor 1/2" reaches the paper's magnitude: 14413 and
     13619 (ratio 1.0584) with c = 2.99, 14512 and 13539 (ratio 1.0718 against the paper's 1.0703)
-    with c = 3.05, the value that reproduces Sec. 3.2; both levels then sit 8 % above the paper's
-    (factors 0.919 and 0.921), an unexplained common scale. Degrees or motor-shaft angles make
-    S 70 to 2500 times too large and the ratio 1.020.
+    with c = 3.05, the value that reproduces Sec. 3.2; both levels then sit 8.8 % and 8.6 % above
+    the paper's (factors 0.919 and 0.921), an unexplained common scale. Degrees or motor-shaft
+    angles make S 70 to 2500 times too large and the ratio 1.020.
     """
     deg = 180.0 / np.pi
     return (
@@ -70,6 +70,7 @@ def readings_table(
     lq_integrals: Sequence[float] | Array,
     opt_integrals: Sequence[float] | Array,
     readings: Sequence[Reading],
+    paper: tuple[float, float] | None = None,
 ) -> list[dict[str, float | str]]:
     """S_lq, S_opt and S_lq / S_opt under each reading, for the same two trajectories.
 
@@ -77,19 +78,26 @@ def readings_table(
     reading that changes the relative weights would change the optimal control too, but the
     paper's K = [0.4564 0.3569] fixes the LQ design to the printed weights. Whatever the weights,
     S_lq / S_opt of the same two trajectories cannot exceed the largest ratio of their integrals,
-    ``max_ratio`` (a sum of positive terms), returned in every row.
+    ``max_ratio`` (a sum of positive terms), returned in every row. With the paper's
+    ``(S_lq, S_opt)``, the columns ``S_lq_vs_paper``, ``S_opt_vs_paper`` and ``ratio_vs_paper``
+    give each value's excess over the paper's (its ratio: their quotient), 100 (value / paper - 1)
+    [%].
     """
     max_ratio = float(np.max(np.asarray(lq_integrals) / np.asarray(opt_integrals)))
     rows: list[dict[str, float | str]] = []
     for r in readings:
         s_lq, s_opt = r.S(index, lq_integrals), r.S(index, opt_integrals)
-        rows.append(
-            {
-                "reading": r.name,
-                "S_lq": s_lq,
-                "S_opt": s_opt,
-                "ratio": s_lq / s_opt,
-                "max_ratio": max_ratio,
-            }
-        )
+        row: dict[str, float | str] = {
+            "reading": r.name,
+            "S_lq": s_lq,
+            "S_opt": s_opt,
+            "ratio": s_lq / s_opt,
+            "max_ratio": max_ratio,
+        }
+        if paper is not None:
+            ours = (s_lq, s_opt, s_lq / s_opt)
+            theirs = (*paper, paper[0] / paper[1])
+            for key, v, p in zip(("S_lq", "S_opt", "ratio"), ours, theirs, strict=True):
+                row[f"{key}_vs_paper"] = 100.0 * (v / p - 1.0)
+        rows.append(row)
     return rows

@@ -173,7 +173,9 @@ def cost(
 ) -> float:
     """Eq. (10) on a sampled trajectory: trapezoidal rule for the states, u held or trapezoidal.
 
-    With ``hold`` the control is the zero-order hold of the samples (u[k] on [t[k], t[k+1]), as the
+    The integral runs over the samples given, [t[0], t[-1]], with no tail. ``u`` is whichever
+    control is to be counted (on the rig: the control after the dead zone, or the command). With
+    ``hold`` the control is the zero-order hold of the samples (u[k] on [t[k], t[k+1]), as the
     rig applies it), so its term is exact; otherwise all terms use the trapezoidal rule.
     """
     t, x, u = (np.asarray(v, dtype=float) for v in (t, x, u))
