@@ -386,6 +386,10 @@ class ExperimentSpec(_Model):
         hint = f" (nearest: {', '.join(near)})" if near else ""
         raise ValueError(f"{where}: no run, analysis or parameter gives metric {metric!r}{hint}")
 
+    def run(self, name: str) -> RunSpec:
+        """Return the run named ``name`` (a spec's references to runs are validated on load)."""
+        return next(r for r in self.runs if r.name == name)
+
     def parameter_table(self) -> Mapping[str, Param]:
         """Return the parameter table of the spec's paper."""
         return registry.paper(self.paper).params

@@ -251,7 +251,7 @@ def run_batch(plan: SweepPlan, batch: int) -> pd.DataFrame:
     for run in base.runs:
         if plan.runs and run.name not in plan.runs:
             continue
-        runs = [next(r for r in s.runs if r.name == run.name) for s in specs]
+        runs = [s.run(run.name) for s in specs]
         built = [build_plant(s, r) for s, r in zip(specs, runs, strict=True)]
         controllers = [build_controller(s, r) for s, r in zip(specs, runs, strict=True)]
         # one simulation per group of points that share the sampling grid and the model types

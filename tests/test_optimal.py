@@ -12,6 +12,7 @@ import pytest
 from scipy.linalg import solve_continuous_are
 
 from servo_cli.errors import SolverError
+from servo_cli.papers.gorczyca.cost_readings import readings_table, standard_readings
 from servo_cli.papers.gorczyca.mse import (
     AffineModel,
     Arc,
@@ -32,7 +33,6 @@ from servo_cli.papers.gorczyca.mse import (
 from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS, PAPER_A, linear_coefficients
 from servo_cli.papers.gorczyca.phase_plane import linear_time_optimal, nonlinear_time_optimal
 from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo, g_static
-from servo_cli.papers.gorczyca.readings import readings_table, standard_readings
 
 P = {k: v.value for k, v in PAPER_A.items()}
 X1F = P["x1f"]

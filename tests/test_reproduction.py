@@ -98,7 +98,7 @@ def test_exp3_reports_both_readings_each_calibrated_then_predicted():
 
 def _true_errors(spec, dead_zone, run, reading):
     """The relative angle error [%] of ``run`` on the rig with ``dead_zone`` and no encoder."""
-    from servo_cli.papers.gorczyca.analyses import ideal_sensors, rel_errors, with_rig
+    from servo_cli.papers.gorczyca.rig_analyses import ideal_sensors, rel_errors, with_rig
 
     run_spec = next(r for r in spec.runs if r.name == run)
     return rel_errors([(with_rig(ideal_sensors(spec), dead_zone=dead_zone), run_spec, reading)])[0]
@@ -137,7 +137,7 @@ def test_encoder_levels_and_what_prints_as_the_paper_match_exact_arithmetic():
     # prints as the paper's value (prints_as), against exact rational arithmetic
     import math
 
-    from servo_cli.papers.gorczyca.analyses import prints_as, reading_cell
+    from servo_cli.papers.gorczyca.rig_analyses import prints_as, reading_cell
 
     x1f = 10 * math.pi / 9
     for n in range(100, 20001):

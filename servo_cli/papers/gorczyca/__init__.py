@@ -3,8 +3,8 @@
 The package registers, as ``PAPER`` (entry point ``servo.papers``, key ``A``): the parameter
 table (``params``), the plants (``plants``: linear, nonlinear, rig), the controllers
 (``controllers``: bang-bang, switching curve), the analyses (``analyses``: time-optimal
-solutions and their inverse, the suboptimal band, switching-time search, calibration of the
-dead zone, model errors;
+solutions and their inverse, the suboptimal band, model errors; ``rig_analyses``:
+switching-time search, calibration of the dead zone, sensor readings, braking bound;
 ``optimal_analyses``: the structural (MSE) solvers of Secs. 3.2 and 3.5 in ``mse``) and the
 figures (``figures``, ``optimal_figures``).
 """
@@ -79,13 +79,13 @@ PAPER = Paper(
             (
                 "switching_time_search",
                 "SwitchingTimeSearch",
-                "analyses",
+                "rig_analyses",
                 "switching_time_search",
                 "search_metrics",
             ),
-            ("calibration", "Calibration", "analyses", "calibration", "calibration_metrics"),
-            ("readings", "Readings", "analyses", "readings", "readings_metrics"),
-            ("braking_bound", "BrakingBound", "analyses", "braking_bound", "braking_metrics"),
+            ("calibration", "Calibration", "rig_analyses", "calibration", "calibration_metrics"),
+            ("readings", "Readings", "rig_analyses", "readings", "readings_metrics"),
+            ("braking_bound", "BrakingBound", "rig_analyses", "braking_bound", "braking_metrics"),
             ("model_error", "ModelError", "analyses", "model_error", "no_metrics"),
             (
                 "time_optimal_mse",

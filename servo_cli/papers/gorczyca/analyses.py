@@ -5,38 +5,25 @@
 * ``time_optimal_inverse``: the linear model whose closed form gives a (t1, T) (Sec. 3.1).
 * ``suboptimal_band``: where the time-suboptimal regulator's band begins, how far the motor
   coasts in it, the control its runs hold at the end (Secs. 3.1, 3.4).
-* ``switching_time_search``: the switching time that zeroes the rig's angle error (Sec. 3.3).
-* ``calibration``, ``readings``: the dead zone that gives a run's angle error, in both
-  readings of the error, and the prediction of another run, each on one sensor: the true angle
-  and encoders of several resolutions (exp3).
-* ``braking_bound``: how far ``u = -1`` can lower the angle between two horizons (exp3).
 * ``model_error``: eps = nominal model minus rig (Fig. 5).
+
+The analyses on the rig of Sec. 3.3 (switching-time search, calibration, readings, braking
+bound) are in ``rig_analyses``.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from collections.abc import Callable, Mapping
-from typing import Any
+from collections.abc import Mapping
 
 import numpy as np
 import pandas as pd
 
-from servo_cli.build import build_plant, build_rig, initial_state, stack
 from servo_cli.context import AnalysisContext, Output
-from servo_cli.effects import Rig
 from servo_cli.errors import SolverError, SpecError
-from servo_cli.papers.gorczyca.controllers import OpenLoopBangBang
 from servo_cli.papers.gorczyca.kinds import (
-    READINGS,
-    BrakingBound,
-    Calibration,
     ModelError,
-    Reading,
-    Readings,
     SuboptimalBand,
-    SwitchingTimeSearch,
     TimeOptimalAnalysis,
     TimeOptimalInverse,
 )
@@ -48,9 +35,7 @@ from servo_cli.papers.gorczyca.phase_plane import (
     nonlinear_time_optimal,
     switching_curve_entry,
 )
-from servo_cli.papers.gorczyca.plants import g_static, linear_model, nonlinear_model
-from servo_cli.simulate import simulate
-from servo_cli.spec import ExperimentSpec, RunSpec
+from servo_cli.papers.gorczyca.plants import linear_model, nonlinear_model
 
 
 def solve_time_optimal_phase_plane(p: Mapping[str, float], model: str) -> BangBang:
@@ -130,7 +115,7 @@ def suboptimal_band(a: SuboptimalBand, ctx: AnalysisContext) -> Output:
     SpecError
         A run is not a time-suboptimal regulator, or the runs' M differ.
     """
-    runs = [_run(ctx.spec, name) for name in a.runs]
+    runs = [ctx.spec.run(name) for name in a.runs]
     bounds = [getattr(r.controller, "M", None) for r in runs]
     M = bounds[0]
     if M is None or any(m != M for m in bounds):
@@ -154,401 +139,6 @@ def suboptimal_band(a: SuboptimalBand, ctx: AnalysisContext) -> Output:
             f"band.{r.name}.u_final": float(abs(tr.u[0, -1])),
         }
     return Output(metrics=metrics)
-
-
-def _run(spec: ExperimentSpec, name: str) -> RunSpec:
-    return next(r for r in spec.runs if r.name == name)
-
-
-def rel_err(
-    spec: ExperimentSpec, run: RunSpec, t1s: np.ndarray, reading: Reading = "at_T"
-) -> np.ndarray:
-    """Simulate the bang-bang ``run`` once per switching time in ``t1s`` (one batch).
-
-    Returns the relative angle error [%] of each variant (``metrics``): at the horizon T
-    (``reading = "at_T"``, metric ``rel_err_T``) or at the end of the run, once the motor has
-    come to rest (``"at_rest"``, metric ``rel_err_rest``).
-    """
-    plant, rig = build_plant(spec, run)
-    T = run.controller.T
-    rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(spec.seed).spawn(len(t1s))]
-    tr = simulate(plant, OpenLoopBangBang(t1=np.asarray(t1s), T=T), rig, initial_state(run, plant),
-                  spec.ts, run.t_final or spec.t_final, rngs, spec.substeps)  # fmt: skip
-    k = round(T / spec.ts) if reading == "at_T" else -1
-    x1f = spec.param("x1f")
-    return 100.0 * (tr.y[:, k, 0] - x1f) / x1f
-
-
-def rel_errors(
-    variants: list[tuple[ExperimentSpec, RunSpec, Reading]],
-) -> list[float]:
-    """``rel_err`` of several (spec, bang-bang run, reading) variants at their runs' own t1.
-
-    Variants of one run length share one simulation (their rigs and schedules stacked, one
-    lane each); lane i draws from the generator the variant has alone (child 0 of its spec's
-    seed), so each value equals its own ``rel_err``.
-    """
-    out: dict[int, float] = {}
-    groups: dict[float, list[int]] = {}
-    for i, (spec, run, _) in enumerate(variants):
-        groups.setdefault(run.t_final or spec.t_final, []).append(i)
-    for t_final, members in groups.items():
-        built = [build_plant(variants[i][0], variants[i][1]) for i in members]
-        spec0 = variants[members[0]][0]
-        runs = [variants[i][1] for i in members]
-        schedule = OpenLoopBangBang(t1=np.array([r.controller.t1 for r in runs]),
-                                    T=np.array([r.controller.T for r in runs]))  # fmt: skip
-        rngs = [np.random.default_rng(np.random.SeedSequence(variants[i][0].seed).spawn(1)[0])
-                for i in members]  # fmt: skip
-        x0 = np.stack([initial_state(r, b[0]) for r, b in zip(runs, built, strict=True)])
-        tr = simulate(stack([b[0] for b in built]), schedule, stack([b[1] for b in built]), x0,
-                      spec0.ts, t_final, rngs, spec0.substeps)  # fmt: skip
-        for lane, i in enumerate(members):
-            spec, run, reading = variants[i]
-            k = round(run.controller.T / spec.ts) if reading == "at_T" else -1
-            x1f = spec.param("x1f")
-            out[i] = float(100.0 * (tr.y[lane, k, 0] - x1f) / x1f)
-    return [out[i] for i in range(len(variants))]
-
-
-def ideal_sensors(spec: ExperimentSpec) -> ExperimentSpec:
-    """Return the spec with an ideal encoder and no tachogenerator noise (smooth metrics)."""
-    return spec.model_copy(
-        update={"rig": spec.rig.model_copy(update={"encoder_counts": 0, "tach_noise": 0.0})}
-    )
-
-
-def with_rig(spec: ExperimentSpec, **changes: float) -> ExperimentSpec:
-    """Return the spec with some ``[rig]`` constants changed."""
-    return spec.model_copy(update={"rig": spec.rig.model_copy(update=changes)})
-
-
-def switching_time_search(a: SwitchingTimeSearch, ctx: AnalysisContext) -> Output:
-    """Find the switching time that zeroes the rig's angle error at T (after Sec. 3.3).
-
-    The rig switches at a sample, so t1 lives on the grid k ts: every grid value in
-    ``bracket`` is simulated (true angle, no sensor effects, so the error varies smoothly
-    with t1) and the one with the smallest |error| is returned, with the zero of the error
-    interpolated between grid values (the t1 a faster sampler would use) and the measured
-    error at the grid t1.
-    """
-    spec, run = ctx.spec, _run(ctx.spec, a.run)
-    grid = np.arange(math.ceil(a.bracket[0] / spec.ts), math.floor(a.bracket[1] / spec.ts) + 1)
-    t1s = grid * spec.ts
-    errs = rel_err(ideal_sensors(spec), run, t1s)
-    sign_change = np.flatnonzero(np.sign(errs[:-1]) != np.sign(errs[1:]))
-    if sign_change.size == 0:
-        raise SolverError(
-            f"switching-time search on run {run.name!r}: the error at T does not change sign "
-            f"for t1 in [{t1s[0]:.2f}, {t1s[-1]:.2f}] s (from {errs[0]:.3g} % to {errs[-1]:.3g} %)"
-        )
-    j = sign_change[0]
-    t1_zero = t1s[j] - errs[j] * (t1s[j + 1] - t1s[j]) / (errs[j + 1] - errs[j])
-    best = float(t1s[np.argmin(np.abs(errs))])
-    return Output(
-        metrics={
-            f"search.{run.name}.t1": best,
-            f"search.{run.name}.t1_interpolated": float(t1_zero),
-            f"search.{run.name}.rel_err_T": float(rel_err(spec, run, np.array([best]))[0]),
-        }
-    )
-
-
-def calibrate(spec: ExperimentSpec, run: RunSpec, a: Calibration) -> float:
-    """Return the value of rig constant ``a.param`` giving the run's error ``a.target`` [%].
-
-    The root is found on the true angle (no encoder, no noise), where the error is a smooth
-    function of the constant: the constant is fitted on the true angle (``readings`` fits it on
-    an encoder's reading through the edges of the encoder's levels). Every round simulates a
-    grid of candidate values in one batch (``batched_roots``).
-    """
-    return calibrate_all(spec, run, [a])[0]
-
-
-def calibrate_all(spec: ExperimentSpec, run: RunSpec, calibs: list[Calibration]) -> list[float]:
-    """``calibrate`` for several calibrations of one run (readings, targets), in one batch.
-
-    Each round simulates every calibration's grid side by side (a lane's trajectory depends
-    only on its own constant), each distinct value once, so k calibrations cost the
-    simulations of one.
-    """
-    exact = ideal_sensors(spec)
-    plant, rig = build_plant(exact, run)
-    c = run.controller
-    x1f = spec.param("x1f")
-    ks = [round(c.T / spec.ts) if a.reading == "at_T" else -1 for a in calibs]
-    params = {a.param for a in calibs}
-    if len(params) != 1:
-        raise SolverError(f"calibrations of one batch must fit one rig constant (got {params})")
-
-    def miss(grids: list[np.ndarray]) -> list[np.ndarray]:
-        # each distinct value once: calibrations on one grid (the first round) share its lanes
-        values, lane = np.unique(np.concatenate(grids), return_inverse=True)
-        changes: dict[str, Any] = {calibs[0].param: values}
-        rigs = dataclasses.replace(rig, **changes)
-        rngs = [np.random.default_rng(0) for _ in values]  # no noise: only the shape is used
-        tr = simulate(plant, OpenLoopBangBang(t1=c.t1, T=c.T), rigs, initial_state(run, plant),
-                      spec.ts, run.t_final or spec.t_final, rngs, spec.substeps)  # fmt: skip
-        edges = np.cumsum([0, *(len(g) for g in grids)])
-        spans = zip(calibs, ks, edges[:-1], edges[1:], strict=True)
-        return [100.0 * (tr.x[lane[lo:hi], k, 0] - x1f) / x1f - a.target
-                for a, k, lo, hi in spans]  # fmt: skip
-
-    what = f"calibration of rig.{calibs[0].param} on run {run.name!r}"
-    return batched_roots(miss, [a.bracket for a in calibs], what)
-
-
-def calibration(a: Calibration, ctx: AnalysisContext) -> Output:
-    """Metric ``calibration.PARAM`` (``.at_rest`` for that reading): ``calibrate``."""
-    suffix = "" if a.reading == "at_T" else f".{a.reading}"
-    value = calibrate(ctx.spec, _run(ctx.spec, a.run), a)
-    return Output(metrics={f"calibration.{a.param}{suffix}": value})
-
-
-def batched_roots(
-    f: Callable[[list[np.ndarray]], list[np.ndarray]],
-    brackets: list[tuple[float, float]],
-    what: str,
-    points: int = 33,
-    rounds: int = 3,
-) -> list[float]:
-    """Return the first zero of each problem in its bracket, all problems in one call per round.
-
-    ``f`` takes one grid of ``points`` values per problem and returns the values of each. Each
-    round narrows every bracket to its first sign change on a uniform grid (by a factor
-    ``points - 1``); each zero is then interpolated linearly in its last bracket (3 rounds of 33:
-    a bracket 3e-5 of the first, where the function is linear to far below the encoder's
-    resolution).
-
-    Raises
-    ------
-    SolverError
-        A problem's values are not finite or do not change sign on its grid.
-    """
-    state = [(lo, hi, 0.0, 0.0) for lo, hi in brackets]
-    for round_ in range(rounds):
-        grids = [np.linspace(lo, hi, points) for lo, hi, _, _ in state]
-        values = f(grids)
-        new = []
-        for (lo, hi, _, _), xs, fs, bracket in zip(state, grids, values, brackets, strict=True):
-            change = np.flatnonzero(np.sign(fs[:-1]) != np.sign(fs[1:]))
-            if not np.isfinite(fs).all() or change.size == 0:
-                where = f"[{bracket[0]}, {bracket[1]}]" if round_ == 0 else f"[{lo:.6g}, {hi:.6g}]"
-                raise SolverError(
-                    f"{what}: no sign change on {where} (values {fs[0]:.4g} to {fs[-1]:.4g})"
-                )
-            j = int(change[0])
-            new.append((xs[j], xs[j + 1], fs[j], fs[j + 1]))
-        state = new
-    return [float(lo - f_lo * (hi - lo) / (f_hi - f_lo)) for lo, hi, f_lo, f_hi in state]
-
-
-def reading_cell(x1f: float, step: float, value: float) -> tuple[float, float]:
-    """Return the encoder level nearest ``value`` and the level above it [%].
-
-    An encoder of increment ``step`` [rad] reads the angle as ``floor(x1 / step) step``
-    (``servo_cli.effects.quantise``), so the relative error it reads takes only the levels
-    ``100 (k step - x1f) / x1f`` (steps of ``100 step / x1f`` %), and level k is read for every
-    true error in [level k, level k + 1). ``step = 0``, the true angle, reads every value:
-    ``(value, value)``.
-    """
-    if step == 0.0:
-        return value, value
-    k = round(x1f * (1.0 + value / 100.0) / step)
-    return 100.0 * (k * step - x1f) / x1f, 100.0 * ((k + 1) * step - x1f) / x1f
-
-
-READABLE_SLACK = 1e-9
-"""Relative slack of the readability bound: a level at exactly half the paper's last digit
-(8000 counts read -1.315 % for -1.31 %) stays readable when the arithmetic moves by an ulp."""
-
-
-def prints_as(level: float, paper: float, resolution: float) -> bool:
-    """Whether a sensor's ``level`` [%] can be printed as the paper's ``paper`` [%].
-
-    The paper prints to ``resolution`` (its last digit), so a reading prints as ``paper`` if it
-    lies within half of it: ``|level - paper| <= resolution / 2``, the bound included (a level
-    exactly half a digit away prints either way, depending on the rounding; ``READABLE_SLACK``).
-    """
-    return abs(level - paper) <= 0.5 * resolution * (1.0 + READABLE_SLACK)
-
-
-def readings(a: Readings, ctx: AnalysisContext) -> Output:
-    """Both readings of a bang-bang angle error, each on one sensor: calibrate, then predict.
-
-    For each reading (``kinds.Reading``) and each sensor, the true angle and then every encoder
-    of ``a.encoder_counts``, the rig constant is calibrated on run ``a.calibrate`` through that
-    sensor and run ``a.predict`` is predicted through the same sensor. An encoder of increment
-    q reads only the levels of ``reading_cell``, so the calibration aims at the level nearest
-    ``a.target``: every constant whose true error falls in that level's cell gives the same
-    reading; the constant reported is the one putting the true error at the cell's centre, with
-    the interval of constants that read the level (``calibrate_all`` at the cell's two edges).
-    Both runs are then simulated on the full rig with that encoder (``rel_errors``): the
-    calibrated run reads its level, the other run's reading is the prediction, and its readings
-    over the whole interval are its range. A paper value is readable on an encoder if a level
-    lies within half of ``a.resolution`` of it (the bound included, ``READABLE_SLACK``).
-
-    Metrics: on the true angle ``readings.READING.PARAM`` and ``readings.READING.RUN`` [%] (the
-    spec's calibrated constant is the true angle's reading A), and
-    ``readings.READING.CALIBRATE.OTHER``, the calibrated run's other reading on that reading's
-    rig (reading A's rig at rest: exp4's time-optimal run); per encoder N
-    ``encoder.N.counts``, ``encoder.N.step`` (the quantisation step [%]), ``encoder.N.level.RUN``
-    and ``encoder.N.readable.RUN`` (the level nearest the paper's value of RUN, 1 if it prints
-    as that value), ``encoder.N.READING.PARAM`` with ``.lo`` and ``.hi``, ``encoder.N.READING.RUN``
-    for both runs and ``.lo`` / ``.hi`` for the predicted one; over the encoders
-    ``encoder.both_readable`` (how many read both paper values), ``encoder.coarsest_both``
-    (the fewest counts that do, NaN if none) and ``encoder.READING.PREDICT.{lowest, highest}``
-    (the range of every encoder's predictions). Table ``readings``: one row per sensor,
-    reading and run, the true angle as encoder 0 with step 0.
-    """
-    spec = ctx.spec
-    x1f = spec.param("x1f")
-    sensors = [0, *a.encoder_counts]
-    steps = {n: float(build_rig(with_rig(spec, encoder_counts=n)).encoder_step) for n in sensors}
-    cells = {n: reading_cell(x1f, steps[n], a.target) for n in sensors}
-    # per sensor and reading: the true error at the cell's centre, its lower and upper edge
-    cases = [(n, reading) for n in sensors for reading in READINGS]
-    targets = [(0.5 * (cells[n][0] + cells[n][1]), cells[n][0], cells[n][1]) for n, _ in cases]
-    # one calibration per distinct (reading, target): encoders share levels, the true angle's
-    # three targets are one
-    distinct = list(dict.fromkeys((reading, t) for (_, reading), three in zip(cases, targets,
-                                                                              strict=True)
-                                  for t in three))  # fmt: skip
-    calibs = [Calibration(kind="calibration", param=a.param, run=a.calibrate, target=target,
-                          bracket=a.bracket, reading=reading)
-              for reading, target in distinct]  # fmt: skip
-    fitted = dict(zip(distinct, calibrate_all(spec, _run(spec, a.calibrate), calibs), strict=True))
-    constants = {case: [fitted[(case[1], t)] for t in three]
-                 for case, three in zip(cases, targets, strict=True)}  # fmt: skip
-    variants = []
-    for n, reading in cases:
-        centre, *edges = constants[(n, reading)]
-        on = [with_rig(spec, **{a.param: v, "encoder_counts": n}) for v in (centre, *edges)]
-        variants += [(on[0], _run(spec, a.calibrate), reading),
-                     *((s, _run(spec, a.predict), reading) for s in on)]  # fmt: skip
-    # on the true angle also the calibrated run's other reading, on each reading's rig
-    other: dict[Reading, Reading] = {"at_T": "at_rest", "at_rest": "at_T"}
-    variants += [(with_rig(spec, **{a.param: constants[(0, r)][0], "encoder_counts": 0}),
-                  _run(spec, a.calibrate), other[r]) for r in READINGS]  # fmt: skip
-    errors = rel_errors(variants)
-    metrics: dict[str, float] = {
-        f"readings.{r}.{a.calibrate}.{other[r]}": value
-        for r, value in zip(READINGS, errors[4 * len(cases) :], strict=True)
-    }
-    rows = []
-    papers = {a.calibrate: a.target, a.predict: a.paper_prediction}
-    for i, (n, reading) in enumerate(cases):
-        centre, *edges = constants[(n, reading)]
-        calibrated, predicted, *ends = errors[4 * i : 4 * i + 4]
-        step = 100.0 * steps[n] / x1f
-        levels = {run: reading_cell(x1f, steps[n], p)[0] for run, p in papers.items()}
-        readable = {run: float(prints_as(levels[run], p, a.resolution))
-                    for run, p in papers.items()}  # fmt: skip
-        spread = {a.calibrate: (calibrated, calibrated),
-                  a.predict: (min(predicted, *ends), max(predicted, *ends))}  # fmt: skip
-        for run, value, role in ((a.calibrate, calibrated, "calibrated"),
-                                 (a.predict, predicted, "predicted")):  # fmt: skip
-            rows.append({
-                "encoder [counts/rev]": n, "step [%]": step, "reading": reading, "run": run,
-                "role": role, "paper [%]": papers[run], "nearest level [%]": levels[run],
-                "readable": readable[run], f"rig.{a.param}": centre,
-                f"rig.{a.param} lo": min(edges), f"rig.{a.param} hi": max(edges),
-                "simulated [%]": value, "simulated lo [%]": spread[run][0],
-                "simulated hi [%]": spread[run][1], "deviation [%]": value - papers[run],
-            })  # fmt: skip
-        if n == 0:
-            metrics[f"readings.{reading}.{a.param}"] = centre
-            metrics[f"readings.{reading}.{a.calibrate}"] = calibrated
-            metrics[f"readings.{reading}.{a.predict}"] = predicted
-            continue
-        head = f"encoder.{n}"
-        metrics[f"{head}.counts"] = float(n)
-        metrics[f"{head}.step"] = step
-        for run in papers:
-            metrics[f"{head}.level.{run}"] = levels[run]
-            metrics[f"{head}.readable.{run}"] = readable[run]
-        metrics |= {
-            f"{head}.{reading}.{a.param}": centre,
-            f"{head}.{reading}.{a.param}.lo": min(edges),
-            f"{head}.{reading}.{a.param}.hi": max(edges),
-            f"{head}.{reading}.{a.calibrate}": calibrated,
-            f"{head}.{reading}.{a.predict}": predicted,
-            f"{head}.{reading}.{a.predict}.lo": spread[a.predict][0],
-            f"{head}.{reading}.{a.predict}.hi": spread[a.predict][1],
-        }
-    if a.encoder_counts:
-        both = [n for n in a.encoder_counts
-                if all(metrics[f"encoder.{n}.readable.{run}"] for run in papers)]  # fmt: skip
-        metrics["encoder.both_readable"] = float(len(both))
-        metrics["encoder.coarsest_both"] = float(min(both)) if both else math.nan
-        for reading in READINGS:
-            key = f"{reading}.{a.predict}"
-            metrics[f"encoder.{key}.lowest"] = min(
-                metrics[f"encoder.{n}.{key}.lo"] for n in a.encoder_counts
-            )
-            metrics[f"encoder.{key}.highest"] = max(
-                metrics[f"encoder.{n}.{key}.hi"] for n in a.encoder_counts
-            )
-    return Output(metrics=metrics, tables={"readings": pd.DataFrame(rows)})
-
-
-def braking_bound(a: BrakingBound, ctx: AnalysisContext) -> Output:
-    """How far braking can lower the angle between two horizons (Eqs. 15-16, paper A).
-
-    The runs share the schedule up to the earlier horizon T0, where the velocity v0 = x2(T0) is
-    still >= 0; the later run then brakes with ``u = -1`` for tau = T1 - T0. By Eq. (16) the
-    velocity of ``dx2 = c (u - (2 / pi) g(x2) |arctan(alpha x2)|)`` depends monotonically on
-    its initial value, so of all v0 >= 0 starting at rest lowers the angle most. Once moving
-    backwards (x2 < 0) the friction term opposes the motion: ``g(x2) <= g(0-) < 0`` (Eq. 6),
-    so the deceleration is at most ``c (1 + g(0-))`` away from the arctan's band around 0
-    (|x2| of order 1 / alpha), and the drop over tau is about ``c (1 + g(0-)) tau^2 / 2``.
-    ``drop`` simulates the nominal model (no dead zone: the rig's dead zone brakes with only
-    1 - dead_zone and lowers it less) from rest with ``u = -1`` for tau; ``drop_closed_form`` is
-    the formula. The angle the paper's error at T1 needs is held against it.
-
-    Metrics ``braking.*``: ``tau`` [s], ``g_0m`` (g(0-), Eq. 6 at x2 -> 0-), ``decel``
-    (c (1 + g(0-)) [rad/s^2]), ``drop`` and ``drop_closed_form`` [rad], ``drop_pct`` (drop as
-    % of x1f), ``needed`` (the true angle of the earlier run at T0 minus x1f (1 + paper_later /
-    100) [rad]) and ``needed_pct`` [%], ``t_stop`` (the later run's true velocity crosses zero
-    after T0, interpolated between samples [s]) and ``x2_true.RUN`` (each run's true velocity at
-    its horizon [rad/s]; the tachogenerator's ``RUN.x2_T`` is noisy).
-    """
-    spec, p = ctx.spec, ctx.params
-    early, late = _run(spec, a.earlier), _run(spec, a.later)
-    T0, T1 = early.controller.T, late.controller.T
-    tau = T1 - T0
-    nl = nonlinear_model(p)
-    g_0m = float(g_static(-np.finfo(float).tiny, nl.a_minus, nl.a_plus))
-    decel = nl.c * (1.0 + g_0m)
-    rest = simulate(nl, OpenLoopBangBang(t1=0.0, T=tau), Rig(u_bound=1.0), np.zeros(nl.nx),
-                    spec.ts, tau, [np.random.default_rng(0)], spec.substeps)  # fmt: skip
-    drop = float(-rest.x[0, -1, 0])
-    x1f = p["x1f"]
-    tr_early, tr_late = ctx.trajectories[a.earlier], ctx.trajectories[a.later]
-    k0, k1 = round(T0 / spec.ts), round(T1 / spec.ts)
-    needed = float(tr_early.x[0, k0, 0] - x1f * (1.0 + a.paper_later / 100.0))
-    v = tr_late.x[0, :, 1]
-    after = np.flatnonzero((tr_late.t >= T0 - 1e-9)[:-1] & (v[:-1] > 0.0) & (v[1:] <= 0.0))
-    if after.size:
-        j = int(after[0])
-        t_stop = float(tr_late.t[j] - v[j] * (tr_late.t[j + 1] - tr_late.t[j]) / (v[j + 1] - v[j]))
-    else:
-        t_stop = math.nan
-    return Output(
-        metrics={
-            "braking.tau": tau,
-            "braking.g_0m": g_0m,
-            "braking.decel": decel,
-            "braking.drop": drop,
-            "braking.drop_closed_form": 0.5 * decel * tau**2,
-            "braking.drop_pct": 100.0 * drop / x1f,
-            "braking.needed": needed,
-            "braking.needed_pct": 100.0 * needed / x1f,
-            "braking.t_stop": t_stop,
-            f"braking.x2_true.{a.earlier}": float(tr_early.x[0, k0, 1]),
-            f"braking.x2_true.{a.later}": float(tr_late.x[0, k1, 1]),
-        }
-    )
 
 
 def model_error(a: ModelError, ctx: AnalysisContext) -> Output:

@@ -16,6 +16,7 @@ from servo_cli.context import AnalysisContext, Output
 from servo_cli.effects import saturate
 from servo_cli.papers.gorczyca.analyses import solve_time_optimal_phase_plane
 from servo_cli.papers.gorczyca.controllers import OpenLoopSchedule, StateFeedback
+from servo_cli.papers.gorczyca.cost_readings import readings_table, standard_readings
 from servo_cli.papers.gorczyca.kinds import QuadraticOptions, TimeOptimalOptions
 from servo_cli.papers.gorczyca.mse.lq import QuadraticIndex, cost, lq_gain, simulate_lq
 from servo_cli.papers.gorczyca.mse.minimum_time import (
@@ -25,7 +26,6 @@ from servo_cli.papers.gorczyca.mse.minimum_time import (
 from servo_cli.papers.gorczyca.mse.quadratic import solve_quadratic
 from servo_cli.papers.gorczyca.mse.solution import OptimalControl
 from servo_cli.papers.gorczyca.plants import linear_model, nonlinear_model
-from servo_cli.papers.gorczyca.readings import readings_table, standard_readings
 from servo_cli.simulate import Controller, sample_times, simulate
 from servo_cli.spec import ExperimentSpec
 

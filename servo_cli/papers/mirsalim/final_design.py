@@ -117,7 +117,7 @@ def final_design(options: FinalDesignOptions, ctx: AnalysisContext) -> Output:
         The run is not a minimum-variance self-tuner run.
     """
     spec = ctx.spec
-    run = next(r for r in spec.runs if r.name == options.run)
+    run = spec.run(options.run)
     if not isinstance(run.controller, SelfTunerSpec):
         raise SpecError(f"{spec.id}: final_design: run {options.run!r} is no self-tuner run")
     rc = context(spec, run)

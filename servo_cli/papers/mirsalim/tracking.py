@@ -187,7 +187,7 @@ def tracking_claims(options: TrackingClaimsOptions, ctx: AnalysisContext) -> Out
     m, limit = ctx.metrics, options.transient_overshoot
     c, g, lin = options.run, options.gravity_known, options.linear_known
     first, rest = m[f"{c}.first.overshoot"], m[f"{c}.overshoot_max"]
-    run = next(r for r in ctx.spec.runs if r.name == c)
+    run = ctx.spec.run(c)
     metrics = {
         f"{options.name}.follows": float(m[f"{c}.unsettled"] == 0.0),
         f"{options.name}.initial_transient": float(first > limit >= rest),
