@@ -99,6 +99,11 @@ class Group:
         return len(self.rows) - len(self.values)
 
     @property
+    def read_again(self) -> int:
+        """How many distinct values have at least one further reading."""
+        return len({(r.experiment, r.reading_of) for r in self.rows if r.reading_of is not None})
+
+    @property
     def counts(self) -> dict[str, int]:
         """Statuses of the distinct values (a value's status is that of its first reading)."""
         return {s: sum(r.status == s for r in self.values) for s in STATUSES}
@@ -114,20 +119,25 @@ class Group:
             return f"{self.title}: nothing has been run yet."
         c, claims = self.counts, [r for r in self.values if r.unit == "claim"]
         held = sum(r.reproduced == "holds" for r in claims)
-        values, experiments = _n(len(self.values), "value"), _n(len(self.experiments), "experiment")
-        readings = (f" ({self.readings} of them read a second way, in rows of their own)"
-                    if self.readings else "")  # fmt: skip
+        only_claims = len(claims) == len(self.values)
+        noun = ("claim in words", "claims in words") if only_claims else ("value", "values")
+        values, experiments = _n(len(self.values), *noun), _n(len(self.experiments), "experiment")
+        verb = "makes" if only_claims else "reports"
+        readings = (f" ({self.read_again} of them also read another way, in"
+                    f" {_n(self.readings, 'further row')})" if self.readings else "")  # fmt: skip
         if self.cross_paper:
             head = f"{values} of {experiments} that neither paper has, not counted as theirs"
         else:
-            head = f"Of the {values} paper {self.key} reports in {experiments}{readings}"
+            head = f"Of the {values} paper {self.key} {verb} in {experiments}{readings}"
         text = (
             f"{head}: {c['reproduced']} reproduced within their tolerance, {c['calibrated']} "
             f"fitted (calibrated), {c['by_construction']} by construction; "
             f"{_n(c['deviation'], 'deviates', 'deviate')}, each with a measured "
             f"reason and the band it explains; {_n(c['fail'], 'fails', 'fail')}."
         )
-        if claims:
+        if only_claims:
+            text += " A claim is reproduced when it holds on the simulated rig."
+        elif claims:
             text += (f" Of its {_n(len(claims), 'claim')} in words, "
                      f"{_n(held, 'holds', 'hold')} on the simulated rig.")  # fmt: skip
         return text

@@ -54,11 +54,11 @@ def test_summary_counts_every_status(tmp_path):
     assert cli.invoke(app, ["run", "exp1", "--out", str(tmp_path / "exp1")]).exit_code == 0
     # exp1 reports t1 (reproduced) and the horizon 2.34 s, here read twice: as the closed form
     # (T) and as the regulator's arrival (T_regulator), both deviations; exp3 is not run here
-    exp1 = load(EXPERIMENTS_DIR / "exp1.toml", ["reported.T_regulator.reading_of=T"])
+    exp1 = load(EXPERIMENTS_DIR / "exp1.toml")
     text = summary_markdown(tmp_path, [exp1, load(EXPERIMENTS_DIR / "exp3.toml")])
     assert (
-        "Of the 2 values paper A reports in 2 experiments (1 of them read a second way, in rows "
-        "of their own): 1 reproduced within their tolerance, 0 fitted (calibrated), 0 by "
+        "Of the 2 values paper A reports in 2 experiments (1 of them also read another way, in 1 "
+        "further row): 1 reproduced within their tolerance, 0 fitted (calibrated), 0 by "
         "construction; 1 deviates, each with a measured reason and the band it explains; 0 fail."
     ) in text
     rows = [line for line in text.splitlines() if line.startswith("| exp1 | ")]
