@@ -224,7 +224,9 @@ def test_solver_failure_is_one_line_and_exit_2(tmp_path):
 def test_an_unknown_placeholder_is_one_line_and_exit_2(tmp_path):
     text = (EXPERIMENTS_DIR / "exp1.toml").read_text()
     bad = tmp_path / "exp1.toml"
-    bad.write_text(text.replace('note = "closed form;', 'note = "{nosuch} closed form;'))
+    broken = text.replace('note = "closed form,', 'note = "{nosuch} closed form,')
+    assert broken != text  # the spec still has the note this test breaks
+    bad.write_text(broken)
     result = runner.invoke(app, ["run", str(bad), "--out", str(tmp_path / "out")])
     assert result.exit_code == 2, result.output
     lines = result.output.strip().splitlines()

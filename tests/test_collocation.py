@@ -1,4 +1,4 @@
-"""The multi-arc collocation solver (servo_cli.papers.gorczyca.mse.collocation) against closed
+"""The multi-arc collocation solver (servo_cli.numerics.collocation) against closed
 forms, against scipy's solve_bvp on a one-arc problem, and its Newton matrix against finite
 differences."""
 
@@ -8,13 +8,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_bvp
 
+from servo_cli.numerics.collocation import JunctionCondition, solve_multiarc
+from servo_cli.numerics.collocation_mesh import Mesh, Problem
 from servo_cli.papers.gorczyca.mse import bvp
-from servo_cli.papers.gorczyca.mse.collocation import (
-    JunctionCondition,
-    _Mesh,
-    _Problem,
-    solve_multiarc,
-)
 from servo_cli.papers.gorczyca.mse.dynamics import AffineModel
 from servo_cli.papers.gorczyca.mse.lq import QuadraticIndex
 from servo_cli.papers.gorczyca.mse.solution import Arc
@@ -78,7 +74,7 @@ def _canonical_problem():
     am = AffineModel.of(model)
     arcs = [Arc("+1", 1), Arc("interior", 1), Arc("interior", -1)]
     eye = np.eye(5)
-    return _Problem(
+    return Problem(
         rhs=tuple(bvp._arc_rhs(a, am, INDEX) for a in arcs),
         A0=eye[[0, 1, 4]],
         b0=np.zeros(3),
@@ -91,7 +87,7 @@ def _canonical_problem():
 
 def test_newton_matrix_against_finite_differences():
     # the banded matrix, unpacked, equals the central differences of the residual vector
-    mesh = _Mesh(_canonical_problem(), [np.linspace(0, 1, n) for n in (5, 4, 6)])
+    mesh = Mesh(_canonical_problem(), [np.linspace(0, 1, n) for n in (5, 4, 6)])
     rng = np.random.default_rng(0)
     Z = 0.2 * rng.normal(size=mesh.size)
     Z[5::7] = np.abs(Z[5::7]) + 0.5  # arc durations h > 0

@@ -5,7 +5,8 @@ table (``params``), the plants (``plants``: linear, nonlinear, rig), the control
 (``controllers``: bang-bang, switching curve), the analyses (``analyses``: time-optimal
 solutions and their inverse, the suboptimal band, model errors; ``rig_analyses``:
 switching-time search, calibration of the dead zone, sensor readings, braking bound;
-``optimal_analyses``: the structural (MSE) solvers of Secs. 3.2 and 3.5 in ``mse``) and the
+``optimal_analyses``: the structural solvers of Secs. 3.2 and 3.5 in ``mse``, monotone
+structural evolution) and the
 figures (``figures``, ``optimal_figures``).
 """
 

@@ -1,6 +1,6 @@
 """The fixed-structure solver of Sec. 3.5, paper A: the canonical boundary-value problem of a
 sequence of arcs (bang +1, bang -1, interior) with its junction conditions, by collocation
-(``servo_cli.papers.gorczyca.mse.collocation``).
+(``servo_cli.numerics.collocation``).
 
 ``servo_cli.papers.gorczyca.mse.quadratic`` evolves the structure; the Hamiltonian and the
 adjoint equations are derived there.
@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from servo_cli.errors import SolverError
-from servo_cli.papers.gorczyca.mse.collocation import ArcRhs, JunctionCondition, solve_multiarc
+from servo_cli.numerics.collocation import ArcRhs, JunctionCondition, solve_multiarc
 from servo_cli.papers.gorczyca.mse.dynamics import AffineModel
 from servo_cli.papers.gorczyca.mse.lq import Model, QuadraticIndex
 from servo_cli.papers.gorczyca.mse.solution import (

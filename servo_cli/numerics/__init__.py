@@ -1,0 +1,1 @@
+"""Numerics that know no paper: multi-arc collocation of boundary-value problems."""
