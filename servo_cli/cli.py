@@ -149,7 +149,8 @@ def show(
       servo show exp3 > mine.toml        # then edit and: servo run mine.toml
       servo show exp4 --set rig.dead_zone=0 --json
     """
-    from servo_cli.spec import resolved, to_toml
+    from servo_cli.spec import resolved
+    from servo_cli.spec_forms import to_toml
 
     spec = load_spec(exp_id, set_, seed)
     if as_json:

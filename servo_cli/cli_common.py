@@ -105,7 +105,7 @@ def load_spec(exp_id: str, overrides: list[str] | None, seed: int | None) -> Exp
 def is_reference(spec: ExperimentSpec) -> bool:
     """Whether ``spec`` is the spec of its id in the specs folder (or that folder has none)."""
     from servo_cli.loading import load
-    from servo_cli.spec import spec_hash
+    from servo_cli.spec_forms import spec_hash
 
     shipped = experiments_dir() / f"{spec.id}.toml"
     if not shipped.is_file():
@@ -123,7 +123,7 @@ def results_folder(spec: ExperimentSpec, out: Path | None, results: Path | None 
     ``--set`` or ``--seed`` that changes the resolved spec) goes to
     ``results/variants/EXP/HASH/``, HASH the first 12 digits of its spec hash.
     """
-    from servo_cli.spec import spec_hash
+    from servo_cli.spec_forms import spec_hash
 
     if out is not None:
         return out

@@ -16,8 +16,9 @@ from pydantic import ValidationError
 
 from servo_cli.defaults import experiments_dir, spec_files, sweeps_dir
 from servo_cli.errors import SpecError
-from servo_cli.spec import ExperimentSpec, SweepSpec
+from servo_cli.spec import ExperimentSpec
 from servo_cli.spec_errors import TOP_LEVEL, describe_error, format_error
+from servo_cli.sweep_spec import SweepSpec
 
 
 def parse_override(item: str) -> tuple[list[str], Any]:

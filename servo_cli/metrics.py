@@ -17,7 +17,7 @@ from servo_cli.errors import SpecError
 from servo_cli.placeholders import fill, placeholders, unknown_metrics
 
 if TYPE_CHECKING:
-    from servo_cli.spec import Reported
+    from servo_cli.reported import Reported
 
 Array = NDArray[np.float64]
 
@@ -96,7 +96,7 @@ def compare(metrics: dict[str, float], reported: dict) -> pd.DataFrame:
     metrics : dict
         Metric name to value.
     reported : dict
-        Quantity name to a ``servo_cli.spec.Reported`` entry.
+        Quantity name to a ``servo_cli.reported.Reported`` entry.
 
     Returns
     -------

@@ -28,7 +28,8 @@ from servo_cli.errors import ServoError
 from servo_cli.files import atomic_write, is_complete, publish, sha256
 from servo_cli.machine import fingerprint
 from servo_cli.runner import Result
-from servo_cli.spec import ExperimentSpec, spec_hash
+from servo_cli.spec import ExperimentSpec
+from servo_cli.spec_forms import spec_hash
 
 if TYPE_CHECKING:
     from matplotlib.typing import RcKeyType

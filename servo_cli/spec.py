@@ -1,33 +1,25 @@
-"""The experiment spec: its schema, resolved form and hash (``servo_cli.loading`` reads files).
+"""The experiment spec: its schema (``servo_cli.loading`` reads files, ``spec_forms`` writes them).
 
 A spec is validated when it is loaded: unknown keys, wrong types and impossible values are
 rejected with the file, the key and what was expected (``SpecError``). The kinds a spec names
 (plants, controllers, analyses, figures) and its parameter table come from the papers'
 registry (``servo_cli.registry``); the schema here knows no paper. The resolved spec is frozen;
-``spec_hash`` identifies it.
+``spec_forms.spec_hash`` identifies it; a reported value's schema is ``reported.Reported``.
 """
 
 from __future__ import annotations
 
 import difflib
 import fnmatch
-import hashlib
-import json
 from collections.abc import Mapping
 from typing import Annotated, Any, Literal
 
-from pydantic import (
-    BaseModel,
-    ConfigDict,
-    Field,
-    ValidationError,
-    field_validator,
-    model_validator,
-)
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from servo_cli import registry
 from servo_cli.placeholders import placeholders
 from servo_cli.registry import Param
+from servo_cli.reported import Reported
 from servo_cli.spec_errors import SUBPATH, first_error, format_error
 
 PositiveFloat = Annotated[float, Field(gt=0)]
@@ -131,55 +123,6 @@ class PlotSpec(_Model):
     def _known(cls, value: str) -> str:
         registry.kind("figures", value)
         return value
-
-
-_BandEnd = Annotated[float, Field(allow_inf_nan=True)]
-Band = tuple[_BandEnd, _BandEnd]
-"""A closed interval ``[lo, hi]`` (``inf`` allowed, NaN not) that a measured value must stay in."""
-
-
-class Reported(_Model):
-    """A number the paper reports, and how it is compared (``[reported.NAME]``).
-
-    How the reproduced value was obtained decides its status (``servo_cli.metrics.compare``):
-    computed and within ``tolerance`` is ``reproduced``; ``calibrated`` names the constant that
-    was fitted to this very number (agreement by construction, status ``calibrated``);
-    ``by_construction`` says why the value is an input or follows from a definition (status
-    ``by_construction``). A value outside the tolerance is a ``deviation`` only with a
-    ``reason``, and a reason is a measured claim: ``expected`` is the band of the value it
-    explains, ``evidence`` the bands of further metrics its words rest on (a t statistic, an
-    effect size). A value or an evidence metric outside its band is ``fail``.
-    """
-
-    paper: float
-    unit: str
-    source: str
-    metric: str
-    tolerance: Annotated[float, Field(ge=0)]
-    relative: bool = False
-    reason: str | None = None
-    expected: Band | None = None
-    evidence: dict[str, Band] = Field(default_factory=dict)
-    calibrated: str | None = None
-    by_construction: str | None = None
-    note: str | None = None
-    reading_of: str | None = None
-    """The row whose paper value this row reads another way (exp3's angle at T and at rest):
-    the report counts the paper's value once, with its readings under it."""
-
-    @model_validator(mode="after")
-    def _how_obtained(self) -> Reported:
-        ways = [k for k in ("reason", "calibrated", "by_construction") if getattr(self, k)]
-        if len(ways) > 1:
-            raise ValueError(f"give one of reason, calibrated, by_construction (got {ways})")
-        if self.reason and self.expected is None:
-            raise ValueError("a reason needs expected = [lo, hi], the band of what it explains")
-        for key in ("reason", "note"):
-            placeholders(getattr(self, key) or "")  # ValueError: malformed brace or format spec
-        for name, (lo, hi) in [("expected", self.expected or (0.0, 0.0)), *self.evidence.items()]:
-            if not lo <= hi:
-                raise ValueError(f"band {name} = [{lo}, {hi}] is empty (lo > hi)")
-        return self
 
 
 RESERVED_IDS = frozenset({"variants", "sweeps", "tolerance"})
@@ -414,19 +357,6 @@ class ExperimentSpec(_Model):
         return {k: p.value for k, p in registry.paper(paper_key).params.items()}
 
 
-class SweepSpec(_Model):
-    """A built-in sweep (``experiments/sweeps/NAME.toml``): options of ``servo sweep``."""
-
-    experiment: str
-    title: str
-    description: str = ""
-    vary: Annotated[list[str], Field(min_length=1)]
-    seeds: Annotated[int, Field(ge=1)] = 1
-    set: list[str] = Field(default_factory=list)
-    runs: list[str] = Field(default_factory=list)
-    metrics: list[str] = Field(default_factory=list)
-
-
 def resolved(spec: ExperimentSpec) -> dict[str, Any]:
     """Return the spec as data with every default filled in and the whole parameter table.
 
@@ -464,25 +394,3 @@ def spec_values(spec: ExperimentSpec) -> dict[str, float]:
 
     walk("spec", resolved(spec))
     return out
-
-
-def to_toml(spec: ExperimentSpec) -> str:
-    """Return the resolved spec (``resolved``) as a TOML document."""
-    import tomli_w
-
-    return tomli_w.dumps(resolved(spec), multiline_strings=True)
-
-
-def spec_hash(spec: ExperimentSpec) -> str:
-    """Return the SHA-256 of the resolved spec's canonical JSON.
-
-    The parameters enter as the paper's whole table with the spec's overrides applied, and the
-    metric settings with their defaults, so an override that restates a default
-    (``--set params.c=2.99``) leaves the hash as it is.
-    """
-    data = spec.model_dump(mode="json") | {
-        "params": spec.param_values(),
-        "metrics": spec.metric_values(),
-    }
-    canon = json.dumps(data, sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(canon.encode()).hexdigest()

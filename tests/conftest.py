@@ -17,7 +17,8 @@ from servo_cli import report, runner
 from servo_cli.loading import load, spec_path
 from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS, PAPER_A, linear_coefficients
 from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo
-from servo_cli.spec import ExperimentSpec, spec_hash
+from servo_cli.spec import ExperimentSpec
+from servo_cli.spec_forms import spec_hash
 
 P = {k: v.value for k, v in PAPER_A.items()}
 

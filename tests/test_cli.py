@@ -36,7 +36,7 @@ def test_show_prints_the_resolved_spec_with_overrides():
 @pytest.mark.parametrize("exp_id", sorted(p.stem for p in EXPERIMENTS_DIR.glob("*.toml")))
 def test_show_writes_a_spec_that_loads_back_to_the_same_spec(tmp_path, exp_id):
     from servo_cli.loading import load
-    from servo_cli.spec import spec_hash
+    from servo_cli.spec_forms import spec_hash
 
     result = runner.invoke(app, ["show", exp_id])
     assert result.exit_code == 0

@@ -10,7 +10,7 @@ from servo_cli.errors import SpecError
 from servo_cli.metrics import COMPARISON_COLUMNS, compare
 from servo_cli.papers.gorczyca.metrics import first_time_from_which, run_metrics
 from servo_cli.placeholders import fill
-from servo_cli.spec import Reported
+from servo_cli.reported import Reported
 
 
 def _traj():

@@ -7,7 +7,8 @@ import pytest
 from servo_cli.defaults import shipped_experiments, spec_files
 from servo_cli.errors import SpecError
 from servo_cli.loading import load, spec_path
-from servo_cli.spec import spec_hash, spec_values
+from servo_cli.spec import spec_values
+from servo_cli.spec_forms import spec_hash
 
 EXPERIMENTS_DIR = shipped_experiments()
 

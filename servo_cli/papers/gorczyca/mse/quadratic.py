@@ -35,12 +35,8 @@ from servo_cli.errors import SolverError
 from servo_cli.papers.gorczyca.mse.bvp import (
     T_CONTINUATION,
     TOL_CONTINUATION,
-    X2_SIGN_TOL,
-    ArcCollapsedError,
     FixedSolution,
     hamiltonian,
-    solve_structure,
-    structure_label,
 )
 from servo_cli.papers.gorczyca.mse.dynamics import AffineModel
 from servo_cli.papers.gorczyca.mse.lq import (
@@ -51,6 +47,7 @@ from servo_cli.papers.gorczyca.mse.lq import (
     tail_riccati,
     tail_value,
 )
+from servo_cli.papers.gorczyca.mse.quadratic_level import Converged, Level, Log, solve_level
 from servo_cli.papers.gorczyca.mse.solution import (
     BANG_MINUS,
     BANG_PLUS,
@@ -125,99 +122,37 @@ def solve_quadratic(
         path = [replace(model, alpha=a) for a in alpha_path if a < model.alpha] + [model]
         levels = [(m, T0, False) for m in path] + levels
     guess, arcs, junctions = _lq_start(levels[0][0], index, levels[0][1], x0)
-    history: list[str] = []
-    it = 0
+    log = Log()
     T_prev = levels[0][1]
     n_level, halvings = 0, 0
     while n_level < len(levels):
         level, T_level, tail = levels[n_level]
-        saved = (guess, arcs, junctions, T_prev)
         prefix = ""
         if len(levels) > 1:  # several levels only on the nonlinear model's homotopy in alpha
             alpha = cast(NonlinearServo, level).alpha
             prefix = f"alpha = {alpha:g}, T = {T_level:g} s{' + tail' if tail else ''}: "
+        start_guess = guess
         if T_level > T_prev:
-            guess = _extend_guess(guess, AffineModel.of(level), index, arcs[-1].branch, T_prev)
-        T_prev = T_level
+            start_guess = _extend_guess(
+                guess, AffineModel.of(level), index, arcs[-1].branch, T_prev
+            )
+        problem = Level(level, T_level, tail, tol_bvp if tail else TOL_CONTINUATION, prefix)
         try:
-            for _ in range(max_iter):
-                it += 1
-                P_T = tail_riccati(AffineModel.of(level), index, arcs[-1].branch) if tail else None
-                try:
-                    sol = solve_structure(
-                        level,
-                        index,
-                        arcs,
-                        junctions,
-                        guess,
-                        T_level,
-                        x0,
-                        tol=tol_bvp if tail else TOL_CONTINUATION,
-                        P_T=P_T,
-                    )
-                except ArcCollapsedError as exc:  # the structure has one arc too many: drop it
-                    if len(arcs) == 1:
-                        raise
-                    label = structure_label(arcs)
-                    history.append(f"{prefix}{label}: arc {exc.arc} shrank to zero; dropped")
-                    keep = [i for i in range(len(arcs)) if i != exc.arc]
-                    arcs, junctions = _merge(
-                        [arcs[i] for i in keep],
-                        [float(v) for v in np.delete(junctions, min(exc.arc, len(arcs) - 2))],
-                    )
-                    continue
-                guess = _as_guess(sol)
-                t_chk = _check_grid(sol)
-                y, u, k = sol.evaluate(t_chk)
-                u_mp = np.clip(am.gain * y[3] / index.R, -1.0, 1.0)
-                viol = np.abs(u - u_mp)
-                branch = (
-                    np.array([arcs[j].branch for j in k]) if am.has_branches else np.zeros(k.size)
-                )
-                wrong_sign = -branch * y[1]
-                sign_tol = X2_SIGN_TOL * np.max(np.abs(y[1]))
-                label = structure_label(arcs)
-                change = None
-                if viol.max() > tol_u:
-                    change = _repair_maximum_condition(
-                        arcs,
-                        sol.junctions,
-                        t_chk,
-                        viol > tol_u,
-                        k,
-                        int(np.argmax(viol)),
-                        am.gain * y[3] / index.R,
-                    )
-                    what = f"max |u - sat(gain psi2 / R)| = {viol.max():.2e}"
-                elif wrong_sign.max() > sign_tol:
-                    i = int(np.argmax(wrong_sign > sign_tol))
-                    change = _split_at_crossing(arcs, sol.junctions, t_chk, y[1], i, int(k[i]))
-                    what = f"x2 changes sign inside arc {k[i]} near t = {t_chk[i]:.4f} s"
-                if change is None:
-                    history.append(
-                        f"{prefix}{label}: maximum principle holds (max violation {viol.max():.1e})"
-                    )
-                    break
-                arcs, junctions = change
-                history.append(f"{prefix}{label}: {what}; next {structure_label(arcs)}")
-            else:
-                raise SolverError(
-                    f"quadratic structural loop: maximum principle not met in {max_iter} "
-                    f"iterations (last: {history[-1]})"
-                )
+            last = solve_level(problem, am, index, arcs, junctions, start_guess, x0, tol_u,
+                               max_iter, log)  # fmt: skip
         except SolverError as exc:
             step = _halved_step(levels, n_level, halvings)
             if step is None:
                 raise
             levels.insert(n_level, (step, T_level, False))
-            guess, arcs, junctions, T_prev = saved
             halvings += 1
             alpha_mid = cast(NonlinearServo, step).alpha
-            history.append(f"{prefix}failed ({exc}); first alpha = {alpha_mid:.4g}")
+            log.history.append(f"{prefix}failed ({exc}); first alpha = {alpha_mid:.4g}")
             continue
-        junctions = list(sol.junctions[1:-1])
+        guess, arcs, T_prev = last.guess, last.arcs, T_level
+        junctions = list(last.sol.junctions[1:-1])
         n_level += 1
-    return _result(model, index, sol, t_chk, y, u, u_mp, wrong_sign, it, history, start)
+    return _result(model, index, last, log, start)
 
 
 _MAX_HALVINGS = 6  # homotopy steps a solve may split (each a geometric mean of its ends)
@@ -318,71 +253,11 @@ def _lq_start(
     return guess, arcs, [float(t[i]) for i in change]
 
 
-def _as_guess(sol: FixedSolution) -> Callable[[Array], Array]:
-    """A guess function from a previous fixed-structure solution."""
-    return lambda t: sol.evaluate(t)[0]
-
-
-def _check_grid(sol: FixedSolution) -> Array:
-    """Times at which the maximum principle is checked: the mesh and its midpoints."""
-    t = sol.t_mesh
-    return np.unique(np.concatenate((t, 0.5 * (t[1:] + t[:-1]))))
-
-
-def _repair_maximum_condition(arcs, junctions, t, bad, k, i_worst, w):
-    """Insert a bang arc (or an interior one) over the violating interval around ``i_worst``."""
-    j = int(k[i_worst])
-    lo = hi = int(i_worst)
-    while lo > 0 and bad[lo - 1] and k[lo - 1] == j:
-        lo -= 1
-    while hi < t.size - 1 and bad[hi + 1] and k[hi + 1] == j:
-        hi += 1
-    ta, tb = max(t[lo], junctions[j]), min(t[hi], junctions[j + 1])
-    old = arcs[j]
-    if old.control == INTERIOR:
-        new = Arc(BANG_PLUS if w[i_worst] > 0 else BANG_MINUS, old.branch)
-    else:
-        new = Arc(INTERIOR, old.branch)
-    pieces, cuts = [], []
-    if ta > junctions[j] + 1e-9:
-        pieces.append(old)
-        cuts.append(ta)
-    pieces.append(new)
-    if tb < junctions[j + 1] - 1e-9:
-        cuts.append(tb)
-        pieces.append(old)
-    new_arcs = [*arcs[:j], *pieces, *arcs[j + 1 :]]
-    new_junctions = [*junctions[1 : j + 1], *cuts, *junctions[j + 1 : -1]]
-    return _merge(new_arcs, new_junctions)
-
-
-def _split_at_crossing(arcs, junctions, t, x2, i, j):
-    """Split arc j where x2 crosses zero between samples i - 1 and i (the first of wrong sign)."""
-    tc = t[i - 1] - x2[i - 1] * (t[i] - t[i - 1]) / (x2[i] - x2[i - 1])
-    tc = float(np.clip(tc, junctions[j] + 1e-9, junctions[j + 1] - 1e-9))
-    old = arcs[j]
-    new_arcs = [*arcs[:j], old, Arc(old.control, -old.branch), *arcs[j + 1 :]]
-    new_junctions = [*junctions[1 : j + 1], tc, *junctions[j + 1 : -1]]
-    return new_arcs, new_junctions
-
-
-def _merge(arcs, junctions):
-    """Merge consecutive identical arcs and drop zero-length ones."""
-    out_a, out_j = [arcs[0]], []
-    for arc, tj in zip(arcs[1:], junctions, strict=True):
-        if arc == out_a[-1]:
-            continue
-        if out_j and tj - out_j[-1] < 1e-9:
-            out_a[-1] = arc
-            out_j[-1] = tj
-            continue
-        out_a.append(arc)
-        out_j.append(tj)
-    return out_a, out_j
-
-
-def _result(model, index, sol, t, y, u, u_mp, wrong_sign, it, history, start) -> OptimalControl:
-    """Assemble the OptimalControl of a converged structure."""
+def _result(
+    model: Model, index: QuadraticIndex, last: Converged, log: Log, start: float
+) -> OptimalControl:
+    """Assemble the OptimalControl of the last level's converged structure."""
+    sol, t, y, u, u_mp, wrong_sign = last.sol, last.t, last.y, last.u, last.u_mp, last.wrong_sign
     am = AffineModel.of(model)
     H = np.empty(t.size)
     _, _, k = sol.evaluate(t)
@@ -412,8 +287,8 @@ def _result(model, index, sol, t, y, u, u_mp, wrong_sign, it, history, start) ->
         u=u,
         psi=y[2:4].T.copy(),
         residuals=residuals,
-        iterations=it,
-        history=tuple(history),
+        iterations=log.iterations,
+        history=tuple(log.history),
         solve_time=time.perf_counter() - start,
         remainder=tail_value(am, index, z, branch),
         integrals=(float(integrals[0]), float(integrals[1]), float(integrals[2])),
