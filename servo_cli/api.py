@@ -11,7 +11,7 @@
 >>> result.write("out/exp4")     # the files ``servo run --out out/exp4`` writes
 
 The command line is a thin layer over the same functions (``servo_cli.spec``,
-``servo_cli.runner``, ``servo_cli.report``); nothing here prints.
+``servo_cli.runner``, ``servo_cli.outputs``); nothing here prints.
 """
 
 from __future__ import annotations
@@ -156,7 +156,7 @@ class RunTrajectory:
         then the commanded and the applied control, against t."""
         import matplotlib.pyplot as plt
 
-        from servo_cli.report import STYLE
+        from servo_cli.outputs import STYLE
 
         tr = self.trajectory
         nx = tr.x.shape[2]
@@ -261,13 +261,13 @@ class RunResult:
     @property
     def metrics(self) -> pd.DataFrame:
         """Every metric with its unit where known (``metric, value, unit``)."""
-        from servo_cli.report import metrics_frame
+        from servo_cli.outputs import metrics_frame
 
         return metrics_frame(self._result.metrics, with_units=True)
 
     def plot(self, name: str | None = None) -> dict[str, Figure]:
         """Return the spec's figures (``[[plots]]``) by name, or only figure ``name``."""
-        from servo_cli.report import draw_figures
+        from servo_cli.outputs import draw_figures
 
         return draw_figures(self._result, name)
 
@@ -302,7 +302,7 @@ class RunResult:
 
     def write(self, folder: str | Path) -> list[Path]:
         """Write the files of ``servo run --out FOLDER`` and return their paths."""
-        from servo_cli.report import write
+        from servo_cli.outputs import write
 
         return write(self._result, Path(folder), datetime.now(UTC))
 

@@ -174,11 +174,11 @@ def _run_one(
     ``results`` replaces the results root (a worker process of ``servo run --workers``);
     ``on_step`` is told each step (the progress line of an in-process run).
     """
-    from servo_cli import report, runner  # heavy: imported by the commands that need them
+    from servo_cli import outputs, runner  # heavy: imported by the commands that need them
 
     spec = load_spec(exp_id, set_, seed)
     folder = results_folder(spec, out, results)
-    if not force and report.is_current(folder, spec):
+    if not force and outputs.is_current(folder, spec):
         from servo_cli.tally import read_comparison
 
         return spec, read_comparison(folder / "comparison.csv"), folder, False
@@ -186,7 +186,7 @@ def _run_one(
     step = on_step or (lambda _: None)
     result = runner.run(spec, max_samples, step)
     step("writing the files and figures")
-    report.write(result, folder, started, set_)
+    outputs.write(result, folder, started, set_)
     return spec, result.comparison, folder, True
 
 
@@ -253,7 +253,7 @@ def run(
       servo run exp1 --out /tmp/exp1
       servo run exp4 --format csv > exp4.csv               # the comparison rows only
     """
-    from servo_cli.summary import experiment_status
+    from servo_cli.report import experiment_status
 
     if bool(exp_ids) == all_:
         both = "name the experiments to run (servo list) or pass --all, not both"
@@ -327,25 +327,25 @@ def report_(
       servo report --html                           # and results/REPORT.html
       servo report --results /tmp/r --no-readme     # a results root of its own
     """
-    from servo_cli import summary
     from servo_cli.loading import load
+    from servo_cli.report import has_table, update_readme, write_summary
 
     results = results or results_dir()
     specs = [load(p) for p in spec_files()]
-    path, wrote = summary.write_summary(results, specs)
+    path, wrote = write_summary(results, specs)
     if html:
-        from servo_cli.summary_html import write_report_html
+        from servo_cli.report_html import write_report_html
 
         page, changed = write_report_html(results, specs)
         console.print(f"{'wrote' if changed else 'unchanged:'} {page}")
     checkout = experiments_dir().resolve().parent
     readme_path = checkout / "README.md"
-    if readme and summary.has_table(readme_path):
+    if readme and has_table(readme_path):
         if results.resolve() != (checkout / "results").resolve():
             # the README describes the checkout's own results, never another folder's
             console.print(f"README left alone: {results} is not {checkout / 'results'}")
         else:
-            changed = summary.update_readme(readme_path, results, specs)
+            changed = update_readme(readme_path, results, specs)
             console.print(f"{'updated' if changed else 'unchanged:'} {readme_path}")
     console.print(f"{'wrote' if wrote else 'unchanged:'} {path}")
 

@@ -93,7 +93,7 @@ def check(
       servo check exp2 --set params.c=2.0      # a variant: exits 1, T and t1 fail
       servo check exp4 --format json           # the rows as JSON; the verdict in the exit code
     """
-    from servo_cli import report, runner
+    from servo_cli import outputs, runner
     from servo_cli.drift import drift, level, level_line
 
     machine = fmt is not OutputFormat.table
@@ -123,7 +123,7 @@ def check(
                     progress.update(task, description=f"checking {exp_id}: {what}")
 
                 result = runner.run(spec, max_samples, step)
-                report.write(result, folder, started, set_, figures=False)
+                outputs.write(result, folder, started, set_, figures=False)
                 comparison = result.comparison
                 assert comparison is not None  # runner.run compares
                 seconds = (datetime.now(UTC) - started).total_seconds()
@@ -207,7 +207,7 @@ def _record(
     import json
 
     from servo_cli.files import atomic_write
-    from servo_cli.summary_html import CHECK_FILE
+    from servo_cli.report_html import CHECK_FILE
 
     if not levels or overrides or seed is not None:  # a variant or nothing compared: no record
         return
@@ -315,7 +315,7 @@ def _check_sweep(name: str, tmp: Path, progress: Progress) -> pd.DataFrame:
     from servo_cli import sweep_files
     from servo_cli import sweeps as sw
     from servo_cli.drift import sweep_drift
-    from servo_cli.report import write_csv
+    from servo_cli.outputs import write_csv
 
     progress.console.print(f"sweeps/{name}: rerunning every batch", highlight=False)
     plan = sw.builtin_plan(name)

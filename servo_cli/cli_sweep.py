@@ -85,8 +85,8 @@ def sweep(
     from servo_cli import sweeps as sw
     from servo_cli.files import folder_lock
     from servo_cli.loading import load_sweep, read, spec_path, validate
+    from servo_cli.outputs import write_csv
     from servo_cli.placeholders import unknown_metrics
-    from servo_cli.report import write_csv
 
     lock = contextlib.ExitStack()
     try:

@@ -138,7 +138,7 @@ def level(exp_id: str, committed: Path, results_root: Path) -> tuple[str, Tolera
         (None for ``SAME`` and ``UNMEASURED``), and the fingerprint id that wrote the results.
     """
     from servo_cli.machine import fingerprint
-    from servo_cli.report import read_manifest
+    from servo_cli.outputs import read_manifest
     from servo_cli.tolerance import current_for, path_of, read
 
     record = read_manifest(committed) or {}

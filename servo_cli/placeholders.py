@@ -1,6 +1,7 @@
 """Placeholders in notes and reasons: ``{metric}`` and ``{metric:fmt}`` filled with measured values.
 
-Kept apart from ``servo_cli.metrics`` (no numpy, no pandas) so that validating a spec stays cheap.
+Kept apart from ``servo_cli.comparison`` (no numpy, no pandas) so that validating a spec stays
+cheap.
 """
 
 from __future__ import annotations

@@ -1,218 +1,177 @@
-"""Files from numbers: an experiment's CSV tables, PNG figures and manifest.
+"""The reproduction report: ``results/REPORT.md`` and the experiments table of the README.
 
-Every file is written atomically (a temporary file in the same folder, then ``os.replace``).
-A run first removes the folder's old ``manifest.json`` and writes the new one last, so a folder
-without a manifest is an interrupted run, never a complete-looking mix. Nothing here computes
-physics.
+Reads the files that ``servo_cli.outputs.write`` left in each experiment's folder; computes
+nothing but counts.
 """
 
 from __future__ import annotations
 
-import json
-import platform
-import subprocess
-from datetime import UTC, datetime
-from importlib import metadata
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import pandas as pd
 
-from servo_cli import __version__, registry
-from servo_cli.compiled import source_hash
-from servo_cli.errors import ServoError
-from servo_cli.files import atomic_write, is_complete, publish, sha256
-from servo_cli.machine import fingerprint
-from servo_cli.runner import Result
+from servo_cli.comparison import STATUSES
+from servo_cli.files import atomic_write, is_complete
+from servo_cli.outputs import read_manifest
 from servo_cli.spec import ExperimentSpec
-from servo_cli.spec_forms import spec_hash
-
-if TYPE_CHECKING:
-    from matplotlib.typing import RcKeyType
-
-FLOAT_FORMAT = "%.10g"
-STYLE: dict[RcKeyType, Any] = {
-    "figure.figsize": (7.0, 4.2),
-    "figure.dpi": 110,
-    "axes.grid": True,
-    "grid.alpha": 0.3,
-    "font.size": 9,
-    "legend.fontsize": 8,
-    "lines.linewidth": 1.4,
-    # every figure lays itself out: a plain fig.savefig of result.plot() keeps it whole
-    "figure.constrained_layout.use": True,
-}
-PACKAGES = ("numpy", "scipy", "pandas", "matplotlib", "pydantic", "typer", "rich")
+from servo_cli.tally import Row, groups, read_comparison
 
 
-def write_csv(frame: pd.DataFrame, path: Path) -> None:
-    """Write ``frame`` as CSV atomically, floats with ten significant digits."""
-    atomic_write(path, lambda p: frame.to_csv(p, index=False, float_format=FLOAT_FORMAT))
+def _md_table(frame: pd.DataFrame) -> str:
+    """Return ``frame`` as a GitHub Markdown table (no index)."""
+
+    def cell(v: object) -> str:
+        text = f"{v:.6g}" if isinstance(v, float) else str(v)
+        return " ".join(text.split()).replace("|", "\\|")
+
+    head = "| " + " | ".join(frame.columns) + " |"
+    rule = "| " + " | ".join("---" for _ in frame.columns) + " |"
+    rows = ["| " + " | ".join(cell(v) for v in row) + " |" for row in frame.itertuples(index=False)]
+    return "\n".join([head, rule, *rows])
 
 
-def git_state() -> dict[str, object]:
-    """Return the git commit of the working tree and whether its code has uncommitted changes."""
-    root = Path(__file__).resolve().parent.parent
-
-    def git(*args: str) -> str:
-        try:
-            return subprocess.run(
-                ["git", *args], cwd=root, capture_output=True, text=True, check=False
-            ).stdout.strip()
-        except OSError:  # no git on this machine
-            return ""
-
-    # results/ is what a run writes, so only changes elsewhere make the code "dirty"
-    dirty = bool(git("status", "--porcelain", "--", ".", ":(exclude)results"))
-    return {"commit": git("rev-parse", "HEAD") or None, "dirty": dirty}
+def experiment_status(comparison: pd.DataFrame) -> str:
+    """Return the one-line status of an experiment: counts per status of its rows."""
+    counts = comparison["status"].value_counts()
+    return ", ".join(f"{counts.get(s, 0)} {s}" for s in STATUSES)
 
 
-def code_hash() -> str:
-    """Return the SHA-256 over the package's Python sources (what ``servo run`` skips on)."""
-    return source_hash()
+def experiments_table(results_dir: Path, specs: list[ExperimentSpec]) -> str:
+    """Return the Markdown table of experiments with their status (README and REPORT.md)."""
+    rows = []
+    for spec in specs:
+        path = results_dir / spec.id / "comparison.csv"
+        if not path.is_file():
+            status = "not run"
+        elif not is_complete(results_dir / spec.id):
+            status = "incomplete (no finished manifest: run it again)"
+        else:
+            status = experiment_status(read_comparison(path))
+        reproduces = f"{spec.source}: {spec.title}"
+        paper = "A and B (neither has it)" if spec.cross_paper else spec.paper
+        rows.append({"id": spec.id, "paper": paper, "reproduces": reproduces, "status": status})
+    return _md_table(pd.DataFrame(rows, columns=["id", "paper", "reproduces", "status"]))
 
 
-def read_manifest(out: Path) -> dict | None:
-    """Return the manifest of a results folder, or None if there is none (or it is unreadable)."""
+def _quantity(row: Row) -> str:
+    if row.reading_of is None:
+        return row.quantity
+    return f"↳ {row.quantity} (another reading of {row.reading_of})"
+
+
+def _values_table(rows: list[Row], with_experiment: bool) -> str:
+    """Return report rows (``servo_cli.tally.rows_of``: readings under their value) as a
+    Markdown table."""
+    frame = pd.DataFrame(
+        [{"experiment": r.experiment, "quantity": _quantity(r), "unit": r.unit,
+          "paper": r.paper, "reproduced": r.reproduced, "deviation": r.deviation,
+          "status": r.status, "band": r.band, "note": r.note} for r in rows],
+        columns=["experiment", "quantity", "unit", "paper", "reproduced", "deviation", "status",
+                 "band", "note"],
+    )  # fmt: skip
+    if with_experiment:
+        return _md_table(frame.drop(columns=["band", "note"]))
+    return _md_table(frame.drop(columns=["experiment"]))
+
+
+def summary_markdown(results_dir: Path, specs: list[ExperimentSpec]) -> str:
+    """Return REPORT.md: a verdict per paper, every value the papers report once (readings
+    under their value, cross-paper rows apart), then one section per experiment."""
+    found = groups(results_dir, specs)
+    lines = [
+        "# Reproduction report",
+        "",
+        "Generated by `servo report` from the files in this folder; every number below is in "
+        "`EXP/comparison.csv`, and every run's provenance in `EXP/manifest.json`. Deviations "
+        "are reproduced - paper and, in percent, (reproduced - paper) / |paper|.",
+        "",
+    ]
+    for g in found:
+        lines += [f"**{g.title}.** {g.verdict()}", ""]
+    lines += [experiments_table(results_dir, specs), ""]
+    for g in found:
+        if g.rows:
+            lines += [f"## {g.title}: every value", "", _values_table(g.rows, True), ""]
+    by_id: dict[str, list[Row]] = {}
+    for r in (r for g in found for r in g.rows):
+        by_id.setdefault(r.experiment, []).append(r)
+    for spec in specs:
+        out = results_dir / spec.id
+        m = read_manifest(out) or {}
+        provenance = (
+            f"Paper {spec.paper}, {spec.source}. Spec `{spec.id}.toml` (`servo show {spec.id}` "
+            f"prints it resolved), seed "
+            f"{m.get('seed', spec.seed)}, spec hash `{str(m.get('spec_hash', '?'))[:12]}`; "
+            f"versions and the machine in `{spec.id}/manifest.json`."
+        )
+        lines += [f"## {spec.id}: {spec.title}", "", provenance, "",
+                  " ".join(spec.description.split()), ""]  # fmt: skip
+        if spec.id not in by_id:
+            lines += ["*Not run yet.*", ""]
+            continue
+        lines.append(_values_table(by_id[spec.id], False))
+        for plot in spec.plots:
+            if (out / f"{plot.name}.png").is_file():
+                lines += ["", f"![{plot.title}]({spec.id}/{plot.name}.png)"]
+        lines.append("")
+    return "\n".join(lines).rstrip("\n") + "\n"
+
+
+def write_summary(results_dir: Path, specs: list[ExperimentSpec]) -> tuple[Path, bool]:
+    """Write ``results_dir/REPORT.md`` atomically unless it already says the same.
+
+    Returns its path and whether it changed (an unchanged report is left untouched).
+    """
+    path = results_dir / "REPORT.md"
+    text = summary_markdown(results_dir, specs)
     try:
-        record = json.loads((out / "manifest.json").read_text())
-    except (OSError, json.JSONDecodeError):
-        return None
-    return record if isinstance(record, dict) else None
+        if path.read_text() == text:
+            return path, False
+    except OSError:
+        pass
+    atomic_write(path, lambda p: p.write_text(text))
+    return path, True
 
 
-def is_current(out: Path, spec: ExperimentSpec) -> bool:
-    """Whether ``out`` holds a finished run of this exact spec with this exact code."""
-    m = read_manifest(out)
-    return (
-        m is not None
-        and m.get("spec_hash") == spec_hash(spec)
-        and m.get("code_hash") == code_hash()
-        and is_complete(out)
-    )
+README_START, README_END = "<!-- experiments:start -->", "<!-- experiments:end -->"
+TALLY_START, TALLY_END = "<!-- tally:start -->", "<!-- tally:end -->"
 
 
-def manifest(result: Result, overrides: list[str] | None = None) -> dict[str, object]:
-    """Return what identifies a result: spec, hashes, seed, versions and the machine.
-
-    Nothing in it changes when the same result is computed again (no time, no commit: those
-    go to the run log, ``run_log``), so a folder whose numbers did not move keeps its bytes.
-    The ``files`` and their SHA-256 are added by ``write``.
-    """
-    versions: dict[str, str | None] = {}
-    for name in PACKAGES:
-        try:
-            versions[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            versions[name] = None
-    return {
-        "experiment": result.spec.id,
-        "spec_hash": spec_hash(result.spec),
-        "seed": result.spec.seed,
-        "spec": result.spec.model_dump(mode="json"),
-        "servo_version": __version__,
-        "code_hash": code_hash(),
-        "python": platform.python_version(),
-        "packages": versions,
-        "overrides": overrides or [],
-        "machine": fingerprint(),
-    }
+def tally_table(results_dir: Path, specs: list[ExperimentSpec]) -> str:
+    """Return the Markdown table of statuses per paper: each value the paper reports counted
+    once (further readings of it apart), cross-paper experiments apart."""
+    rows = [{"": f"paper {g.key}" if not g.cross_paper else "cross-paper (this project's)",
+             **g.counts, "values": len(g.values), "further readings": g.readings}
+            for g in groups(results_dir, specs) if g.rows]  # fmt: skip
+    if not rows:
+        return "*Nothing has been run yet.*"
+    return _md_table(pd.DataFrame(rows))
 
 
-def run_log(started: datetime, ended: datetime) -> str:
-    """Return the text of ``run.json``: when this run was, its wall time, commit and machine."""
-    record = {
-        "started": started.isoformat(),
-        "ended": ended.isoformat(),
-        "wall_time_s": (ended - started).total_seconds(),
-        "git": git_state(),
-        "machine": fingerprint()["id"],
-    }
-    return json.dumps(record, indent=2) + "\n"
+def has_table(readme: Path) -> bool:
+    """Whether ``readme`` exists and holds the experiments table's markers."""
+    try:
+        text = readme.read_text()
+    except OSError:
+        return False
+    return README_START in text and README_END in text
 
 
-def _save(fig: plt.Figure, path: Path) -> None:
-    if fig.get_layout_engine() is None:  # a figure with its own layout keeps it
-        fig.tight_layout()
-    atomic_write(path, lambda p: fig.savefig(p, format="png"))
-    plt.close(fig)
+def _between(text: str, start: str, end: str, table: str) -> str:
+    if start not in text or end not in text:
+        return text
+    head, rest = text.split(start, 1)
+    _, tail = rest.split(end, 1)
+    return f"{head}{start}\n{table}\n{end}{tail}"
 
 
-def metrics_frame(metrics: dict[str, float], with_units: bool = False) -> pd.DataFrame:
-    """Return the metrics as a table sorted by name; ``with_units`` adds the unit where known.
-
-    The unit of a per-run metric ``RUN.NAME`` is that of ``NAME`` (its paper's
-    ``metric_units``); analyses' metrics have none recorded (empty).
-    """
-    frame = pd.DataFrame(sorted(metrics.items()), columns=["metric", "value"])
-    if with_units:
-        frame["unit"] = [registry.metric_unit(m.rpartition(".")[2]) for m in frame["metric"]]
-    return frame
-
-
-def draw_figures(result: Result, name: str | None = None) -> dict[str, plt.Figure]:
-    """Return the spec's figures by name (``[[plots]]``), or only the one called ``name``."""
-    chosen = [p for p in result.spec.plots if name is None or p.name == name]
-    if name is not None and not chosen:
-        known = ", ".join(p.name for p in result.spec.plots)
-        raise ServoError(f"{result.spec.id}: no figure {name!r} (figures: {known})")
-    with plt.rc_context(STYLE):
-        out = {}
-        for plot in chosen:
-            _, target = registry.kind("figures", plot.kind)
-            out[plot.name] = registry.function(target)(result, plot)
-    return out
-
-
-def write(
-    result: Result,
-    out: Path,
-    started: datetime,
-    overrides: list[str] | None = None,
-    figures: bool = True,
-) -> list[Path]:
-    """Write the files of one experiment as the folder ``out`` and return their paths.
-
-    The folder is replaced as a whole (``servo_cli.files.publish``): a reader, or a run that is
-    killed, sees either the complete old result or the complete new one. ``manifest.json``,
-    written last, lists every file with its SHA-256 (``is_complete`` checks them).
-    ``overrides`` (the ``--set`` items of a variant) are recorded in the manifest; without
-    ``figures`` only the CSV tables and the manifest are written (``servo check``).
-
-    When every table and figure comes out byte for byte as the folder already holds them, the
-    manifest keeps the machine it names (the one that first computed these bytes), and if
-    nothing else in it changed either the folder is left untouched: a rerun that reproduces a
-    result changes no file. The time and commit of each run go to ``run.json`` beside them.
-    """
-    previous = read_manifest(out)
-
-    def write_into(folder: Path) -> list[Path]:
-        written = []
-        tables = {
-            "trajectories": result.trajectory_frame(),
-            "metrics": metrics_frame(result.metrics, with_units=True),
-            "comparison": result.comparison,
-            **result.tables,
-        }
-        for name, frame in tables.items():
-            path = folder / f"{name}.csv"
-            write_csv(frame, path)
-            written.append(path)
-        with plt.rc_context(STYLE):  # the style holds for the layout and the saving too
-            for name, fig in (draw_figures(result) if figures else {}).items():
-                path = folder / f"{name}.png"
-                _save(fig, path)
-                written.append(path)
-        path = folder / "manifest.json"
-        record = manifest(result, overrides) | {"files": {p.name: sha256(p) for p in written}}
-        if previous is not None and previous.get("files") == record["files"]:
-            record["machine"] = previous.get("machine", record["machine"])
-        text = json.dumps(record, indent=2)
-        atomic_write(path, lambda p: p.write_text(text + "\n"))
-        return [*written, path]
-
-    return publish(out, write_into, run_log(started, datetime.now(UTC)))
+def update_readme(readme: Path, results_dir: Path, specs: list[ExperimentSpec]) -> bool:
+    """Replace the experiments table and the tally between the README's markers; return whether
+    it changed."""
+    text = readme.read_text()
+    new = _between(text, README_START, README_END, experiments_table(results_dir, specs))
+    new = _between(new, TALLY_START, TALLY_END, tally_table(results_dir, specs))
+    if new == text:
+        return False
+    atomic_write(readme, lambda p: p.write_text(new))
+    return True

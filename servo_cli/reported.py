@@ -16,7 +16,7 @@ Band = tuple[_BandEnd, _BandEnd]
 class Reported(BaseModel):
     """A number the paper reports, and how it is compared (``[reported.NAME]``).
 
-    How the reproduced value was obtained decides its status (``servo_cli.metrics.compare``):
+    How the reproduced value was obtained decides its status (``servo_cli.comparison.compare``):
     computed and within ``tolerance`` is ``reproduced``; ``calibrated`` names the constant that
     was fitted to this very number (agreement by construction, status ``calibrated``);
     ``by_construction`` says why the value is an input or follows from a definition (status

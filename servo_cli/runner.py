@@ -3,7 +3,7 @@
 ``run(spec)`` simulates every run (``servo_cli.build`` turns its names into objects), computes
 each run's metrics, runs the spec's analyses (``servo_cli.context``: each returns its output,
 merged here with name collisions refused) and compares the metrics with the paper. It does no
-I/O (``servo_cli.report`` writes the files).
+I/O (``servo_cli.outputs`` writes the files).
 """
 
 from __future__ import annotations
@@ -27,17 +27,17 @@ from servo_cli.build import (
     seed_sequences,
     stack,
 )
+from servo_cli.comparison import compare
 from servo_cli.context import AnalysisContext, Output
 from servo_cli.defaults import MAX_SAMPLES
 from servo_cli.errors import SolverError, SpecError
-from servo_cli.metrics import compare
 from servo_cli.simulate import Trajectory, simulate
 from servo_cli.spec import ExperimentSpec, RunSpec, spec_values
 
 
 @dataclass
 class Result:
-    """Everything an experiment produced, ready for ``servo_cli.report``.
+    """Everything an experiment produced, ready for ``servo_cli.outputs``.
 
     Attributes
     ----------
@@ -48,7 +48,7 @@ class Result:
     metrics : dict of str to float
         ``run.metric`` and ``analysis.metric`` values.
     comparison : pandas.DataFrame
-        Paper versus reproduced (``servo_cli.metrics.COMPARISON_COLUMNS``).
+        Paper versus reproduced (``servo_cli.comparison.COMPARISON_COLUMNS``).
     tables : dict of str to pandas.DataFrame
         Further tables written as CSV (e.g. ``errors`` for Fig. 5).
     """

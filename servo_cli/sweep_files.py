@@ -21,7 +21,7 @@ from servo_cli import registry
 from servo_cli.errors import ServoError
 from servo_cli.files import atomic_write
 from servo_cli.loading import value_at
-from servo_cli.report import STYLE, _save, write_csv
+from servo_cli.outputs import STYLE, _save, write_csv
 from servo_cli.spec import ExperimentSpec, resolved
 
 if TYPE_CHECKING:

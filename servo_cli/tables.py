@@ -1,6 +1,6 @@
 """The tables the ``servo`` command shows: paper against reproduced, and what moved.
 
-Display only: rows come from ``servo_cli.metrics.compare`` and ``servo_cli.drift.drift``; user
+Display only: rows come from ``servo_cli.comparison.compare`` and ``servo_cli.drift.drift``; user
 text is escaped (a ``[/x]`` in a title is no markup) and claims read as words.
 """
 
@@ -39,7 +39,7 @@ def _pct(rel: float) -> str:
 
 
 class _ComparisonRow(Protocol):
-    """The fields ``_cells`` reads of a row of ``servo_cli.metrics.compare`` (``itertuples``)."""
+    """The fields ``_cells`` reads of a row of ``servo_cli.comparison.compare`` (``itertuples``)."""
 
     @property
     def unit(self) -> str: ...

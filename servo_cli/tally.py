@@ -17,7 +17,7 @@ from pathlib import Path
 import pandas as pd
 
 from servo_cli import registry
-from servo_cli.metrics import STATUSES
+from servo_cli.comparison import STATUSES
 from servo_cli.spec import ExperimentSpec
 
 CLAIM_WORDS = {1.0: "holds", 0.0: "does not hold"}

@@ -167,10 +167,10 @@ _SUBPROCESS = """
 import sys
 from datetime import UTC, datetime
 from pathlib import Path
-from servo_cli import report, runner
+from servo_cli import outputs, runner
 from servo_cli.loading import load, spec_path
 spec = load(spec_path(sys.argv[1]))
-report.write(runner.run(spec), Path(sys.argv[2]), datetime.now(UTC), figures=False)
+outputs.write(runner.run(spec), Path(sys.argv[2]), datetime.now(UTC), figures=False)
 """
 
 
@@ -222,7 +222,7 @@ def measure(
     """
     from datetime import UTC, datetime
 
-    from servo_cli import report, runner
+    from servo_cli import outputs, runner
     from servo_cli.loading import load, spec_path
     from servo_cli.machine import fingerprint
 
@@ -232,7 +232,7 @@ def measure(
     with tempfile.TemporaryDirectory(prefix="servo-tolerance-") as tmp:
         nominal = Path(tmp) / "nominal"
         step(f"{exp_id}: nominal run")
-        report.write(runner.run(spec), nominal, datetime.now(UTC), figures=False)
+        outputs.write(runner.run(spec), nominal, datetime.now(UTC), figures=False)
         if _csv_bytes(nominal).get("metrics.csv") != (committed / "metrics.csv").read_bytes():
             raise ServoError(
                 f"{exp_id}: this code does not reproduce {committed}/metrics.csv; run "
@@ -246,7 +246,7 @@ def measure(
             moved = perturbation(params, trial)
             variant = spec.model_copy(update={"params": {**spec.params, **moved}})
             out = Path(tmp) / f"trial{trial}"
-            report.write(runner.run(variant), out, datetime.now(UTC), figures=False)
+            outputs.write(runner.run(variant), out, datetime.now(UTC), figures=False)
             runs.append((f"one ulp: {len(moved)} parameters (SeedSequence({trial}))",
                          _metrics(out), _reported(out)))  # fmt: skip
         for i, env in enumerate(envs):

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from servo_cli import report, runner
+from servo_cli import outputs, runner
 from servo_cli.loading import load, spec_path
 from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS, PAPER_A, linear_coefficients
 from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo
@@ -63,7 +63,7 @@ def written(tmp_path_factory):
         key = f"{exp_id}:{os.environ.get('MUTANT_UNDER_TEST', '')}"  # as cached_run's key
         if key not in _FOLDERS:
             folder = tmp_path_factory.mktemp("results") / exp_id
-            report.write(experiment(exp_id), folder, datetime.now(UTC), figures=False)
+            outputs.write(experiment(exp_id), folder, datetime.now(UTC), figures=False)
             _FOLDERS[key] = folder
         return _FOLDERS[key]
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from servo_cli import registry, report, runner
+from servo_cli import outputs, registry, runner
 from servo_cli.loading import load
 
 PACKAGE = Path(__file__).resolve().parents[1] / "servo_cli"
@@ -106,9 +106,9 @@ def test_the_cycle_search_finds_a_cycle():
     assert cycle is not None and cycle[0] == cycle[-1] and "servo_cli.runner" in cycle
 
 
-def test_no_file_is_over_500_lines():
+def test_no_file_is_over_400_lines():
     long = {str(p.relative_to(PACKAGE)): n for p in PACKAGE.rglob("*.py")
-            if (n := len(p.read_text().splitlines())) > 500}  # fmt: skip
+            if (n := len(p.read_text().splitlines())) > 400}  # fmt: skip
     assert not long, long
 
 
@@ -128,7 +128,7 @@ def test_a_third_paper_is_a_package_and_a_spec(toy_paper, tmp_path):
     # the closed forms of the spec's reported values, to the integrator's accuracy
     assert set(result.comparison.status) == {"reproduced"}
     assert result.metrics["step.x1_final"] == pytest.approx(0.7545789097221836, abs=1e-9)
-    files = report.write(result, tmp_path / "toy", datetime.now(UTC))
+    files = outputs.write(result, tmp_path / "toy", datetime.now(UTC))
     assert {p.name for p in files} >= {"angle.png", "comparison.csv", "manifest.json"}
     # three states with the plant's names, the sensors on the states it names (not the first)
     import pandas as pd

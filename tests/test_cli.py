@@ -7,9 +7,9 @@ import pytest
 from typer.testing import CliRunner
 
 from servo_cli.cli import app
+from servo_cli.comparison import COMPARISON_COLUMNS
 from servo_cli.defaults import shipped_experiments
-from servo_cli.metrics import COMPARISON_COLUMNS
-from servo_cli.summary_html import CHECK_FILE
+from servo_cli.report_html import CHECK_FILE
 
 EXPERIMENTS_DIR = shipped_experiments()
 

@@ -14,7 +14,7 @@ import pytest
 from servo_cli.defaults import shipped_experiments, spec_files
 from servo_cli.drift import drift
 from servo_cli.loading import load
-from servo_cli.summary import README_END, README_START, experiments_table
+from servo_cli.report import README_END, README_START, experiments_table
 from servo_cli.tolerance import RTOL, Tolerances
 
 EXPERIMENTS_DIR = shipped_experiments()
@@ -58,7 +58,7 @@ def test_drift_names_a_moved_metric_a_changed_status_and_a_missing_file(tmp_path
 
 
 def test_readme_table_agrees_with_the_report():
-    from servo_cli.summary import TALLY_END, TALLY_START, tally_table
+    from servo_cli.report import TALLY_END, TALLY_START, tally_table
 
     specs = [load(EXPERIMENTS_DIR / f"{i}.toml") for i in IDS]
     table = experiments_table(RESULTS, specs)
@@ -155,7 +155,7 @@ def test_every_committed_result_has_its_machine_and_a_current_tolerance_table(ex
     assert not {"started", "ended", "git", "wall_time_s"} & set(record)  # those are in run.json
     # written by this code: else servo run reruns it and make reproduce rewrites the manifest
     # (not in make test-mutation, whose copy of the package is rewritten by mutmut)
-    from servo_cli.report import code_hash
+    from servo_cli.outputs import code_hash
 
     if "MUTANT_UNDER_TEST" not in os.environ:
         assert record["code_hash"] == code_hash(), "results/ predate the code: make reproduce"

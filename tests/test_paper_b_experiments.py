@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from conftest import experiment, fresh_run
 
-from servo_cli import registry, report, runner
+from servo_cli import outputs, registry, runner
 from servo_cli.build import context
 from servo_cli.context import AnalysisContext
 from servo_cli.errors import SpecError
@@ -235,7 +235,7 @@ def test_same_spec_and_seed_give_byte_identical_csv_files(tmp_path):
     short = ["t_final=3.0", "plots=[]"]
     for name in ("a", "b"):
         result = fresh_run(load(spec_path("exp7"), short))
-        report.write(result, tmp_path / name, datetime.now(UTC))
+        outputs.write(result, tmp_path / name, datetime.now(UTC))
     names = sorted(p.name for p in (tmp_path / "a").glob("*.csv"))
     assert "rls_estimates.csv" in names and "identifiability.csv" in names
     for name in names:

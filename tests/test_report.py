@@ -9,8 +9,8 @@ from servo_cli.cli import app
 from servo_cli.defaults import shipped_experiments
 from servo_cli.files import atomic_write
 from servo_cli.loading import load
-from servo_cli.report import is_current
-from servo_cli.summary import summary_markdown
+from servo_cli.outputs import is_current
+from servo_cli.report import summary_markdown
 
 EXPERIMENTS_DIR = shipped_experiments()
 

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import pytest
 
+from servo_cli.comparison import STATUSES
 from servo_cli.defaults import shipped_experiments, spec_files
 from servo_cli.loading import load
-from servo_cli.metrics import STATUSES
-from servo_cli.summary_html import report_html
+from servo_cli.report_html import report_html
 from servo_cli.tally import groups
 
 ROOT = shipped_experiments().parent

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from conftest import experiment, fresh_run
 
-from servo_cli import report
+from servo_cli import outputs
 from servo_cli.loading import load, spec_path
 
 pytestmark = pytest.mark.reproduction
@@ -18,7 +18,7 @@ SHORT = ["t_final=2.5", "plots=[]"]
 
 def _write(exp_id, out, overrides, **kw):
     result = fresh_run(load(spec_path(exp_id), overrides, **kw))  # not the session's cache
-    report.write(result, out, datetime.now(UTC))
+    outputs.write(result, out, datetime.now(UTC))
     return result
 
 
@@ -137,7 +137,7 @@ def test_encoder_levels_and_what_prints_as_the_paper_match_exact_arithmetic():
     # prints as the paper's value (prints_as), against exact rational arithmetic
     import math
 
-    from servo_cli.papers.gorczyca.rig_analyses import prints_as, reading_cell
+    from servo_cli.papers.gorczyca.sensor_readings import prints_as, reading_cell
 
     x1f = 10 * math.pi / 9
     for n in range(100, 20001):

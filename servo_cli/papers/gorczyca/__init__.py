@@ -4,7 +4,8 @@ The package registers, as ``PAPER`` (entry point ``servo.papers``, key ``A``): t
 table (``params``), the plants (``plants``: linear, nonlinear, rig), the controllers
 (``controllers``: bang-bang, switching curve), the analyses (``analyses``: time-optimal
 solutions and their inverse, the suboptimal band, model errors; ``rig_analyses``:
-switching-time search, calibration of the dead zone, sensor readings, braking bound;
+switching-time search, calibration of the dead zone, braking bound; ``sensor_readings``: exp3's
+sensor question;
 ``optimal_analyses``: the structural solvers of Secs. 3.2 and 3.5 in ``mse``, monotone
 structural evolution) and the
 figures (``figures``, ``optimal_figures``).
@@ -85,7 +86,7 @@ PAPER = Paper(
                 "search_metrics",
             ),
             ("calibration", "Calibration", "rig_analyses", "calibration", "calibration_metrics"),
-            ("readings", "Readings", "rig_analyses", "readings", "readings_metrics"),
+            ("readings", "Readings", "sensor_readings", "readings", "readings_metrics"),
             ("braking_bound", "BrakingBound", "rig_analyses", "braking_bound", "braking_metrics"),
             ("model_error", "ModelError", "analyses", "model_error", "no_metrics"),
             (

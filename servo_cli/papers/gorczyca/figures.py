@@ -1,4 +1,4 @@
-"""Paper A's figures (Figs. 3-6 and the g characteristic), drawn for ``servo_cli.report``.
+"""Paper A's figures (Figs. 3-6 and the g characteristic), drawn for ``servo_cli.outputs``.
 
 Each function takes the result and its ``[[plots]]`` entry and returns a matplotlib figure;
 the report applies its style and saves it. Physics comes from the spec as run (its parameter

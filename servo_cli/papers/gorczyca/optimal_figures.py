@@ -1,4 +1,4 @@
-"""Figures of paper A's optimal-control experiments (exp2, exp5), for ``servo_cli.report``."""
+"""Figures of paper A's optimal-control experiments (exp2, exp5), for ``servo_cli.outputs``."""
 
 from __future__ import annotations
 

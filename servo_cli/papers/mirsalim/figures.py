@@ -2,7 +2,7 @@
 from a run's tables.
 
 Each function takes the ``servo_cli.runner.Result`` and the ``[[plots]]`` entry and returns a
-matplotlib figure; ``servo_cli.report`` applies its style and saves it. They only draw what the
+matplotlib figure; ``servo_cli.outputs`` applies its style and saves it. They only draw what the
 analyses of paper B (``model_checks``, ``rls_analysis``, ``tracking``, ``claims``) put into
 ``result.tables`` and ``result.metrics``.
 """

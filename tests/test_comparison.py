@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
+from servo_cli.comparison import COMPARISON_COLUMNS, compare
 from servo_cli.errors import SpecError
-from servo_cli.metrics import COMPARISON_COLUMNS, compare
 from servo_cli.papers.gorczyca.metrics import first_time_from_which, run_metrics
 from servo_cli.placeholders import fill
 from servo_cli.reported import Reported

@@ -19,10 +19,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from servo_cli.comparison import STATUSES
 from servo_cli.defaults import sweeps_dir
 from servo_cli.files import atomic_write
-from servo_cli.metrics import STATUSES
-from servo_cli.report import read_manifest
+from servo_cli.outputs import read_manifest
 from servo_cli.spec import ExperimentSpec
 from servo_cli.tally import Row, groups
 
