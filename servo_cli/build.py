@@ -81,7 +81,7 @@ def build_plant(spec: ExperimentSpec, run: RunSpec) -> tuple[Plant, Rig]:
     A nominal model (a plant kind with ``rig = False``) sees only the saturation bound.
     """
     paper, kind = registry.kind("plants", run.plant)
-    plant = registry.function(kind.build)(spec.params_of(paper.key))
+    plant = registry.resolve(kind.build)(spec.params_of(paper.key))
     rig = build_rig(spec, run) if kind.rig else Rig(u_bound=rig_spec(spec, run).u_bound)
     return plant, rig
 
@@ -97,7 +97,7 @@ def context(spec: ExperimentSpec, run: RunSpec) -> RunContext:
 def build_controller(spec: ExperimentSpec, run: RunSpec) -> Controller:
     """Return the controller of a run."""
     _, kind = registry.kind("controllers", run.controller.kind)
-    return registry.function(kind.build)(run.controller, context(spec, run))
+    return registry.resolve(kind.build)(run.controller, context(spec, run))
 
 
 def run_metrics(spec: ExperimentSpec, run: RunSpec, tr: Trajectory) -> dict[str, float]:
@@ -107,7 +107,7 @@ def run_metrics(spec: ExperimentSpec, run: RunSpec, tr: Trajectory) -> dict[str,
     where every replicate is NaN).
     """
     _, kind = registry.kind("controllers", run.controller.kind)
-    measure = registry.function(kind.metrics)
+    measure = registry.resolve(kind.metrics)
     ctx = context(spec, run)
     lanes = [measure(run.controller, ctx, tr.lane(i)) for i in range(tr.n_runs)]
     if len(lanes) == 1:

@@ -124,7 +124,7 @@ def sweep(
                 name
                 for r in spec.runs
                 if r.name in simulated
-                for name in registry.function(
+                for name in registry.resolve(
                     registry.kind("controllers", r.controller.kind)[1].metric_names
                 )(r.controller)
             }

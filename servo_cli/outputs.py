@@ -164,7 +164,7 @@ def draw_figures(result: Result, name: str | None = None) -> dict[str, plt.Figur
         out = {}
         for plot in chosen:
             _, target = registry.kind("figures", plot.kind)
-            out[plot.name] = registry.function(target)(result, plot)
+            out[plot.name] = registry.resolve(target)(result, plot)
     return out
 
 

@@ -23,14 +23,13 @@ from __future__ import annotations
 
 import difflib
 import importlib
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
 from typing import Any
 
-from pydantic import BaseModel
-
 from servo_cli.errors import SpecError
+from servo_cli.options import KindOptions
 
 ENTRY_POINT_GROUP = "servo.papers"
 
@@ -236,14 +235,12 @@ def kind(group: str, name: str) -> tuple[Paper, Any]:
     return table[name]
 
 
-def options_model(group: str, name: str) -> type[BaseModel]:
-    """Return the options model of a controller or analysis kind."""
-    return resolve(kind(group, name)[1].options)
-
-
-def function(target: str) -> Callable[..., Any]:
-    """Return the function named ``"module:function"`` (``resolve``)."""
-    return resolve(target)
+def options_model(group: str, name: str) -> type[KindOptions]:
+    """Return the options model of a controller or analysis kind (a ``KindOptions``)."""
+    model = resolve(kind(group, name)[1].options)
+    if not (isinstance(model, type) and issubclass(model, KindOptions)):
+        raise ValueError(f"{name}: its options {model!r} are no servo_cli.options.KindOptions")
+    return model
 
 
 def metric_unit(name: str) -> str:

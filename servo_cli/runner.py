@@ -163,7 +163,7 @@ def analyse(spec: ExperimentSpec, output: Output, on_step: Callable[[str], None]
             trajectories=MappingProxyType(dict(output.trajectories)),
             metrics=MappingProxyType(dict(output.metrics)),
         )
-        output.merge(registry.function(kind.analyse)(a, ctx), f"{spec.id}: analysis {a.kind!r}")
+        output.merge(registry.resolve(kind.analyse)(a, ctx), f"{spec.id}: analysis {a.kind!r}")
 
 
 def run(

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 import pandas as pd
@@ -25,6 +25,7 @@ from servo_cli.rk4 import NO_INPUT, Integrator, RhsFunction, on_cores
 Array = NDArray[np.float64]
 
 
+@runtime_checkable
 class Plant(Protocol):
     """A continuous model: state rows ``x`` (angle, velocity, ...), one control per run.
 
@@ -67,6 +68,7 @@ class Plant(Protocol):
         ...
 
 
+@runtime_checkable
 class Controller(Protocol):
     """A sampled controller: ``reset(n_runs)`` before a simulation, then ``u = controller(t, y)``
     at each sample with the measured outputs ``y`` (N, 2) (angle, velocity); ``u`` has shape (N,).

@@ -15,8 +15,10 @@ from collections.abc import Mapping
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic.functional_serializers import SerializeAsAny
 
 from servo_cli import registry
+from servo_cli.options import KindOptions
 from servo_cli.placeholders import placeholders
 from servo_cli.registry import Param
 from servo_cli.reported import Reported
@@ -45,12 +47,12 @@ class RigSpec(_Model):
     calibrated: dict[str, str] = Field(default_factory=dict)
 
 
-def _registered(group: str, data: Any, prefix: str = "") -> BaseModel:
+def _registered(group: str, data: Any, prefix: str = "") -> KindOptions:
     """Validate a ``kind = ...`` table against the options model its kind registered.
 
     An error names the key inside the table (``SUBPATH``), with the kind.
     """
-    if isinstance(data, BaseModel):
+    if isinstance(data, KindOptions):
         return data
     kind = data.get("kind") if isinstance(data, dict) else None
     if not isinstance(kind, str):
@@ -77,7 +79,8 @@ class RunSpec(_Model):
     name: Name
     label: str
     plant: str
-    controller: Any
+    controller: SerializeAsAny[KindOptions]
+    """The controller's options, validated against the model its kind registered."""
     x0: tuple[float, ...] = ()
     """Initial state; empty for the plant's state of rest at zero."""
     t_final: PositiveFloat | None = None
@@ -94,7 +97,7 @@ class RunSpec(_Model):
 
     @field_validator("controller", mode="before")
     @classmethod
-    def _controller(cls, value: Any) -> BaseModel:
+    def _controller(cls, value: Any) -> KindOptions:
         return _registered("controllers", value)
 
 
@@ -154,7 +157,7 @@ class ExperimentSpec(_Model):
     rig: RigSpec = RigSpec()
     metrics: dict[str, float] = Field(default_factory=dict)
     runs: list[RunSpec] = Field(default_factory=list)
-    analyses: list[Any] = Field(default_factory=list)
+    analyses: list[SerializeAsAny[KindOptions]] = Field(default_factory=list)
     plots: list[PlotSpec] = Field(default_factory=list)
     reported: dict[str, Reported] = Field(default_factory=dict)
 
@@ -200,11 +203,10 @@ class ExperimentSpec(_Model):
             self._check_run(r)
         self._check_metric_settings()
         for a in self.analyses:
-            bad = sorted(set(getattr(a, "params", {})) - set(table))
+            bad = sorted(set(a.param_overrides()) - set(table))
             if bad:
                 raise ValueError(f"analysis {a.kind!r}: unknown parameter {bad[0]!r}")
-            refs = a.runs_named() if hasattr(a, "runs_named") else []
-            for ref in refs:
+            for ref in a.runs_named():
                 if ref not in names:
                     raise ValueError(f"analysis {a.kind!r} names unknown run {ref!r}")
         for name, rep in self.reported.items():
@@ -248,7 +250,7 @@ class ExperimentSpec(_Model):
         t_final = r.t_final or self.t_final
         if self.ts > t_final:
             raise ValueError(f"ts = {self.ts} s exceeds run {r.name!r}'s t_final = {t_final} s")
-        T = getattr(r.controller, "T", None)
+        T = r.controller.horizon()
         if T is not None and T > t_final:
             raise ValueError(f"run {r.name!r}: horizon T = {T} s exceeds its t_final = {t_final} s")
 
@@ -308,7 +310,7 @@ class ExperimentSpec(_Model):
             self._check_analysis_metric(where, metric)
             return
         controller = runs[run_name].controller
-        names_of = registry.function(registry.kind("controllers", controller.kind)[1].metric_names)
+        names_of = registry.resolve(registry.kind("controllers", controller.kind)[1].metric_names)
         known = list(names_of(controller))
         if name not in known:
             near = difflib.get_close_matches(name, known, n=2, cutoff=0.5)
@@ -321,7 +323,7 @@ class ExperimentSpec(_Model):
             declared = registry.kind("analyses", a.kind)[1].metric_names
             if declared is None:
                 return  # an analysis whose names are known only once it has run
-            patterns += registry.function(declared)(a)
+            patterns += registry.resolve(declared)(a)
         if any(fnmatch.fnmatchcase(metric, p) for p in patterns):
             return
         known = [*patterns, *(f"{r.name}.*" for r in self.runs), "params.*"]

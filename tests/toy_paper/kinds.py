@@ -6,10 +6,10 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict
 
 from servo_cli.compiled import njit
 from servo_cli.context import Output
+from servo_cli.options import KindOptions
 from servo_cli.rk4 import RHS_SIGNATURE, CompiledPlant, constants
 
 
@@ -40,8 +40,7 @@ def plant(p):
     return Integrator(k=p["k"])
 
 
-class ConstantSpec(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+class ConstantSpec(KindOptions):
     kind: Literal["toy_constant"]
 
 
@@ -69,8 +68,7 @@ def metric_names(options):
     return ("x1_final",)
 
 
-class PeakOptions(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+class PeakOptions(KindOptions):
     kind: Literal["toy_peak"]
     run: str
 

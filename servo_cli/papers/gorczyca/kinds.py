@@ -8,9 +8,15 @@ each kind to its functions.
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import TYPE_CHECKING, Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, Field, model_validator
+
+from servo_cli.errors import SpecError
+from servo_cli.options import KindOptions
+
+if TYPE_CHECKING:
+    from servo_cli.spec import RunSpec
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 Name = Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")]
@@ -35,8 +41,8 @@ SETTINGS: dict[str, float | None] = {"u_off": 0.01, "band_x1": 0.01, "band_x2": 
 """The ``[metrics]`` settings of a set-point run and their defaults (``metrics.run_metrics``)."""
 
 
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+class _Model(KindOptions):
+    """Every options model of this paper (frozen, no unknown keys, no NaN: ``KindOptions``)."""
 
 
 # --- controllers ---------------------------------------------------------------------------------
@@ -49,11 +55,22 @@ class BangBangSpec(_Model):
     t1: PositiveFloat
     T: PositiveFloat
 
+    def horizon(self) -> float:
+        """The horizon T [s] of the schedule."""
+        return self.T
+
     @model_validator(mode="after")
     def _order(self) -> BangBangSpec:
         if self.T <= self.t1:
             raise ValueError(f"T must exceed t1 (got t1 = {self.t1}, T = {self.T})")
         return self
+
+
+def bang_bang_of(run: RunSpec) -> BangBangSpec:
+    """Return a run's open-loop schedule; a run of another controller is refused (SpecError)."""
+    if not isinstance(run.controller, BangBangSpec):
+        raise SpecError(f"run {run.name!r} is no bang_bang run (kind {run.controller.kind!r})")
+    return run.controller
 
 
 class SwitchingCurveSpec(_Model):
@@ -90,6 +107,10 @@ class TimeOptimalAnalysis(_Model):
     Eq. (3) from the parameters; with ``b``, for ``model = "linear"`` only."""
     b: PositiveFloat | None = None
     """The linear model's b [rad/s^2] as given, with ``a``."""
+
+    def param_overrides(self) -> dict[str, float]:
+        """The parameters this analysis sets (``params``)."""
+        return self.params
 
     @model_validator(mode="after")
     def _coefficients(self) -> TimeOptimalAnalysis:
@@ -275,6 +296,10 @@ class QuadraticOptions(_Model):
     paper: tuple[PositiveFloat, PositiveFloat] | None = None
     """The paper's (S_lq, S_opt) of Sec. 3.5: each reading's costs are then also given as their
     excess over these [%]."""
+
+    def param_overrides(self) -> dict[str, float]:
+        """The parameters this analysis sets (``params``)."""
+        return self.params
 
 
 # --- the metric names of the analyses (light: checked when a spec loads) -------------------------

@@ -25,6 +25,7 @@ from servo_cli.papers.gorczyca.kinds import (
     Calibration,
     Reading,
     SwitchingTimeSearch,
+    bang_bang_of,
 )
 from servo_cli.papers.gorczyca.plants import g_static, nonlinear_model
 from servo_cli.simulate import simulate
@@ -41,7 +42,7 @@ def rel_err(
     come to rest (``"at_rest"``, metric ``rel_err_rest``).
     """
     plant, rig = build_plant(spec, run)
-    T = run.controller.T
+    T = bang_bang_of(run).T
     rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(spec.seed).spawn(len(t1s))]
     tr = simulate(plant, OpenLoopBangBang(t1=np.asarray(t1s), T=T), rig, initial_state(run, plant),
                   spec.ts, run.t_final or spec.t_final, rngs, spec.substeps)  # fmt: skip
@@ -67,8 +68,8 @@ def rel_errors(
         built = [build_plant(variants[i][0], variants[i][1]) for i in members]
         spec0 = variants[members[0]][0]
         runs = [variants[i][1] for i in members]
-        schedule = OpenLoopBangBang(t1=np.array([r.controller.t1 for r in runs]),
-                                    T=np.array([r.controller.T for r in runs]))  # fmt: skip
+        schedule = OpenLoopBangBang(t1=np.array([bang_bang_of(r).t1 for r in runs]),
+                                    T=np.array([bang_bang_of(r).T for r in runs]))  # fmt: skip
         rngs = [np.random.default_rng(np.random.SeedSequence(variants[i][0].seed).spawn(1)[0])
                 for i in members]  # fmt: skip
         x0 = np.stack([initial_state(r, b[0]) for r, b in zip(runs, built, strict=True)])
@@ -76,7 +77,7 @@ def rel_errors(
                       spec0.ts, t_final, rngs, spec0.substeps)  # fmt: skip
         for lane, i in enumerate(members):
             spec, run, reading = variants[i]
-            k = round(run.controller.T / spec.ts) if reading == "at_T" else -1
+            k = round(bang_bang_of(run).T / spec.ts) if reading == "at_T" else -1
             x1f = spec.param("x1f")
             out[i] = float(100.0 * (tr.y[lane, k, 0] - x1f) / x1f)
     return [out[i] for i in range(len(variants))]
@@ -145,7 +146,7 @@ def calibrate_all(spec: ExperimentSpec, run: RunSpec, calibs: list[Calibration])
     """
     exact = ideal_sensors(spec)
     plant, rig = build_plant(exact, run)
-    c = run.controller
+    c = bang_bang_of(run)
     x1f = spec.param("x1f")
     ks = [round(c.T / spec.ts) if a.reading == "at_T" else -1 for a in calibs]
     params = {a.param for a in calibs}
@@ -237,7 +238,7 @@ def braking_bound(a: BrakingBound, ctx: AnalysisContext) -> Output:
     """
     spec, p = ctx.spec, ctx.params
     early, late = spec.run(a.earlier), spec.run(a.later)
-    T0, T1 = early.controller.T, late.controller.T
+    T0, T1 = bang_bang_of(early).T, bang_bang_of(late).T
     tau = T1 - T0
     nl = nonlinear_model(p)
     g_0m = float(g_static(-np.finfo(float).tiny, nl.a_minus, nl.a_plus))

@@ -18,6 +18,7 @@ import pandas as pd
 from servo_cli import registry
 from servo_cli.papers.mirsalim.claims import CLAIMS, CONDITIONS
 from servo_cli.papers.mirsalim.common import UNITS
+from servo_cli.papers.mirsalim.kinds import RLSOptions
 from servo_cli.papers.mirsalim.params import design_coefficients
 from servo_cli.papers.mirsalim.rls import NAMES
 from servo_cli.papers.mirsalim.rls_analysis import combination_history
@@ -96,7 +97,7 @@ def rls_errors(result: Result, plot: PlotSpec) -> plt.Figure:
     """Relative errors of the sums and of what they hold, against the analysis's band ``tol``."""
     table = result.tables["rls_estimates"]
     delta = result.spec.param("Delta")
-    tol = next(a.tol for a in result.spec.analyses if a.kind == "rls_convergence")
+    tol = next(a.tol for a in result.spec.analyses if isinstance(a, RLSOptions))
     shown = ("a1+2a2", "b1+b2", "c1+c2", "kappa", "b1", "c1")
     runs = list(dict.fromkeys(table["run"]))
     fig, axes = plt.subplots(1, len(runs), sharey=True, figsize=(9.0, 4.2), squeeze=False)

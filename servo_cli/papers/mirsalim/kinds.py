@@ -8,7 +8,9 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, Field, model_validator
+
+from servo_cli.options import KindOptions
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 Fraction = Annotated[float, Field(gt=0, lt=1)]
@@ -31,8 +33,8 @@ by default), the settling band and the share of the step that ends the rise time
 the step; ``metrics.pulse_metrics``)."""
 
 
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+class _Model(KindOptions):
+    """Every options model of this paper (frozen, no unknown keys, no NaN: ``KindOptions``)."""
 
 
 class SelfTunerSpec(_Model):
@@ -107,9 +109,9 @@ class DiscreteModelsOptions(_Model):
     """
 
     kind: Literal["discrete_models"]
-    Deltas: Annotated[list[PositiveFloat], Field(min_length=2)] = [
-        0.005, 0.01, 0.02, 0.05, 0.1, 0.2,
-    ]  # fmt: skip
+    Deltas: Annotated[list[PositiveFloat], Field(min_length=2)] = Field(
+        default_factory=lambda: [0.005, 0.01, 0.02, 0.05, 0.1, 0.2]
+    )
     input_voltage: PositiveFloat = 3.0
     input_frequency: PositiveFloat = 1.0
     duration: PositiveFloat = 10.0
