@@ -8,52 +8,17 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from servo_cli import registry
+from servo_cli.context import context, rig_spec
 from servo_cli.effects import Rig
 from servo_cli.errors import SpecError
 from servo_cli.simulate import Controller, Plant, Trajectory
 from servo_cli.spec import ExperimentSpec, RigSpec, RunSpec
-
-
-@dataclass(frozen=True)
-class RunContext:
-    """What a controller kind sees when it builds its controller or measures its run.
-
-    Attributes
-    ----------
-    spec : ExperimentSpec
-        The whole spec.
-    run : RunSpec
-        The run.
-    params : Mapping of str to float
-        The parameter table of the controller's paper (``ExperimentSpec.params_of``).
-    rig : RigSpec
-        The run's rig (``[rig]`` with the run's overrides).
-    settings : Mapping of str to float or None
-        The ``[metrics]`` settings the controller kind reads (``ExperimentSpec.metric_settings``).
-    """
-
-    spec: ExperimentSpec
-    run: RunSpec
-    params: Mapping[str, float]
-    rig: RigSpec
-    settings: Mapping[str, Any]
-
-    @property
-    def t_final(self) -> float:
-        """Length of the run [s]."""
-        return self.run.t_final or self.spec.t_final
-
-
-def rig_spec(spec: ExperimentSpec, run: RunSpec | None = None) -> RigSpec:
-    """Return the spec's ``[rig]`` with a run's own overrides."""
-    return spec.rig.model_copy(update=run.rig) if run is not None else spec.rig
 
 
 def rig_of(r: RigSpec) -> Rig:
@@ -84,14 +49,6 @@ def build_plant(spec: ExperimentSpec, run: RunSpec) -> tuple[Plant, Rig]:
     plant = registry.resolve(kind.build)(spec.params_of(paper.key))
     rig = build_rig(spec, run) if kind.rig else Rig(u_bound=rig_spec(spec, run).u_bound)
     return plant, rig
-
-
-def context(spec: ExperimentSpec, run: RunSpec) -> RunContext:
-    """Return the context of a run's controller kind."""
-    paper, _ = registry.kind("controllers", run.controller.kind)
-    return RunContext(spec=spec, run=run, params=spec.params_of(paper.key),
-                      rig=rig_spec(spec, run),
-                      settings=spec.metric_settings(run.controller.kind))  # fmt: skip
 
 
 def build_controller(spec: ExperimentSpec, run: RunSpec) -> Controller:

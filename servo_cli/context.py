@@ -1,24 +1,26 @@
-"""The analysis contract: what an analysis is given and what it gives back.
+"""What a kind is given: a controller its ``RunContext``, an analysis its ``AnalysisContext``.
 
 An analysis kind (``servo_cli.registry.AnalysisKind``) is a function
 ``analyse(options, ctx) -> Output``: it reads the spec, its paper's parameters and the runs'
 trajectories and per-run metrics from ``ctx`` and returns new metrics, tables and trajectories.
 It changes nothing it is given; the runner merges its output and refuses a name that is taken.
+A controller kind builds its controller and measures its run from a ``RunContext`` (``context``).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
+from servo_cli import registry
 from servo_cli.errors import SpecError
 
 if TYPE_CHECKING:
     import pandas as pd
 
     from servo_cli.simulate import Trajectory
-    from servo_cli.spec import ExperimentSpec
+    from servo_cli.spec import ExperimentSpec, RigSpec, RunSpec
 
 
 @dataclass(frozen=True)
@@ -78,3 +80,46 @@ class Output:
                     f"({len(taken)} name(s) in all); rename the run or the analysis"
                 )
             mine.update(theirs)
+
+
+@dataclass(frozen=True)
+class RunContext:
+    """What a controller kind sees when it builds its controller or measures its run.
+
+    Attributes
+    ----------
+    spec : ExperimentSpec
+        The whole spec.
+    run : RunSpec
+        The run.
+    params : Mapping of str to float
+        The parameter table of the controller's paper (``ExperimentSpec.params_of``).
+    rig : RigSpec
+        The run's rig (``[rig]`` with the run's overrides).
+    settings : Mapping of str to float or None
+        The ``[metrics]`` settings the controller kind reads (``ExperimentSpec.metric_settings``).
+    """
+
+    spec: ExperimentSpec
+    run: RunSpec
+    params: Mapping[str, float]
+    rig: RigSpec
+    settings: Mapping[str, Any]
+
+    @property
+    def t_final(self) -> float:
+        """Length of the run [s]."""
+        return self.run.t_final or self.spec.t_final
+
+
+def rig_spec(spec: ExperimentSpec, run: RunSpec | None = None) -> RigSpec:
+    """Return the spec's ``[rig]`` with a run's own overrides."""
+    return spec.rig.model_copy(update=run.rig) if run is not None else spec.rig
+
+
+def context(spec: ExperimentSpec, run: RunSpec) -> RunContext:
+    """Return the context of a run's controller kind."""
+    paper, _ = registry.kind("controllers", run.controller.kind)
+    return RunContext(spec=spec, run=run, params=spec.params_of(paper.key),
+                      rig=rig_spec(spec, run),
+                      settings=spec.metric_settings(run.controller.kind))  # fmt: skip

@@ -25,8 +25,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from servo_cli.build import RunContext
-    from servo_cli.context import AnalysisContext, Output
+    from servo_cli.context import AnalysisContext, Output, RunContext
     from servo_cli.runner import Result
     from servo_cli.simulate import Controller, Plant, Trajectory
     from servo_cli.spec import PlotSpec

@@ -7,8 +7,7 @@ import pytest
 from conftest import experiment, fresh_run
 
 from servo_cli import outputs, registry, runner
-from servo_cli.build import context
-from servo_cli.context import AnalysisContext
+from servo_cli.context import AnalysisContext, context
 from servo_cli.errors import SpecError
 from servo_cli.loading import load, spec_path
 from servo_cli.papers.mirsalim.claims import CLAIMS, CONDITIONS, per_seed_table

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from servo_cli.build import RunContext
+from servo_cli.context import RunContext
 from servo_cli.papers.gorczyca.controllers import OpenLoopBangBang, SwitchingCurveRegulator
 from servo_cli.papers.gorczyca.kinds import BangBangSpec, SwitchingCurveSpec
 from servo_cli.papers.gorczyca.metrics import run_metrics

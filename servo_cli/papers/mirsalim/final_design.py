@@ -29,13 +29,12 @@ from numpy.typing import NDArray
 from servo_cli import portable
 from servo_cli.build import (
     build_plant,
-    context,
     generators,
     initial_state,
     seed_sequences,
     stack,
 )
-from servo_cli.context import AnalysisContext, Output
+from servo_cli.context import AnalysisContext, Output, context
 from servo_cli.errors import SpecError
 from servo_cli.papers.mirsalim.common import kappa_of
 from servo_cli.papers.mirsalim.kinds import FinalDesignOptions, SelfTunerSpec

@@ -17,8 +17,8 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from servo_cli import registry
-from servo_cli.build import RunContext, build_rig
-from servo_cli.context import AnalysisContext, Output
+from servo_cli.build import build_rig
+from servo_cli.context import AnalysisContext, Output, RunContext
 from servo_cli.papers.mirsalim import common
 from servo_cli.papers.mirsalim.common import kappa_of, kappa_unit
 from servo_cli.papers.mirsalim.kinds import SelfTunerSpec, TrackingClaimsOptions
