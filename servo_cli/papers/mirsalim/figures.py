@@ -235,9 +235,11 @@ def paired(result: Result, plot: PlotSpec) -> plt.Figure:
     per_seed = result.tables["per_seed"]
     fig, axes = plt.subplots(len(CONDITIONS), len(CLAIMS), figsize=(11.0, 6.2),
                              layout="constrained")  # fmt: skip
+    rows = {rep.metric: quantity for quantity, rep in result.spec.reported.items()}
     for i, cond in enumerate(CONDITIONS):
         for j, (name, claim) in enumerate(CLAIMS.items()):
             ax = axes[i, j]
+            row = rows.get(f"{name}.{cond}.holds")  # the comparison row this panel decides
             sel = per_seed[(per_seed["condition"] == cond) & (per_seed["pulse"] == claim.pulse)]
             mv, pp = (
                 sel[sel["controller"] == kind].sort_values("seed")[claim.measure].to_numpy()
@@ -253,7 +255,8 @@ def paired(result: Result, plot: PlotSpec) -> plt.Figure:
             code, t = m[f"{name}.{cond}.verdict"], m[f"{name}.{cond}.t"]
             effect, wins = m[f"{name}.{cond}.effect"], m[f"{name}.{cond}.wins"]
             n = m[f"{name}.{cond}.n"]
-            ax.set_title(f"{claim.measure}, {cond}: {VERDICT_SHORT[code]}\n"
+            head = f"{row}\n" if row else ""
+            ax.set_title(f"{head}{claim.measure}, {cond}: {VERDICT_SHORT[code]}\n"
                          f"t = {t:+.2f}, MV better by {effect:.1%}, in {wins:.0f} of {n:.0f}",
                          fontsize=7)  # fmt: skip
             ax.set_xlabel(f"PP {claim.measure} [{claim.unit}]", fontsize=7)
