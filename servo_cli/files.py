@@ -60,6 +60,18 @@ def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
         raise
 
 
+def write_text_if_changed(path: Path, text: str) -> bool:
+    """Write ``text`` to ``path`` atomically unless the file already holds it; return whether
+    it changed (an unchanged file keeps its time stamp)."""
+    try:
+        if path.read_text() == text:
+            return False
+    except OSError:
+        pass
+    atomic_write(path, lambda p: p.write_text(text))
+    return True
+
+
 def sha256(path: Path) -> str:
     """Return the SHA-256 of a file's bytes."""
     return hashlib.sha256(path.read_bytes()).hexdigest()

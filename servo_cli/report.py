@@ -11,7 +11,7 @@ from pathlib import Path
 import pandas as pd
 
 from servo_cli.comparison import STATUSES
-from servo_cli.files import atomic_write, is_complete
+from servo_cli.files import is_complete, write_text_if_changed
 from servo_cli.outputs import read_manifest
 from servo_cli.spec import ExperimentSpec
 from servo_cli.tally import Row, groups, read_comparison
@@ -123,14 +123,7 @@ def write_summary(results_dir: Path, specs: list[ExperimentSpec]) -> tuple[Path,
     Returns its path and whether it changed (an unchanged report is left untouched).
     """
     path = results_dir / "REPORT.md"
-    text = summary_markdown(results_dir, specs)
-    try:
-        if path.read_text() == text:
-            return path, False
-    except OSError:
-        pass
-    atomic_write(path, lambda p: p.write_text(text))
-    return path, True
+    return path, write_text_if_changed(path, summary_markdown(results_dir, specs))
 
 
 README_START, README_END = "<!-- experiments:start -->", "<!-- experiments:end -->"
@@ -171,7 +164,4 @@ def update_readme(readme: Path, results_dir: Path, specs: list[ExperimentSpec]) 
     text = readme.read_text()
     new = _between(text, README_START, README_END, experiments_table(results_dir, specs))
     new = _between(new, TALLY_START, TALLY_END, tally_table(results_dir, specs))
-    if new == text:
-        return False
-    atomic_write(readme, lambda p: p.write_text(new))
-    return True
+    return write_text_if_changed(readme, new)

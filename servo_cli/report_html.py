@@ -21,7 +21,7 @@ from typing import Any
 
 from servo_cli.comparison import STATUSES
 from servo_cli.defaults import sweeps_dir
-from servo_cli.files import atomic_write
+from servo_cli.files import write_text_if_changed
 from servo_cli.outputs import read_manifest
 from servo_cli.spec import ExperimentSpec
 from servo_cli.tally import Row, groups
@@ -115,11 +115,4 @@ def write_report_html(results: Path, specs: list[ExperimentSpec]) -> tuple[Path,
     """Write ``results/REPORT.html`` atomically unless it already says the same; return its
     path and whether it changed."""
     path = results / "REPORT.html"
-    text = report_html(results, specs)
-    try:
-        if path.read_text() == text:
-            return path, False
-    except OSError:
-        pass
-    atomic_write(path, lambda p: p.write_text(text))
-    return path, True
+    return path, write_text_if_changed(path, report_html(results, specs))

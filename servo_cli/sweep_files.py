@@ -140,17 +140,28 @@ def plot_sweep(
 
     A second swept field gives small multiples, one panel per value (sharing the y-axis); a
     third and further fields are named in the legend. With the spec (as committed, without the
-    swept values), runs are named by their labels, the axes carry units, the paper's value of a
-    reported quantity on this metric is a dashed line in the run's colour, and a calibrated rig
-    constant on the x-axis is marked at its calibrated value. Runs are named by their names (a
-    spec's label may state the value that the sweep varies), and the title says what is swept
-    over which range. A point whose metric is not finite is a named marker at the top edge, not
-    dropped; a verdict (only 0 and 1) is drawn as markers on two named levels; a spread over
-    seeds is a 5-95 % band, and a run whose seeds all agree says so.
+    swept values), the axes carry units, the paper's value of a reported quantity on this
+    metric is a dashed line in the run's colour, and a calibrated rig constant on the x-axis is
+    marked at its calibrated value. A run the sweep leaves alone is named by its spec label; a
+    run it varies by its name (its label may state the value the sweep varies), and by the
+    field if the field is the run's own. The title says what is swept over which range. A point
+    whose metric is not finite is a named marker at the top edge, not dropped; a verdict (only 0
+    and 1) is drawn as markers on two named levels; a spread over seeds is a 5-95 % band, and a
+    run whose seeds all agree says so.
     """
+    others = [c for c in summary.columns[: summary.columns.get_loc("n")] if c not in (x, "run")]
     labels: dict[str, str] = {}
     if spec is not None and not spec.runs:
         labels = {spec.id: f"{spec.id}, the whole experiment at each point"}
+    elif spec is not None:
+        fields = (x, *others)
+        every_run = any(not f.startswith("runs.") for f in fields)  # a rig or parameter field
+        for r in spec.runs:
+            own = [f.split(".")[-1] for f in fields if f.startswith(f"runs.{r.name}.")]
+            if own:
+                labels[r.name] = f"run {r.name}, its {' and '.join(own)} swept"
+            elif not every_run:
+                labels[r.name] = r.label  # the sweep leaves this run as its label says
     values = summary[x]
     if pd.api.types.is_numeric_dtype(values) and not pd.api.types.is_bool_dtype(values):
         swept = f"{x} swept from {_short(values.min())} to {_short(values.max())}"
@@ -160,7 +171,6 @@ def plot_sweep(
     title = f"{title}\n{swept}" + (f", {seeds} seeds per point" if seeds > 1 else "")
     means = summary[f"{metric}.mean"].to_numpy(dtype=float)
     boolean = bool(np.isin(means[np.isfinite(means)], (0.0, 1.0)).all())
-    others = [c for c in summary.columns[: summary.columns.get_loc("n")] if c not in (x, "run")]
     panel_field = others[0] if others else None
     panels = list(dict.fromkeys(summary[panel_field])) if panel_field else [None]
     ncols = min(len(panels), 4)
@@ -191,7 +201,8 @@ def plot_sweep(
         ax.set_ylabel(f"{metric} [{unit}]" if unit else metric)
     # below the plots: a legend inside one covers points wherever the curves go
     handles, names = axes.flat[len(panels) - 1].get_legend_handles_labels()
-    fig.legend(handles, names, loc="outside lower center", ncol=2, fontsize=7, frameon=False)
+    ncol = 1 if max(map(len, names), default=0) > 45 * ncols else 2  # long entries: one column
+    fig.legend(handles, names, loc="outside lower center", ncol=ncol, fontsize=7, frameon=False)
     if panel_field is None:
         axes[0, 0].set_title(title)
     else:

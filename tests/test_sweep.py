@@ -260,6 +260,29 @@ def test_a_sweep_plot_marks_where_the_experiment_stands():
     assert len(marks) == 1 and list(marks[0].get_xdata()) == [0.1, 0.1]
 
 
+def test_a_run_whose_own_field_is_swept_is_named_by_its_name_the_others_by_their_labels():
+    # exp3_t1: nl_t162's label states t1 = 1.62 s, which the sweep varies; sim_nl_t162's holds
+    from servo_cli.loading import load, spec_path
+    from servo_cli.sweep_files import plot_sweep
+
+    exp3 = load(spec_path("exp3"))
+    x = "runs.nl_t162.controller.t1"
+    rows = pd.DataFrame([{x: t1, "run": run, "seed": 0, "point": 0, "rel_err_T": t1}
+                         for t1 in (1.6, 1.62) for run in ("nl_t162", "sim_nl_t162")])  # fmt: skip
+    fig = plot_sweep(summarise(rows, (Vary(x, (1.6, 1.62)),)), x, "rel_err_T", "t", exp3)
+    names = {str(ln.get_label()).split(" (all")[0] for ln in fig.axes[0].get_lines()}
+    assert "run nl_t162, its t1 swept" in names
+    assert exp3.run("sim_nl_t162").label in names and exp3.run("nl_t162").label not in names
+    # a rig field varies every run: exp9's labels say "2 mrad" of the noise swept from 0.5 to 8
+    exp9 = load(spec_path("exp9"))
+    x = "rig.angle_noise"
+    rows = pd.DataFrame([{x: v, "run": "mv_noise", "seed": 0, "point": 0, "rise_mean": v}
+                         for v in (5e-4, 8e-3)])  # fmt: skip
+    fig = plot_sweep(summarise(rows, (Vary(x, (5e-4, 8e-3)),)), x, "rise_mean", "t", exp9)
+    names = {str(ln.get_label()).split(" (all")[0] for ln in fig.axes[0].get_lines()}
+    assert "mv_noise" in names and "2 mrad" not in " ".join(names)
+
+
 def test_a_dense_two_field_grid_also_gets_a_heat_map(tmp_path):
     # 3 x 4 numeric values: METRIC.heatmap.png beside the small multiples, one panel per run,
     # a point that is not finite left out of the colours (masked), not drawn as a value
