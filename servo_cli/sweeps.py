@@ -170,7 +170,7 @@ class SweepPlan:
         text = json.dumps(
             [self.data, list(self.overrides), [dataclasses.asdict(v) for v in self.varies],
              self.n_seeds, self.batch_size, list(self.runs)],
-            sort_keys=True, default=str,
+            sort_keys=True,
         )  # fmt: skip
         return hashlib.sha256(text.encode()).hexdigest()
 

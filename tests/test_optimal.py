@@ -403,3 +403,12 @@ def test_a_failed_homotopy_step_is_split_and_reaches_the_same_optimum():
     assert res.S_total == pytest.approx(fine.S_total, rel=1e-12)
     r = res.residuals
     assert r["max_condition"] < 1e-6 and r["collocation"] < 1e-6 and r["hamiltonian"] < 1e-6
+
+
+def test_state_feedback_is_minus_k_times_the_error_of_each_state():
+    from servo_cli.papers.gorczyca.controllers import StateFeedback
+
+    law = StateFeedback(K=(2.0, 0.5), x1f=3.0, x2f=1.0)
+    law.reset(2)
+    y = np.array([[1.0, 0.0], [3.0, 3.0]])
+    assert law(0.0, y).tolist() == [-(2.0 * -2.0 + 0.5 * -1.0), -(0.0 + 0.5 * 2.0)]

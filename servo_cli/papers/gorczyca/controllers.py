@@ -100,11 +100,9 @@ class StateFeedback:
     K: tuple[float, float]
     x1f: float
     x2f: float = 0.0
-    _n: int = field(default=1, init=False, repr=False)
 
     def reset(self, n_runs: int) -> None:
-        """Remember the number of runs; the law has no state."""
-        self._n = n_runs
+        """Nothing to clear: the law has no state, and its output has the runs of ``y``."""
 
     def __call__(self, t: float, y: Array) -> Array:
         """Return -K (y - xf) for every run."""

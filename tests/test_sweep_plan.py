@@ -1,0 +1,79 @@
+"""A sweep plan's bookkeeping: its time estimate in closed form, its key, its summary's order
+(servo_cli.sweeps), and the verdict's boundaries (servo_cli.placeholders.verdict)."""
+
+import pandas as pd
+import pytest
+
+from servo_cli.loading import read, spec_path
+from servo_cli.placeholders import verdict
+from servo_cli.sweeps import (
+    RK4_STEPS_PER_S,
+    SEPARATE_SIMULATION_S,
+    Vary,
+    estimate_seconds,
+    make_plan,
+    summarise,
+)
+
+EXP4 = spec_path("exp4")
+
+
+def _plan(vary, seeds=2, batch_size=4, overrides=("t_final=3.0",)):
+    return make_plan(read(EXP4), str(EXP4), list(overrides), [vary], seeds, batch_size)
+
+
+def test_the_time_estimate_is_its_closed_form():
+    # 3 values x 2 seeds = 6 points in batches of 4: two batches, the second of 2 points.
+    # A rig field shares one simulation per batch; t_final gives every point its own.
+    shared, alone = _plan("rig.dead_zone=0:0.04:3"), _plan("t_final=3:5:3")
+    assert len(shared.points) == len(alone.points) == 6
+    samples, substeps = 300, 4
+    steps = samples * substeps
+    for batches, points in ((1, 4), (2, 6), (5, 6)):  # at most the points there are
+        want = batches * steps * SEPARATE_SIMULATION_S + points * steps / RK4_STEPS_PER_S
+        assert estimate_seconds(shared, samples, substeps, batches) == pytest.approx(want)
+        want = points * steps * SEPARATE_SIMULATION_S + points * steps / RK4_STEPS_PER_S
+        assert estimate_seconds(alone, samples, substeps, batches) == pytest.approx(want)
+    plant = _plan("runs.optimal.plant=rig,nonlinear")
+    assert estimate_seconds(plant, samples, substeps, 1) == pytest.approx(
+        4 * steps * SEPARATE_SIMULATION_S + 4 * steps / RK4_STEPS_PER_S
+    )
+
+
+def test_the_key_names_the_sweep_and_nothing_else():
+    a = _plan("rig.dead_zone=0:0.04:3")
+    assert a.key() == _plan("rig.dead_zone=0:0.04:3").key()  # the same sweep, the same key
+    others = [_plan("rig.dead_zone=0:0.04:4"), _plan("rig.dead_zone=0:0.04:3", seeds=3),
+              _plan("rig.dead_zone=0:0.04:3", batch_size=5),
+              _plan("rig.dead_zone=0:0.04:3", overrides=("t_final=4.0",))]  # fmt: skip
+    assert len({a.key(), *(p.key() for p in others)}) == 5
+    # the spec data in another key order is the same sweep (sorted keys)
+    data = read(EXP4)
+    turned = dict(reversed(list(data.items())))
+    b = make_plan(turned, str(EXP4), ["t_final=3.0"], ["rig.dead_zone=0:0.04:3"], 2, 4)
+    assert list(turned) != list(data) and b.key() == a.key()
+
+
+def test_the_summary_is_in_the_order_of_the_grid_whatever_the_order_of_the_rows():
+    rows = pd.DataFrame([{"a": a, "run": r, "seed": s, "point": 0, "m": a + s}
+                         for a in (3.0, 1.0, 2.0) for r in ("q", "p") for s in (1, 0)])  # fmt: skip
+    summary = summarise(rows, (Vary("a", (1.0, 2.0, 3.0)),))
+    assert list(zip(summary["a"], summary["run"], strict=True)) == [
+        (1.0, "p"), (1.0, "q"), (2.0, "p"), (2.0, "q"), (3.0, "p"), (3.0, "q")
+    ]  # fmt: skip
+    assert list(summary["m.mean"]) == [1.5, 1.5, 2.5, 2.5, 3.5, 3.5]
+
+
+@pytest.mark.parametrize(
+    ("t", "effect", "code"),
+    [
+        (-2.0, 0.05, 1.0),  # t at -z, effect at the margin: holds (both bounds included)
+        (-2.0, 0.0499, 0.5),  # the claim's way, below the margin
+        (2.0, -0.05, -1.0),  # t at +z, effect at minus the margin: the opposite
+        (2.0, -0.0499, -0.5),  # the other way, within the margin
+        (1.999, 1.0, 0.0),  # inside the threshold: no difference, whatever the effect
+        (float("nan"), 1.0, 0.0),
+    ],
+)
+def test_the_verdict_at_its_boundaries(t, effect, code):
+    assert verdict(t, effect, z=2.0, margin=0.05) == code
