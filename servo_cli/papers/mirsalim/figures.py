@@ -219,13 +219,17 @@ def tracking(result: Result, plot: PlotSpec) -> plt.Figure:
 def disturbed(result: Result, plot: PlotSpec) -> plt.Figure:
     """MV and PP under sensor noise and under load torque (first seed): angle and voltage."""
     table = result.tables["disturbed"]
-    fig, axes = plt.subplots(2, len(CONDITIONS), sharex=True, figsize=(10.0, 5.5))
+    fig, axes = plt.subplots(2, len(CONDITIONS), sharex=True, figsize=(10.0, 6.0),
+                             layout="constrained")  # fmt: skip
     for j, cond in enumerate(CONDITIONS):
         runs = table[table["run"].str.endswith(f"_{cond}")]
         _angle_and_voltage(axes[:, j], result, runs, short=True)
         axes[0, j].set_title({"noise": "sensor noise", "load": "load torque"}[cond])
         axes[1, j].set_xlabel("t [s]")
-    axes[0, 0].legend(loc="lower left", fontsize=7)
+        # below each column, outside the data: each names its own runs
+        handles, names = axes[0, j].get_legend_handles_labels()
+        axes[1, j].legend(handles, names, loc="upper center", bbox_to_anchor=(0.5, -0.18),
+                          ncol=3, fontsize=7, frameon=False)  # fmt: skip
     fig.suptitle(plot.title)
     return fig
 

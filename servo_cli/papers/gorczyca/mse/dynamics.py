@@ -30,6 +30,17 @@ Array = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
 
 
+def layout(coef: tuple[Any, ...], branch: int) -> tuple[tuple[Any, ...], Any, tuple[Any, ...], Any]:
+    """Return (P, k1, Q, k2) of one branch of g: the one place that reads Table 1's layout.
+
+    Eq. (8) (branch +1): P = a2..a5 (cubic), k1 = a6; Q = a7..a10 (cubic), k2 = a11. Eq. (6)
+    (branch -1): P = a2..a6 (quartic), k1 = a7; Q = a8..a11 (cubic), k2 = a12. a1 is ``coef[0]``.
+    """
+    if branch > 0:
+        return coef[1:5], coef[5], coef[6:10], coef[10]
+    return coef[1:6], coef[6], coef[7:11], coef[11]
+
+
 @overload
 def _branch_terms(
     x2: float, coef: tuple[float, ...], branch: int
@@ -53,10 +64,7 @@ def _branch_terms(
     ``coef`` may be complex (complex-step derivatives with respect to a coefficient),
     and the results are then complex.
     """
-    if branch > 0:  # Eq. (8): P = a2..a5 (cubic), k1 = a6; Q = a7..a10 (cubic), k2 = a11
-        p, k1, q, k2 = coef[1:5], coef[5], coef[6:10], coef[10]
-    else:  # Eq. (6): P = a2..a6 (quartic), k1 = a7; Q = a8..a11 (cubic), k2 = a12
-        p, k1, q, k2 = coef[1:6], coef[6], coef[7:11], coef[11]
+    p, k1, q, k2 = layout(coef, branch)
     # floats, real or complex arrays, as x2 and coef are
     g: Any
     dg: Any
@@ -84,10 +92,7 @@ def _branch_terms_float(x: float, coef: tuple[float, ...], branch: int) -> tuple
     The same operations in the same order as ``_branch_terms``, with ``math.exp``: the scalar
     right-hand sides of the structural solver call it tens of thousands of times per solve.
     """
-    if branch > 0:
-        p, k1, q, k2 = coef[1:5], coef[5], coef[6:10], coef[10]
-    else:
-        p, k1, q, k2 = coef[1:6], coef[6], coef[7:11], coef[11]
+    p, k1, q, k2 = layout(coef, branch)
     g, dg, d2g = coef[0] * x, coef[0], 0.0
     for poly, k in ((p, k1), (q, k2)):
         c0 = c1 = c2 = 0.0
