@@ -317,9 +317,9 @@ def plot_heatmap(
 ) -> plt.Figure:  # fmt: skip
     """The mean of ``metric`` over the grid of two swept fields, one panel per run.
 
-    Cells are the grid points (not interpolated); a point whose metric is not finite is a grey
-    hatched cell, named in the legend; a verdict (only 0 and 1) gets two named colours. The
-    committed spec's values of both fields, where numbers, are a white cross.
+    Cells are the grid points (not interpolated; unevenly spaced values get a labelled cell
+    each); a metric that is not finite is a grey hatched cell, named; a verdict (0 and 1) two
+    named colours; the committed spec's values of both fields, where numbers, a white cross.
     """
     runs = list(dict.fromkeys(summary["run"]))
     labels = {r.name: r.label for r in spec.runs} if spec is not None and spec.runs else {}
@@ -343,21 +343,25 @@ def plot_heatmap(
         table = sub.pivot_table(index=y, columns=x, values=f"{metric}.mean", dropna=False)
         table = table.reindex(index=ys, columns=xs)
         values = np.ma.masked_invalid(table.to_numpy(dtype=float))
+        (cx, rx), (cy, ry) = _cells(xs), _cells(ys)
         cmap = plt.get_cmap("RdYlGn" if boolean else "viridis", 2 if boolean else None)
         cmap = cmap.with_extremes(bad="0.85")
         ax.set_facecolor("0.85")
-        image = ax.pcolormesh(_edges(xs), _edges(ys), values, cmap=cmap, vmin=lo, vmax=hi,
-                              shading="flat")  # fmt: skip
+        ex, ey = _edges(cx), _edges(cy)
+        image = ax.pcolormesh(ex, ey, values, cmap=cmap, vmin=lo, vmax=hi, shading="flat")
+        for ranked, c, v, axis in ((rx, cx, xs, ax.xaxis), (ry, cy, ys, ax.yaxis)):
+            if ranked:
+                axis.set_ticks(c, labels=[_short(u) for u in v])
         missing = np.argwhere(values.mask) if np.ma.is_masked(values) else np.zeros((0, 2), int)
         for i, j in missing:
-            ax.add_patch(plt.Rectangle((_edges(xs)[j], _edges(ys)[i]),
-                                       _edges(xs)[j + 1] - _edges(xs)[j],
-                                       _edges(ys)[i + 1] - _edges(ys)[i],
+            ax.add_patch(plt.Rectangle((ex[j], ey[i]), ex[j + 1] - ex[j], ey[i + 1] - ey[i],
                                        fill=False, hatch="//", lw=0, color="0.5"))  # fmt: skip
         if len(missing):
             ax.plot([], [], "s", color="0.85", mec="0.5", label="not finite (no value)")
         if spec is not None:
-            at = [value_at(resolved(spec), f) for f in (x, y)]
+            at = [float(c[v.index(a)]) if r and a in v else a  # a ranked field: its cell
+                  for a, c, v, r in zip([value_at(resolved(spec), f) for f in (x, y)],
+                                        (cx, cy), (xs, ys), (rx, ry), strict=True)]  # fmt: skip
             if all(isinstance(v, int | float) and not isinstance(v, bool) for v in at):
                 ax.plot(*at, "wX", ms=10, mec="k", label=f"{spec.id} as committed")
         ax.set_title(labels.get(run, run), fontsize=8)
@@ -373,7 +377,15 @@ def plot_heatmap(
     return fig
 
 
-def _edges(values: list[Any]) -> NDArray[np.float64]:
+def _cells(values: list[Any]) -> tuple[NDArray[np.float64], bool]:
+    """Cell centres of a grid: its values if evenly spaced, else their ranks, and which."""
+    v = np.asarray(values, dtype=float)
+    if v.size < 3 or np.diff(v).max() <= 1.5 * np.diff(v).min():
+        return v, False
+    return np.arange(v.size, dtype=float), True  # 0, 2000, 8000, 20000 counts: equal cells
+
+
+def _edges(values: Any) -> NDArray[np.float64]:
     """Cell edges around grid values: midpoints between them, half a step beyond the ends."""
     v = np.asarray(values, dtype=float)
     if v.size == 1:
