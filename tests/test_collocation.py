@@ -112,10 +112,10 @@ def test_one_interior_arc_agrees_with_solve_bvp():
     # solved by scipy's solve_bvp (its own mesh and Newton) and by solve_multiarc
     a, b = linear_coefficients(P["Ts"], P["n"], P["Ks"], P["vmax"])
     am = AffineModel.of(LinearServo(a=a, b=b))
-    arc = Arc("interior", 1)
+    rhs = bvp._arc_rhs(Arc("interior", 1), am, INDEX)
 
     def f(y):
-        return bvp._canonical(arc, am, INDEX, y)
+        return rhs(y)
 
     eye = np.eye(5)
     t0 = np.linspace(0.0, 10.0, 101)

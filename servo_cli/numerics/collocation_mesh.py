@@ -15,6 +15,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import CubicHermiteSpline
 
+from servo_cli.compiled import njit
+
 Array = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
@@ -104,18 +106,16 @@ class Mesh:
         self.h_index = np.arange(n, self.size, na)  # each node's copy of its arc's duration
         self.h_arc = np.repeat(np.arange(len(self.arcs)), sizes)
         r0 = problem.A0.shape[0]
-        # the blocks: (first row, first column, values) with constant values, and the
-        # collocation blocks' positions (their values change with every Newton iteration)
+        # the blocks with constant values: (first row, first column, values); the collocation
+        # blocks (their values change with every Newton iteration) of arc k start at row
+        # row(k) + na i and column offsets[k] + na i for interval i (the left one, the right one
+        # na columns further)
         fixed: list[tuple[IntArray, IntArray, Array]] = []
         first = np.zeros((r0 + 1, na))
         first[:r0, :n] = problem.A0
         first[r0, n + 1] = 1.0  # t(0) = 0
         fixed.append((np.array([0]), np.array([0]), first[None]))
-        moving: list[tuple[IntArray, IntArray]] = []
         for k, arc in enumerate(self.arcs):
-            r = self.row(k) + na * np.arange(arc.s.size - 1)
-            c = self.offsets[k] + na * np.arange(arc.s.size - 1)
-            moving.append((r, c))
             if k < len(self.arcs) - 1:
                 lo = np.zeros((na, na))  # y and t continuous, then the junction's own condition
                 lo[:n, :n] = np.eye(n)
@@ -147,10 +147,8 @@ class Mesh:
         for r, c, v in fixed:
             pos = self._flat(r, c, v.shape[1:])
             flat[pos.ravel()] = np.broadcast_to(v, pos.shape).ravel()
-        self.index = [
-            (self._flat(r, c, (na, na)).ravel(), self._flat(r, c + na, (na, na)).ravel())
-            for r, c in moving
-        ]
+        for k in range(len(self.arcs)):  # both blocks of every interval lie in the band
+            self._flat(np.array([self.row(k)]), np.array([self.offsets[k]]), (na, 2 * na))
 
     def _flat(self, r0: IntArray, c0: IntArray, shape: tuple[int, ...]) -> IntArray:
         """Positions in the F-ordered band array of blocks of ``shape`` at (r0, c0)."""
@@ -214,14 +212,10 @@ class Mesh:
         """The Newton matrix at the last ``residual``, in LAPACK band storage (for dgbtrf)."""
         ab = self.base.copy(order="F")
         flat = ab.T.reshape(-1)
-        eye = np.eye(self.na)
-        for k, (arc, (i_left, i_right)) in enumerate(zip(self.arcs, self.index, strict=True)):
-            dG, dM = self.p.dG(k, arc.z), self.p.dG(k, arc.z_mid)
-            ds = arc.ds[:, None, None]
-            left = -eye - ds / 6.0 * (dG[:-1] + 4.0 * dM @ (0.5 * eye + 0.125 * ds * dG[:-1]))
-            right = eye - ds / 6.0 * (dG[1:] + 4.0 * dM @ (0.5 * eye - 0.125 * ds * dG[1:]))
-            flat[i_left] = left.ravel()
-            flat[i_right] = right.ravel()
+        for k, arc in enumerate(self.arcs):
+            _collocation_blocks(flat, self.row(k), int(self.offsets[k]), self.ld,
+                                self.kl + self.ku, self.p.dG(k, arc.z), self.p.dG(k, arc.z_mid),
+                                arc.ds)  # fmt: skip
         return ab
 
     def converged(self, cond: Array, tol: float) -> bool:
@@ -256,6 +250,40 @@ class Mesh:
     def splines(self, rows: slice) -> list[CubicHermiteSpline]:
         """The collocation spline of each arc in s at the last ``residual``."""
         return [CubicHermiteSpline(a.s, a.z[rows], a.G[rows], axis=1) for a in self.arcs]
+
+
+@njit(cache=True)
+def _collocation_blocks(flat: Array, row: int, col: int, ld: int, diagonal: int, dG: Array,
+                        dM: Array, ds: Array) -> None:  # fmt: skip
+    """Write each interval's two blocks of the Newton matrix into the band array.
+
+    The derivative of interval i's residual z_{i+1} - z_i - (ds/6)(G_i + 4 G_mid + G_{i+1}),
+    with z_mid = (z_i + z_{i+1}) / 2 - (ds/8)(G_{i+1} - G_i), with respect to z_i (left) and
+    z_{i+1} (right):
+
+        left  = -I - (ds/6) (dG_i     + 4 dM_i (I/2 + (ds/8) dG_i))
+        right =  I - (ds/6) (dG_{i+1} + 4 dM_i (I/2 - (ds/8) dG_{i+1}))
+
+    with dG at the nodes and dM at the midpoints (N, na, na). Interval i's left block starts at
+    (row + na i, col + na i) of the matrix, its right block na columns further; entry (r, c) of
+    the matrix is ``flat[c ld + diagonal + r - c]`` (LAPACK band storage, F order, ``diagonal``
+    = kl + ku).
+    """
+    na = dG.shape[1]
+    for i in range(ds.size):
+        h = ds[i]
+        for r in range(na):
+            for c in range(na):
+                left, right = 0.0, 0.0
+                for q in range(na):
+                    half = 0.5 if q == c else 0.0
+                    left += dM[i, r, q] * (half + 0.125 * h * dG[i, q, c])
+                    right += dM[i, r, q] * (half - 0.125 * h * dG[i + 1, q, c])
+                one = 1.0 if r == c else 0.0
+                rr, cc = row + na * i + r, col + na * i + c
+                flat[cc * ld + diagonal + rr - cc] = -one - h / 6.0 * (dG[i, r, c] + 4.0 * left)
+                cc += na
+                flat[cc * ld + diagonal + rr - cc] = one - h / 6.0 * (dG[i + 1, r, c] + 4.0 * right)
 
 
 def hermite(z: Array, G: Array, ds: Array, theta: float) -> tuple[Array, Array]:

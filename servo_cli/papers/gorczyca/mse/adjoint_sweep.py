@@ -6,6 +6,12 @@ over the arcs of a bang-bang control with fixed durations carries the transition
 parameters; Lambda(t) = Phi(T, t)' = (Phi(T) Phi(t)^-1)' is then the 2 x 2 adjoint matrix (the
 solution of Lambda' = -A' Lambda, Lambda(T) = I) without a backward sweep. The structural loop that
 uses it is ``minimum_time``.
+
+Each arc is integrated by the compiled DOP853 of ``servo_cli.numerics.dop853`` on the right-hand
+sides of ``arc_rhs`` (portable arithmetic; a solve sweeps several thousand steps, which scipy's
+Python step loop made the whole cost of exp2's solve). With parameter sensitivities, which one
+analysis asks for once per experiment, the arcs go through scipy's DOP853 on the same equations
+with d f2 / d p by complex step (``_sensitivity_rhs``).
 """
 
 from __future__ import annotations
@@ -19,6 +25,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
 from servo_cli.errors import SolverError
+from servo_cli.numerics.dop853 import Trajectory, integrate
+from servo_cli.papers.gorczyca.mse.arc_rhs import arc_rhs
 from servo_cli.papers.gorczyca.mse.dynamics import AffineModel
 from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo
 
@@ -104,32 +112,30 @@ def state_adjoint_sweep(
     if adjoint:
         y = np.concatenate((y, [1.0, 0.0, 0.0, 1.0], np.zeros(2 * n_p)))  # Phi(0) = I, S = 0
     y_at = [y]  # the augmented state at each junction
-    sols: list[Any] = []  # scipy's solution of each arc, None for an empty arc
+    arcs: list[_Arc | None] = []  # each arc's solution, None for an empty arc
     for u, ta, tb in zip(controls, junctions[:-1], junctions[1:], strict=True):
         if tb <= ta:
-            sols.append(None)
+            arcs.append(None)
             y_at.append(y)
             continue
-        sol = solve_ivp(rhs(am, u, adjoint, params), (ta, tb), y, method="DOP853", rtol=RTOL,
-                        atol=ATOL, dense_output=True)  # fmt: skip
-        if sol.status != 0:
-            raise SolverError(f"state integration failed on [{ta:.4g}, {tb:.4g}] s: {sol.message}")
-        y = sol.y[:, -1]
-        sols.append(sol)
+        arc = _integrate_arc(model, am, float(u), y, ta, tb, params if adjoint else ())
+        y = arc.ys[-1]
+        arcs.append(arc)
         y_at.append(y)
     x_end = y[:2].copy()
     ts, xs, lams, us = [], [], [], []
     jac, dparam = None, {}
-    for sol, u in zip(sols, controls, strict=True):
-        if sol is None:
+    for solved, u in zip(arcs, controls, strict=True):
+        if solved is None:
             continue
-        tk = np.unique(np.concatenate((sol.t, np.linspace(sol.t[0], sol.t[-1], _N_PLOT))))
-        yk = sol.sol(tk) if adjoint else sol.y
-        ts.append(tk if adjoint else sol.t)
-        xs.append(yk[:2].T)
+        t_arc = solved.ts
+        tk = np.unique(np.concatenate((t_arc, np.linspace(t_arc[0], t_arc[-1], _N_PLOT))))
+        yk = solved.at(tk) if adjoint else solved.ys
+        ts.append(tk if adjoint else t_arc)
+        xs.append(yk[:, :2])
         us.append(np.full(ts[-1].size, float(u)))
         if adjoint:
-            lams.append(yk[2:6].T.reshape(-1, 2, 2))  # Phi(t) for now, Lambda below
+            lams.append(yk[:, 2:6].reshape(-1, 2, 2))  # Phi(t) for now, Lambda below
     if adjoint:
         phi_T = y[2:6].reshape(2, 2)
         m = len(tau)
@@ -159,20 +165,53 @@ def state_adjoint_sweep(
     )
 
 
-def rhs(am: AffineModel, u: float, variational: bool, params: Sequence[str]) -> Any:
-    """The right-hand side of one bang arc: the state, and with ``variational`` Phi and S_p.
+@dataclass(frozen=True)
+class _SensitivityArc:
+    """scipy's DOP853 solution of one arc with parameter sensitivities, read as a ``Trajectory``."""
+
+    sol: Any
+
+    @property
+    def ts(self) -> Array:
+        return np.asarray(self.sol.t)
+
+    @property
+    def ys(self) -> Array:
+        return np.asarray(self.sol.y.T)
+
+    def at(self, t: Array) -> Array:
+        return np.asarray(self.sol.sol(t).T)
+
+
+_Arc = Trajectory | _SensitivityArc
+
+
+def _integrate_arc(model: LinearServo | NonlinearServo, am: AffineModel, u: float, y: Array,
+                   ta: float, tb: float, params: Sequence[str]) -> _Arc:  # fmt: skip
+    """One arc from (ta, y) to tb: compiled (``arc_rhs``) for the state and Phi; with parameter
+    sensitivities, scipy's DOP853 on ``_sensitivity_rhs`` (a few calls per experiment)."""
+    if not params:
+        f, p = arc_rhs(model)
+        try:
+            return integrate(f, p, u, y, ta, tb, RTOL, ATOL)
+        except ArithmeticError as exc:
+            why = f"state integration failed on [{ta:.4g}, {tb:.4g}] s: {exc}"
+            raise SolverError(why) from None
+    sol = solve_ivp(_sensitivity_rhs(am, u, params), (ta, tb), y, method="DOP853", rtol=RTOL,
+                    atol=ATOL, dense_output=True)  # fmt: skip
+    if sol.status != 0:
+        raise SolverError(f"state integration failed on [{ta:.4g}, {tb:.4g}] s: {sol.message}")
+    return _SensitivityArc(sol)
+
+
+def _sensitivity_rhs(am: AffineModel, u: float, params: Sequence[str]) -> Any:
+    """The right-hand side of one bang arc with Phi and the sensitivities S_p (Python floats).
 
     Phi' = A Phi with A = [[0, 1], [0, -drag'(x2)]] (rows of Phi: (phi0, phi1), (phi2, phi3));
-    S_p' = A S_p + (0, df2/dp). The branch of g is that of the direction of motion.
+    S_p' = A S_p + (0, df2/dp). The branch of g is that of the direction of motion. The same
+    equations as ``arc_rhs`` for the first six states.
     """
     gain = am.gain
-
-    def state(_t: float, y: Array) -> tuple[float, float]:
-        x2 = y[1]
-        return x2, gain * u - am.drag(x2, -1 if x2 < 0.0 else 1)[0]
-
-    if not variational:
-        return state
 
     def augmented(_t: float, y: Array) -> list[float]:
         x2 = y[1]

@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from servo_cli.errors import SolverError
 from servo_cli.numerics.collocation import ArcRhs, JunctionCondition, solve_multiarc
+from servo_cli.papers.gorczyca.mse.canonical_kernel import canonical, constants
 from servo_cli.papers.gorczyca.mse.dynamics import AffineModel
 from servo_cli.papers.gorczyca.mse.lq import Model, QuadraticIndex
 from servo_cli.papers.gorczyca.mse.solution import (
@@ -51,33 +52,13 @@ def _control(arc: Arc, am: AffineModel, index: QuadraticIndex, psi2: Array) -> t
     return np.full_like(psi2, arc.u_bang), 0.0
 
 
-def _canonical(arc: Arc, am: AffineModel, index: QuadraticIndex, y: Array) -> tuple[Array, Array]:
-    """Right-hand side F (5, N) of the state, adjoint and cost equations and dF/dy (5, 5, N)."""
-    x1, x2, p1, p2 = y[0], y[1], y[2], y[3]
-    u, du = _control(arc, am, index, p2)
-    drag, ddrag, d2drag = am.drag(x2, arc.branch)
-    e = x1 - index.x1f
-    F = np.vstack(
-        (
-            x2,
-            am.gain * u - drag,
-            index.q1 * e,
-            -p1 + ddrag * p2 + index.q2 * x2,
-            index.L(x1, x2, u),
-        )
-    )
-    J = np.zeros((_NY, _NY, y.shape[1]))
-    J[0, 1] = 1.0
-    J[1, 1], J[1, 3] = -ddrag, am.gain * du
-    J[2, 0] = index.q1
-    J[3, 1], J[3, 2], J[3, 3] = d2drag * p2 + index.q2, -1.0, ddrag
-    J[4, 0], J[4, 1], J[4, 3] = index.q1 * e, index.q2 * x2, index.R * u * du
-    return F, J
-
-
 def _arc_rhs(arc: Arc, am: AffineModel, index: QuadraticIndex) -> ArcRhs:
-    """The canonical equations of one arc as ``solve_multiarc`` takes them."""
-    return lambda y: _canonical(arc, am, index, y)
+    """The canonical equations of one arc (``canonical_kernel``), as ``solve_multiarc`` takes
+    them."""
+    c = constants(am.gain, index.x1f, index.q1, index.q2, index.R, arc.control == INTERIOR,
+                  arc.u_bang if arc.control != INTERIOR else 0.0, arc.branch,
+                  not am.has_branches, am.p)  # fmt: skip
+    return lambda y: canonical(y, c)
 
 
 def _junction_condition(

@@ -17,13 +17,13 @@ every arc of a solution has a smooth right-hand side and a crossing of x2 = 0 is
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-from typing import Any, cast, overload
+from dataclasses import dataclass, field
+from typing import Any, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from servo_cli.papers.gorczyca.mse.drag_kernel import drag_array
 from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo
 
 Array = NDArray[np.float64]
@@ -60,9 +60,9 @@ def _branch_terms(
 
     Both branches read g = a1 x + P(x) exp(k1 x) + Q(x) exp(k2 x) with polynomials P, Q; with
     E = exp(k x), (P E)' = (P' + k P) E and (P E)'' = (P'' + 2 k P' + k^2 P) E. ``x2`` is a float
-    (the scalar path of ``AffineModel.drag``) or an array, and the results are of its kind;
-    ``coef`` may be complex (complex-step derivatives with respect to a coefficient),
-    and the results are then complex.
+    or an array, and the results are of its kind; ``coef`` may be complex (complex-step
+    derivatives with respect to a coefficient, ``AffineModel.ddrag_dparam``), and the results
+    are then complex. The model's own drag is ``drag_kernel``'s compiled form of these sums.
     """
     p, k1, q, k2 = layout(coef, branch)
     # floats, real or complex arrays, as x2 and coef are
@@ -80,27 +80,6 @@ def _branch_terms(
             c1 = c1 * x2 + c0
             c0 = c0 * x2 + ai
         e = np.exp(k * x2)
-        g = g + c0 * e
-        dg = dg + (c1 + k * c0) * e
-        d2g = d2g + (c2 + 2.0 * k * c1 + k * k * c0) * e
-    return g, dg, d2g
-
-
-def _branch_terms_float(x: float, coef: tuple[float, ...], branch: int) -> tuple[float, ...]:
-    """``_branch_terms`` for one float velocity and real coefficients, in plain floats.
-
-    The same operations in the same order as ``_branch_terms``, with ``math.exp``: the scalar
-    right-hand sides of the structural solver call it tens of thousands of times per solve.
-    """
-    p, k1, q, k2 = layout(coef, branch)
-    g, dg, d2g = coef[0] * x, coef[0], 0.0
-    for poly, k in ((p, k1), (q, k2)):
-        c0 = c1 = c2 = 0.0
-        for ai in reversed(poly):
-            c2 = c2 * x + 2.0 * c1
-            c1 = c1 * x + c0
-            c0 = c0 * x + ai
-        e = math.exp(k * x)
         g = g + c0 * e
         dg = dg + (c1 + k * c0) * e
         d2g = d2g + (c2 + 2.0 * k * c1 + k * k * c0) * e
@@ -143,17 +122,19 @@ class AffineModel:
         The plant the form is taken from.
     gain : float
         Control gain: b (Eq. 3) or c (Eq. 16).
+    p : numpy.ndarray
+        The constants of the plant's compiled kernel, which ``drag`` reads.
     """
 
     model: LinearServo | NonlinearServo
     gain: float
+    p: Array = field(compare=False, repr=False)
 
     @classmethod
     def of(cls, model: LinearServo | NonlinearServo) -> AffineModel:
         """Return the control-affine form of a plant of ``servo_cli.papers.gorczyca.plants``."""
-        if isinstance(model, LinearServo):
-            return cls(model=model, gain=model.b)
-        return cls(model=model, gain=model.c)
+        p = np.ascontiguousarray(model.kernel()[1][0])
+        return cls(model=model, gain=model.b if isinstance(model, LinearServo) else model.c, p=p)
 
     @property
     def has_branches(self) -> bool:
@@ -168,44 +149,22 @@ class AffineModel:
         """Return drag, ddrag/dx2 and d2drag/dx2^2 on the given branch (+1: Eq. 8, -1: Eq. 6).
 
         For the nonlinear model drag = c s (2/pi) g_s(x2) arctan(alpha x2) with s the branch:
-        equal to c (2/pi) g(x2) |arctan(alpha x2)| of Eq. (16) wherever s = sgn(x2). A scalar
-        ``x2`` and ``branch`` give floats (the ODE right-hand sides), arrays give arrays.
+        equal to c (2/pi) g(x2) |arctan(alpha x2)| of Eq. (16) wherever s = sgn(x2); computed by
+        ``drag_kernel.drag_array`` (portable exp and arctan). A float ``x2`` and ``branch`` give
+        floats (the ODE right-hand sides), arrays give arrays of their broadcast shape.
         """
         m = self.model
-        # float on the scalar path, arrays otherwise: one body serves both
-        x: Any
-        s: Any
-        g: Any
-        dg: Any
-        d2g: Any
-        at: Any
-        if isinstance(x2, float | int) and isinstance(branch, int | float):
-            # the scalar path of the ODE right-hand sides: plain floats and math (no numpy calls)
-            x, s = float(x2), (1 if branch > 0 else -1)
-            if isinstance(m, LinearServo):
-                return -m.a * x, -m.a, 0.0
-            g, dg, d2g = _branch_terms_float(x, m.a_plus if s > 0 else m.a_minus, s)
-            at = math.atan(m.alpha * x)
-        elif np.ndim(x2) == 0 and np.ndim(branch) == 0:  # numpy scalars: the same path
-            return self.drag(float(cast(float, x2)), 1 if cast(float, branch) > 0 else -1)
+        scalar = np.ndim(x2) == 0 and np.ndim(branch) == 0
+        x, s = np.broadcast_arrays(np.asarray(x2, dtype=float), np.asarray(branch, dtype=float))
+        if isinstance(m, LinearServo):
+            terms = np.stack((-m.a * x, np.full_like(x, -m.a), np.zeros_like(x)))
         else:
-            x = np.asarray(x2, dtype=float)
-            if isinstance(m, LinearServo):
-                return -m.a * x, np.full_like(x, -m.a), np.zeros_like(x)
-            s = np.broadcast_to(np.asarray(branch), x.shape)
-            if np.all(s > 0):
-                g, dg, d2g = _branch_terms(x, m.a_plus, +1)
-            elif np.all(s < 0):
-                g, dg, d2g = _branch_terms(x, m.a_minus, -1)
-            else:
-                pos, neg = _branch_terms(x, m.a_plus, +1), _branch_terms(x, m.a_minus, -1)
-                g, dg, d2g = (np.where(s > 0, vp, vn) for vp, vn in zip(pos, neg, strict=True))
-            at = np.arctan(m.alpha * x)
-        al = m.alpha
-        w = al / (1.0 + (al * x) ** 2)  # d arctan(alpha x) / dx
-        dw = -2.0 * al**3 * x / (1.0 + (al * x) ** 2) ** 2
-        k = m.c * m.friction_scale * (2.0 / np.pi) * s
-        return k * g * at, k * (dg * at + g * w), k * (d2g * at + 2.0 * dg * w + g * dw)
+            flat = drag_array(np.ascontiguousarray(x.ravel()), np.ascontiguousarray(s.ravel()),
+                              self.p)  # fmt: skip
+            terms = flat.reshape(3, *x.shape)
+        if scalar:
+            return float(terms[0]), float(terms[1]), float(terms[2])
+        return terms[0], terms[1], terms[2]
 
     def ddrag_dparam(self, x2: ArrayLike, branch: ArrayLike, name: str) -> Array:
         """Return d drag / d p for a model parameter ``name`` at fixed x2 (for sensitivities).

@@ -35,18 +35,18 @@ from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.integrate import solve_ivp
 from scipy.optimize import minimize, minimize_scalar
 
 from servo_cli.errors import SolverError
+from servo_cli.numerics.dop853 import Trajectory, integrate
 from servo_cli.papers.gorczyca.mse.adjoint_sweep import (
     ATOL,
     RTOL,
     StateAdjointSweep,
     branch,
-    rhs,
     state_adjoint_sweep,
 )
+from servo_cli.papers.gorczyca.mse.arc_rhs import arc_rhs
 from servo_cli.papers.gorczyca.mse.dynamics import AffineModel
 from servo_cli.papers.gorczyca.mse.solution import BANG_MINUS, BANG_PLUS, Arc, OptimalControl
 from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo
@@ -137,20 +137,23 @@ def _closest_approach(
     horizon doubled from ``2 tau0`` until the distance has its minimum inside, and the minimum
     is refined by bounded Brent on the dense output.
     """
-    am = AffineModel.of(model)
+    f, p = arc_rhs(model)
     horizon = max(2.0 * tau0, 1e-3)
     for _ in range(12):
-        sol = solve_ivp(rhs(am, u, False, ()), (0.0, horizon), x0, method="DOP853",
-                        rtol=RTOL, atol=ATOL, dense_output=True)  # fmt: skip
-        if sol.status != 0:
-            raise SolverError(f"state integration failed on [0, {horizon:.4g}] s: {sol.message}")
+        try:
+            arc = integrate(f, p, u, x0, 0.0, horizon, RTOL, ATOL)
+        except ArithmeticError as exc:
+            raise SolverError(f"state integration failed on [0, {horizon:.4g}] s: {exc}") from None
         grid = np.linspace(0.0, horizon, 2001)
-        miss = np.sum((sol.sol(grid) - xf[:, None]) ** 2, axis=0)
+        miss = np.sum((arc.at(grid) - xf) ** 2, axis=1)
         k = int(np.argmin(miss))
         if k < grid.size - 1:
             lo, hi = grid[max(k - 1, 0)], grid[k + 1]
-            res = minimize_scalar(lambda t, sol=sol: float(np.sum((sol.sol(t) - xf) ** 2)),
-                                  bounds=(lo, hi), method="bounded",
+
+            def distance(t: float, arc: Trajectory = arc) -> float:
+                return float(np.sum((arc.at(np.array([t]))[0] - xf) ** 2))
+
+            res = minimize_scalar(distance, bounds=(lo, hi), method="bounded",
                                   options={"xatol": 1e-13})  # fmt: skip
             return float(res.x) if res.fun <= miss[k] else float(grid[k])
         horizon *= 2.0

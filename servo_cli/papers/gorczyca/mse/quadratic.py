@@ -29,9 +29,9 @@ from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.integrate import solve_ivp
 
 from servo_cli.errors import SolverError
+from servo_cli.numerics.dop853 import integrate
 from servo_cli.papers.gorczyca.mse.bvp import (
     T_CONTINUATION,
     TOL_CONTINUATION,
@@ -47,6 +47,7 @@ from servo_cli.papers.gorczyca.mse.lq import (
     tail_riccati,
     tail_value,
 )
+from servo_cli.papers.gorczyca.mse.lq_kernel import constants, saturated_lq
 from servo_cli.papers.gorczyca.mse.quadratic_level import Converged, Level, Log, solve_level
 from servo_cli.papers.gorczyca.mse.solution import (
     BANG_MINUS,
@@ -213,7 +214,8 @@ def _lq_start(
     dx2 = a x2 + c u with a the slope of the least-squares line through drag on [0.05, 3] rad/s.
     The first structure is that of the saturated LQ control (bang arcs where it saturates,
     interior arcs elsewhere), the simplest one compatible with the bounds; its switching times
-    and the trajectory are only a starting point for the Newton iterations of the BVP.
+    and the trajectory are only a starting point for the Newton iterations of the BVP. The closed
+    loop is integrated by the compiled DOP853 (``lq_kernel.saturated_lq``).
     """
     am = AffineModel.of(model)
     if isinstance(model, LinearServo):
@@ -227,16 +229,11 @@ def _lq_start(
     def u_sat(y: Array) -> Array:
         return np.clip(-(K @ (y[:2] - xf.reshape(2, *([1] * (y.ndim - 1))))), -1.0, 1.0)
 
-    def rhs(_t: float, y: Array) -> list[float]:
-        u = float(u_sat(y))
-        f = model.rhs(y[None, :2], np.array([u]))[0]
-        return [f[0], f[1], float(index.L(y[0], y[1], u))]
-
-    sol = solve_ivp(
-        rhs, (0.0, T), [*x0, 0.0], method="LSODA", rtol=1e-8, atol=1e-10, dense_output=True
-    )
+    c = constants(am.gain, index.x1f, index.q1, index.q2, index.R, K, not am.has_branches, am.p)
+    sol = integrate(saturated_lq, c, 0.0, np.array([*x0, 0.0]), 0.0, T, 1e-10, 1e-12)
     t = np.linspace(0.0, min(T, 20.0), 20_001)
-    kind = np.round(u_sat(sol.sol(t))).astype(int) * (np.abs(u_sat(sol.sol(t))) >= 1.0)
+    u_t = u_sat(sol.at(t).T)
+    kind = np.round(u_t).astype(int) * (np.abs(u_t) >= 1.0)
     change = np.flatnonzero(np.diff(kind)) + 1
     branch = 1 if index.x1f >= x0[0] or not am.has_branches else -1
     label = {1: BANG_PLUS, -1: BANG_MINUS, 0: INTERIOR}
@@ -246,7 +243,7 @@ def _lq_start(
         change = np.append(change, t.size - 1)
 
     def guess(tt: Array) -> Array:
-        y = sol.sol(tt)
+        y = sol.at(np.atleast_1d(tt)).T
         psi = -(P @ (y[:2] - xf[:, None]))
         return np.vstack((y[0], y[1], psi[0], psi[1], y[2]))
 
