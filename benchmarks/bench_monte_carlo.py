@@ -10,6 +10,8 @@ N = 200, after a warm-up run that loads numba's cache, each in a process of its 
 * **before**: the code of ``BASELINE`` (the last commit before the compiled rig), checked out
   into a temporary git worktree and run the same way in the same run of this benchmark.
 
+Each is timed ``REPEATS`` times, the three in turn (so that a load on the machine falls on all
+of them alike), and the shortest time counts (the others include waits for the CPU).
 It prints the wall time and the paired replicates per second of each, and the ratios: the
 target of issue 20 is 200 replicates in no more wall time than 20 took before (a ratio of the
 throughputs of at least 10). Without git or the baseline commit (an installed copy) only the
@@ -27,6 +29,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 BASELINE = "4e73f9e"
+REPEATS = 3
 RUNS = [f"{law}_{cond}{fast}" for law in ("mv", "pp") for cond in ("noise", "load")
         for fast in ("", "_fast")]  # fmt: skip
 
@@ -68,9 +71,10 @@ def main() -> None:
         try:
             if before is None:
                 print(f"no git worktree of {BASELINE} (an installed copy?): after only")
-            else:
-                rows.append(("before", 20, timed(before, 20)))
-            rows += [("after", n, timed(ROOT, n)) for n in (20, 200)]
+            cases = [("before", before, 20)] if before is not None else []
+            cases += [("after", ROOT, 20), ("after", ROOT, 200)]
+            walls = [[timed(tree, n) for _, tree, n in cases] for _ in range(REPEATS)]
+            rows = [(code, n, min(w[i] for w in walls)) for i, (code, _, n) in enumerate(cases)]
         finally:
             if before is not None:
                 subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",

@@ -17,7 +17,8 @@ errors are below one ulp (measured against mpmath in ``tests/test_portable.py``)
 
 Each function exists twice from one source: a scalar compiled function (``sin_scalar``, ...)
 that other compiled code (the rig kernels) calls, and a numpy ufunc (``sin``, ...) for arrays and
-floats, which loops over that same scalar code.
+floats, which loops over that same scalar code. sin's source is ``sin_lane``, msun's branches
+turned into selects (the same bits), inlined into loops over runs that compile to SIMD code.
 """
 
 from __future__ import annotations
@@ -178,7 +179,7 @@ _PIO4 = 0.7853981633974483
 _SIN_MAX = 1647099.3291652855  # 2^20 pi / 2: the reduction with 3 x 33 bits of pi/2 holds below
 
 
-@njit("float64(float64, float64, boolean)", cache=True)
+@njit(inline="always")
 def _ksin(x: float, y: float, with_tail: bool) -> float:
     """sin(x + y) for |x + y| <= pi / 4, y the tail of x."""
     z = x * x
@@ -190,7 +191,7 @@ def _ksin(x: float, y: float, with_tail: bool) -> float:
     return x - ((z * (0.5 * y - v * r) - y) - v * _S1)
 
 
-@njit("float64(float64, float64)", cache=True)
+@njit(inline="always")
 def _kcos(x: float, y: float) -> float:
     """cos(x + y) for |x + y| <= pi / 4, y the tail of x."""
     z = x * x
@@ -201,48 +202,58 @@ def _kcos(x: float, y: float) -> float:
     return w + (((1.0 - w) - hz) + (z * r - x * y))
 
 
-@njit(_SIG, cache=True)
-def sin_scalar(x: float) -> float:
-    """sin(x) for |x| < 2^20 pi / 2 (NaN beyond: no simulated angle gets there).
+@njit(inline="always")
+def _pio2_round(t: float, fn: float, part: float, tail: float) -> tuple[float, float, float]:
+    """One more round of the reduction: (r, w, y0) from the remainder t and pi/2's next bits."""
+    w = fn * part
+    r = t - w
+    w = fn * tail - ((t - r) - w)
+    return r, w, r - w
+
+
+@njit(inline="always")
+def sin_lane(x: float) -> float:
+    """sin(x) for |x| < 2^20 pi / 2 (NaN beyond: no simulated angle gets there), branch-free.
 
     x = n pi/2 + (y0 + y1) with pi/2 to 99 bits (three rounds where the remainder is small),
-    then the sine or cosine kernel by the quadrant n mod 4.
+    then the sine or cosine kernel by the quadrant n mod 4. msun's branches are selects here:
+    every path is computed and the one msun takes is kept, so the bits are msun's and a loop
+    over runs compiles to SIMD code (its lanes are IEEE operations like the scalar ones). It is
+    inlined where it is called (``sin_scalar`` is the compiled function).
     """
-    ax = abs(x)
-    if ax <= _PIO4:
-        if ax < 1.4901161193847656e-08:  # 2^-26
-            return x
-        return _ksin(x, 0.0, False)
-    if not ax < _SIN_MAX:
-        return math.nan
-    fn = (x * _INVPIO2 + _TOINT) - _TOINT
-    n = int(fn)
-    r = x - fn * _PIO2_1  # exact: fn has at most 20 bits, _PIO2_1 33
-    w = fn * _PIO2_1T
-    y0 = r - w
+    ax = abs(x) if x == x else math.inf  # NaN as inf: SIMD order comparisons of NaN signal
+    inside = ax < _SIN_MAX
+    xr = x if inside else 0.0  # reduce 0 in place of inf or NaN: no invalid-operation flag
+    fn = (xr * _INVPIO2 + _TOINT) - _TOINT
+    r1 = xr - fn * _PIO2_1  # exact: fn has at most 20 bits, _PIO2_1 33
+    w1 = fn * _PIO2_1T
+    y01 = r1 - w1
+    r2, w2, y02 = _pio2_round(r1, fn, _PIO2_2, _PIO2_2T)
+    r3, w3, y03 = _pio2_round(r2, fn, _PIO2_3, _PIO2_3T)
     # msun compares the exponents of x and y0; comparing the magnitudes is the same test to
     # within a factor of two (it only decides whether more of pi/2's bits are spent)
-    if abs(y0) < ax * 1.52587890625e-05:  # 16 bits or more cancelled: a second round, 118 bits
-        t = r
-        w = fn * _PIO2_2
-        r = t - w
-        w = fn * _PIO2_2T - ((t - r) - w)
-        y0 = r - w
-        if abs(y0) < ax * 1.7763568394002505e-15:  # 2^-49: a third, good to 151 bits
-            t = r
-            w = fn * _PIO2_3
-            r = t - w
-            w = fn * _PIO2_3T - ((t - r) - w)
-            y0 = r - w
+    second = abs(y01) < ax * 1.52587890625e-05  # 16 bits or more cancelled: 118 bits
+    third = second & (abs(y02) < ax * 1.7763568394002505e-15)  # 2^-49: 151 bits
+    r = r3 if third else (r2 if second else r1)
+    w = w3 if third else (w2 if second else w1)
+    y0 = y03 if third else (y02 if second else y01)
     y1 = (r - y0) - w
-    q = n & 3
-    if q == 0:
-        return _ksin(y0, y1, True)
-    if q == 1:
-        return _kcos(y0, y1)
-    if q == 2:
-        return -_ksin(y0, y1, True)
-    return -_kcos(y0, y1)
+    small = ax <= _PIO4  # no reduction: sin(x) = x, or the kernel on x itself
+    a = x if small else y0  # one evaluation of the kernels' polynomials serves both
+    plain = x if ax < 1.4901161193847656e-08 else _ksin(a, 0.0, False)  # below 2^-26: x
+    s = _ksin(a, y1, True)
+    c = _kcos(a, y1)
+    quarter = fn * 0.25  # n mod 4 = fn - 4 floor(fn / 4), the floor by rounding (exact)
+    nearest = (quarter + _TOINT) - _TOINT
+    q = fn - 4.0 * (nearest - 1.0 if nearest > quarter else nearest)
+    reduced = s if q == 0.0 else (c if q == 1.0 else (-s if q == 2.0 else -c))
+    return plain if small else (reduced if inside else math.nan)
+
+
+@njit(_SIG, cache=True)
+def sin_scalar(x: float) -> float:
+    """sin(x) for |x| < 2^20 pi / 2 (NaN beyond): ``sin_lane`` compiled on its own."""
+    return sin_lane(x)
 
 
 # --- arctan: msun s_atan.c ------------------------------------------------------------------------

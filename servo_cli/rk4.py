@@ -14,7 +14,9 @@ bits on every CPU; transcendental functions in a right-hand side come from ``ser
 
 ``advance`` runs it for any plant, calling the right-hand side through a function pointer; a
 plant module may compile its own integrator with the right-hand side inlined (about 40 % faster:
-``integrator`` in its class, the same body and the same bits, tested).
+``integrator`` in its class, the same body and the same bits, tested), or with the loop over the
+runs inside the loop over the steps, which compiles to SIMD code (paper B's ``MotorArm3``: about
+3 times faster again, the same bits, tested).
 """
 
 from __future__ import annotations
@@ -49,7 +51,7 @@ INTEGRATOR_SIGNATURE = _MAT(_MAT, _MAT, _VEC, _MAT, _VEC, _F, _F, _I)
 
 
 @njit(inline="always")
-def _level(t_switch: Array, t: float, start: int) -> int:
+def level_index(t_switch: Array, t: float, start: int) -> int:
     """The number of switch times at or before ``t`` (searching on from ``start``)."""
     k = start
     while k < t_switch.size and t_switch[k] <= t:
@@ -104,11 +106,11 @@ def rk4_lanes(
         k = 0
         for j in range(substeps):
             start = t0 + float(j) * h
-            k = _level(t_switch, start, k)
+            k = level_index(t_switch, start, k)
             w0 = li[k]
-            kh = _level(t_switch, start + half, k)
+            kh = level_index(t_switch, start + half, k)
             wh = li[kh]
-            w1 = li[_level(t_switch, start + h, kh)]
+            w1 = li[level_index(t_switch, start + h, kh)]
             rhs(x, u, w0, pi, k1)
             for m in range(nx):
                 tmp[m] = half * k1[m] + x[m]

@@ -163,6 +163,44 @@ def test_load_torque_adds_to_gravity_by_interval():
     assert np.array_equal(m2.integrator()(p, x, u, load.levels, load.t_switch, 0.49, h, 3), kernel)
 
 
+def test_third_order_integrator_in_simd_lanes_has_the_bits_of_rk4_lanes():
+    # MotorArm3's integrator advances every run a step at a time (the runs in SIMD lanes); it
+    # must give the bits of the generic rk4_lanes with Eq. (3) through a function pointer: any
+    # batch size (whole vectors and a remainder), one plant or one per run, load switches
+    # inside a sample or none
+    from servo_cli.rk4 import NO_INPUT, advance
+
+    m3 = MotorArm3.from_params(nominal() | {"m": 0.02, "l": 0.05})
+    rhs, p = m3.kernel()
+    rng = np.random.default_rng(11)
+    n = 13
+    x = np.column_stack((rng.uniform(-2.5, 2.5, n), rng.uniform(-20, 20, n), rng.uniform(-1, 1, n)))
+    u, h = rng.uniform(-6.0, 6.0, n), 0.01 / 60
+    load = LoadSchedule(t_switch=np.array([0.5, 0.5051]), levels=rng.uniform(-3e-3, 3e-3, (n, 3)))
+    stacked = np.ascontiguousarray(p * rng.uniform(0.9, 1.1, (n, p.shape[1])))
+    for k in (1, 4, n):
+        for pk in (p, stacked[:k]):
+            for levels, t_switch in ((load.levels[:k], load.t_switch), NO_INPUT):
+                args = (pk, x[:k], u[:k], np.ascontiguousarray(levels), t_switch, 0.49, h, 60)
+                assert np.array_equal(m3.integrator()(*args), advance(rhs, *args))
+
+
+@pytest.mark.slow  # compiles the kernel afresh: about 20 s
+def test_third_order_integrator_compiles_to_simd_code_without_fused_multiply_add():
+    import re
+
+    import numba
+
+    from servo_cli.papers.mirsalim import plants
+    from servo_cli.rk4 import INTEGRATOR_SIGNATURE
+
+    # compiled now, with the kernel's options (cached code shows no machine code)
+    fresh = numba.njit(INTEGRATOR_SIGNATURE, error_model="numpy")
+    asm = fresh(plants._integrate_third_order.py_func).inspect_asm(INTEGRATOR_SIGNATURE.args)
+    assert re.search(r"\bv?divpd\b", asm)  # packed divisions: the loop over runs is vectorised
+    assert not re.search(r"\bv?f(?:n)?m(?:add|sub)\w*", asm)
+
+
 def test_rig_draws_each_runs_load_from_its_own_generator():
     rig = Rig(u_bound=6.0, load_torque=np.array([0.003, 0.0, 0.003]), load_interval=0.5,
               load_offset=0.005)  # fmt: skip

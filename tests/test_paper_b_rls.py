@@ -188,3 +188,29 @@ def test_sums_are_identified_far_better_than_the_single_coefficients():
     assert ident["b1+b2"] < ident["b1"] / 4
     assert ident["c1+c2"] < ident["c1"] / 4
     assert ident["cond"] > 1e9
+
+
+def test_compiled_update_has_the_bits_of_the_array_formulas():
+    # RLS.update runs run by run in compiled code; the array form it replaced (below, einsum's
+    # sums) gives the same bits, with forgetting, held parameters and inactive runs
+    rng = np.random.default_rng(7)
+    n = 500
+    q0 = rng.normal(size=(n, 6))
+    P0 = rng.uniform(0.0, 1e3, (n, 6)) * (rng.random((n, 6)) > 0.2)
+    for lam in (1.0, 0.97):
+        est = RLS(q0, P0, n, lam)
+        q, Pm = est.q.copy(), est.P.copy()
+        for k in range(60):
+            phi = rng.normal(size=(n, 6)) * 10.0 ** rng.uniform(-2, 1, (n, 6))
+            y = rng.normal(size=2 * n)[::2]  # a strided view, as the self-tuner passes
+            active = rng.random(n) > 0.1 if k % 3 else None
+            Pphi = np.einsum("nij,nj->ni", Pm, phi)
+            gain = Pphi / (lam + np.einsum("ni,ni->n", phi, Pphi))[:, None]
+            q_new = q + gain * (y - np.einsum("ni,ni->n", phi, q))[:, None]
+            P_new = (Pm - gain[:, :, None] * Pphi[:, None, :]) / lam
+            P_new = 0.5 * (P_new + np.swapaxes(P_new, 1, 2))
+            keep = np.ones(n, dtype=bool) if active is None else active
+            q = np.where(keep[:, None], q_new, q)
+            Pm = np.where(keep[:, None, None], P_new, Pm)
+            assert np.array_equal(est.update(phi, y, active), q)
+        assert np.array_equal(est.P, Pm)

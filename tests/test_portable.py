@@ -122,3 +122,53 @@ def test_the_same_bits_under_other_arithmetic_where_numpy_and_libm_change():
     assert _hashes("portable", other) == _hashes("portable", {})
     # the control: numpy's own functions (here: glibc's, without its FMA variants) do change
     assert _hashes("numpy", other) != _hashes("numpy", {})
+
+
+def _msun_sin(x):
+    """msun's sin with its branches, in Python floats (IEEE doubles, no fused multiply-add)."""
+    p = portable
+
+    def ksin(x, y, tail):
+        z = x * x
+        r = p._S2 + z * (p._S3 + z * p._S4) + z * (z * z) * (p._S5 + z * p._S6)
+        v = z * x
+        return x - ((z * (0.5 * y - v * r) - y) - v * p._S1) if tail else x + v * (p._S1 + z * r)
+
+    def kcos(x, y):
+        z = x * x
+        r = z * (p._C1 + z * (p._C2 + z * p._C3)) + (z * z) ** 2 * (p._C4 + z * (p._C5 + z * p._C6))
+        w = 1.0 - 0.5 * z
+        return w + (((1.0 - w) - 0.5 * z) + (z * r - x * y))
+
+    ax = abs(x)
+    if ax <= p._PIO4:
+        return x if ax < 2.0**-26 else ksin(x, 0.0, False)
+    if not ax < p._SIN_MAX:
+        return math.nan
+    fn = (x * p._INVPIO2 + p._TOINT) - p._TOINT
+    r, w = x - fn * p._PIO2_1, fn * p._PIO2_1T
+    y0 = r - w
+    rounds = ((p._PIO2_2, p._PIO2_2T, 2.0**-16), (p._PIO2_3, p._PIO2_3T, 2.0**-49))
+    for part, tail, cancelled in rounds:
+        if not abs(y0) < ax * cancelled:
+            break
+        t, w = r, fn * part
+        r = t - w
+        w = fn * tail - ((t - r) - w)
+        y0 = r - w
+    y1 = (r - y0) - w
+    return [ksin(y0, y1, True), kcos(y0, y1), -ksin(y0, y1, True), -kcos(y0, y1)][int(fn) & 3]
+
+
+def test_the_branch_free_sin_has_the_bits_of_msuns_branches():
+    # sin_lane (behind sin_scalar and the ufunc) selects where msun branches, so that a loop
+    # over runs compiles to SIMD code; every branch is taken here: both sides of pi/4 and of
+    # 2^-26, all four quadrants, the second and third reduction rounds near multiples of pi/2
+    near = np.arange(-400, 401) * (np.pi / 2)
+    xs = np.concatenate([RNG.uniform(-4, 4, 4000), RNG.uniform(-1e5, 1e5, 2000),
+                         U(-1e-7, 1e-7, 200), near, np.nextafter(near, np.inf),
+                         np.nextafter(near, -np.inf), [-0.0, 0.0, math.pi / 4, -math.pi / 4,
+                         2.0**-26, 1647099.0, 1647100.0, math.inf, -math.inf]])  # fmt: skip
+    got = portable.sin(xs)
+    expected = np.array([_msun_sin(float(x)) for x in xs])
+    assert np.array_equal(got.view(np.int64), expected.view(np.int64))

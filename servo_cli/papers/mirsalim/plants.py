@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from servo_cli.compiled import njit
 from servo_cli.papers.mirsalim.params import design_coefficients
-from servo_cli.portable import sin_scalar
+from servo_cli.portable import sin_lane, sin_scalar
 from servo_cli.rk4 import (
     INTEGRATOR_SIGNATURE,
     RHS_SIGNATURE,
@@ -26,29 +26,88 @@ from servo_cli.rk4 import (
     Integrator,
     RhsFunction,
     constants,
+    level_index,
     rk4_lanes,
 )
 
 Array = NDArray[np.float64]
 
 
+@njit(inline="always")
+def _eq3(
+    omega: float, current: float, T_d: float, u_Ra: float, Kb_Ra: float, Ka: float, B: float,
+    J: float, mu: float,
+) -> tuple[float, float]:  # fmt: skip
+    """Eq. (3)'s domega and dI, given T_d, Va / Ra and Kb / Ra."""
+    return (-B * omega + Ka * current - T_d) / J, (-current - Kb_Ra * omega + u_Ra) / mu
+
+
 @njit(RHS_SIGNATURE, cache=True)
 def _third_order_rhs(x: Array, u: float, w: float, p: Array, out: Array) -> None:
     """Eq. (3) with the load torque T_d = mgl sin(theta) + w; p = (Ra, Ka, Kb, B, J, mu, mgl)."""
     Ra, Ka, Kb, B, J, mu, mgl = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
-    theta, omega, current = x[0], x[1], x[2]
-    T_d = mgl * sin_scalar(theta) + w
-    out[0] = omega
-    out[1] = (-B * omega + Ka * current - T_d) / J
-    out[2] = (-current - (Kb / Ra) * omega + u / Ra) / mu
+    T_d = mgl * sin_scalar(x[0]) + w
+    out[0] = x[1]
+    out[1], out[2] = _eq3(x[1], x[2], T_d, u / Ra, Kb / Ra, Ka, B, J, mu)
 
 
-@njit(INTEGRATOR_SIGNATURE, cache=True, nogil=True)
+_C = 7  # the rows of the run-contiguous constants: Ka, B, J, mu, mgl, Kb / Ra, Va / Ra
+
+
+@njit(inline="always", error_model="numpy")
+def _stage(C: Array, i: int, x0: float, x1: float, x2: float, w: float) -> tuple:
+    """Eq. (3) for run i at the state (x0, x1, x2) and load torque w (the stage's derivatives)."""
+    T_d = C[4, i] * sin_lane(x0) + w
+    d1, d2 = _eq3(x1, x2, T_d, C[6, i], C[5, i], C[0, i], C[1, i], C[2, i], C[3, i])
+    return x1, d1, d2
+
+
+@njit(inline="always", error_model="numpy")
+def _rk4_step(S: Array, C: Array, L: Array, ks: tuple, h: float) -> None:
+    """One RK4 step of every run (a column of S), in ``rk4_lanes``'s order of operations."""
+    half = 0.5 * h
+    sixth = h / 6.0
+    for i in range(S.shape[1]):
+        y0, y1, y2 = S[0, i], S[1, i], S[2, i]
+        a0, a1, a2 = _stage(C, i, y0, y1, y2, L[ks[0], i])
+        b0, b1, b2 = _stage(C, i, half * a0 + y0, half * a1 + y1, half * a2 + y2, L[ks[1], i])
+        c0, c1, c2 = _stage(C, i, half * b0 + y0, half * b1 + y1, half * b2 + y2, L[ks[1], i])
+        d0, d1, d2 = _stage(C, i, h * c0 + y0, h * c1 + y1, h * c2 + y2, L[ks[2], i])
+        S[0, i] = (((2.0 * b0 + a0) + 2.0 * c0) + d0) * sixth + y0
+        S[1, i] = (((2.0 * b1 + a1) + 2.0 * c1) + d1) * sixth + y1
+        S[2, i] = (((2.0 * b2 + a2) + 2.0 * c2) + d2) * sixth + y2
+
+
+@njit(INTEGRATOR_SIGNATURE, cache=True, nogil=True, error_model="numpy")
 def _integrate_third_order(
     p: Array, X: Array, U: Array, levels: Array, t_switch: Array, t0: float, h: float, substeps: int
 ) -> Array:
-    """``rk4_lanes`` with Eq. (3) inlined."""
-    return rk4_lanes(_third_order_rhs, p, X, U, levels, t_switch, t0, h, substeps)
+    """``rk4_lanes`` with Eq. (3), every run one step before any takes the next.
+
+    The same operations on each run as ``rk4_lanes`` with ``_third_order_rhs`` (the same bits,
+    tested), in another order: the loop over the runs is inside the loop over the steps, free
+    of branches (``sin_lane``; ``error_model="numpy"`` leaves out Python's check of each
+    division: a zero J or mu gives inf, not an exception), so it compiles to SIMD code, each
+    lane an IEEE operation as in the scalar code. The states, constants and load levels are
+    held run-contiguous; Kb / Ra and Va / Ra are computed once per call (the values
+    ``_third_order_rhs`` computes at each stage).
+    """
+    n_runs = X.shape[0]
+    S = np.ascontiguousarray(X.T)
+    C = np.empty((_C, n_runs))
+    L = np.empty((levels.shape[1], n_runs))
+    for i in range(n_runs):
+        pi = p[i] if p.shape[0] > 1 else p[0]
+        C[0, i], C[1, i], C[2, i], C[3, i], C[4, i] = pi[1], pi[3], pi[4], pi[5], pi[6]
+        C[5, i], C[6, i] = pi[2] / pi[0], U[i] / pi[0]
+        L[:, i] = levels[i] if levels.shape[0] > 1 else levels[0]
+    k = 0
+    for j in range(substeps):
+        start = t0 + float(j) * h
+        k = level_index(t_switch, start, k)
+        kh = level_index(t_switch, start + 0.5 * h, k)
+        _rk4_step(S, C, L, (k, kh, level_index(t_switch, start + h, kh)), h)
+    return np.ascontiguousarray(S.T)
 
 
 @dataclass(frozen=True)
@@ -92,7 +151,7 @@ class MotorArm3(CompiledPlant):
         )
 
     def integrator(self) -> Integrator:
-        """Return the compiled RK4 with Eq. (3) inlined."""
+        """Return the compiled RK4 of Eq. (3), the runs in SIMD lanes."""
         return _integrate_third_order
 
     def linearised(self) -> tuple[Array, Array]:

@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from servo_cli import portable
+from servo_cli.compiled import njit
 from servo_cli.papers.mirsalim.discrete import eq24
 from servo_cli.papers.mirsalim.params import design_coefficients
 
@@ -75,6 +76,48 @@ def regressor(theta1: Array, theta0: Array, V1: Array, V0: Array, g: float) -> A
     """
     s1, s0 = portable.sin(theta1), portable.sin(theta0)
     return np.stack((theta1, theta0, V1, V0, g * s1, g * s0), axis=-1)
+
+
+@njit(inline="always")
+def _dot(a: Array, b: Array) -> float:
+    """sum_i a_i b_i as two partial sums, of the even and of the odd terms, added at the end.
+
+    The order numpy's ``einsum`` takes for these short rows (two SIMD lanes): the code this
+    replaced used it, so the committed numbers are unchanged; here it is fixed by this code.
+    """
+    even = 0.0
+    odd = 0.0
+    for i in range(0, a.size - 1, 2):
+        even += a[i] * b[i]
+        odd += a[i + 1] * b[i + 1]
+    if a.size % 2:
+        even += a[-1] * b[-1]
+    return even + odd
+
+
+@njit(cache=True, error_model="numpy")
+def _update(
+    q: Array, P: Array, phi: Array, y: Array, lam: float, active: NDArray[np.bool_]
+) -> None:
+    """``RLS.update`` in place, run by run (``active`` False: the run is left as it is)."""
+    n_par = q.shape[1]
+    Pphi = np.empty(n_par)
+    P_new = np.empty((n_par, n_par))
+    for n in range(q.shape[0]):
+        if not active[n]:
+            continue
+        for i in range(n_par):
+            Pphi[i] = _dot(P[n, i], phi[n])
+        denom = lam + _dot(phi[n], Pphi)
+        err = y[n] - _dot(phi[n], q[n])
+        for i in range(n_par):
+            gain = Pphi[i] / denom
+            q[n, i] = q[n, i] + gain * err
+            for j in range(n_par):
+                P_new[i, j] = (P[n, i, j] - gain * Pphi[j]) / lam
+        for i in range(n_par):
+            for j in range(n_par):
+                P[n, i, j] = 0.5 * (P_new[i, j] + P_new[j, i])
 
 
 def simulate_regression_model(
@@ -140,18 +183,9 @@ class RLS:
 
         Runs where ``active`` is False keep their estimate and covariance.
         """
-        Pphi = np.einsum("nij,nj->ni", self.P, phi)
-        denom = self.lam + np.einsum("ni,ni->n", phi, Pphi)
-        gain = Pphi / denom[:, None]
-        err = y - np.einsum("ni,ni->n", phi, self.q)
-        q_new = self.q + gain * err[:, None]
-        P_new = (self.P - gain[:, :, None] * Pphi[:, None, :]) / self.lam
-        P_new = 0.5 * (P_new + np.swapaxes(P_new, 1, 2))
-        if active is None:
-            self.q, self.P = q_new, P_new
-        else:
-            self.q = np.where(active[:, None], q_new, self.q)
-            self.P = np.where(active[:, None, None], P_new, self.P)
+        self.q, self.P = self.q.copy(), self.P.copy()
+        every = np.ones(len(y), dtype=np.bool_) if active is None else active
+        _update(self.q, self.P, phi, y, self.lam, every)
         return self.q
 
 
