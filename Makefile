@@ -36,7 +36,9 @@ test-slow: $(STAMP)
 # then the kill rate and the survivors. Hours from scratch on 2 cores; CI runs it weekly.
 test-mutation: $(STAMP)
 	$(BIN)/python -m pip install --quiet -c $(LOCK) -e '.[dev,mutation]'
-	$(BIN)/mutmut run --max-children $${MUTMUT_CHILDREN:-2} > /dev/null || true
+	@status=0; $(BIN)/mutmut run --max-children $${MUTMUT_CHILDREN:-2} > mutants.log 2>&1 || status=$$?; \
+	  tr '\r' '\n' < mutants.log | grep -v '^[[:space:]]*$$' | tail -n 3; \
+	  echo "mutmut run: exit status $$status (its whole output: mutants.log)"
 	$(BIN)/python scripts/mutation_report.py
 
 reproduce: $(STAMP)

@@ -1,8 +1,10 @@
 """Print the kill rate of the last ``mutmut run`` (make test-mutation) and list the survivors.
 
 mutmut keeps each mutant's exit code in ``mutants/**/*.py.meta``: 0 the tests passed (the mutant
-survived), 33 no test reaches it (it survives too), 34 skipped, anything else a test failed (it
-was killed). ``tests/mutation_equivalents.toml`` names the mutants that change nothing a test
+survived), 33 no test reaches it (it survives too), 34 skipped, -24 (SIGXCPU) the tests ran out
+of mutmut's CPU-time limit (counted as killed, as mutmut counts a timeout, and listed by name:
+on this project they are the Dask-cluster mutants of ``sweeps.iter_batches``, whose workers
+start too slowly under the limit), anything else a test failed (it was killed). ``tests/mutation_equivalents.toml`` names the mutants that change nothing a test
 could observe, each with the reason; they are left out of the rate. Exit 1 below ``TARGET``.
 """
 
@@ -14,6 +16,7 @@ import tomllib
 from pathlib import Path
 
 TARGET = 0.95
+_TIMEOUT = (-24, 152)  # SIGXCPU, as the child's signal or as a shell's 128 + 24
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -29,6 +32,7 @@ def main() -> int:
     equivalent = tomllib.loads(path.read_text()) if path.is_file() else {}
     pending = [k for k, v in codes.items() if v is None]
     skipped = [k for k, v in codes.items() if v == 34]
+    timed_out = sorted(k for k, v in codes.items() if v in _TIMEOUT and k not in equivalent)
     counted = {k: v for k, v in codes.items() if v not in (None, 34) and k not in equivalent}
     survivors = sorted(k for k, v in counted.items() if v in (0, 33))
     killed = len(counted) - len(survivors)
@@ -48,6 +52,8 @@ def main() -> int:
           f"(target {100 * TARGET:g} %)")  # fmt: skip
     for name in survivors:
         print(f"  survived: {name}   (mutmut show {name})")
+    for name in timed_out:
+        print(f"  timed out (counted as killed): {name}")
     return 0 if rate >= TARGET and not pending else 1
 
 

@@ -37,7 +37,13 @@ from numpy.typing import NDArray
 from scipy.interpolate import CubicHermiteSpline
 from scipy.linalg import lapack
 
-from servo_cli.numerics.collocation_mesh import ArcRhs, JunctionCondition, Mesh, Problem
+from servo_cli.numerics.collocation_mesh import (
+    ArcRhs,
+    JunctionCondition,
+    Mesh,
+    Problem,
+    refined,
+)
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -169,18 +175,10 @@ def solve_multiarc(
             status = 1
             break
         if added:
-            splines = mesh.splines(slice(None))
-            new = [
-                np.sort(
-                    np.concatenate(
-                        (s, 0.5 * (s[i1] + s[i1 + 1]), (2 * s[i2] + s[i2 + 1]) / 3,
-                         (s[i2] + 2 * s[i2 + 1]) / 3)
-                    )
-                )
-                for s, i1, i2 in zip((a.s for a in mesh.arcs), insert_1, insert_2, strict=True)
-            ]  # fmt: skip
-            mesh = Mesh(problem, new)
-            Z = np.concatenate([sp(s).T.ravel() for sp, s in zip(splines, new, strict=True)])
+            finer = [refined(a, i1, i2) for a, i1, i2 in zip(mesh.arcs, insert_1, insert_2,
+                                                               strict=True)]  # fmt: skip
+            mesh = Mesh(problem, [s for s, _ in finer])
+            Z = np.concatenate([z.T.ravel() for _, z in finer])
         elif np.max(np.abs(cond)) <= tol:
             status = 0
             break

@@ -66,16 +66,6 @@ class Problem:
         G[n + 1] = z[n]
         return G
 
-    def dG(self, k: int, z: Array) -> Array:
-        """The Jacobian d(dz/ds)/dz of arc k, shape (N, na, na)."""
-        n = self.n
-        F, J = self.rhs[k](z[:n])
-        dG = np.zeros((z.shape[1], n + 2, n + 2))
-        dG[:, :n, :n] = z[n][:, None, None] * J.transpose(2, 0, 1)
-        dG[:, :n, n] = F.T
-        dG[:, n + 1, n] = 1.0
-        return dG
-
 
 @dataclass
 class Arc:
@@ -143,6 +133,7 @@ class Mesh:
         self.ku = 2 * na - r0 - 2
         self.ld = 2 * self.kl + self.ku + 1
         self.base = np.zeros((self.ld, self.size), order="F")
+        self._ab = np.empty_like(self.base, order="F")
         flat = self.base.T.reshape(-1)  # F-ordered: .T is C-contiguous, so this is a view
         for r, c, v in fixed:
             pos = self._flat(r, c, v.shape[1:])
@@ -209,14 +200,21 @@ class Mesh:
         return np.concatenate(parts), np.concatenate(conds)
 
     def jacobian(self) -> Array:
-        """The Newton matrix at the last ``residual``, in LAPACK band storage (for dgbtrf)."""
-        ab = self.base.copy(order="F")
-        flat = ab.T.reshape(-1)
+        """The Newton matrix at the last ``residual``, in LAPACK band storage (for dgbtrf).
+
+        The constant entries are copied into a buffer of the mesh (dgbtrf factors in place, so
+        each matrix starts from them again), then each arc's collocation blocks are written.
+        """
+        n = self.p.n
+        np.copyto(self._ab, self.base)
+        flat = self._ab.T.reshape(-1)
         for k, arc in enumerate(self.arcs):
+            F, J = self.p.rhs[k](arc.z[:n])
+            F_mid, J_mid = self.p.rhs[k](arc.z_mid[:n])
             _collocation_blocks(flat, self.row(k), int(self.offsets[k]), self.ld,
-                                self.kl + self.ku, self.p.dG(k, arc.z), self.p.dG(k, arc.z_mid),
-                                arc.ds)  # fmt: skip
-        return ab
+                                self.kl + self.ku, F, J, np.ascontiguousarray(arc.z[n]), F_mid,
+                                J_mid, np.ascontiguousarray(arc.z_mid[n]), arc.ds)  # fmt: skip
+        return self._ab
 
     def converged(self, cond: Array, tol: float) -> bool:
         """``solve_bvp``'s Newton test (1.5 orders below tol), floored at rounding."""
@@ -252,9 +250,22 @@ class Mesh:
         return [CubicHermiteSpline(a.s, a.z[rows], a.G[rows], axis=1) for a in self.arcs]
 
 
+@njit(inline="always")
+def _dG(out: Array, F: Array, J: Array, h: Array, i: int) -> None:
+    """out <- d(dz/ds)/dz at column i for z = (y, h, t), dz/ds = (h f(y), 0, h) (na x na)."""
+    n = F.shape[0]
+    out[:] = 0.0
+    for r in range(n):
+        for c in range(n):
+            out[r, c] = h[i] * J[r, c, i]
+        out[r, n] = F[r, i]
+    out[n + 1, n] = 1.0
+
+
 @njit(cache=True)
-def _collocation_blocks(flat: Array, row: int, col: int, ld: int, diagonal: int, dG: Array,
-                        dM: Array, ds: Array) -> None:  # fmt: skip
+def _collocation_blocks(flat: Array, row: int, col: int, ld: int, diagonal: int, F: Array,
+                        J: Array, h: Array, F_mid: Array, J_mid: Array, h_mid: Array,
+                        ds: Array) -> None:  # fmt: skip
     """Write each interval's two blocks of the Newton matrix into the band array.
 
     The derivative of interval i's residual z_{i+1} - z_i - (ds/6)(G_i + 4 G_mid + G_{i+1}),
@@ -264,30 +275,38 @@ def _collocation_blocks(flat: Array, row: int, col: int, ld: int, diagonal: int,
         left  = -I - (ds/6) (dG_i     + 4 dM_i (I/2 + (ds/8) dG_i))
         right =  I - (ds/6) (dG_{i+1} + 4 dM_i (I/2 - (ds/8) dG_{i+1}))
 
-    with dG at the nodes and dM at the midpoints (N, na, na). Interval i's left block starts at
-    (row + na i, col + na i) of the matrix, its right block na columns further; entry (r, c) of
-    the matrix is ``flat[c ld + diagonal + r - c]`` (LAPACK band storage, F order, ``diagonal``
-    = kl + ku).
+    with dG = d(dz/ds)/dz at the nodes and dM at the midpoints, formed from f (F), df/dy (J)
+    and the duration h there. Interval i's left block starts at (row + na i, col + na i) of the
+    matrix, its right block na columns further; entry (r, c) of the matrix is
+    ``flat[c ld + diagonal + r - c]`` (LAPACK band storage, F order, ``diagonal`` = kl + ku).
     """
-    na = dG.shape[1]
+    na = F.shape[0] + 2
+    A = np.empty((na, na))
+    B = np.empty((na, na))
+    M = np.empty((na, na))
     for i in range(ds.size):
-        h = ds[i]
+        d = ds[i]
+        _dG(A, F, J, h, i)
+        _dG(B, F, J, h, i + 1)
+        _dG(M, F_mid, J_mid, h_mid, i)
         for r in range(na):
             for c in range(na):
                 left, right = 0.0, 0.0
                 for q in range(na):
                     half = 0.5 if q == c else 0.0
-                    left += dM[i, r, q] * (half + 0.125 * h * dG[i, q, c])
-                    right += dM[i, r, q] * (half - 0.125 * h * dG[i + 1, q, c])
+                    left += M[r, q] * (half + 0.125 * d * A[q, c])
+                    right += M[r, q] * (half - 0.125 * d * B[q, c])
                 one = 1.0 if r == c else 0.0
                 rr, cc = row + na * i + r, col + na * i + c
-                flat[cc * ld + diagonal + rr - cc] = -one - h / 6.0 * (dG[i, r, c] + 4.0 * left)
+                flat[cc * ld + diagonal + rr - cc] = -one - d / 6.0 * (A[r, c] + 4.0 * left)
                 cc += na
-                flat[cc * ld + diagonal + rr - cc] = one - h / 6.0 * (dG[i + 1, r, c] + 4.0 * right)
+                flat[cc * ld + diagonal + rr - cc] = one - d / 6.0 * (B[r, c] + 4.0 * right)
 
 
-def hermite(z: Array, G: Array, ds: Array, theta: float) -> tuple[Array, Array]:
-    """The cubic Hermite interpolant and its derivative at fraction ``theta`` of each interval."""
+def hermite(z: Array, G: Array, ds: Array, theta: float,
+            at: IntArray | slice = slice(None)) -> tuple[Array, Array]:  # fmt: skip
+    """The cubic Hermite interpolant and its derivative at fraction ``theta`` of the intervals
+    ``at`` (all by default): node values z (n, N), slopes G, interval lengths ds (N - 1,)."""
     t2, t3 = theta**2, theta**3
     h00, h10, h01, h11 = 2 * t3 - 3 * t2 + 1, t3 - 2 * t2 + theta, -2 * t3 + 3 * t2, t3 - t2
     d00, d10, d01, d11 = (
@@ -296,7 +315,23 @@ def hermite(z: Array, G: Array, ds: Array, theta: float) -> tuple[Array, Array]:
         -6 * t2 + 6 * theta,
         3 * t2 - 2 * theta,
     )
-    z0, z1, G0, G1 = z[:, :-1], z[:, 1:], G[:, :-1], G[:, 1:]
-    value = h00 * z0 + h10 * ds * G0 + h01 * z1 + h11 * ds * G1
-    slope = (d00 * z0 + d01 * z1) / ds + d10 * G0 + d11 * G1
+    z0, z1, G0, G1, d = z[:, :-1][:, at], z[:, 1:][:, at], G[:, :-1][:, at], G[:, 1:][:, at], ds[at]
+    value = h00 * z0 + h10 * d * G0 + h01 * z1 + h11 * d * G1
+    slope = (d00 * z0 + d01 * z1) / d + d10 * G0 + d11 * G1
     return value, slope
+
+
+def refined(arc: Arc, once: IntArray, twice: IntArray) -> tuple[Array, Array]:
+    """A finer mesh of ``arc`` and its collocation spline there (``solve_bvp``'s insertion).
+
+    The intervals ``once`` get a node at their middle, the intervals ``twice`` two at their
+    thirds; the values at the new nodes are the arc's cubic Hermite spline (its z and slopes G
+    at the nodes), the old nodes keep theirs. Returns the mesh and z on it, (na, N').
+    """
+    s, ds = arc.s, arc.ds
+    points = [s, s[once] + 0.5 * ds[once], s[twice] + ds[twice] / 3, s[twice] + 2 * ds[twice] / 3]
+    values = [arc.z, hermite(arc.z, arc.G, ds, 0.5, once)[0],
+              hermite(arc.z, arc.G, ds, 1 / 3, twice)[0],
+              hermite(arc.z, arc.G, ds, 2 / 3, twice)[0]]  # fmt: skip
+    order = np.argsort(np.concatenate(points), kind="stable")
+    return np.concatenate(points)[order], np.concatenate(values, axis=1)[:, order]
