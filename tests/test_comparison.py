@@ -150,6 +150,10 @@ def test_a_verdict_follows_from_its_statistics(t, effect, code):
     assert fill("the claim {v:verdict}", {"v": code}) == f"the claim {VERDICTS[code]}"
 
 
+def test_a_code_that_is_no_verdict_is_named_as_such():
+    assert fill("the claim {v:verdict}", {"v": 0.25}) == "the claim (no verdict 0.25)"
+
+
 def test_no_shipped_claim_states_its_verdict_in_words_of_its_own():
     # a claim of exp9 (paired_claims) has its verdict from the code's statistics, through a
     # {...verdict:verdict} placeholder; no spec writes a verdict word by hand
@@ -176,3 +180,45 @@ def test_no_shipped_claim_states_its_verdict_in_words_of_its_own():
                 assert f"{rep.metric[: -len('holds')]}verdict:verdict" in text, name
                 checked += 1
     assert checked == 8
+
+
+def test_a_relative_tolerance_bounds_the_deviation_over_the_paper_value_and_an_absolute_one_not():
+    # the rule of compare: |reproduced - paper| / |paper| <= tolerance where relative, else
+    # |reproduced - paper| <= tolerance; rel_dev = (reproduced - paper) / |paper|, NaN at 0
+    reported = {
+        "rel": _rep(paper=100.0, tolerance=0.05, relative=True),  # 1 / 100 = 1 % <= 5 %
+        "abs": _rep(paper=0.5, tolerance=0.06, metric="a"),  # 0.05 <= 0.06, though 10 % of 0.5
+        "zero": _rep(paper=0.0, tolerance=0.1, metric="z"),  # no relative size at all
+        "one": _rep(paper=1.0, tolerance=0.5, metric="o"),
+    }
+    rows = compare({"m": 101.0, "a": 0.55, "z": 0.05, "o": 1.25}, reported).set_index("quantity")
+    assert rows.status.tolist() == ["reproduced"] * 4
+    assert rows.loc["rel", "rel_dev"] == pytest.approx(0.01)
+    assert rows.loc["one", "rel_dev"] == 0.25  # (1.25 - 1) / |1|
+    assert math.isnan(rows.loc["zero", "rel_dev"])
+
+
+def test_a_calibrated_note_is_how_then_the_filled_note_and_how_alone_without_one():
+    reported = {
+        "c": _rep(calibrated="rig.dead_zone fitted to it", note="T = {m:.2f} s", metric="m"),
+        "b": _rep(by_construction="an input"),
+    }
+    rows = compare({"m": 2.0}, reported).set_index("quantity")
+    assert rows.loc["c", "note"] == "rig.dead_zone fitted to it. T = 2.00 s"
+    assert rows.loc["b", "note"] == "an input"
+
+
+def test_a_value_that_leaves_its_band_is_named_before_the_evidence_that_left_its_own():
+    rep = _rep(reason="explained", expected=(2.4, 2.6), evidence={"e": (0.0, 1.0)})
+    row = compare({"m": 2.7, "e": 1.5}, {"q": rep}).iloc[0]
+    band = "value 2.7 left [2.4, 2.6], the band the reason explains"
+    assert row.note == f"{band}; e = 1.5 left [0, 1]"
+
+
+def test_an_unknown_placeholder_in_a_reason_is_a_spec_error_too():
+    with pytest.raises(SpecError, match=r"reported.q: no metric 'nosuch'"):
+        compare({"m": 2.5}, {"q": _rep(reason="{nosuch}", expected=(2.4, 2.6))})
+
+
+def test_no_reported_number_is_an_empty_table_with_the_columns():
+    assert list(compare({"m": 1.0}, {}).columns) == COMPARISON_COLUMNS

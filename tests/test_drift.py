@@ -263,3 +263,83 @@ def test_a_result_without_a_machine_was_written_by_an_unknown_one(tmp_path):
     record["machine"] = {"cpu": "a fingerprint without its id"}
     (committed / "manifest.json").write_text(json.dumps(record))
     assert level("exp1", committed, tmp_path / "results") == (UNMEASURED, None, "?")
+
+
+def _folder(path, metrics, comparison):
+    """A results folder of hand-made metrics.csv and comparison.csv (no manifest)."""
+    path.mkdir(parents=True)
+    pd.DataFrame({"metric": list(metrics), "value": list(metrics.values())}).to_csv(
+        path / "metrics.csv", index=False
+    )
+    pd.DataFrame(comparison).to_csv(path / "comparison.csv", index=False)
+    return path
+
+
+def test_a_non_finite_committed_number_allows_no_drift_and_a_measured_bound_is_inclusive(
+    tmp_path,
+):
+    # _limit: nothing is allowed around a committed NaN or infinity (a finite value now has
+    # moved, whatever the tolerances); _moved: "by more than limit", so exactly limit holds
+    rows = [{"quantity": "q", "reproduced": 1.0, "status": "reproduced"},
+            {"quantity": "s", "reproduced": 1.0, "status": "reproduced"}]  # fmt: skip
+    committed = _folder(tmp_path / "c", {"gone": math.nan, "inf": math.inf, "m": 1.0}, rows)
+    rows = [{**rows[0], "reproduced": 1.5}, {**rows[1], "status": "fail"}]
+    fresh = _folder(tmp_path / "f", {"gone": 1.0, "inf": 5.0, "m": 1.5}, rows)
+    measured = Tolerances("x", "", "", 4.0, allowed={"m": 0.5, "reported.q": 0.5, "inf": 1.0})
+    assert drift("x", committed, fresh, measured).map(str).to_dict("records") == [
+        {"experiment": "x", "what": "manifest.json", "committed": "incomplete or missing",
+         "now": "", "allowed": "a finished run"},
+        {"experiment": "x", "what": "gone", "committed": "nan", "now": "1.0", "allowed": "0"},
+        {"experiment": "x", "what": "inf", "committed": "inf", "now": "5.0", "allowed": "1"},
+        {"experiment": "x", "what": "reported.s.status", "committed": "reproduced",
+         "now": "fail", "allowed": "equal"},
+    ]  # fmt: skip
+    # on the machine that wrote them: 1e-9, so m and reported.q have moved
+    assert set(drift("x", committed, fresh).what) == {
+        "manifest.json", "gone", "inf", "m", "reported.q", "reported.s.status"
+    }  # fmt: skip
+
+
+def test_comparison_tables_without_a_note_column_have_no_note_that_changed(tmp_path):
+    rows = [{"quantity": "q", "reproduced": 1.0, "status": "reproduced"}]
+    committed = _folder(tmp_path / "c", {"m": 1.0}, rows)
+    fresh = _folder(tmp_path / "f", {"m": 1.0}, rows)
+    assert set(drift("x", committed, fresh).what) == {"manifest.json"}
+
+
+def test_a_sweep_cell_that_moved_is_named_with_what_it_was_allowed(tmp_path):
+    # sweep_drift: numbers held to the same-machine bound (nothing around NaN or infinity),
+    # anything else equal; a table of another shape or missing is named by its shape
+    from servo_cli.drift import sweep_drift
+    from servo_cli.tolerance import allowed
+
+    runs = {"point": [0, 1, 2], "run": ["a", "b", "c"], "value": [1.0, 2.0, 3.0],
+            "x": [math.nan, math.inf, 1.0], "kind": [1, 2, 3]}  # fmt: skip
+    committed, fresh = tmp_path / "c", tmp_path / "f"
+    committed.mkdir()
+    fresh.mkdir()
+    pd.DataFrame(runs).to_csv(committed / "runs.csv", index=False)
+    pd.DataFrame({"a": [1.0, 2.0], "n": [2, 2]}).to_csv(committed / "summary.csv", index=False)
+    moved = runs | {"run": ["a", "b", "d"], "value": [1.0, 2.0 * (1 + 1e-6), 3.0 * (1 + 5e-10)],
+                    "x": [1.0, 5.0, 1.0], "kind": ["one", 2, 3]}  # fmt: skip
+    pd.DataFrame(moved).to_csv(fresh / "runs.csv", index=False)
+    rows = sweep_drift("s", committed, fresh).map(str).to_dict("records")
+    assert rows == [
+        {"experiment": "s", "what": "summary.csv", "committed": "2 x 2", "now": "missing",
+         "allowed": "the same table"},
+        {"experiment": "s", "what": "runs.csv[2].run", "committed": "c", "now": "d",
+         "allowed": "equal"},
+        {"experiment": "s", "what": "runs.csv[1].value", "committed": "2.0",
+         "now": str(2.0 * (1 + 1e-6)), "allowed": f"{allowed(2.0, 2.0 * (1 + 1e-6)):.2g}"},
+        {"experiment": "s", "what": "runs.csv[0].x", "committed": "nan", "now": "1.0",
+         "allowed": "0"},
+        {"experiment": "s", "what": "runs.csv[1].x", "committed": "inf", "now": "5.0",
+         "allowed": "0"},
+        {"experiment": "s", "what": "runs.csv[0].kind", "committed": "1", "now": "one",
+         "allowed": "equal"},
+    ]  # fmt: skip
+    # one row more, the same columns: the table is named, not its cells
+    pd.DataFrame({k: [*v, v[-1]] for k, v in runs.items()}).to_csv(fresh / "runs.csv", index=False)
+    assert sweep_drift("s", committed, fresh).what.tolist() == ["summary.csv", "runs.csv"]
+    assert sweep_drift("s", committed, fresh).now.tolist() == ["missing", "4 x 5"]
+    assert sweep_drift("s", tmp_path / "none", committed).committed.tolist() == ["missing"] * 2

@@ -5,6 +5,8 @@ and nothing at all when the new files are the old ones."""
 import ctypes
 import errno
 import json
+import os
+from pathlib import Path
 
 import pytest
 
@@ -96,3 +98,22 @@ def test_a_folder_whose_listed_file_is_gone_is_not_complete(tmp_path):
     assert is_complete(out)
     (out / "a.csv").unlink()
     assert not is_complete(out)
+
+
+def test_exchange_takes_paths_relative_to_the_working_folder(tmp_path, monkeypatch):
+    # servo run --out r passes a relative path: AT_FDCWD (-100 in <fcntl.h>) on both sides
+    monkeypatch.chdir(tmp_path)
+    for name in ("a", "b"):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / name).write_text(name)
+    assert files._exchange(Path("a"), Path("b")) is True
+    assert _tree(tmp_path / "a") == {"b": "b"} and _tree(tmp_path / "b") == {"a": "a"}
+
+
+def test_write_text_if_changed_writes_only_new_text_and_says_so(tmp_path):
+    path = tmp_path / "REPORT.md"
+    assert files.write_text_if_changed(path, "one") is True and path.read_text() == "one"
+    os.utime(path, ns=(0, 0))
+    assert files.write_text_if_changed(path, "one") is False
+    assert path.stat().st_mtime_ns == 0  # an unchanged file keeps its time stamp
+    assert files.write_text_if_changed(path, "two") is True and path.read_text() == "two"

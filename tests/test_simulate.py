@@ -103,6 +103,23 @@ def test_state_feedback_and_schedule_controllers():
     ]  # fmt: skip
 
 
+def test_a_table_point_on_the_grid_tolerance_is_reached_as_the_bang_bang_switch_is():
+    # both schedules count an instant t as t + _GRID_EPS (162 * 0.01 = 1.6199999999999999
+    # reaches 1.62); a switch or a table point exactly there is reached, in both alike
+    from servo_cli.papers.gorczyca.controllers import (
+        _GRID_EPS,
+        OpenLoopBangBang,
+        OpenLoopSchedule,
+    )
+
+    t1 = 1.0 + _GRID_EPS
+    bang = OpenLoopBangBang(t1=t1, T=3.0)
+    sched = OpenLoopSchedule(t=np.array([0.0, t1]), u=np.array([1.0, -1.0]))
+    for c in (bang, sched):
+        c.reset(1)
+    assert bang(1.0, np.zeros((1, 2)))[0] == sched(1.0, np.zeros((1, 2)))[0] == -1.0
+
+
 def test_compiled_rk4_equals_the_plain_expressions_to_the_bit(linear, nonlinear):
     # rk4.advance documents its order of operations; the linear plant has no transcendental
     # function, so the plain numpy expressions in that order give the same bits, and the

@@ -77,3 +77,26 @@ def test_the_summary_is_in_the_order_of_the_grid_whatever_the_order_of_the_rows(
 )
 def test_the_verdict_at_its_boundaries(t, effect, code):
     assert verdict(t, effect, z=2.0, margin=0.05) == code
+
+
+def test_a_builtin_plan_is_the_sweep_servo_sweep_name_runs_and_results_sweeps_holds():
+    # servo sweep NAME: the spec file as the source, --batch-size at its default; the key
+    # and batch count those give are the ones the committed results/sweeps/NAME/sweep.json
+    # records (a plan of another batch size would rerun every batch)
+    import inspect
+    import json
+
+    from servo_cli.cli_sweep import sweep
+    from servo_cli.defaults import results_dir, sweeps_dir
+    from servo_cli.loading import load_sweep
+    from servo_cli.sweeps import builtin_plan
+
+    default = inspect.signature(sweep).parameters["batch_size"].default
+    names = sorted(p.stem for p in sweeps_dir().glob("*.toml"))
+    assert len(names) == 7
+    for name in (n for n in names if n != "exp3_encoder"):  # its 484 points validate in 10 s
+        plan = builtin_plan(name)
+        record = json.loads((results_dir() / "sweeps" / name / "sweep.json").read_text())
+        assert (plan.key(), plan.n_batches) == (record["key"], record["n_batches"]), name
+        assert plan.source == str(spec_path(load_sweep(name).experiment))
+        assert plan.batch_size == default == 64
