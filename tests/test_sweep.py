@@ -342,3 +342,74 @@ def test_a_changed_committed_sweep_summary_fails_the_check(tmp_path):
     summary.to_csv(mine / "sweeps" / "exp4_M" / "summary.csv", index=False, float_format="%.10g")
     result = cli.invoke(app, args)
     assert result.exit_code == 1 and f"summary.csv[3].{column}" in result.output
+
+
+class _FakeDask:
+    """dask.distributed's LocalCluster, Client and as_completed, recording how they are called
+    and running each submitted batch in the test's process."""
+
+    def __init__(self) -> None:
+        self.cluster: dict[str, object] | None = None
+        self.client: tuple[object, float] | None = None
+        self.closed: list[str] = []
+        fake = self
+
+        class Cluster:
+            def __init__(self, **options: object) -> None:
+                fake.cluster = options
+
+            def close(self) -> None:
+                fake.closed.append("cluster")
+
+        class Future:
+            def __init__(self, value: pd.DataFrame) -> None:
+                self.value = value
+
+            def result(self) -> pd.DataFrame:
+                return self.value
+
+        class Client:
+            def __init__(self, address: object, timeout: float) -> None:
+                fake.client = (address, timeout)
+
+            def submit(self, f, *args, pure: bool) -> Future:  # type: ignore[no-untyped-def]
+                assert pure is False  # every batch is run, never taken from dask's cache
+                return Future(f(*args))
+
+            def close(self) -> None:
+                fake.closed.append("client")
+
+        self.LocalCluster, self.Client = Cluster, Client
+        self.as_completed = lambda futures: list(futures)
+
+
+@pytest.fixture
+def fake_dask(monkeypatch: pytest.MonkeyPatch) -> _FakeDask:
+    import dask.distributed
+
+    fake = _FakeDask()
+    for name in ("LocalCluster", "Client", "as_completed"):
+        monkeypatch.setattr(dask.distributed, name, getattr(fake, name))
+    monkeypatch.setattr("servo_cli.sweeps.run_batch", lambda plan, b: pd.DataFrame({"batch": [b]}))
+    return fake
+
+
+def test_iter_batches_runs_in_process_starts_the_cluster_asked_for_or_reaches_the_scheduler(
+    fake_dask: _FakeDask,
+) -> None:
+    """No workers and no scheduler: every batch in this process, no cluster; --workers N: a
+    LocalCluster of N single-threaded processes with its dashboard on a free loopback port,
+    reached with the default 10 s timeout and closed after; --scheduler: that address, no
+    cluster of its own (the options are those of iter_batches' docstring and the README)."""
+    plan = object()
+    got = [(b, rows["batch"].tolist()) for b, rows in iter_batches(plan, [3, 5])]  # type: ignore[arg-type]
+    assert got == [(3, [3]), (5, [5])]
+    assert fake_dask.cluster is None and fake_dask.client is None
+    assert [b for b, _ in iter_batches(plan, [1, 2], workers=2)] == [1, 2]  # type: ignore[arg-type]
+    assert fake_dask.cluster == {"n_workers": 2, "threads_per_worker": 1, "processes": True,
+                                 "dashboard_address": "127.0.0.1:0"}  # fmt: skip
+    assert fake_dask.client is not None and fake_dask.client[1] == 10.0
+    assert fake_dask.closed == ["client", "cluster"]
+    fake_dask.cluster = None
+    list(iter_batches(plan, [1], scheduler="tcp://10.0.0.1:8786"))  # type: ignore[arg-type]
+    assert fake_dask.cluster is None and fake_dask.client == ("tcp://10.0.0.1:8786", 10.0)
