@@ -7,6 +7,7 @@ independent runs (determinism) calls ``fresh_run``, on a short variant.
 """
 
 import os
+from collections.abc import Iterator
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -84,3 +85,15 @@ def nonlinear() -> NonlinearServo:
 @pytest.fixture
 def x1f() -> float:
     return 10 * np.pi / 9
+
+
+@pytest.fixture(autouse=True)
+def _results_root_restored() -> Iterator[None]:
+    """``servo --results DIR`` sets SERVO_RESULTS for the rest of its process (cli.main); under
+    CliRunner that process is the test session, so each test leaves it as it found it."""
+    before = os.environ.get("SERVO_RESULTS")
+    yield
+    if before is None:
+        os.environ.pop("SERVO_RESULTS", None)
+    else:
+        os.environ["SERVO_RESULTS"] = before
