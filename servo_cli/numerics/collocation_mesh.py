@@ -280,27 +280,38 @@ def _collocation_blocks(flat: Array, row: int, col: int, ld: int, diagonal: int,
     matrix, its right block na columns further; entry (r, c) of the matrix is
     ``flat[c ld + diagonal + r - c]`` (LAPACK band storage, F order, ``diagonal`` = kl + ku).
     """
-    na = F.shape[0] + 2
+    n = F.shape[0]
+    na = n + 2
     A = np.empty((na, na))
     B = np.empty((na, na))
     M = np.empty((na, na))
+    MA = np.zeros((na, na))
+    MB = np.zeros((na, na))
     for i in range(ds.size):
         d = ds[i]
         _dG(A, F, J, h, i)
         _dG(B, F, J, h, i + 1)
         _dG(M, F_mid, J_mid, h_mid, i)
+        # 4 dM (I/2 +- (ds/8) dG) = 2 dM +- (ds/2) dM dG; in dM dG only rows r < n, columns
+        # c <= n and inner indices q < n are non-zero (dG's row n is 0 and its row n + 1 is the
+        # unit row of column n, which meets dM's zero column n + 1)
+        for r in range(n):
+            for c in range(n + 1):
+                a, b = 0.0, 0.0
+                for q in range(n):
+                    a += M[r, q] * A[q, c]
+                    b += M[r, q] * B[q, c]
+                MA[r, c], MB[r, c] = a, b
         for r in range(na):
+            rr = row + na * i + r
             for c in range(na):
-                left, right = 0.0, 0.0
-                for q in range(na):
-                    half = 0.5 if q == c else 0.0
-                    left += M[r, q] * (half + 0.125 * d * A[q, c])
-                    right += M[r, q] * (half - 0.125 * d * B[q, c])
                 one = 1.0 if r == c else 0.0
-                rr, cc = row + na * i + r, col + na * i + c
-                flat[cc * ld + diagonal + rr - cc] = -one - d / 6.0 * (A[r, c] + 4.0 * left)
+                cc = col + na * i + c
+                left = A[r, c] + 2.0 * M[r, c] + 0.5 * d * MA[r, c]
+                right = B[r, c] + 2.0 * M[r, c] - 0.5 * d * MB[r, c]
+                flat[cc * ld + diagonal + rr - cc] = -one - d / 6.0 * left
                 cc += na
-                flat[cc * ld + diagonal + rr - cc] = one - d / 6.0 * (B[r, c] + 4.0 * right)
+                flat[cc * ld + diagonal + rr - cc] = one - d / 6.0 * right
 
 
 def hermite(z: Array, G: Array, ds: Array, theta: float,
