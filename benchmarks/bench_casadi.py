@@ -24,6 +24,10 @@ would and the way a user writes them first:
 
   - plain: direct collocation, the same Radau IIA (implicit: the smoothed friction is stiff near
     rest, about 190 1/s), u constant on each interval, S by the Radau quadrature.
+  - structured: the optimum's structure imposed, u = +1 on a first arc of free length t1 (N / 8
+    intervals graded towards t = 0), then u free on the plain mesh's shape scaled onto [t1, 60 s].
+    From the plain form's guess IPOPT needs about 350 iterations on it (plain: 95): t1 scales
+    every interval, which couples the whole mesh; it is printed, the ratio is the plain one's.
   - Opti: ``casadi.Opti`` with the implicit trapezoid, as users write it first.
 
 The collocation problems are built as one SX function of an interval (the collocation defects and,
@@ -324,6 +328,53 @@ def exp5_plain(ca, model: NonlinearServo, index: QuadraticIndex, grid: np.ndarra
     return solve
 
 
+BANG_GUESS = 1.2  # exp5's guess of the first arc's length [s] (the solver finds 1.6)
+
+
+def exp5_structured(ca, model: NonlinearServo, index: QuadraticIndex, grid: np.ndarray):
+    """Build exp5 with the optimum's structure imposed (a bang arc, then u free); its solve.
+
+    The structural solver finds u = +1 on [0, t1], then an interior arc (|u| < 1) to rest:
+    here u = +1 is fixed on N1 = N / 8 intervals of [0, t1] graded as exp2's towards the rest at
+    t = 0 (where the smoothed friction switches), t1 an unknown, and
+    the remaining intervals carry the plain mesh's shape (``grid`` without its first N1
+    intervals, scaled affinely onto [t1, 60 s]) with u free in [-1, 1]; the same Radau IIA.
+    """
+    f = casadi_model(ca, model)
+    N = grid.size - 1
+    n1 = N // 8
+    shape = np.diff(grid[n1:]) / (grid[-1] - grid[n1])  # phase 2's intervals, summing to 1
+    X = ca.MX.sym("X", 2, DEGREE * N + 1)
+    U = ca.MX.sym("U", 1, N - n1)
+    t1 = ca.MX.sym("t1")
+    first = np.diff((np.arange(n1 + 1) / n1) ** GRADE)  # graded towards the rest at t = 0
+    h = ca.horzcat(t1 * ca.DM(first).T, (grid[-1] - t1) * ca.DM(shape).T)
+    u = ca.horzcat(ca.DM.ones(1, n1), U)
+
+    def running(x, v):
+        e, w = x[0, :] - index.x1f, x[1, :]
+        return 0.5 * (index.q1 * e**2 + index.q2 * w**2 + index.R * v**2)
+
+    defects, cost = radau_interval(ca, f, running).map(N)(X[:, interval_columns(N)], u, h)
+    nlp = {"x": ca.vertcat(ca.vec(X), ca.vec(U), t1), "f": ca.sum2(cost), "g": ca.vec(defects)}
+    solver = ca.nlpsol("structured", "ipopt", nlp, IPOPT)
+    lbs, ubs = state_bounds(X.shape[1], (0.0, 0.0))
+    late = BANG_GUESS + (grid[-1] - BANG_GUESS) * np.cumsum(shape)
+    guess_grid = np.concatenate((BANG_GUESS * np.cumsum([0.0, *first]), late))
+    call = nlpsol_call(
+        solver,
+        np.concatenate((exp5_guess(point_times(ca, guess_grid)), np.zeros(N - n1), [BANG_GUESS])),
+        np.concatenate((lbs, -np.ones(N - n1), [0.05])),
+        np.concatenate((ubs, np.ones(N - n1), [grid[-1] / 2])),
+    )
+
+    def solve() -> tuple[tuple[float], int]:
+        _, S, iterations = call()
+        return (S,), iterations
+
+    return solve
+
+
 def exp5_opti(ca, model: NonlinearServo, index: QuadraticIndex, grid: np.ndarray):
     """Build exp5 as users write it first (Opti, implicit trapezoid); return its solve."""
     f = casadi_model(ca, model)
@@ -454,6 +505,7 @@ def main() -> None:
         ("structural (solve_quadratic, 30 s)", None, t_q, None, (abs(q.S_total - S_ref),))
     ]
     for label, build in (("plain collocation, N = 800", exp5_plain),
+                         ("structured collocation, N = 800", exp5_structured),
                          ("Opti, trapezoid, N = 800", exp5_opti)):  # fmt: skip
         exp5.append(casadi_row(label, build, (ca, model, index, grid), (S_ref,)))
     print_table(
