@@ -3,8 +3,9 @@
 exp9 runs the minimum-variance and pole-placement self-tuners on paper B's third-order motor
 over N paired seeds per condition (angle noise, load torque; each with the 4 s and the 1.5 s
 pulse): 8 runs of N replicates and 4 noise-free runs, 12 s each at 60 RK4 substeps per 10 ms
-sample. This benchmark times ``servo_cli.run("exp9")`` with N = 20 (the committed spec) and
-N = 200, after a warm-up run that loads numba's cache, each in a process of its own:
+sample. This benchmark times ``servo_cli.run("exp9")`` with N = 20 (the spec before issue 20)
+and N = 200 (the committed spec), after a warm-up run that loads numba's cache, each in a
+process of its own:
 
 * **after**: this checkout;
 * **before**: the code of ``BASELINE`` (the last commit before the compiled rig), checked out

@@ -57,7 +57,7 @@ def test_misspelled_option_is_one_line_naming_it(tmp_path):
         ("exp8", "band = 0.02", "bandwidth = 0.02", "nearest: band"),
         ("exp8", 'law = "mv", prior = "motor_only"', 'law = "lqr", prior = "motor_only"', "law"),
         ("exp8", 'prior = "motor_only"', 'prior = "none"', "prior"),
-        ("exp9", "replicates = 20", "replicates = 0", "replicates"),
+        ("exp9", "replicates = 200", "replicates = 0", "replicates"),
         ("exp6", "Deltas = [0.005, 0.01,", "Deltas = [0.01, 0.005,", "Deltas must increase"),
     ],
 )
@@ -220,7 +220,7 @@ def test_exp9_pairs_the_noise_and_recomputes_the_verdicts():
             pp = sel[sel.controller == "pp"].sort_values("seed")[claim.measure].to_numpy()
             d = mv - pp
             t = d.mean() / (d.std(ddof=1) / np.sqrt(len(d)))
-            assert len(d) == n_seeds == 20
+            assert len(d) == n_seeds == 200
             assert m[f"{name}.{cond}.t"] == pytest.approx(t, rel=1e-12)
             holds = t <= -options.z and -d.mean() / pp.mean() >= options.min_effect
             assert m[f"{name}.{cond}.holds"] == float(holds)
