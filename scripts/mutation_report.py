@@ -2,10 +2,10 @@
 
 mutmut keeps each mutant's exit code in ``mutants/**/*.py.meta``: 0 the tests passed (the mutant
 survived), 33 no test reaches it (it survives too), 34 skipped, -24 (SIGXCPU) the tests ran out
-of mutmut's CPU-time limit (counted as killed, as mutmut counts a timeout, and listed by name:
-on this project they are the Dask-cluster mutants of ``sweeps.iter_batches``, whose workers
-start too slowly under the limit), anything else a test failed (it was killed). ``tests/mutation_equivalents.toml`` names the mutants that change nothing a test
-could observe, each with the reason; they are left out of the rate. Exit 1 below ``TARGET``.
+of mutmut's CPU-time limit (counted as killed, as mutmut counts a timeout, and listed by name),
+anything else a test failed (it was killed). ``tests/mutation_equivalents.toml`` names the
+mutants that change nothing a test could observe, each with the reason; they are left out of
+the rate. Exit 1 below ``TARGET`` or while mutants are still to run.
 """
 
 from __future__ import annotations
