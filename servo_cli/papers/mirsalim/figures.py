@@ -14,6 +14,7 @@ import textwrap
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from matplotlib.ticker import MaxNLocator
 
 from servo_cli import registry
 from servo_cli.papers.mirsalim.claims import CLAIMS, CONDITIONS
@@ -237,7 +238,7 @@ def disturbed(result: Result, plot: PlotSpec) -> plt.Figure:
 def paired(result: Result, plot: PlotSpec) -> plt.Figure:
     """Each claim's measure, MV against PP per seed, under each condition (below y = x: MV wins)."""
     per_seed = result.tables["per_seed"]
-    fig, axes = plt.subplots(len(CONDITIONS), len(CLAIMS), figsize=(11.0, 6.2),
+    fig, axes = plt.subplots(len(CONDITIONS), len(CLAIMS), figsize=(12.0, 6.4),
                              layout="constrained")  # fmt: skip
     rows = {rep.metric: quantity for quantity, rep in result.spec.reported.items()}
     for i, cond in enumerate(CONDITIONS):
@@ -266,6 +267,7 @@ def paired(result: Result, plot: PlotSpec) -> plt.Figure:
             ax.set_xlabel(f"PP {claim.measure} [{claim.unit}]", fontsize=7)
             ax.set_ylabel(f"MV {claim.measure} [{claim.unit}]", fontsize=7)
             ax.tick_params(labelsize=6)
+            ax.xaxis.set_major_locator(MaxNLocator(5))  # 0.0025-wide ticks ran together
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=7, frameon=False)
     said: dict[str, list[str]] = {}
