@@ -30,6 +30,7 @@ from servo_cli.papers.gorczyca.mse import (
     state_adjoint_sweep,
     time_optimal_sensitivities,
 )
+from servo_cli.papers.gorczyca.mse.direct import X2_BOUND
 from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS, PAPER_A, linear_coefficients
 from servo_cli.papers.gorczyca.phase_plane import linear_time_optimal, nonlinear_time_optimal
 from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo, g_static
@@ -412,3 +413,15 @@ def test_state_feedback_is_minus_k_times_the_error_of_each_state():
     law.reset(2)
     y = np.array([[1.0, 0.0], [3.0, 3.0]])
     assert law(0.0, y).tolist() == [-(2.0 * -2.0 + 0.5 * -1.0), -(0.0 + 0.5 * 2.0)]
+
+
+@pytest.mark.reproduction
+def test_direct_method_on_120_intervals_stays_in_the_model_and_converges(quad_nl):
+    # The benchmark's grid of 120 intervals (100 to 5 s, 20 geometric to 30 s): unbounded, one of
+    # SLSQP's trial points put x2 = 31.5 rad/s into the shooting states and the Radau stage
+    # equations failed there (direct.X2_BOUND); bounded, the O(h^2) error is 0.035 (the comment
+    # above), and the optimum stays far inside the bound.
+    grid = np.unique(np.concatenate((np.linspace(0, 5, 101), np.geomspace(5, 30, 21))))
+    d = direct_quadratic(_nonlinear(), INDEX, grid)
+    assert 0.0 < d.S - quad_nl.S_total < 0.05
+    assert np.max(np.abs(d.x[:, 1])) < X2_BOUND / 2

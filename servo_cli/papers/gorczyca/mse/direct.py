@@ -31,6 +31,11 @@ Array = NDArray[np.float64]
 
 # Two-stage Radau IIA: nodes c = (1/3, 1), A below, weights b = last row of A (stiffly accurate).
 _A = np.array([[5.0 / 12.0, -1.0 / 12.0], [3.0 / 4.0, 1.0 / 4.0]])
+X2_BOUND = 10.0
+"""|x2| [rad/s] of the quadratic problem's shooting states: 2.6 times the motor's top speed at
+|u| = 1 (3.88 rad/s, where Eq. 16 gives dx2/dt = 0). Unbounded, SLSQP's trial points left the
+range of Table 1's fit (x2 = 31.5 rad/s on a grid of 120 intervals), where Newton on the Radau
+stage equations found no solution and the solve failed; the optimum never comes near it."""
 _B = _A[1]
 
 
@@ -239,7 +244,7 @@ def direct_quadratic(
         w0,
         jac=gradient,
         method="SLSQP",
-        bounds=[(-1.0, 1.0)] * N + [(None, None)] * (2 * N),
+        bounds=[(-1.0, 1.0)] * N + [(None, None), (-X2_BOUND, X2_BOUND)] * N,
         constraints=[{"type": "eq", "fun": constraints, "jac": constraints_jac}],
         options={"maxiter": 500, "ftol": 1e-12},
     )
