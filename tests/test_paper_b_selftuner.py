@@ -121,3 +121,21 @@ def test_an_invalid_initial_estimate_is_one_error():
     object.__setattr__(tuner, "q0", np.array([Q[0], Q[1], Q[2], -Q[2], 0.0, 0.0]))
     with pytest.raises(SolverError, match="the initial estimate q0 gives no valid design"):
         tuner.reset(1)
+
+
+def test_the_recorded_command_is_the_reference_of_each_sample_and_fixed_entries_stay_fixed():
+    # signals()["u_c"] holds u_c(k) of every call, here across three switches of a 0.04 s pulse
+    # (u_c(k - 1) would lag one sample behind); an entry left out of ``estimated`` starts with
+    # P_0 = 0 on its diagonal (rls.RLS), so RLS never moves it from q0
+    ref = PulseReference(amplitude=0.5, period=0.04)
+    tuner = MinimumVarianceSelfTuner(reference=ref, q0=Q, P0=1000.0, V_max=6.0, g=P["g"],
+                                     C=double_pole(P["omega_c"], P["Delta"]),
+                                     estimated=np.array([1.0, 1.0, 0.0, 0.0, 1.0, 1.0]))  # fmt: skip
+    tuner.reset(1)
+    times = [k * 0.01 for k in range(len(THETAS))]
+    for t, theta in zip(times, THETAS, strict=True):
+        tuner(t, np.array([[theta, 0.0]]))
+    assert tuner.signals()["u_c"][0].tolist() == [ref(t) for t in times]
+    q = tuner.estimates[0]
+    assert np.all(np.isfinite(q)) and np.array_equal(q[:, 2:4], np.tile(Q[2:4], (q.shape[0], 1)))
+    assert not np.array_equal(q[-1, :2], Q[:2])  # the estimated ones did move
