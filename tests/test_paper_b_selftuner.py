@@ -128,9 +128,10 @@ def test_the_recorded_command_is_the_reference_of_each_sample_and_fixed_entries_
     # (u_c(k - 1) would lag one sample behind); an entry left out of ``estimated`` starts with
     # P_0 = 0 on its diagonal (rls.RLS), so RLS never moves it from q0
     ref = PulseReference(amplitude=0.5, period=0.04)
-    tuner = MinimumVarianceSelfTuner(reference=ref, q0=Q, P0=1000.0, V_max=6.0, g=P["g"],
-                                     C=double_pole(P["omega_c"], P["Delta"]),
-                                     estimated=np.array([1.0, 1.0, 0.0, 0.0, 1.0, 1.0]))  # fmt: skip
+    C = double_pole(P["omega_c"], P["Delta"])
+    fixed = np.array([1.0, 1.0, 0.0, 0.0, 1.0, 1.0])
+    tuner = MinimumVarianceSelfTuner(reference=ref, q0=Q, P0=1000.0, V_max=6.0, g=P["g"], C=C,
+                                     estimated=fixed)  # fmt: skip
     tuner.reset(1)
     times = [k * 0.01 for k in range(len(THETAS))]
     for t, theta in zip(times, THETAS, strict=True):
