@@ -140,3 +140,35 @@ def test_the_recorded_command_is_the_reference_of_each_sample_and_fixed_entries_
     q = tuner.estimates[0]
     assert np.all(np.isfinite(q)) and np.array_equal(q[:, 2:4], np.tile(Q[2:4], (q.shape[0], 1)))
     assert not np.array_equal(q[-1, :2], Q[:2])  # the estimated ones did move
+
+
+def _with_resultant(ratio, b1=0.5, b2=-0.3, a1=1.4):
+    # q whose resultant det = b2^2 + a1 b1 b2 - a2 b1^2 (sylvester_det of (b1, b2, -a1, -a2))
+    # is ``ratio`` times the threshold 1e-12 (b1^2 + b2^2) of a common root
+    det = ratio * 1e-12 * (b1**2 + b2**2)
+    return _q(a1, (b2**2 + a1 * b1 * b2 - det) / b1**2, b1, b2)
+
+
+def test_the_common_root_threshold_is_1e_12_of_b1_squared_plus_b2_squared_row_by_row():
+    # a resultant twice the threshold is valid, 0.7 of it is not, in either row of one call; a
+    # voltage gain b1 + b2 of exactly 0 is not valid, and each row's own gain decides (a row
+    # of gain -0.1 beside one of +0.2 is not valid although their sum is positive)
+    valid = SelfTuner._valid
+    rows = np.vstack((_with_resultant(2.0), _with_resultant(0.7)))
+    assert valid(rows).tolist() == [True, False]
+    assert valid(np.vstack((_with_resultant(2.0), _with_resultant(0.7)))[::-1]).tolist() == [
+        False,
+        True,
+    ]
+    assert not valid(_with_resultant(1e6, b1=0.5, b2=-0.5))[0]
+    gains = np.vstack((_with_resultant(1e6), _with_resultant(1e6, b1=0.2, b2=-0.3)))
+    assert valid(gains).tolist() == [True, False]
+    D = np.array([-1.0, 0.3, 0.0])
+    for ratio, solvable in ((2.0, True), (0.7, False)):
+        q = _with_resultant(ratio)[0]
+        B, A = -q[:2], q[2:4]
+        if solvable:
+            assert np.all(np.isfinite(diophantine(B, A, D)))
+        else:
+            with pytest.raises(SolverError, match="common"):
+                diophantine(B, A, D)
