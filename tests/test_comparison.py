@@ -222,3 +222,17 @@ def test_an_unknown_placeholder_in_a_reason_is_a_spec_error_too():
 
 def test_no_reported_number_is_an_empty_table_with_the_columns():
     assert list(compare({"m": 1.0}, {}).columns) == COMPARISON_COLUMNS
+
+
+def test_an_unknown_metric_is_named_with_at_most_three_neighbours_of_similarity_one_half():
+    # difflib's ratio 2 M / T: 'rise_mean' against 'rise_max' is 2 * 7 / 17 = 0.82, against
+    # 'rms' 2 * 2 / 12 = 0.33; 'abcdefgh' against 'abcdwxyz' is 2 * 4 / 16 = 0.5 exactly (listed
+    # at the cutoff 0.5, not at difflib's default 0.6); a name with no neighbour gets none
+    from servo_cli.placeholders import unknown_metrics
+
+    metrics = {f"rise_ma{c}": 1.0 for c in "xyzw"} | {"rms": 1.0, "abcdwxyz": 1.0}
+    (one,) = unknown_metrics(["rise_mean"], metrics)
+    assert one.startswith("'rise_mean' (nearest: ") and one.count("rise_ma") == 3
+    assert unknown_metrics(["abcdefgh"], metrics) == ["'abcdefgh' (nearest: abcdwxyz)"]
+    assert unknown_metrics(["qqqq"], metrics) == ["'qqqq'"]
+    assert unknown_metrics(["rms"], metrics) == []

@@ -187,3 +187,24 @@ def test_a_report_of_another_results_folder_leaves_the_checkouts_readme_alone(tm
     assert "README left alone" in result.output
     assert (readme.read_bytes(), readme.stat().st_mtime_ns) == before
     assert (tmp_path / "REPORT.md").is_file()
+
+
+@pytest.mark.parametrize(
+    "manifest",
+    [
+        "[]",  # JSON, but no object
+        '{"files": {"a.csv": "0" }}',  # no spec hash: not servo's
+        '{"spec_hash": "x", "files": ["a.csv"]}',  # files not a mapping
+        '{"spec_hash": "x", "files": {"a.csv": 5}}',  # a digest that is no text
+        '{"spec_hash": 5, "files": {"a.csv": "0"}}',
+    ],
+)
+def test_a_manifest_is_servos_only_with_a_spec_hash_and_files_named_by_digest(tmp_path, manifest):
+    # files._listed: what lets servo replace a folder is a manifest object with a text
+    # spec_hash and a mapping of file names to text digests; anything else lists nothing
+    from servo_cli.files import _listed
+
+    (tmp_path / "manifest.json").write_text(manifest)
+    assert _listed(tmp_path) is None
+    (tmp_path / "manifest.json").write_text('{"spec_hash": "x", "files": {"a.csv": "0"}}')
+    assert _listed(tmp_path) == {"a.csv": "0"}
