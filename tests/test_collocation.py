@@ -24,7 +24,7 @@ INDEX = QuadraticIndex(P["x1f"], q1=P["q1"], q2=P["q2"], R=P["R"])
 def _double_integrator(u: float):
     """x1' = x2, x2' = u, with its Jacobian."""
 
-    def f(y):
+    def f(y, jacobian=True):
         F = np.vstack((y[1], np.full(y.shape[1], u)))
         J = np.zeros((2, 2, y.shape[1]))
         J[0, 1] = 1.0
@@ -114,8 +114,8 @@ def test_one_interior_arc_agrees_with_solve_bvp():
     am = AffineModel.of(LinearServo(a=a, b=b))
     rhs = bvp._arc_rhs(Arc("interior", 1), am, INDEX)
 
-    def f(y):
-        return rhs(y)
+    def f(y, jacobian=True):
+        return rhs(y, jacobian)
 
     eye = np.eye(5)
     t0 = np.linspace(0.0, 10.0, 101)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,8 +21,11 @@ from servo_cli.compiled import njit
 Array = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
-#: f_k(y) for y of shape (n, N) -> (f of shape (n, N), df/dy of shape (n, n, N))
-ArcRhs = Callable[[Array], tuple[Array, Array]]
+class ArcRhs(Protocol):
+    """f_k(y) for y of shape (n, N) -> (f (n, N), df/dy (n, n, N)); without ``jacobian`` the
+    second may be empty (the residuals need f alone, the Newton matrix both)."""
+
+    def __call__(self, y: Array, jacobian: bool = True) -> tuple[Array, Array]: ...
 
 LOBATTO = (3.0 / 7.0) ** 0.5  # the two inner 5-point Lobatto nodes, at 0.5 +- this / 2
 
@@ -62,7 +66,7 @@ class Problem:
         """dz/ds = (h f_k(y), 0, h) of arc k for z = (y, h, t) of shape (na, N)."""
         n = self.n
         G = np.zeros_like(z)
-        G[:n] = z[n] * self.rhs[k](z[:n])[0]
+        G[:n] = z[n] * self.rhs[k](z[:n], False)[0]
         G[n + 1] = z[n]
         return G
 

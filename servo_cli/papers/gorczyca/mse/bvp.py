@@ -58,7 +58,7 @@ def _arc_rhs(arc: Arc, am: AffineModel, index: QuadraticIndex) -> ArcRhs:
     c = constants(am.gain, index.x1f, index.q1, index.q2, index.R, arc.control == INTERIOR,
                   arc.u_bang if arc.control != INTERIOR else 0.0, arc.branch,
                   not am.has_branches, am.p)  # fmt: skip
-    return lambda y: canonical(y, c)
+    return lambda y, jacobian=True: canonical(y, c, jacobian)
 
 
 def _junction_condition(

@@ -34,15 +34,17 @@ def constants(gain: float, x1f: float, q1: float, q2: float, R: float, interior:
     return np.ascontiguousarray(np.concatenate((head, kernel)), dtype=np.float64)
 
 
-@njit("Tuple((float64[:, ::1], float64[:, :, ::1]))(float64[:, :], float64[::1])", cache=True)
-def canonical(y: Array, c: Array) -> tuple[Array, Array]:
-    """F (5, N) and dF/dy (5, 5, N) of the canonical equations at the columns of y (5, N)."""
+@njit("Tuple((float64[:, ::1], float64[:, :, ::1]))(float64[:, :], float64[::1], boolean)",
+      cache=True)  # fmt: skip
+def canonical(y: Array, c: Array, jacobian: bool) -> tuple[Array, Array]:
+    """F (5, N) and dF/dy (5, 5, N) of the canonical equations at the columns of y (5, N); dF/dy
+    of shape (5, 5, 0) without ``jacobian``."""
     gain, x1f, q1, q2, R = c[0], c[1], c[2], c[3], c[4]
     interior, u_bang, branch, linear = c[5] > 0.0, c[6], c[7], c[8] > 0.0
     p = c[N_CONSTANTS:]
     N = y.shape[1]
     F = np.empty((5, N))
-    J = np.zeros((5, 5, N))
+    J = np.zeros((5, 5, N if jacobian else 0))
     du = gain / R if interior else 0.0
     for i in range(N):
         x1, x2, p1, p2 = y[0, i], y[1, i], y[2, i], y[3, i]
@@ -57,6 +59,8 @@ def canonical(y: Array, c: Array) -> tuple[Array, Array]:
         F[2, i] = q1 * e
         F[3, i] = -p1 + slope * p2 + q2 * x2
         F[4, i] = 0.5 * (q1 * e**2 + q2 * x2**2 + R * u**2)
+        if not jacobian:
+            continue
         J[0, 1, i] = 1.0
         J[1, 1, i] = -slope
         J[1, 3, i] = gain * du
