@@ -21,11 +21,13 @@ from servo_cli.compiled import njit
 Array = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
+
 class ArcRhs(Protocol):
     """f_k(y) for y of shape (n, N) -> (f (n, N), df/dy (n, n, N)); without ``jacobian`` the
     second may be empty (the residuals need f alone, the Newton matrix both)."""
 
     def __call__(self, y: Array, jacobian: bool = True) -> tuple[Array, Array]: ...
+
 
 LOBATTO = (3.0 / 7.0) ** 0.5  # the two inner 5-point Lobatto nodes, at 0.5 +- this / 2
 
