@@ -413,3 +413,20 @@ def test_iter_batches_runs_in_process_starts_the_cluster_asked_for_or_reaches_th
     fake_dask.cluster = None
     list(iter_batches(plan, [1], scheduler="tcp://10.0.0.1:8786"))  # type: ignore[arg-type]
     assert fake_dask.cluster is None and fake_dask.client == ("tcp://10.0.0.1:8786", 10.0)
+
+
+def test_a_whole_spec_sweep_seeds_each_replicate_from_its_own_spawn_key():
+    # exp7 has no runs and draws the rig's angle noise: replicate s of a point runs the whole
+    # spec with the seed SeedSequence(seed, spawn_key=(s,)).generate_state(1)[0], so the two
+    # replicates differ and each equals its single run (exp6, which draws nothing, cannot tell)
+    exp7 = spec_path("exp7")
+    plan = make_plan(read(exp7), str(exp7), ["t_final=1.0"], ["rig.angle_noise=0.002:0.002:1"],
+                     2, 2)  # fmt: skip
+    rows = run_batch(plan, 0).set_index("seed")
+    noisy = [c for c in rows.columns if c.startswith("rls.rig.") and c.endswith("final_err")]
+    assert noisy and not np.allclose(rows.loc[0, noisy], rows.loc[1, noisy], rtol=1e-9)
+    spec = plan.spec_of((0.002,))
+    seed = int(np.random.SeedSequence(spec.seed, spawn_key=(1,)).generate_state(1)[0])
+    alone = runner.run(spec.model_copy(update={"seed": seed})).metrics
+    for key in noisy:
+        assert rows.loc[1, key] == pytest.approx(alone[key], rel=1e-12), key
