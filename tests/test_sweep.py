@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 from servo_cli import runner
 from servo_cli.build import generators, run_metrics, seed_sequences
 from servo_cli.cli import app
-from servo_cli.errors import SpecError
+from servo_cli.errors import SolverError, SpecError
 from servo_cli.loading import read, spec_path
 from servo_cli.sweeps import Vary, iter_batches, make_plan, run_batch, summarise
 
@@ -390,7 +390,10 @@ def fake_dask(monkeypatch: pytest.MonkeyPatch) -> _FakeDask:
     fake = _FakeDask()
     for name in ("LocalCluster", "Client", "as_completed"):
         monkeypatch.setattr(dask.distributed, name, getattr(fake, name))
-    monkeypatch.setattr("servo_cli.sweeps.run_batch", lambda plan, b: pd.DataFrame({"batch": [b]}))
+    def run_batch(plan: object, b: int) -> pd.DataFrame:
+        return pd.DataFrame({"batch": [b], "plan": [id(plan)]})
+
+    monkeypatch.setattr("servo_cli.sweeps.run_batch", run_batch)
     return fake
 
 
@@ -405,7 +408,11 @@ def test_iter_batches_runs_in_process_starts_the_cluster_asked_for_or_reaches_th
     got = [(b, rows["batch"].tolist()) for b, rows in iter_batches(plan, [3, 5])]  # type: ignore[arg-type]
     assert got == [(3, [3]), (5, [5])]
     assert fake_dask.cluster is None and fake_dask.client is None
-    assert [b for b, _ in iter_batches(plan, [1, 2], workers=2)] == [1, 2]  # type: ignore[arg-type]
+    done = list(iter_batches(plan, [1, 2], workers=2))  # type: ignore[arg-type]
+    assert [(b, rows["batch"].tolist(), rows["plan"].tolist()) for b, rows in done] == [
+        (1, [1], [id(plan)]),
+        (2, [2], [id(plan)]),
+    ]
     assert fake_dask.cluster == {"n_workers": 2, "threads_per_worker": 1, "processes": True,
                                  "dashboard_address": "127.0.0.1:0"}  # fmt: skip
     assert fake_dask.client is not None and fake_dask.client[1] == 10.0
@@ -430,3 +437,24 @@ def test_a_whole_spec_sweep_seeds_each_replicate_from_its_own_spawn_key():
     alone = runner.run(spec.model_copy(update={"seed": seed})).metrics
     for key in noisy:
         assert rows.loc[1, key] == pytest.approx(alone[key], rel=1e-12), key
+
+
+@pytest.mark.parametrize(
+    ("error", "said"),
+    [(OSError("timed out after 10 s\nTraceback ..."), "timed out after 10 s"),
+     (TimeoutError(""), "TimeoutError"), (ValueError("  \n"), "ValueError")],
+)  # fmt: skip
+def test_an_unreachable_scheduler_is_one_line_naming_the_first_line_of_why(
+    fake_dask: _FakeDask, monkeypatch: pytest.MonkeyPatch, error: Exception, said: str
+) -> None:
+    """The error's first line, or its type when it says nothing; the cluster is closed."""
+    import dask.distributed
+
+    def refuse(address: object, timeout: float) -> None:
+        raise error
+
+    monkeypatch.setattr(dask.distributed, "Client", refuse)
+    with pytest.raises(SolverError) as caught:
+        list(iter_batches(object(), [0], workers=2))  # type: ignore[arg-type]
+    assert str(caught.value) == f"cannot reach the Dask scheduler None: {said}"
+    assert fake_dask.closed == ["cluster"]
