@@ -390,6 +390,7 @@ def fake_dask(monkeypatch: pytest.MonkeyPatch) -> _FakeDask:
     fake = _FakeDask()
     for name in ("LocalCluster", "Client", "as_completed"):
         monkeypatch.setattr(dask.distributed, name, getattr(fake, name))
+
     def run_batch(plan: object, b: int) -> pd.DataFrame:
         return pd.DataFrame({"batch": [b], "plan": [id(plan)]})
 
