@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from servo_cli.compiled import njit
-from servo_cli.papers.gorczyca.mse.drag_kernel import drag_terms
+from servo_cli.papers.gorczyca.mse.drag_kernel import model_drag
 
 Array = NDArray[np.float64]
 
@@ -49,10 +49,7 @@ def canonical(y: Array, c: Array, jacobian: bool) -> tuple[Array, Array]:
     for i in range(N):
         x1, x2, p1, p2 = y[0, i], y[1, i], y[2, i], y[3, i]
         u = gain * p2 / R if interior else u_bang
-        if linear:
-            drag, slope, curve = -p[0] * x2, -p[0], 0.0
-        else:
-            drag, slope, curve = drag_terms(x2, branch, p)
+        drag, slope, curve = model_drag(x2, branch, p, linear)
         e = x1 - x1f
         F[0, i] = x2
         F[1, i] = gain * u - drag

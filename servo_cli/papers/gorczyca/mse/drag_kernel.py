@@ -70,6 +70,14 @@ def drag_terms(x2: float, s: float, p: Array) -> tuple[float, float, float]:
     return k * g * at, k * (dg * at + g * w), k * (d2g * at + 2.0 * dg * w + g * dw)
 
 
+@njit(inline="always")
+def model_drag(x2: float, s: float, p: Array, linear: bool) -> tuple[float, float, float]:
+    """``drag_terms``, or for the linear model (Eqs. 2-3, p = (a, b)) -a x2, -a and 0."""
+    if linear:
+        return -p[0] * x2, -p[0], 0.0
+    return drag_terms(x2, s, p)
+
+
 @njit("float64[:, ::1](float64[::1], float64[::1], float64[::1])", cache=True)
 def drag_array(x2: Array, s: Array, p: Array) -> Array:
     """Rows drag, drag', drag'' (3, N) at the velocities x2 on the branches s (N,)."""

@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 
 from servo_cli.compiled import njit
 from servo_cli.numerics.dop853 import ODE_SIGNATURE
-from servo_cli.papers.gorczyca.mse.drag_kernel import drag_terms
+from servo_cli.papers.gorczyca.mse.drag_kernel import model_drag
 
 Array = NDArray[np.float64]
 
@@ -36,10 +36,7 @@ def saturated_lq(y: Array, _u: float, c: Array, out: Array) -> None:
     x2 = y[1]
     e = y[0] - x1f
     u = min(max(-(c[5] * e + c[6] * x2), -1.0), 1.0)
-    if c[7] > 0.0:
-        drag = -p[0] * x2
-    else:
-        drag, _, _ = drag_terms(x2, -1.0 if x2 < 0.0 else 1.0, p)
+    drag, _, _ = model_drag(x2, -1.0 if x2 < 0.0 else 1.0, p, c[7] > 0.0)
     out[0] = x2
     out[1] = gain * u - drag
     out[2] = 0.5 * (q1 * e**2 + q2 * x2**2 + R * u**2)
