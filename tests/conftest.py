@@ -11,6 +11,7 @@ from collections.abc import Iterator
 from datetime import UTC, datetime
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
@@ -97,3 +98,12 @@ def _results_root_restored() -> Iterator[None]:
         os.environ.pop("SERVO_RESULTS", None)
     else:
         os.environ["SERVO_RESULTS"] = before
+
+
+@pytest.fixture(autouse=True)
+def _figures_closed() -> Iterator[None]:
+    """Close the figures a test opened (figure functions return theirs open, for the caller to
+    save): matplotlib warns from the 21st open figure, and the warning is an error here, so a
+    test's outcome would depend on how many figures the tests before it left open."""
+    yield
+    plt.close("all")
