@@ -395,11 +395,12 @@ def test_an_arc_the_canonical_equations_shrink_away_is_dropped():
 
 
 def test_a_failed_homotopy_step_is_split_and_reaches_the_same_optimum():
-    # R = 60: Newton fails from alpha = 250 to 1000 and succeeds through alpha = 500; a fixed path
-    # of 12 geometric levels, an independent route, ends at the same S
+    # R = 60 on the path 10, 50: Newton fails from alpha = 50 to 1000 and succeeds through
+    # alpha = 224 (the geometric mean); a fixed path of 12 geometric levels, an independent
+    # route, ends at the same S
     index = QuadraticIndex(X1F, q1=50.0, q2=1.0, R=60.0)
-    res = solve_quadratic(_nonlinear(), index)
-    assert any("first alpha = 500" in h for h in res.history)
+    res = solve_quadratic(_nonlinear(), index, alpha_path=(10.0, 50.0))
+    assert any("first alpha = 223.6" in h for h in res.history)
     fine = solve_quadratic(_nonlinear(), index, alpha_path=tuple(np.geomspace(10, 900, 12)))
     assert res.S_total == pytest.approx(fine.S_total, rel=1e-12)
     r = res.residuals

@@ -33,6 +33,12 @@ TOL_CONTINUATION = 1e-4
 """Collocation tolerance of the homotopy levels, whose solutions are only the next level's start
 (1e-6 before: 1.4x slower on exp5, and it lost c = 3.05 where Newton left the last level's
 basin; the final level's tolerance sets the accuracy, and S is the same to 1e-15 either way)."""
+STEP_CONTINUATION = 0.1
+"""First-mesh spacing [s] of the homotopy levels (``_initial_meshes``). At 0.02 s, the spacing of
+the requested level, these levels took 0.14 s of exp5's 0.29 s solve for solutions that are only
+the next level's start; at 0.1 s they take 0.09 s (refinement adds the nodes their tolerance
+needs), exp5's S moved by 3e-14 relative, and R = 60 no longer needs a halved homotopy step."""
+STEP_REQUESTED = 0.02  # s: first-mesh spacing at tolerances below TOL_CONTINUATION
 _MAX_NODES = 40_000  # all arcs together
 
 
@@ -172,7 +178,7 @@ def solve_structure(
         tau0[1:-1],
         T,
         guess,
-        _initial_meshes(tau0),
+        _initial_meshes(tau0, STEP_CONTINUATION if tol >= TOL_CONTINUATION else STEP_REQUESTED),
         tol=tol,
         max_nodes=_MAX_NODES,
     )
@@ -215,15 +221,17 @@ def solve_structure(
     )
 
 
-def _initial_meshes(tau: Array) -> list[Array]:
+def _initial_meshes(tau: Array, step: float) -> list[Array]:
     """Each arc's first mesh on s in [0, 1]: 40 uniform intervals plus graded times of its own.
 
-    In time, nodes are 0.02 s apart up to 10 s and geometric beyond (the creeping tail).
+    In time, nodes are ``step`` apart up to 10 s and 200 geometric ones beyond (the creeping
+    tail).
     """
     T = tau[-1]
     t_nodes = np.concatenate(
-        (np.linspace(0.0, min(T, 10.0), 501), np.geomspace(min(T, 10.0), T, 200))
-    )
+        (np.linspace(0.0, min(T, 10.0), round(min(T, 10.0) / step) + 1),
+         np.geomspace(min(T, 10.0), T, 200))
+    )  # fmt: skip
     meshes = []
     for k in range(len(tau) - 1):
         inside = t_nodes[(t_nodes > tau[k]) & (t_nodes < tau[k + 1])]

@@ -93,16 +93,15 @@ def solve_quadratic(
     On the nonlinear model the loop runs first for the smoother models alpha in ``alpha_path``
     (those below the model's alpha, Eq. 16), then for the model itself, on a 10 s horizon with a
     free end, and last on the requested problem; each level starts from the previous level's
-    structure and solution. Newton's method on the canonical equations does not converge from the
-    LQ guess at alpha = 1000, where friction switches within |x2| ~ 1e-3 rad/s, but follows this
-    homotopy (alpha = 10, 50, 250, a factor of 5 a level; with 10, 30, 100, 300 it failed at
-    c = 3.05). A level whose Newton iterations fail from the previous level's solution is
-    retried after one at the geometric mean of their alphas (``_halved_step``, at most
-    ``_MAX_HALVINGS`` in a solve): R = 60 needs alpha = 500 before 1000, x1f = 6 rad alpha = 112
-    before 250, and either gives the S of a fixed path of 12 levels to the last bit. An arc that
-    the canonical equations shrink to zero length (``ArcCollapsedError``) is dropped and the
-    structure solved again (q1 = 200: four arcs at alpha = 10, three from alpha = 50). Only the
-    last level is the result.
+    structure and solution. Newton's method on the canonical equations does not converge from the LQ
+    guess at alpha = 1000, where friction switches within |x2| ~ 1e-3 rad/s, but follows this
+    homotopy (alpha = 10, 50, 250, a factor of 5 a level). A level whose Newton iterations fail from
+    the previous level's solution is retried after one at the geometric mean of their alphas
+    (``_halved_step``, at most ``_MAX_HALVINGS`` in a solve): x1f = 6 rad needs alpha = 112 before
+    250, R = 60 on the path 10, 50 needs alpha = 224 before 1000, and each gives the S of a fixed
+    path of 12 levels to 2e-16 relative. An arc that the canonical equations shrink to zero length
+    (``ArcCollapsedError``) is dropped and the structure solved again (q1 = 200: four arcs at alpha
+    = 10, three from alpha = 50). Only the last level is the result.
 
     Residuals reported: ``max_condition`` max |u - sat((gain / R) psi2)|; ``collocation`` the
     largest relative collocation residual; ``hamiltonian`` max |H(t) - H(0)| (H is constant on an
