@@ -1,5 +1,7 @@
 """Self-tuning control of Secs. 5-6, paper B: Diophantine equation, pole locations, tracking."""
 
+import itertools
+
 import numpy as np
 import pytest
 from scipy import signal
@@ -160,6 +162,63 @@ def test_pulse_metrics():
     m = pulse_metrics(t, theta, uc, np.array([0, 6, 6, 1, 0, 0.0]), 6.0, t_from=0.0, band=0.02)
     assert m["settling_max"] == pytest.approx(0.3) and m["overshoot_max"] == pytest.approx(10.0)
     assert m["saturated"] == pytest.approx(2 / 6)
+
+
+def _pulse_numbers_by_slices(t, theta, u_c, t_from, band, before0, fraction):
+    """The step numbers of metrics' module docstring, written again with numpy slices."""
+    switches = np.flatnonzero(np.diff(u_c) != 0.0) + 1
+    if before0 is not None and u_c[0] != before0:
+        switches = np.insert(switches, 0, 0)
+    bounds = np.append(switches[t[switches] >= t_from - 1e-9], len(t))
+    rows, tails = [], []
+    for start, end in itertools.pairwise(bounds):
+        before = u_c[start - 1] if start > 0 else before0
+        step = u_c[start] - before
+        err = theta[start:end] - u_c[start:end]
+        out = np.flatnonzero(np.abs(err) > band * abs(step))
+        settle = (
+            0.0
+            if not out.size
+            else (t[start + out[-1] + 1] - t[start] if out[-1] + 1 < end - start else np.nan)
+        )
+        cov = np.flatnonzero(np.sign(step) * (theta[start:end] - before) >= fraction * abs(step))
+        rise = t[start + cov[0]] - t[start] if cov.size else np.nan
+        rows.append(
+            (settle, rise, max(0.0, 100.0 * float(np.max(np.sign(step) * err)) / abs(step)))
+        )
+        tails.append(err[(end - start) // 2 :])
+    return rows, np.concatenate(tails) if tails else np.array([np.nan])
+
+
+def test_pulse_metrics_give_the_numbers_of_a_slice_by_slice_reading():
+    # random pulse trains with noise, a NaN stretch, a level that never settles: every number
+    # bit for bit as the definitions read with numpy slices
+    rng = np.random.default_rng(4)
+    for trial in range(40):
+        K = int(rng.integers(20, 400))
+        t = np.arange(K) * 0.01
+        u_c = np.repeat(rng.choice([-1.0, 0.5, 2.0], size=K // 10 + 1), 10)[:K]
+        theta = u_c + rng.normal(0.0, 0.05, K) * np.exp(-rng.uniform(0, 5) * (t % 0.1))
+        if trial % 5 == 0:
+            theta[K // 3 : K // 3 + 4] = np.nan
+        before0 = None if trial % 2 else 0.0
+        t_from, band, fraction = float(rng.uniform(0.0, 0.5)), 0.05, 0.9
+        m = pulse_metrics(t, theta, u_c, np.zeros(K), 6.0, t_from, band, before0, fraction)
+        rows, tails = _pulse_numbers_by_slices(t, theta, u_c, t_from, band, before0, fraction)
+        if not rows:
+            assert m["steps"] == 0.0 and np.isnan(m["steady_rms"])
+            continue
+        settle, rise, over = (np.array(c) for c in zip(*rows, strict=True))
+        assert m["steps"] == len(rows) and m["unsettled"] == np.sum(np.isnan(settle))
+        for name, v in (("settling", settle), ("rise", rise), ("overshoot", over)):
+            finite = v[np.isfinite(v)]
+            _same(m[f"{name}_max"], v.max())
+            _same(m[f"{name}_mean"], finite.mean() if finite.size else np.nan)
+        _same(m["steady_rms"], np.sqrt(np.mean(tails**2)))
+
+
+def _same(a: float, b: float) -> None:
+    assert a == b or (np.isnan(a) and np.isnan(b)), (a, b)
 
 
 def test_pulse_reference_with_one_amplitude_and_period_per_run():

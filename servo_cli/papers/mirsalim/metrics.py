@@ -23,23 +23,25 @@ never settle.
 
 from __future__ import annotations
 
-import itertools
 import math
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from servo_cli.compiled import njit
+
 Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
 
 
-def _summary(values: list[float]) -> tuple[float, float]:
+def _summary(values: Array) -> tuple[float, float]:
     """Return (mean over the finite values, max over all: NaN if any is NaN)."""
-    v = np.array(values)
-    finite = v[np.isfinite(v)]
+    finite = values[np.isfinite(values)]
     return (
         float(finite.mean()) if finite.size else math.nan,
-        float(v.max()) if v.size else math.nan,
+        float(values.max()) if values.size else math.nan,
     )
 
 
@@ -77,43 +79,28 @@ def pulse_metrics(
         The command before the first sample (e.g. the initial angle): the first level then
         counts as a step at t[0].
     rise_fraction : float
-        Share of the step that defines ``rise`` (``[metrics] rise_fraction``; 0.9, the 90 %
+        Share of the step that defines ``rise`` (``[metrics]`` rise_fraction; 0.9, the 90 %
         rise time, by default).
     """
+    t, theta, u_c = (np.ascontiguousarray(a, dtype=np.float64) for a in (t, theta, u_c))
     switches = np.flatnonzero(np.diff(u_c) != 0.0) + 1
     if u_c_before is not None and u_c[0] != u_c_before:
         switches = np.insert(switches, 0, 0)
     switches = switches[t[switches] >= t_from - 1e-9]
-    bounds = np.append(switches, len(t))
-    settling, rise, overshoot, steady = [], [], [], []
-    for start, end in itertools.pairwise(bounds):
-        # start = 0 is a switch only when u_c_before is given (inserted above)
-        before = u_c[start - 1] if start > 0 else cast(float, u_c_before)
-        step = u_c[start] - before
-        err = theta[start:end] - u_c[start:end]
-        outside = np.flatnonzero(np.abs(err) > band * abs(step))
-        if outside.size == 0:
-            settling.append(0.0)
-        elif outside[-1] + 1 < end - start:
-            settling.append(float(t[start + outside[-1] + 1] - t[start]))
-        else:
-            settling.append(math.nan)
-        covered = np.flatnonzero(
-            np.sign(step) * (theta[start:end] - before) >= rise_fraction * abs(step)
-        )
-        rise.append(float(t[start + covered[0]] - t[start]) if covered.size else math.nan)
-        overshoot.append(max(0.0, 100.0 * float(np.max(np.sign(step) * err)) / abs(step)))
-        steady.append(err[(end - start) // 2 :])
+    bounds = np.append(switches, len(t)).astype(np.int64)
+    # start = 0 is a switch only when u_c_before is given (inserted above)
+    before = math.nan if u_c_before is None else float(u_c_before)
+    settling, rise, overshoot, tail = _steps(t, theta, u_c, bounds, before, band, rise_fraction)
     late = t >= t_from - 1e-9
     settling_mean, settling_max = _summary(settling)
     rise_mean, rise_max = _summary(rise)
     overshoot_mean, overshoot_max = _summary(overshoot)
-    tails = np.concatenate(steady) if steady else np.array([math.nan])
+    tails = (theta - u_c)[tail] if settling.size else np.array([math.nan])
     return {
         "settling_mean": settling_mean,
         "settling_max": settling_max,
-        "steps": float(len(settling)),
-        "unsettled": float(np.sum(~np.isfinite(np.array(settling)))),
+        "steps": float(settling.size),
+        "unsettled": float(np.sum(~np.isfinite(settling))),
         "rise_mean": rise_mean,
         "rise_max": rise_max,
         "overshoot_mean": overshoot_mean,
@@ -122,6 +109,52 @@ def pulse_metrics(
         "steady_rms": math.sqrt(mean_or_nan(tails**2)),
         "saturated": mean_or_nan(np.abs(u_cmd[late]) >= V_max * (1.0 - 1e-9)),
     }
+
+
+@njit(cache=True)
+def _steps(t: Array, theta: Array, u_c: Array, bounds: IntArray, u_c_before: float, band: float,
+           rise_fraction: float) -> tuple[Array, Array, Array, BoolArray]:  # fmt: skip
+    """Settling time, rise time and overshoot of each step [bounds[k], bounds[k + 1]), and the
+    samples of the steps' second halves (``steady_rms``), as the module docstring defines them.
+
+    Step k runs from the switch at sample bounds[k] to the next one; its size is u_c there less
+    u_c before (``u_c_before`` before sample 0). The overshoot follows ``max(0, ...)`` of
+    Python: 0 when the largest signed error is NaN.
+    """
+    m = bounds.size - 1
+    settling, rise, overshoot = np.empty(m), np.empty(m), np.empty(m)
+    tail = np.zeros(t.size, dtype=np.bool_)
+    for k in range(m):
+        start, end = bounds[k], bounds[k + 1]
+        before = u_c[start - 1] if start > 0 else u_c_before
+        step = u_c[start] - before
+        sign = np.sign(step)
+        outside = band * abs(step)
+        covered = rise_fraction * abs(step)
+        last_out, first_covered = -1, -1
+        top, unknown = -np.inf, False
+        for i in range(start, end):
+            err = theta[i] - u_c[i]
+            if abs(err) > outside:
+                last_out = i
+            if first_covered < 0 and sign * (theta[i] - before) >= covered:
+                first_covered = i
+            signed = sign * err
+            if np.isnan(signed):
+                unknown = True
+            elif signed > top:
+                top = signed
+        if last_out < 0:
+            settling[k] = 0.0
+        elif last_out + 1 < end:
+            settling[k] = t[last_out + 1] - t[start]
+        else:
+            settling[k] = np.nan
+        rise[k] = t[first_covered] - t[start] if first_covered >= 0 else np.nan
+        share = 100.0 * top / abs(step)
+        overshoot[k] = 0.0 if unknown or not share > 0.0 else share
+        tail[start + (end - start) // 2 : end] = True
+    return settling, rise, overshoot, tail
 
 
 def mean_or_nan(values: NDArray[Any]) -> float:
