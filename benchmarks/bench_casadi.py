@@ -39,9 +39,10 @@ factorisation is a hundred times slower. The IPOPT plugin is loaded before any t
 Each CasADi formulation is timed twice: its build (the model, the symbolic construction and the
 creation of the solver, expansion included; once) and its solve (the solver call only; median of
 ``REPEATS`` calls from the same guess), each in CPU seconds (``time.process_time``) and wall
-seconds. The structural solvers have no separate build: their time is the whole call (median of
-``REPEATS``), everything they do included. The ratios are structural time / CasADi solve time,
-so CasADi's build is in no ratio.
+seconds. The structural solvers build nothing symbolic; their "build" column is their first
+call, which loads (or, after an edit of the package, compiles) their numba kernels, and their
+solve is the median of the ``REPEATS`` calls after it, everything a call does included. The
+ratios are structural solve / CasADi solve, so neither side's build is in a ratio.
 """
 
 from __future__ import annotations
@@ -453,8 +454,8 @@ def print_table(title: str, error_names: tuple[str, ...], rows: list[Row | str])
               f"{'-' if iterations is None else iterations:>6}"
               + "".join(f"{e:>14.2e}" for e in errs)
               + f"{ratio[0]:>13.3f}/{ratio[1]:.3f}")  # fmt: skip
-    print("  (times CPU/wall; build once, solve the median of "
-          f"{REPEATS} calls; ratio = structural time / solve time)")  # fmt: skip
+    print("  (times CPU/wall; build once (the structural solver's: its first call), solve the "
+          f"median of {REPEATS} calls; ratio = structural solve / solve)")  # fmt: skip
 
 
 def ratio_line(name: str, rows: list[Row | str], label: str, target: float) -> str:
@@ -482,10 +483,12 @@ def main() -> None:
         return float(model.rhs(np.array([[0.0, x2]]), np.array([u]))[0, 1])
 
     ref = nonlinear_time_optimal(accel, X1F)
+    _, first = timed(solve_time_optimal, model, X1F)
     s, t_s = timed(solve_time_optimal, model, X1F, repeats=REPEATS)
     exp2: list[Row | str] = [
-        ("structural (solve_time_optimal)", None, t_s, None, (abs(s.T - ref.T), abs(s.t1 - ref.t1)))
-    ]
+        ("structural (solve_time_optimal)", first, t_s, None,
+         (abs(s.T - ref.T), abs(s.t1 - ref.t1)))
+    ]  # fmt: skip
     for label, build in (("plain collocation, N = 400", exp2_plain),
                          ("structured collocation, N = 400", exp2_structured),
                          ("Opti, RK4 shooting, N = 400", exp2_opti)):  # fmt: skip
@@ -498,11 +501,12 @@ def main() -> None:
     )
 
     index = QuadraticIndex(X1F, q1=P["q1"], q2=P["q2"], R=P["R"])
-    S_ref = solve_quadratic(model, index, T=60.0).S_total
+    _, first = timed(solve_quadratic, model, index)
     q, t_q = timed(solve_quadratic, model, index, repeats=REPEATS)
+    S_ref = solve_quadratic(model, index, T=60.0).S_total
     grid = np.unique(np.concatenate((np.linspace(0.0, 5.0, 601), np.geomspace(5.0, 60.0, 201))))
     exp5: list[Row | str] = [
-        ("structural (solve_quadratic, 30 s)", None, t_q, None, (abs(q.S_total - S_ref),))
+        ("structural (solve_quadratic, 30 s)", first, t_q, None, (abs(q.S_total - S_ref),))
     ]
     for label, build in (("plain collocation, N = 800", exp5_plain),
                          ("structured collocation, N = 800", exp5_structured),
