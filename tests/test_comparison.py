@@ -33,6 +33,29 @@ def test_run_metrics_follow_their_definitions():
     assert m["rel_err_T"] == pytest.approx(100 * (2.4 / 3.0 - 1.0))
 
 
+def test_run_metrics_at_the_edges_of_their_bands():
+    # samples 0.5 s apart from t = 5 s (a grid not from zero): the tail is the last 10 % of the
+    # span, t >= 9.5 s; arrival is the first sample inside both bands (edges included) around
+    # x1f = 2, x2f = 0.5; u is off (|u| <= 0.25, edge included) from t = 8 s
+    t = 5.0 + 0.5 * np.arange(11)
+    x1 = np.array([0.0, 0.5, 1.0, 1.5, 1.75, 2.5, 2.5, 2.5, 2.5, 2.5, 2.25])
+    u = np.array([1.0, 1.0, 1.0, 1.0, -1.0, -1.0, 0.25, -0.25, 0.25, 0.0, 0.0])
+    kick = np.array([0.0, 1.0, 1.0, 1.0, 0.625, 0.0, 0.0, 0.0, 1.0, 0.25, 0.0])
+    m = run_metrics(t, np.column_stack((x1, kick)), u, 2.0, 0.5, u_off=0.25, band_x1=0.25,
+                    band_x2=0.125, T=2.0)  # fmt: skip
+    assert m["arrival_time"] == 7.0  # |x1 - 2| = 0.25 and |x2 - 0.5| = 0.125 at t = 7 s
+    assert m["control_time"] == 8.0
+    assert m["settled"] == 0.0  # |x2| = 0.25 at t = 9.5 s, in the tail
+    assert (m["x1_final"], m["steady_err"], m["rel_err_rest"]) == (2.25, 12.5, 12.5)
+    # T = 2 s is 4 samples in: y[4]
+    assert (m["x1_T"], m["x2_T"], m["rel_err_T"]) == (1.75, 0.625, -12.5)
+    # the tail settled on the band's edge, a kick just before it (t = 9 s)
+    edge = np.array([0.0, 1.0, 1.0, 1.0, 0.625, 0.0, 0.0, 0.0, 0.25, 0.125, -0.125])
+    m = run_metrics(t, np.column_stack((x1, edge)), u, 2.0, 0.5, u_off=0.25, band_x1=0.25,
+                    band_x2=0.125)  # fmt: skip
+    assert m["settled"] == 1.0 and "x1_T" not in m
+
+
 def test_control_that_never_dies_out_has_no_control_time():
     t = np.arange(5.0)
     assert math.isnan(first_time_from_which(t, np.array([True, False, True, True, False])))

@@ -16,6 +16,10 @@ def test_dead_zone_band_and_offset():
     u = np.array([-1.0, -0.05, -0.049, 0.0, 0.03, 0.05, 0.06, 1.0])
     np.testing.assert_allclose(dead_zone(u, w), [-0.95, 0.0, 0.0, 0.0, 0.0, 0.0, 0.01, 0.95])
     np.testing.assert_array_equal(dead_zone(u, 0.0), u)
+    # a unit width takes a whole unit off (the bound itself is then dead); width 0 returns u as
+    # it is, to the sign of a zero (a regulator's -sgn(0) = -0.0 stays -0.0)
+    np.testing.assert_array_equal(dead_zone(np.array([1.5, -2.0, 0.5]), 1.0), [0.5, -1.0, 0.0])
+    assert np.signbit(dead_zone(np.array([-0.0]), 0.0)[0])
 
 
 def test_encoder_reads_whole_increments():

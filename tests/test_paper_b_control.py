@@ -217,6 +217,24 @@ def test_pulse_metrics_give_the_numbers_of_a_slice_by_slice_reading():
         _same(m["steady_rms"], np.sqrt(np.mean(tails**2)))
 
 
+def test_pulse_metrics_read_integer_and_float32_arrays_as_their_float64_values():
+    # an encoder's counts, a reference in whole radians, a trace recorded in float32: the
+    # numbers of the same values in float64 (the kernel computes in float64 only)
+    rng = np.random.default_rng(7)
+    t = np.arange(400) * 0.01
+    u_c = np.repeat([0, 2, -1, 1], 100)
+    theta = u_c + np.round(rng.normal(0.0, 0.2, 400) * np.exp(-(t % 1.0) * 4), 3)
+    for kind in (np.int64, np.float32):
+        raw = (theta * 1000).astype(kind) if kind is np.int64 else theta.astype(kind)
+        u_ref = u_c * 1000 if kind is np.int64 else u_c.astype(kind)
+        got = pulse_metrics(t, raw, u_ref, np.zeros(400), 6.0, 0.5, 0.05, 0, 0.9)
+        want = pulse_metrics(t, raw.astype(np.float64), u_ref.astype(np.float64), np.zeros(400),
+                             6.0, 0.5, 0.05, 0.0, 0.9)  # fmt: skip
+        assert got.keys() == want.keys() and want["steps"] == 3.0
+        for key, value in want.items():
+            _same(got[key], value)
+
+
 def _same(a: float, b: float) -> None:
     assert a == b or (np.isnan(a) and np.isnan(b)), (a, b)
 

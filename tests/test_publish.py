@@ -117,3 +117,108 @@ def test_write_text_if_changed_writes_only_new_text_and_says_so(tmp_path):
     assert files.write_text_if_changed(path, "one") is False
     assert path.stat().st_mtime_ns == 0  # an unchanged file keeps its time stamp
     assert files.write_text_if_changed(path, "two") is True and path.read_text() == "two"
+
+
+def test_a_killed_runs_leftovers_beside_the_folder_are_removed_and_links_not_followed(tmp_path):
+    # a killed run leaves .r.staging-* and .r.old-* folders (and, from an older servo, a file);
+    # the next run removes them, a link itself and not what it points at
+    out, keep = tmp_path / "r", tmp_path / "user"
+    keep.mkdir()
+    (keep / "thesis.tex").write_text("mine")
+    for name in (".r.staging-a1", ".r.old-b2"):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "x.csv").write_text("half")
+    (tmp_path / ".r.staging-f").write_text("a file")
+    (tmp_path / ".r.staging-l").symlink_to(keep, target_is_directory=True)
+    publish(out, _writer({"a.csv": "1"}))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r", "user"]
+    assert (keep / "thesis.tex").read_text() == "mine"
+
+
+def test_a_leftover_that_cannot_be_removed_does_not_stop_the_run(tmp_path, monkeypatch):
+    out = tmp_path / "r"
+    (tmp_path / ".r.staging-a1").mkdir()
+    rmdir = os.rmdir
+
+    def refuse(path, *args, **kwargs):
+        if ".r.staging-a1" in str(path):
+            raise PermissionError(errno.EACCES, "refused", str(path))
+        rmdir(path, *args, **kwargs)
+
+    monkeypatch.setattr(os, "rmdir", refuse)
+    publish(out, _writer({"a.csv": "1"}))
+    assert _tree(out) == {"a.csv": "1"}
+
+
+def test_a_failed_write_raises_its_own_error_though_its_staging_cannot_be_removed(
+    tmp_path, monkeypatch
+):
+    out = tmp_path / "r"
+    rmdir = os.rmdir
+
+    def refuse(path, *args, **kwargs):
+        if ".r.staging-" in str(path):
+            raise PermissionError(errno.EACCES, "refused", str(path))
+        rmdir(path, *args, **kwargs)
+
+    def fail(folder):
+        monkeypatch.setattr(os, "rmdir", refuse)
+        raise ValueError("the writer failed")
+
+    with pytest.raises(ValueError, match="the writer failed"):
+        publish(out, fail)
+
+
+def test_staging_and_the_old_result_live_beside_the_folder_under_names_a_later_run_cleans(
+    tmp_path, monkeypatch
+):
+    # same folder, so the renames are atomic on one file system; .NAME.staging-* and
+    # .NAME.old-*, so that a killed run's leftovers match the next run's patterns
+    out = tmp_path / "r"
+    publish(out, _writer({"a.csv": "1"}))
+    seen = []
+
+    def write_into(folder):
+        seen.append(folder)
+        return _writer({"a.csv": "2"})(folder)
+
+    renames = []
+    rename = os.rename
+
+    def record(src, dst, *args, **kwargs):
+        renames.append((Path(src), Path(dst)))
+        rename(src, dst, *args, **kwargs)
+
+    monkeypatch.setattr(files, "_exchange", lambda a, b: False)
+    monkeypatch.setattr(os, "rename", record)
+    publish(out, write_into)
+    (staging,) = seen
+    assert staging.parent == tmp_path and staging.name.startswith(".r.staging-")
+    old = renames[0][1].parent
+    assert renames[0][0] == out and old.parent == tmp_path and old.name.startswith(".r.old-")
+    assert _tree(out) == {"a.csv": "2"} and sorted(p.name for p in tmp_path.iterdir()) == ["r"]
+
+
+def test_a_listed_file_replaced_by_a_link_a_folder_or_unreadable_is_the_users(
+    tmp_path, monkeypatch
+):
+    out = tmp_path / "r"
+    publish(out, _writer({"a.csv": "1", "b.csv": "2", "c.csv": "3"}))
+    (tmp_path / "copy.csv").write_text("1")
+    (out / "a.csv").unlink()
+    (out / "a.csv").symlink_to(tmp_path / "copy.csv")  # the same bytes, through a link
+    (out / "b.csv").unlink()
+    (out / "b.csv").mkdir()
+    sha256 = files.sha256
+
+    def unreadable(path):
+        if path.name == "c.csv":
+            raise PermissionError(errno.EACCES, "refused", str(path))
+        return sha256(path)
+
+    monkeypatch.setattr(files, "sha256", unreadable)
+    assert files.foreign_entries(out) == [
+        "a.csv (changed since servo wrote it)",
+        "b.csv (changed since servo wrote it)",
+        "c.csv (unreadable)",
+    ]

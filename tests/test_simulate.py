@@ -7,7 +7,7 @@ from scipy.linalg import expm
 
 from servo_cli.effects import Rig
 from servo_cli.papers.gorczyca.controllers import OpenLoopBangBang, SwitchingCurveRegulator
-from servo_cli.simulate import simulate
+from servo_cli.simulate import Trajectory, simulate
 
 
 class _Pulses:
@@ -101,6 +101,46 @@ def test_state_feedback_and_schedule_controllers():
     assert [sched(t, np.zeros((1, 2)))[0] for t in (0.0, 0.99, 1.0, 1.5, 5.0)] == [
         1.0, 1.0, -1.0, -1.0, 0.0
     ]  # fmt: skip
+
+
+def test_the_suboptimal_regulator_shrinks_its_bound_as_its_decay_reads():
+    # Sec. 3.1, paper A, with M = 0.5 around x1f = 2, x2f = 0.5: |z1| = 0.25 twice then
+    # |z1| = M (outside: the full bound again); z2 = 0, below the curve, so rho = +1
+    ys = [np.array([[1.75, 0.5]])] * 2 + [np.array([[1.5, 0.5]])]
+    for decay, bounds in (("compound", [0.5, 0.25, 1.0]), ("proportional", [0.5, 0.5, 1.0])):
+        reg = SwitchingCurveRegulator(a=-0.14, b=0.77, x1f=2.0, x2f=0.5, M=0.5, decay=decay)
+        reg.reset(1)
+        assert [float(reg(0.0, y)[0]) for y in ys] == bounds, decay
+    # at the target itself (z = 0) the plain regulator gives 0: z is measured from (x1f, x2f)
+    plain = SwitchingCurveRegulator(a=-0.14, b=0.77, x1f=2.0, x2f=0.5)
+    plain.reset(1)
+    assert plain(0.0, np.array([[2.0, 0.5]]))[0] == 0.0
+
+
+def test_a_trajectory_without_labels_names_its_columns_x_i_and_y_i():
+    n = np.zeros((1, 2, 3))
+    bare = Trajectory(t=np.array([0.0, 0.1]), x=n, y=n[:, :, :2], u_cmd=n[:, :, 0], u=n[:, :, 0])
+    assert list(bare.to_frame(["r"]).columns) == [
+        "run", "t [s]", "x1", "x2", "x3", "y1", "y2", "u_cmd [-]", "u [-]"
+    ]  # fmt: skip
+    named = Trajectory(t=bare.t, x=n, y=bare.y, u_cmd=bare.u_cmd, u=bare.u,
+                       state_labels=("a [m]", "b [m]", "c [m]"),
+                       output_labels=("y1 [m]", "y2 [m]"))  # fmt: skip
+    assert list(named.to_frame(["r"], "V").columns)[2:] == [
+        "a [m]", "b [m]", "c [m]", "y1 [m]", "y2 [m]", "u_cmd [V]", "u [V]"
+    ]  # fmt: skip
+
+
+def test_the_bang_bang_schedule_is_plus_one_then_minus_one_then_off():
+    # Sec. 3.3, paper A: u = +1 on [0, t1), -1 on [t1, T), 0 from T on, for every run; an
+    # instant counts as t + _GRID_EPS, so T = 1.5 + _GRID_EPS is reached at t = 1.5 (off there)
+    from servo_cli.papers.gorczyca.controllers import _GRID_EPS, OpenLoopBangBang
+
+    bang = OpenLoopBangBang(t1=1.0, T=1.5 + _GRID_EPS)
+    bang.reset(3)
+    got = [bang(t, np.zeros((3, 2))) for t in (0.0, 0.99, 1.0, 1.2, 1.5, 3.0)]
+    assert all(u.shape == (3,) and u.dtype == np.float64 for u in got)
+    assert [float(u[0]) for u in got] == [1.0, 1.0, -1.0, -1.0, 0.0, 0.0]
 
 
 def test_a_table_point_on_the_grid_tolerance_is_reached_as_the_bang_bang_switch_is():

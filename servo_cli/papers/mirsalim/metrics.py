@@ -95,7 +95,7 @@ def pulse_metrics(
     settling_mean, settling_max = _summary(settling)
     rise_mean, rise_max = _summary(rise)
     overshoot_mean, overshoot_max = _summary(overshoot)
-    tails = (theta - u_c)[tail] if settling.size else np.array([math.nan])
+    tails = (theta - u_c)[tail]  # none without steps: steady_rms is then NaN
     return {
         "settling_mean": settling_mean,
         "settling_max": settling_max,
