@@ -79,3 +79,10 @@ def test_each_sensor_adds_its_own_draws():
     y = rig.measure(x, e)
     assert np.array_equal(y[:, 0], x[:, 0] + 0.25 * e[:, 0])
     assert np.array_equal(y[:, 1], x[:, 1] + 0.5 * e[:, 1])
+
+
+def test_noise_and_encoder_at_unit_size_and_switched_off():
+    x, e = np.array([-0.0, 0.3, -1.7]), np.array([0.5, -2.0, 1.0])
+    np.testing.assert_array_equal(add_noise(x, 1.0, e), x + e)  # std 1 is noise too
+    np.testing.assert_array_equal(quantise(x, 1.0), [-0.0, 0.0, -2.0])  # whole units
+    assert np.signbit(add_noise(x, 0.0, e)[0])  # switched off: x as it is, -0.0 included

@@ -49,3 +49,13 @@ def test_a_rows_paper_value_is_a_placeholder():
     assert fill(text, values) == "13341.2 and 12465.24"
     for name, rep in spec.reported.items():
         assert values[f"spec.reported.{name}.paper"] == rep.paper
+
+
+def test_an_unbalanced_brace_quotes_the_first_60_characters_of_the_text_on_one_line():
+    from servo_cli.placeholders import placeholders
+
+    text = "The run\nstops at {x1_final:.3f} rad and then " + "waits " * 10 + "{ here"
+    with pytest.raises(ValueError) as exc:
+        placeholders(text)
+    flat = " ".join(text.split())
+    assert str(exc.value) == f"unbalanced brace in {flat[:60]!r}" and len(flat) > 61

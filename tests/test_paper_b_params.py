@@ -220,3 +220,68 @@ def test_angle_noise_rig():
     y = np.stack([rig.measure(np.zeros((2, 2)), e[:, k]) for k in range(e.shape[1])], axis=1)
     assert np.std(y[:, :, 0]) == pytest.approx(0.01, rel=0.02)
     assert np.all(y[:, :, 1] == 0.0)
+
+
+class _Hold:
+    """Half the supply bound, every sample (a controller without state)."""
+
+    def reset(self, n_runs):
+        pass
+
+    def __call__(self, t, y):
+        return np.full(y.shape[0], 0.5)
+
+
+def test_the_simulator_hands_the_rigs_load_schedule_to_the_integrator():
+    # simulate draws the noise, then the load levels, from each run's generator, and advances
+    # every sample with the schedule: the same bits as the integrator called sample by sample
+    from servo_cli.simulate import simulate
+
+    m2 = MotorArm2.from_params(P)
+    rig = Rig(load_torque=0.02, load_interval=0.25)
+    tr = simulate(m2, _Hold(), rig, np.zeros(2), 0.01, 1.0,
+                  [np.random.default_rng(s) for s in (1, 2)], substeps=4)  # fmt: skip
+    rngs = [np.random.default_rng(s) for s in (1, 2)]
+    rig.noise_draws(rngs, 101)
+    load = rig.load_schedule(rngs, 1.0)
+    integrate, (_, p) = m2.integrator(), m2.kernel()
+    x, u = np.zeros((2, 2)), np.full(2, 0.5)
+    for k in range(100):
+        x = integrate(p, x, u, load.levels, load.t_switch, 0.01 * k, 0.0025, 4)
+    assert np.array_equal(tr.x[:, -1], x)
+    quiet = simulate(m2, _Hold(), Rig(), np.zeros(2), 0.01, 1.0,
+                     [np.random.default_rng(s) for s in (1, 2)], substeps=4)  # fmt: skip
+    assert not np.allclose(quiet.x[:, -1], x, rtol=1e-6)
+
+
+def test_the_simulator_refuses_a_load_on_a_plant_without_one_and_steps_rk4_cannot_take():
+    from servo_cli.errors import SpecError
+    from servo_cli.papers.gorczyca.plants import LinearServo
+    from servo_cli.simulate import simulate
+
+    rngs = [np.random.default_rng(0)]
+    with pytest.raises(
+        SpecError, match=r"^LinearServo takes no load torque \(rig\.load_torque > 0\)$"
+    ):
+        simulate(LinearServo(a=-1.0, b=1.0), _Hold(), Rig(load_torque=0.1), np.zeros(2), 0.01,
+                 0.1, rngs)  # fmt: skip
+    m3 = MotorArm3.from_params(P)
+    ts = 4 * m3.max_step  # RK4 steps of exactly max_step at 4 substeps: allowed
+    simulate(m3, _Hold(), Rig(), np.zeros(3), ts, ts, rngs, substeps=4)
+    with pytest.raises(SpecError) as exc:
+        simulate(m3, _Hold(), Rig(), np.zeros(3), ts, ts, rngs, substeps=3)
+    assert str(exc.value) == (
+        f"substeps = 3 gives RK4 steps of {1e3 * ts / 3:.3g} ms, above the "
+        f"{1e3 * m3.max_step:.3g} ms that keep RK4 stable on MotorArm3; it needs substeps >= 4"
+    )
+
+
+def test_the_simulator_takes_ten_substeps_by_default_and_a_whole_number_start():
+    from servo_cli.simulate import simulate
+
+    m2 = MotorArm2.from_params(P)
+    runs = [
+        simulate(m2, _Hold(), Rig(), x0, 0.01, 0.5, [np.random.default_rng(0)], **kw).x
+        for x0, kw in ((np.array([0, 1]), {}), (np.array([0.0, 1.0]), {"substeps": 10}))
+    ]
+    assert np.array_equal(runs[0], runs[1])

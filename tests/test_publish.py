@@ -222,3 +222,40 @@ def test_a_listed_file_replaced_by_a_link_a_folder_or_unreadable_is_the_users(
         "b.csv (changed since servo wrote it)",
         "c.csv (unreadable)",
     ]
+
+
+def test_atomic_write_writes_beside_the_file_and_says_which_file_a_failure_was_about(tmp_path):
+    target = tmp_path / "sub" / "a.csv"
+    seen = []
+
+    def write(tmp):
+        seen.append(tmp)
+        tmp.write_text("1")
+
+    files.atomic_write(target, write)
+    (tmp,) = seen
+    assert tmp.parent == target.parent and tmp.name.startswith(".a.csv.")
+    assert tmp.name.endswith(".tmp") and target.read_text() == "1"
+    for raised, strerror in ((OSError(errno.ENOSPC, "No space left on device"),
+                              "No space left on device"),
+                             (OSError("the disk is full"), "the disk is full")):  # fmt: skip
+
+        def full(tmp, raised=raised):
+            tmp.unlink()  # a writer that removed its file before it failed
+            raise raised
+
+        with pytest.raises(OSError) as exc:
+            files.atomic_write(target, full)
+        assert (exc.value.errno, exc.value.strerror, exc.value.filename) == (
+            raised.errno, strerror, str(target)
+        )  # fmt: skip
+
+    def interrupted(tmp):
+        tmp.unlink()
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        files.atomic_write(target, interrupted)
+    assert target.read_text() == "1" and sorted(p.name for p in target.parent.iterdir()) == [
+        "a.csv"
+    ]

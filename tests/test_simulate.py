@@ -126,6 +126,9 @@ def test_a_trajectory_without_labels_names_its_columns_x_i_and_y_i():
     named = Trajectory(t=bare.t, x=n, y=bare.y, u_cmd=bare.u_cmd, u=bare.u,
                        state_labels=("a [m]", "b [m]", "c [m]"),
                        output_labels=("y1 [m]", "y2 [m]"))  # fmt: skip
+    three = Trajectory(t=bare.t, x=np.arange(18.0).reshape(3, 2, 3), y=np.zeros((3, 2, 2)),
+                       u_cmd=np.zeros((3, 2)), u=np.zeros((3, 2)))  # fmt: skip
+    assert three.lane(1).n_runs == 1 and np.array_equal(three.lane(1).x, three.x[1:2])
     assert list(named.to_frame(["r"], "V").columns)[2:] == [
         "a [m]", "b [m]", "c [m]", "y1 [m]", "y2 [m]", "u_cmd [V]", "u [V]"
     ]  # fmt: skip
