@@ -1,5 +1,6 @@
 """Paper B's parameter table, the datasheet's self-consistency and the continuous models."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -238,7 +239,7 @@ def test_the_simulator_hands_the_rigs_load_schedule_to_the_integrator():
     from servo_cli.simulate import simulate
 
     m2 = MotorArm2.from_params(P)
-    rig = Rig(load_torque=0.02, load_interval=0.25)
+    rig = Rig(load_torque=0.02, load_interval=0.25, tach_noise_std=0.01)  # noise drawn first
     tr = simulate(m2, _Hold(), rig, np.zeros(2), 0.01, 1.0,
                   [np.random.default_rng(s) for s in (1, 2)], substeps=4)  # fmt: skip
     rngs = [np.random.default_rng(s) for s in (1, 2)]
@@ -265,14 +266,15 @@ def test_the_simulator_refuses_a_load_on_a_plant_without_one_and_steps_rk4_canno
     ):
         simulate(LinearServo(a=-1.0, b=1.0), _Hold(), Rig(load_torque=0.1), np.zeros(2), 0.01,
                  0.1, rngs)  # fmt: skip
-    m3 = MotorArm3.from_params(P)
+    # an electrical time constant whose bound, 1.2345 ms, has a third digit to round
+    m3 = dataclasses.replace(MotorArm3.from_params(P), mu=0.00061725)
     ts = 4 * m3.max_step  # RK4 steps of exactly max_step at 4 substeps: allowed
     simulate(m3, _Hold(), Rig(), np.zeros(3), ts, ts, rngs, substeps=4)
     with pytest.raises(SpecError) as exc:
         simulate(m3, _Hold(), Rig(), np.zeros(3), ts, ts, rngs, substeps=3)
     assert str(exc.value) == (
-        f"substeps = 3 gives RK4 steps of {1e3 * ts / 3:.3g} ms, above the "
-        f"{1e3 * m3.max_step:.3g} ms that keep RK4 stable on MotorArm3; it needs substeps >= 4"
+        "substeps = 3 gives RK4 steps of 1.65 ms, above the 1.23 ms that keep RK4 stable on "
+        "MotorArm3; it needs substeps >= 4"
     )
 
 
