@@ -266,14 +266,15 @@ def test_the_simulator_refuses_a_load_on_a_plant_without_one_and_steps_rk4_canno
     ):
         simulate(LinearServo(a=-1.0, b=1.0), _Hold(), Rig(load_torque=0.1), np.zeros(2), 0.01,
                  0.1, rngs)  # fmt: skip
-    # an electrical time constant whose bound, 1.2345 ms, has a third digit to round
-    m3 = dataclasses.replace(MotorArm3.from_params(P), mu=0.00061725)
+    # an electrical time constant whose bound (1.3237 ms) and 3-substep step (1.7649 ms) each
+    # have a third digit that a 0.1 % error in the message's scaling would round the other way
+    m3 = dataclasses.replace(MotorArm3.from_params(P), mu=0.00066185)
     ts = 4 * m3.max_step  # RK4 steps of exactly max_step at 4 substeps: allowed
     simulate(m3, _Hold(), Rig(), np.zeros(3), ts, ts, rngs, substeps=4)
     with pytest.raises(SpecError) as exc:
         simulate(m3, _Hold(), Rig(), np.zeros(3), ts, ts, rngs, substeps=3)
     assert str(exc.value) == (
-        "substeps = 3 gives RK4 steps of 1.65 ms, above the 1.23 ms that keep RK4 stable on "
+        "substeps = 3 gives RK4 steps of 1.76 ms, above the 1.32 ms that keep RK4 stable on "
         "MotorArm3; it needs substeps >= 4"
     )
 
