@@ -117,21 +117,6 @@ def test_points_are_numbered_across_batches_and_rows_come_in_order_with_a_fresh_
         assert rows.index.equals(pd.RangeIndex(4))
 
 
-def test_a_sweep_over_plant_models_runs_each_model_as_its_single_run():
-    # the linear and the nonlinear model are different classes: one simulation each
-    plan = make_plan(read(EXP4), str(EXP4), ["t_final=2.5"],
-                     ["runs.optimal.plant=linear,nonlinear"], 1, 2, ["optimal"])  # fmt: skip
-    rows = run_batch(plan, 0)
-    for plant in ("linear", "nonlinear"):
-        spec = plan.spec_of((plant,))
-        run = spec.runs[0]
-        expected = run_metrics(
-            spec, run, runner.simulate_run(spec, run, generators(seed_sequences(spec, run, 0)))
-        )
-        got = rows[rows["runs.optimal.plant"] == plant].iloc[0]
-        assert got["x1_final"] == pytest.approx(expected["x1_final"], rel=1e-12)
-
-
 def test_each_batched_point_equals_the_single_run_simulator():
     # point (dead_zone = 0.02, seed index 1) against runner.simulate_run with the same spec and
     # the same generator: the batch stacks parameters into arrays, nothing else changes
@@ -188,12 +173,14 @@ def test_every_sweepable_field_gives_each_point_its_single_run(vary):
                                            err_msg=f"{vary}: {run.name}.{name}")  # fmt: skip
 
 
-def test_a_list_of_plants_sweeps_each_as_its_single_run():
-    # a categorical field: the rig and the nominal model in one sweep, each equal to its run
-    plan = make_plan(read(EXP4), str(EXP4), ["t_final=2.5"], ["runs.optimal.plant=rig,nonlinear"],
-                     1, 2, ["optimal"])  # fmt: skip
+@pytest.mark.parametrize("plants", [("rig", "nonlinear"), ("linear", "nonlinear")])
+def test_a_list_of_plants_sweeps_each_as_its_single_run(plants):
+    # a categorical field: the rig and the nominal model in one sweep, each equal to its run;
+    # the linear and the nonlinear model are different classes (one simulation each)
+    plan = make_plan(read(EXP4), str(EXP4), ["t_final=2.5"],
+                     [f"runs.optimal.plant={','.join(plants)}"], 1, 2, ["optimal"])  # fmt: skip
     rows = run_batch(plan, 0)
-    for plant in ("rig", "nonlinear"):
+    for plant in plants:
         spec = plan.spec_of((plant,))
         run = spec.runs[0]
         expected = run_metrics(
