@@ -1,6 +1,7 @@
 """Benchmark: batched rig simulation against the tools a user would pick, same runs, one process.
 
-* the batch: all runs advance together with RK4, 10 steps per 0.01 s sample (servo_cli.simulate);
+* the batch: all runs advance together with RK4, 10 steps per 0.01 s sample
+(servo_cli.sim.simulate);
 * the peer: python-control's ``input_output_response`` on the same nonlinear plant, called once
   per sample with the control held (a sampled loop written the way its documentation suggests),
   skipped with a message when python-control is absent (``pip install -e '.[bench]'``);
@@ -16,11 +17,11 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from servo_cli.effects import Rig
 from servo_cli.papers.gorczyca.controllers import OpenLoopBangBang
 from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS, PAPER_A
 from servo_cli.papers.gorczyca.plants import NonlinearServo
-from servo_cli.simulate import simulate
+from servo_cli.sim.effects import Rig
+from servo_cli.sim.simulate import simulate
 
 TS, T_FINAL = 0.01, 3.0
 N_BATCH, N_LOOP = 2000, 4

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import time
 
-from servo_cli.loading import read, spec_path
-from servo_cli.sweeps import iter_batches, make_plan
+from servo_cli.record.sweeps import iter_batches, make_plan
+from servo_cli.spec.loading import read, spec_path
 
 GRID, SEEDS, BATCH = "rig.dead_zone=0:0.05:16", 8, 16
 

@@ -1,5 +1,5 @@
 """Allow ``python -m servo_cli``."""
 
-from servo_cli.cli import main
+from servo_cli.cli.main import main
 
 main()

@@ -10,8 +10,8 @@
 >>> figures = result.plot()      # the spec's figures, name -> matplotlib Figure
 >>> result.write("out/exp4")     # the files ``servo run --out out/exp4`` writes
 
-The command line is a thin layer over the same functions (``servo_cli.spec``,
-``servo_cli.runner``, ``servo_cli.outputs``); nothing here prints.
+The command line is a thin layer over the same functions (``servo_cli.spec.schema``,
+``servo_cli.record.runner``, ``servo_cli.record.outputs``); nothing here prints.
 """
 
 from __future__ import annotations
@@ -28,9 +28,9 @@ if TYPE_CHECKING:
     import pandas as pd
     from matplotlib.figure import Figure
 
-    from servo_cli.runner import Result
-    from servo_cli.simulate import Trajectory
-    from servo_cli.spec import ExperimentSpec
+    from servo_cli.record.runner import Result
+    from servo_cli.sim.simulate import Trajectory
+    from servo_cli.spec.schema import ExperimentSpec
 
 
 def load(
@@ -53,8 +53,8 @@ def load(
         The spec or an override is invalid (one-line message).
     """
     from servo_cli.errors import SpecError
-    from servo_cli.loading import load as load_spec
-    from servo_cli.loading import spec_path
+    from servo_cli.spec.loading import load as load_spec
+    from servo_cli.spec.loading import spec_path
 
     try:
         return load_spec(spec_path(str(experiment)), overrides, seed)
@@ -98,9 +98,9 @@ def sweep(
     """
     import pandas as pd
 
-    from servo_cli import sweeps as sw
     from servo_cli.errors import SpecError
-    from servo_cli.loading import read, spec_path
+    from servo_cli.record import sweeps as sw
+    from servo_cli.spec.loading import read, spec_path
 
     try:
         path = spec_path(str(experiment))
@@ -121,8 +121,8 @@ def run(
 
     Nothing is written; ``RunResult.write`` writes the files.
     """
-    from servo_cli import runner
-    from servo_cli.spec import ExperimentSpec
+    from servo_cli.record import runner
+    from servo_cli.spec.schema import ExperimentSpec
 
     spec = (
         experiment if isinstance(experiment, ExperimentSpec) else load(experiment, overrides, seed)
@@ -156,7 +156,7 @@ class RunTrajectory:
         then the commanded and the applied control, against t."""
         import matplotlib.pyplot as plt
 
-        from servo_cli.outputs import STYLE
+        from servo_cli.record.outputs import STYLE
 
         tr = self.trajectory
         nx = tr.x.shape[2]
@@ -224,7 +224,7 @@ class Trajectories(Mapping[str, RunTrajectory]):
     """The runs of an experiment by name, and all of them as one table (``to_pandas``)."""
 
     def __init__(self, result: Result) -> None:
-        from servo_cli import registry
+        from servo_cli.kinds import registry
 
         u_unit = registry.paper(result.spec.paper).u_unit
         self._runs = {n: RunTrajectory(n, tr, u_unit) for n, tr in result.trajectories.items()}
@@ -261,13 +261,13 @@ class RunResult:
     @property
     def metrics(self) -> pd.DataFrame:
         """Every metric with its unit where known (``metric, value, unit``)."""
-        from servo_cli.outputs import metrics_frame
+        from servo_cli.record.outputs import metrics_frame
 
         return metrics_frame(self._result.metrics, with_units=True)
 
     def plot(self, name: str | None = None) -> dict[str, Figure]:
         """Return the spec's figures (``[[plots]]``) by name, or only figure ``name``."""
-        from servo_cli.outputs import draw_figures
+        from servo_cli.record.outputs import draw_figures
 
         return draw_figures(self._result, name)
 
@@ -282,8 +282,8 @@ class RunResult:
             import control
         except ImportError:
             raise ImportError("state_space needs python-control: pip install control") from None
-        from servo_cli.build import build_plant
         from servo_cli.errors import SpecError
+        from servo_cli.sim.resolve import build_plant
 
         runs = {r.name: r for r in self.spec.runs}
         if run not in runs:
@@ -302,7 +302,7 @@ class RunResult:
 
     def write(self, folder: str | Path) -> list[Path]:
         """Write the files of ``servo run --out FOLDER`` and return their paths."""
-        from servo_cli.outputs import write
+        from servo_cli.record.outputs import write
 
         return write(self._result, Path(folder), datetime.now(UTC))
 

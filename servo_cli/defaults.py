@@ -6,7 +6,7 @@ else ``experiments/`` in the working directory if there is one, else the specs s
 the package. Results: the folder given by ``--results`` (or ``SERVO_RESULTS``), else the
 checkout's ``results/`` inside a checkout (``cd tests && servo run exp1`` writes the project's
 results, not ``tests/results/``), else ``results/`` in the working directory. ``MAX_SAMPLES``
-bounds one trajectory (``servo_cli.runner.check_size``).
+bounds one trajectory (``servo_cli.record.runner.check_size``).
 """
 
 from __future__ import annotations

@@ -15,12 +15,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from servo_cli import outputs, runner
-from servo_cli.loading import load, spec_path
 from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS, PAPER_A, linear_coefficients
 from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo
-from servo_cli.spec import ExperimentSpec
-from servo_cli.spec_forms import spec_hash
+from servo_cli.record import outputs, runner
+from servo_cli.spec.forms import spec_hash
+from servo_cli.spec.loading import load, spec_path
+from servo_cli.spec.schema import ExperimentSpec
 
 P = {k: v.value for k, v in PAPER_A.items()}
 

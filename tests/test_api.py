@@ -43,7 +43,7 @@ def test_a_bad_override_is_the_command_lines_one_line_error_in_pythons_words():
 def test_a_sweep_from_python_gives_the_rows_and_summary_of_servo_sweep(tmp_path):
     from typer.testing import CliRunner
 
-    from servo_cli.cli import app
+    from servo_cli.cli.main import app
 
     args = ("exp4", ["rig.dead_zone=0:0.04:3"])
     rows, summary = servo_cli.sweep(*args, seeds=2, runs=["suboptimal"])
@@ -72,7 +72,7 @@ def test_trajectories_carry_the_plants_names_and_units():
 
 
 def test_the_linearised_plants_are_the_jacobians_of_the_simulated_physics():
-    from servo_cli.build import build_plant
+    from servo_cli.sim.resolve import build_plant
 
     result = servo_cli.run("exp1")
     sys = result.state_space("reg_x0")  # Eqs. (2)-(3): x1 / u = b / (s (s - a))

@@ -8,8 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from servo_cli import outputs, registry, runner
-from servo_cli.loading import load
+from servo_cli.kinds import registry
+from servo_cli.record import outputs, runner
+from servo_cli.spec.loading import load
 
 PACKAGE = Path(__file__).resolve().parents[1] / "servo_cli"
 TESTS = Path(__file__).resolve().parent
@@ -91,9 +92,9 @@ def import_graph() -> dict[str, set[str]]:
 
 def test_the_import_graph_has_no_cycle():
     graph = import_graph()
-    assert len(graph) > 40 and "servo_cli.runner" in graph["servo_cli.cli_common"] | set().union(
-        *graph.values()
-    )
+    assert len(graph) > 40 and "servo_cli.record.runner" in graph[
+        "servo_cli.cli.common"
+    ] | set().union(*graph.values())
     cycle = find_cycle(graph)
     assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
 
@@ -101,9 +102,9 @@ def test_the_import_graph_has_no_cycle():
 def test_the_cycle_search_finds_a_cycle():
     # the check can fail: a back-edge (the runner importing the CLI) is found
     graph = import_graph()
-    graph["servo_cli.runner"] = graph["servo_cli.runner"] | {"servo_cli.cli"}
+    graph["servo_cli.record.runner"] = graph["servo_cli.record.runner"] | {"servo_cli.cli.main"}
     cycle = find_cycle(graph)
-    assert cycle is not None and cycle[0] == cycle[-1] and "servo_cli.runner" in cycle
+    assert cycle is not None and cycle[0] == cycle[-1] and "servo_cli.record.runner" in cycle
 
 
 def test_no_file_is_over_400_lines():
@@ -155,10 +156,10 @@ def test_validating_every_spec_imports_no_numerics_and_no_runner():
     code = (
         "import sys\n"
         "from servo_cli.defaults import shipped_experiments, spec_files\n"
-        "from servo_cli.loading import load\n"
+        "from servo_cli.spec.loading import load\n"
         "[load(p) for p in spec_files(shipped_experiments())]\n"
-        "heavy = {'numpy', 'pandas', 'scipy', 'matplotlib', 'servo_cli.runner',\n"
-        "         'servo_cli.build'}\n"
+        "heavy = {'numpy', 'pandas', 'scipy', 'matplotlib', 'servo_cli.record.runner',\n"
+        "         'servo_cli.sim.resolve'}\n"
         "print(sorted(heavy & set(sys.modules)))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

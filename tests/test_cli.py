@@ -6,10 +6,10 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from servo_cli.cli import app
-from servo_cli.comparison import COMPARISON_COLUMNS
+from servo_cli.cli.main import app
 from servo_cli.defaults import shipped_experiments
-from servo_cli.report_html import CHECK_FILE
+from servo_cli.record.comparison import COMPARISON_COLUMNS
+from servo_cli.report.html import CHECK_FILE
 
 EXPERIMENTS_DIR = shipped_experiments()
 
@@ -35,8 +35,8 @@ def test_show_prints_the_resolved_spec_with_overrides():
 
 @pytest.mark.parametrize("exp_id", sorted(p.stem for p in EXPERIMENTS_DIR.glob("*.toml")))
 def test_show_writes_a_spec_that_loads_back_to_the_same_spec(tmp_path, exp_id):
-    from servo_cli.loading import load
-    from servo_cli.spec_forms import spec_hash
+    from servo_cli.spec.forms import spec_hash
+    from servo_cli.spec.loading import load
 
     result = runner.invoke(app, ["show", exp_id])
     assert result.exit_code == 0
@@ -240,7 +240,7 @@ def test_an_unknown_placeholder_is_one_line_and_exit_2(tmp_path):
 def test_check_warns_when_the_running_versions_differ_from_the_lock(tmp_path, monkeypatch):
     from importlib import metadata
 
-    from servo_cli import environment
+    from servo_cli.verify import environment
 
     lock = tmp_path / "requirements.lock"
     lock.write_text(f"numpy=={metadata.version('numpy')}.post999\n")
@@ -376,7 +376,7 @@ def test_a_table_piped_into_a_file_keeps_every_status_word_and_the_notes():
     from conftest import experiment
     from rich.console import Console
 
-    from servo_cli.tables import comparison_table
+    from servo_cli.cli.tables import comparison_table
 
     res = experiment("exp4")
     console = Console(width=160, record=True, file=io.StringIO())
@@ -462,7 +462,7 @@ def test_inside_a_checkout_the_commands_use_its_specs_and_results(monkeypatch):
 
 
 def test_experiment_ids_complete_in_the_shell():
-    from servo_cli.cli_common import complete_experiment
+    from servo_cli.cli.common import complete_experiment
 
     assert complete_experiment("exp1") == ["exp1", "exp10"]
     assert complete_experiment("nothing") == []
@@ -483,7 +483,7 @@ def test_a_sweep_after_a_failed_connect_does_not_hang(tmp_path):
     script = """
 import gc, threading
 from typer.testing import CliRunner
-from servo_cli.cli import app
+from servo_cli.cli.main import app
 start = threading.Thread.start
 def collecting_start(self):
     gc.collect()

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from servo_cli.comparison import COMPARISON_COLUMNS, compare
 from servo_cli.errors import SpecError
 from servo_cli.papers.gorczyca.metrics import first_time_from_which, run_metrics
-from servo_cli.placeholders import fill
-from servo_cli.reported import Reported
+from servo_cli.record.comparison import COMPARISON_COLUMNS, compare
+from servo_cli.spec.placeholders import fill
+from servo_cli.spec.reported import Reported
 
 
 def _traj():
@@ -167,7 +167,7 @@ def test_fill_puts_measured_numbers_into_notes():
     ],
 )
 def test_a_verdict_follows_from_its_statistics(t, effect, code):
-    from servo_cli.placeholders import VERDICTS, fill, verdict
+    from servo_cli.spec.placeholders import VERDICTS, fill, verdict
 
     assert verdict(t, effect, 2.0, 0.05) == code
     assert fill("the claim {v:verdict}", {"v": code}) == f"the claim {VERDICTS[code]}"
@@ -183,8 +183,8 @@ def test_no_shipped_claim_states_its_verdict_in_words_of_its_own():
     import re
 
     from servo_cli.defaults import spec_files
-    from servo_cli.loading import load
-    from servo_cli.placeholders import PLACEHOLDER, VERDICTS
+    from servo_cli.spec.loading import load
+    from servo_cli.spec.placeholders import PLACEHOLDER, VERDICTS
 
     words = re.compile(
         "|".join([*map(re.escape, VERDICTS.values()), "the opposite", "not by a margin",
@@ -251,7 +251,7 @@ def test_an_unknown_metric_is_named_with_at_most_three_neighbours_of_similarity_
     # difflib's ratio 2 M / T: 'rise_mean' against 'rise_max' is 2 * 7 / 17 = 0.82, against
     # 'rms' 2 * 2 / 12 = 0.33; 'abcdefgh' against 'abcdwxyz' is 2 * 4 / 16 = 0.5 exactly (listed
     # at the cutoff 0.5, not at difflib's default 0.6); a name with no neighbour gets none
-    from servo_cli.placeholders import unknown_metrics
+    from servo_cli.spec.placeholders import unknown_metrics
 
     metrics = {f"rise_ma{c}": 1.0 for c in "xyzw"} | {"rms": 1.0, "abcdwxyz": 1.0}
     (one,) = unknown_metrics(["rise_mean"], metrics)

@@ -1,4 +1,4 @@
-"""Every kind a paper registers resolves to what servo_cli.contracts declares (issue 21)."""
+"""Every kind a paper registers resolves to what servo_cli.kinds.contracts declares (issue 21)."""
 
 import dataclasses
 import inspect
@@ -6,10 +6,10 @@ import typing
 
 import pytest
 
-from servo_cli import contracts, registry
-from servo_cli.options import KindOptions
-from servo_cli.simulate import Plant
-from servo_cli.spec import ExperimentSpec, RunSpec
+from servo_cli.kinds import contracts, registry
+from servo_cli.kinds.options import KindOptions
+from servo_cli.sim.simulate import Plant
+from servo_cli.spec.schema import ExperimentSpec, RunSpec
 
 
 def _hooks(paper):
@@ -83,10 +83,10 @@ def test_a_misspelled_or_misshapen_kind_is_found():
     kind = paper.controllers["bang_bang"]
     typo = dataclasses.replace(kind, build=kind.build.replace("loops:", "loop:"))
     shape = dataclasses.replace(kind, metrics=kind.build)  # build takes 2 arguments, metrics 3
-    options = dataclasses.replace(kind, options="servo_cli.spec:RigSpec")  # no KindOptions
+    options = dataclasses.replace(kind, options="servo_cli.spec.schema:RigSpec")  # no KindOptions
     broken = dataclasses.replace(
         paper, controllers={"t1": typo, "t2": shape, "t3": options}, plants={}, analyses={},
-        figures={"f": "servo_cli.papers.gorczyca.figures:plot_phase_plan"},
+        figures={"f": "servo_cli.papers.gorczyca.figures.runs:plot_phase_plan"},
     )  # fmt: skip
     found = violations(broken)
     assert [line.split(":")[0] for line in found] == [

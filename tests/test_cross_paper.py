@@ -8,8 +8,8 @@ import pytest
 from conftest import experiment
 from scipy.signal import cont2discrete, ss2tf
 
-from servo_cli.loading import load, spec_path
 from servo_cli.papers.gorczyca.params import PAPER_A, linear_coefficients
+from servo_cli.spec.loading import load, spec_path
 
 
 def test_the_prior_is_the_zoh_model_of_paper_as_linear_servo():

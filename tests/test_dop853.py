@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-from servo_cli.compiled import njit
+from servo_cli.numerics.compiled import njit
 from servo_cli.numerics.dop853 import ODE_SIGNATURE, integrate
 from servo_cli.papers.gorczyca.mse.arc_rhs import arc_rhs, linear_arc
 from servo_cli.papers.gorczyca.mse.dynamics import AffineModel

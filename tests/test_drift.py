@@ -1,6 +1,6 @@
 """The committed results/ against this session's run: nothing may move, and the check can fail.
 
-The same comparison as ``servo check`` (``servo_cli.drift``), on the results the test session
+The same comparison as ``servo check`` (``servo_cli.verify.drift``), on the results the test session
 computes once (``conftest.written``).
 """
 
@@ -12,10 +12,10 @@ import pandas as pd
 import pytest
 
 from servo_cli.defaults import shipped_experiments, spec_files
-from servo_cli.drift import drift
-from servo_cli.loading import load
-from servo_cli.report import README_END, README_START, experiments_table
-from servo_cli.tolerance import RTOL, Tolerances
+from servo_cli.report.markdown import README_END, README_START, experiments_table
+from servo_cli.spec.loading import load
+from servo_cli.verify.drift import drift
+from servo_cli.verify.tolerance import RTOL, Tolerances
 
 EXPERIMENTS_DIR = shipped_experiments()
 
@@ -27,8 +27,8 @@ IDS = [p.stem for p in spec_files(EXPERIMENTS_DIR)]  # the README's order: exp2 
 @pytest.mark.parametrize("exp_id", IDS)
 def test_committed_results_have_not_moved(exp_id, written):
     # at the level servo check would use here: 1e-9 on the machine that wrote results/,
-    # the measured tolerances elsewhere (servo_cli.drift.level)
-    from servo_cli.drift import level
+    # the measured tolerances elsewhere (servo_cli.verify.drift.level)
+    from servo_cli.verify.drift import level
 
     _, tolerances, _ = level(exp_id, RESULTS / exp_id, RESULTS)
     moved = drift(exp_id, RESULTS / exp_id, written(exp_id), tolerances)
@@ -58,7 +58,7 @@ def test_drift_names_a_moved_metric_a_changed_status_and_a_missing_file(tmp_path
 
 
 def test_readme_table_agrees_with_the_report():
-    from servo_cli.report import TALLY_END, TALLY_START, tally_table
+    from servo_cli.report.markdown import TALLY_END, TALLY_START, tally_table
 
     specs = [load(EXPERIMENTS_DIR / f"{i}.toml") for i in IDS]
     table = experiments_table(RESULTS, specs)
@@ -126,10 +126,10 @@ def test_across_machines_each_number_is_held_to_its_measured_tolerance(tmp_path)
 
 
 def test_the_level_follows_the_fingerprint_and_the_tolerance_table(tmp_path, monkeypatch):
-    from servo_cli import machine
-    from servo_cli.drift import OTHER, SAME, UNMEASURED, level
-    from servo_cli.files import sha256
-    from servo_cli.tolerance import path_of, write
+    from servo_cli.record import machine
+    from servo_cli.record.files import sha256
+    from servo_cli.verify.drift import OTHER, SAME, UNMEASURED, level
+    from servo_cli.verify.tolerance import path_of, write
 
     committed = tmp_path / "results" / "exp1"
     shutil.copytree(RESULTS / "exp1", committed)
@@ -148,14 +148,14 @@ def test_the_level_follows_the_fingerprint_and_the_tolerance_table(tmp_path, mon
 
 @pytest.mark.parametrize("exp_id", IDS)
 def test_every_committed_result_has_its_machine_and_a_current_tolerance_table(exp_id):
-    from servo_cli.tolerance import current_for, path_of, read
+    from servo_cli.verify.tolerance import current_for, path_of, read
 
     record = __import__("json").loads((RESULTS / exp_id / "manifest.json").read_text())
     assert {"id", "cpu", "numpy_simd", "blas", "libc", "arch", "os"} <= set(record["machine"])
     assert not {"started", "ended", "git", "wall_time_s"} & set(record)  # those are in run.json
     # written by this code: else servo run reruns it and make reproduce rewrites the manifest
     # (not in make test-mutation, whose copy of the package is rewritten by mutmut)
-    from servo_cli.outputs import code_hash
+    from servo_cli.record.outputs import code_hash
 
     if "MUTANT_UNDER_TEST" not in os.environ:
         assert record["code_hash"] == code_hash(), "results/ predate the code: make reproduce"
@@ -166,8 +166,8 @@ def test_every_committed_result_has_its_machine_and_a_current_tolerance_table(ex
 
 def test_the_drift_table_says_what_moved_from_what_to_what_and_what_was_allowed(tmp_path):
     # every kind of row servo check prints, whole: the user reads committed, now and allowed
-    from servo_cli.drift import DRIFT_COLUMNS
-    from servo_cli.tolerance import allowed
+    from servo_cli.verify.drift import DRIFT_COLUMNS
+    from servo_cli.verify.tolerance import allowed
 
     committed, fresh = RESULTS / "exp1", tmp_path / "exp1"
     shutil.copytree(committed, fresh)
@@ -227,9 +227,9 @@ def test_the_drift_table_says_what_moved_from_what_to_what_and_what_was_allowed(
 
 
 def test_the_level_line_names_each_level_its_experiments_and_who_wrote_them(monkeypatch):
-    from servo_cli import machine
-    from servo_cli.drift import OTHER, SAME, UNMEASURED, level_line
-    from servo_cli.tolerance import FACTOR
+    from servo_cli.record import machine
+    from servo_cli.verify.drift import OTHER, SAME, UNMEASURED, level_line
+    from servo_cli.verify.tolerance import FACTOR
 
     monkeypatch.setattr(machine, "fingerprint", lambda: {"id": "here"})
     monkeypatch.setattr(machine, "describe", lambda record: f"<{record['id']}>")
@@ -252,7 +252,7 @@ def test_the_level_line_names_each_level_its_experiments_and_who_wrote_them(monk
 def test_a_result_without_a_machine_was_written_by_an_unknown_one(tmp_path):
     import json
 
-    from servo_cli.drift import UNMEASURED, level
+    from servo_cli.verify.drift import UNMEASURED, level
 
     committed = tmp_path / "results" / "exp1"
     shutil.copytree(RESULTS / "exp1", committed)
@@ -310,8 +310,8 @@ def test_comparison_tables_without_a_note_column_have_no_note_that_changed(tmp_p
 def test_a_sweep_cell_that_moved_is_named_with_what_it_was_allowed(tmp_path):
     # sweep_drift: numbers held to the same-machine bound (nothing around NaN or infinity),
     # anything else equal; a table of another shape or missing is named by its shape
-    from servo_cli.drift import sweep_drift
-    from servo_cli.tolerance import allowed
+    from servo_cli.verify.drift import sweep_drift
+    from servo_cli.verify.tolerance import allowed
 
     runs = {"point": [0, 1, 2], "run": ["a", "b", "c"], "value": [1.0, 2.0, 3.0],
             "x": [math.nan, math.inf, 1.0], "kind": [1, 2, 3]}  # fmt: skip

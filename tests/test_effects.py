@@ -1,9 +1,9 @@
-"""Each rig effect in isolation (servo_cli.effects)."""
+"""Each rig effect in isolation (servo_cli.sim.effects)."""
 
 import numpy as np
 import pytest
 
-from servo_cli.effects import Rig, add_noise, dead_zone, quantise, saturate
+from servo_cli.sim.effects import Rig, add_noise, dead_zone, quantise, saturate
 
 
 def test_saturation_clips_at_the_bound():

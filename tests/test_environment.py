@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from servo_cli.environment import find_lock, installed_versions, lock_mismatches, read_lock
+from servo_cli.verify.environment import find_lock, installed_versions, lock_mismatches, read_lock
 
 LOCK = Path(__file__).parents[1] / "requirements.lock"
 CORE = {"numpy", "scipy", "pandas", "matplotlib", "typer", "rich", "pydantic"}

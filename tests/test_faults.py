@@ -14,9 +14,9 @@ import time
 import pytest
 from typer.testing import CliRunner
 
-from servo_cli.cli import app
+from servo_cli.cli.main import app
 from servo_cli.errors import ServoError
-from servo_cli.files import folder_lock, is_complete, publish
+from servo_cli.record.files import folder_lock, is_complete, publish
 
 SERVO = [sys.executable, "-m", "servo_cli"]
 
@@ -111,7 +111,7 @@ def test_written_files_follow_the_umask(tmp_path):
 def test_a_diverged_simulation_is_one_line_and_writes_nothing(tmp_path, monkeypatch):
     import numpy as np
 
-    from servo_cli import runner
+    from servo_cli.record import runner
 
     real = runner.simulate_runs
 
@@ -139,8 +139,8 @@ def test_a_worker_killed_mid_sweep_loses_nothing():
     import pandas as pd
 
     distributed = pytest.importorskip("dask.distributed")
-    from servo_cli.loading import read, spec_path
-    from servo_cli.sweeps import iter_batches, make_plan
+    from servo_cli.record.sweeps import iter_batches, make_plan
+    from servo_cli.spec.loading import read, spec_path
 
     path = spec_path("exp4")
     plan = make_plan(read(path), str(path), ["t_final=3.0"], ["rig.dead_zone=0:0.04:8"], 2, 2)

@@ -1,4 +1,5 @@
-"""The design a self-tuner run ends with, at rest (``servo_cli.papers.mirsalim.final_design``)."""
+"""The design a self-tuner run ends with, at rest
+(``servo_cli.papers.mirsalim.analyses.final_design``)."""
 
 import math
 
@@ -6,14 +7,14 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from servo_cli.papers.mirsalim.final_design import rest_angle
-from servo_cli.papers.mirsalim.kinds import FinalDesignOptions
-from servo_cli.papers.mirsalim.selftuning import (
+from servo_cli.papers.mirsalim.analyses.final_design import rest_angle
+from servo_cli.papers.mirsalim.controllers.selftuning import (
     MinimumVarianceSelfTuner,
     PulseReference,
     double_pole,
     mv_design,
 )
+from servo_cli.papers.mirsalim.kinds import FinalDesignOptions
 
 DELTA, G, LEVEL = 0.01, 9.80665, 0.5
 C = double_pole(3.0, DELTA)  # exp10's noise polynomial

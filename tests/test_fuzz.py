@@ -19,8 +19,8 @@ from hypothesis import strategies as st
 
 from servo_cli.defaults import shipped_experiments
 from servo_cli.errors import SpecError
-from servo_cli.loading import load
-from servo_cli.spec import ExperimentSpec
+from servo_cli.spec.loading import load
+from servo_cli.spec.schema import ExperimentSpec
 
 EXPERIMENTS_DIR = shipped_experiments()
 
@@ -221,7 +221,7 @@ def test_sweeps_that_cannot_run_are_refused_before_anything_runs(tmp_path, args,
     # found by a fresh-clone probe: a duplicate field crashed after the sweep, a huge count hung
     from typer.testing import CliRunner
 
-    from servo_cli.cli import app
+    from servo_cli.cli.main import app
 
     result = CliRunner().invoke(app, ["sweep", "exp4", *args, "--out", str(tmp_path / "s")])
     assert result.exit_code == 2 and expected in result.output, result.output

@@ -47,7 +47,7 @@ def test_the_installed_tool_runs_in_an_empty_folder(wheel, tmp_path):
     work = tmp_path / "work"
     work.mkdir()
     env = {"PYTHONPATH": str(site), "PATH": "/usr/bin:/bin", "HOME": str(tmp_path)}
-    code = "import sys, servo_cli.cli as c; print(c.__file__, file=sys.stderr); c.main()"
+    code = "import sys, servo_cli.cli.main as c; print(c.__file__, file=sys.stderr); c.main()"
     run = subprocess.run([sys.executable, "-c", code, "run", "exp1", "--out", "x"], cwd=work,
                          env=env, capture_output=True, text=True)  # fmt: skip
     assert run.returncode == 0, run.stderr

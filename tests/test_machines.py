@@ -1,7 +1,7 @@
 """Another machine, played on this one: ``servo check`` under other arithmetic, and a planted bug.
 
 A subprocess with numpy's AVX2 loops switched off, OpenBLAS on its oldest x86-64 kernels and
-glibc without its FMA variants has another fingerprint (``servo_cli.machine``), so ``servo
+glibc without its FMA variants has another fingerprint (``servo_cli.record.machine``), so ``servo
 check`` holds the committed results to their measured cross-machine tolerances there. The
 self-tuning experiments must still pass; a change of one part in a million in a plant constant
 must still fail.
@@ -31,7 +31,7 @@ def planted(self):
     p[:, 4] *= 1 + 1e-6  # J, the inertia of motor and arm, one part in a million
     return rhs, p
 plants.MotorArm3.kernel = planted
-from servo_cli.cli import main
+from servo_cli.cli.main import main
 sys.argv = ["servo", "check", *sys.argv[1:]]
 main()
 """

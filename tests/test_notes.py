@@ -3,9 +3,9 @@
 import pytest
 
 from servo_cli.defaults import spec_files
-from servo_cli.loading import load
-from servo_cli.placeholders import fill, unplaced_numbers
-from servo_cli.spec import spec_values
+from servo_cli.spec.loading import load
+from servo_cli.spec.placeholders import fill, unplaced_numbers
+from servo_cli.spec.schema import spec_values
 
 
 @pytest.mark.parametrize(
@@ -52,7 +52,7 @@ def test_a_rows_paper_value_is_a_placeholder():
 
 
 def test_an_unbalanced_brace_quotes_the_first_60_characters_of_the_text_on_one_line():
-    from servo_cli.placeholders import placeholders
+    from servo_cli.spec.placeholders import placeholders
 
     text = "The run\nstops at {x1_final:.3f} rad and then " + "waits " * 10 + "{ here"
     with pytest.raises(ValueError) as exc:

@@ -12,7 +12,7 @@ import pytest
 from scipy.linalg import solve_continuous_are
 
 from servo_cli.errors import SolverError
-from servo_cli.papers.gorczyca.cost_readings import readings_table, standard_readings
+from servo_cli.papers.gorczyca.analyses.cost_readings import readings_table, standard_readings
 from servo_cli.papers.gorczyca.mse import (
     AffineModel,
     Arc,

@@ -5,8 +5,8 @@ import pytest
 from conftest import experiment
 from scipy.linalg import solve_continuous_are
 
-from servo_cli.loading import load, spec_path
-from servo_cli.papers.gorczyca.analyses import solve_time_optimal_phase_plane
+from servo_cli.papers.gorczyca.analyses.runs import solve_time_optimal_phase_plane
+from servo_cli.spec.loading import load, spec_path
 
 pytestmark = pytest.mark.reproduction
 

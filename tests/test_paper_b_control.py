@@ -6,13 +6,9 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from servo_cli.effects import Rig
 from servo_cli.errors import SolverError
-from servo_cli.papers.mirsalim.metrics import pulse_metrics
-from servo_cli.papers.mirsalim.params import design_coefficients, nominal
-from servo_cli.papers.mirsalim.plants import MotorArm2, MotorArm3
-from servo_cli.papers.mirsalim.rls import parameters_of, prior_without_arm
-from servo_cli.papers.mirsalim.selftuning import (
+from servo_cli.papers.mirsalim.controllers.rls import parameters_of, prior_without_arm
+from servo_cli.papers.mirsalim.controllers.selftuning import (
     MinimumVarianceSelfTuner,
     PolePlacementSelfTuner,
     PulseReference,
@@ -22,7 +18,11 @@ from servo_cli.papers.mirsalim.selftuning import (
     polynomials,
     pp_design,
 )
-from servo_cli.simulate import simulate
+from servo_cli.papers.mirsalim.metrics import pulse_metrics
+from servo_cli.papers.mirsalim.params import design_coefficients, nominal
+from servo_cli.papers.mirsalim.plants import MotorArm2, MotorArm3
+from servo_cli.sim.effects import Rig
+from servo_cli.sim.simulate import simulate
 
 P = nominal()
 DELTA = P["Delta"]

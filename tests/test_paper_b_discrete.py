@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from servo_cli.papers.mirsalim.discrete import (
+from servo_cli.papers.mirsalim.analyses.discrete import (
     eq18,
     eq22,
     eq23,

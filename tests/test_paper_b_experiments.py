@@ -6,16 +6,17 @@ import numpy as np
 import pytest
 from conftest import experiment, fresh_run
 
-from servo_cli import outputs, registry, runner
-from servo_cli.context import AnalysisContext, context
 from servo_cli.errors import SpecError
-from servo_cli.loading import load, spec_path
-from servo_cli.papers.mirsalim.claims import CLAIMS, CONDITIONS, per_seed_table
+from servo_cli.kinds import registry
+from servo_cli.kinds.context import AnalysisContext, context
+from servo_cli.papers.mirsalim.analyses.claims import CLAIMS, CONDITIONS, per_seed_table
+from servo_cli.papers.mirsalim.analyses.model_checks import better_from
+from servo_cli.papers.mirsalim.analyses.tracking import tracking_metrics
+from servo_cli.papers.mirsalim.controllers.rls import parameters_of
 from servo_cli.papers.mirsalim.metrics import pulse_metrics
-from servo_cli.papers.mirsalim.model_checks import better_from
 from servo_cli.papers.mirsalim.params import design_coefficients, nominal
-from servo_cli.papers.mirsalim.rls import parameters_of
-from servo_cli.papers.mirsalim.tracking import tracking_metrics
+from servo_cli.record import outputs, runner
+from servo_cli.spec.loading import load, spec_path
 
 P = nominal()
 D = design_coefficients(P)

@@ -6,7 +6,12 @@ import math
 import numpy as np
 import pytest
 
-from servo_cli.effects import LoadSchedule, Rig
+from servo_cli.papers.mirsalim.analyses.timescales import (
+    compare_time_scales,
+    parasitic_voltage,
+    sine_input,
+    square_input,
+)
 from servo_cli.papers.mirsalim.params import (
     OZ_IN,
     PAPER_B,
@@ -17,12 +22,7 @@ from servo_cli.papers.mirsalim.params import (
     nominal,
 )
 from servo_cli.papers.mirsalim.plants import MotorArm2, MotorArm3
-from servo_cli.papers.mirsalim.timescales import (
-    compare_time_scales,
-    parasitic_voltage,
-    sine_input,
-    square_input,
-)
+from servo_cli.sim.effects import LoadSchedule, Rig
 
 P = nominal()
 
@@ -144,7 +144,7 @@ def test_load_torque_adds_to_gravity_by_interval():
     # the simulator's stages: step j of a sample from t = 0.49 s with h = 0.004 s has its stages
     # at 0.49 + 0.004 j + (0, 0.002, 0.004); the switch at 0.5 falls inside step 2, where the
     # torque of 0.01 N m enters from its second stage on (run 0; run 1 loses its 0.02 there)
-    from servo_cli.rk4 import advance
+    from servo_cli.numerics.rk4 import advance
 
     rhs, p = m2.kernel()
     h, u = 0.004, np.array([1.0, 1.0])
@@ -169,7 +169,7 @@ def test_third_order_integrator_in_simd_lanes_has_the_bits_of_rk4_lanes():
     # must give the bits of the generic rk4_lanes with Eq. (3) through a function pointer: any
     # batch size (whole vectors and a remainder), one plant or one per run, load switches
     # inside a sample or none
-    from servo_cli.rk4 import NO_INPUT, advance
+    from servo_cli.numerics.rk4 import NO_INPUT, advance
 
     m3 = MotorArm3.from_params(nominal() | {"m": 0.02, "l": 0.05})
     rhs, p = m3.kernel()
@@ -192,8 +192,8 @@ def test_third_order_integrator_compiles_to_simd_code_without_fused_multiply_add
 
     import numba
 
+    from servo_cli.numerics.rk4 import INTEGRATOR_SIGNATURE
     from servo_cli.papers.mirsalim import plants
-    from servo_cli.rk4 import INTEGRATOR_SIGNATURE
 
     # compiled now, with the kernel's options (cached code shows no machine code)
     fresh = numba.njit(INTEGRATOR_SIGNATURE, error_model="numpy")
@@ -236,7 +236,7 @@ class _Hold:
 def test_the_simulator_hands_the_rigs_load_schedule_to_the_integrator():
     # simulate draws the noise, then the load levels, from each run's generator, and advances
     # every sample with the schedule: the same bits as the integrator called sample by sample
-    from servo_cli.simulate import simulate
+    from servo_cli.sim.simulate import simulate
 
     m2 = MotorArm2.from_params(P)
     rig = Rig(load_torque=0.02, load_interval=0.25, tach_noise_std=0.01)  # noise drawn first
@@ -258,7 +258,7 @@ def test_the_simulator_hands_the_rigs_load_schedule_to_the_integrator():
 def test_the_simulator_refuses_a_load_on_a_plant_without_one_and_steps_rk4_cannot_take():
     from servo_cli.errors import SpecError
     from servo_cli.papers.gorczyca.plants import LinearServo
-    from servo_cli.simulate import simulate
+    from servo_cli.sim.simulate import simulate
 
     rngs = [np.random.default_rng(0)]
     with pytest.raises(
@@ -280,7 +280,7 @@ def test_the_simulator_refuses_a_load_on_a_plant_without_one_and_steps_rk4_canno
 
 
 def test_the_simulator_takes_ten_substeps_by_default_and_a_whole_number_start():
-    from servo_cli.simulate import simulate
+    from servo_cli.sim.simulate import simulate
 
     m2 = MotorArm2.from_params(P)
     runs = [

@@ -7,12 +7,8 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from servo_cli.effects import Rig
-from servo_cli.papers.mirsalim.discrete import eq24
-from servo_cli.papers.mirsalim.kinds import Parameter, SelfTunerSpec
-from servo_cli.papers.mirsalim.params import design_coefficients, nominal
-from servo_cli.papers.mirsalim.plants import MotorArm2
-from servo_cli.papers.mirsalim.rls import (
+from servo_cli.papers.mirsalim.analyses.discrete import eq24
+from servo_cli.papers.mirsalim.controllers.rls import (
     NAMES,
     RLS,
     identifiability,
@@ -25,7 +21,11 @@ from servo_cli.papers.mirsalim.rls import (
     samples_to_within,
     simulate_regression_model,
 )
-from servo_cli.simulate import simulate
+from servo_cli.papers.mirsalim.kinds import Parameter, SelfTunerSpec
+from servo_cli.papers.mirsalim.params import design_coefficients, nominal
+from servo_cli.papers.mirsalim.plants import MotorArm2
+from servo_cli.sim.effects import Rig
+from servo_cli.sim.simulate import simulate
 
 P = nominal()
 D = design_coefficients(P)

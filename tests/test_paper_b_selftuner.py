@@ -7,9 +7,8 @@ import numpy as np
 import pytest
 
 from servo_cli.errors import SolverError
-from servo_cli.papers.mirsalim.params import nominal
-from servo_cli.papers.mirsalim.rls import parameters_of
-from servo_cli.papers.mirsalim.selftuning import (
+from servo_cli.papers.mirsalim.controllers.rls import parameters_of
+from servo_cli.papers.mirsalim.controllers.selftuning import (
     MinimumVarianceSelfTuner,
     PulseReference,
     SelfTuner,
@@ -18,6 +17,7 @@ from servo_cli.papers.mirsalim.selftuning import (
     mv_design,
     sylvester_det,
 )
+from servo_cli.papers.mirsalim.params import nominal
 
 P = nominal()
 Q = parameters_of(P)  # Eq. (26) corrected: b1, b2 about 1e-3, a1, a2 near 2, -1

@@ -1,4 +1,5 @@
-"""servo_cli.portable against mpmath, and the same bits under every arithmetic this machine offers.
+"""servo_cli.numerics.portable against mpmath, and the same bits under every arithmetic this machine
+offers.
 
 The accuracy bound is an independent high-precision library's value (mpmath at 120 bits); the
 portability is shown by running the same inputs under another numpy SIMD level, glibc without
@@ -17,7 +18,7 @@ import numba
 import numpy as np
 import pytest
 
-from servo_cli import portable
+from servo_cli.numerics import portable
 
 mpmath.mp.prec = 120
 RNG = np.random.default_rng(20261217)
@@ -100,7 +101,7 @@ def test_the_fma_check_sees_a_contraction_when_there_is_one():
 _HASHES = """
 import hashlib, sys
 import numpy as np
-from servo_cli import portable
+from servo_cli.numerics import portable
 x = np.random.default_rng(5).uniform(-20.0, 20.0, 200_000)
 for name in ("sin", "exp", "log1p", "arctan"):
     f = getattr(np, name) if sys.argv[1] == "numpy" else getattr(portable, name)

@@ -1,4 +1,4 @@
-"""How a results folder is replaced (``servo_cli.files.publish``): an atomic exchange where
+"""How a results folder is replaced (``servo_cli.record.files.publish``): an atomic exchange where
 the kernel has one (Linux ``renameat2``), a rename through a hidden folder where it has not,
 and nothing at all when the new files are the old ones."""
 
@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from servo_cli import files
-from servo_cli.files import is_complete, publish
+from servo_cli.record import files
+from servo_cli.record.files import is_complete, publish
 
 
 def _writer(contents):

@@ -5,12 +5,12 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from servo_cli.cli import app
+from servo_cli.cli.main import app
 from servo_cli.defaults import shipped_experiments
-from servo_cli.files import atomic_write
-from servo_cli.loading import load
-from servo_cli.outputs import is_current
-from servo_cli.report import summary_markdown
+from servo_cli.record.files import atomic_write
+from servo_cli.record.outputs import is_current
+from servo_cli.report.markdown import summary_markdown
+from servo_cli.spec.loading import load
 
 EXPERIMENTS_DIR = shipped_experiments()
 
@@ -74,7 +74,7 @@ def test_the_runner_names_each_step_as_it_starts():
     # the progress line of servo run / check: the simulation, then each analysis in spec order
     from conftest import fresh_run  # runner.run itself, not the session's cache
 
-    from servo_cli.loading import spec_path
+    from servo_cli.spec.loading import spec_path
 
     spec = load(spec_path("exp1"))
     steps: list[str] = []

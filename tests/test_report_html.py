@@ -13,11 +13,11 @@ from pathlib import Path
 
 import pytest
 
-from servo_cli.comparison import STATUSES
 from servo_cli.defaults import shipped_experiments, spec_files
-from servo_cli.loading import load
-from servo_cli.report_html import report_html
-from servo_cli.tally import groups
+from servo_cli.record.comparison import STATUSES
+from servo_cli.report.html import report_html
+from servo_cli.report.tally import groups
+from servo_cli.spec.loading import load
 
 ROOT = shipped_experiments().parent
 CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
@@ -30,7 +30,7 @@ def test_the_page_counts_each_paper_and_keeps_the_cross_paper_rows_apart():
     assert "cross-paper experiments" in page and 'id="exp10"' in page
     assert "http://" not in page and "https://" not in page and "<script" not in page
     assert "object at 0x" not in page and "&lt;built-in" not in page  # no Python repr leaks
-    # the tally counts each paper's distinct values (servo_cli.tally), cells in status order
+    # the tally counts each paper's distinct values (servo_cli.report.tally), cells in status order
     for g in groups(ROOT / "results", specs):
         cells = "".join(f'<td class="num">{g.counts[s]}</td>' for s in STATUSES)
         cells += f'<td class="num">{len(g.values)}</td><td class="num">{g.readings}</td>'

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from conftest import experiment, fresh_run
 
-from servo_cli import outputs
-from servo_cli.loading import load, spec_path
+from servo_cli.record import outputs
+from servo_cli.spec.loading import load, spec_path
 
 pytestmark = pytest.mark.reproduction
 
@@ -98,7 +98,7 @@ def test_exp3_reports_both_readings_each_calibrated_then_predicted():
 
 def _true_errors(spec, dead_zone, run, reading):
     """The relative angle error [%] of ``run`` on the rig with ``dead_zone`` and no encoder."""
-    from servo_cli.papers.gorczyca.rig_analyses import ideal_sensors, rel_errors, with_rig
+    from servo_cli.papers.gorczyca.analyses.rig import ideal_sensors, rel_errors, with_rig
 
     run_spec = next(r for r in spec.runs if r.name == run)
     return rel_errors([(with_rig(ideal_sensors(spec), dead_zone=dead_zone), run_spec, reading)])[0]
@@ -137,7 +137,7 @@ def test_encoder_levels_and_what_prints_as_the_paper_match_exact_arithmetic():
     # prints as the paper's value (prints_as), against exact rational arithmetic
     import math
 
-    from servo_cli.papers.gorczyca.sensor_readings import prints_as, reading_cell
+    from servo_cli.papers.gorczyca.analyses.sensor_readings import prints_as, reading_cell
 
     x1f = 10 * math.pi / 9
     for n in range(100, 20001):
@@ -254,9 +254,9 @@ def test_exp3_braking_bound_is_eq16_with_friction_opposing_the_backward_motion()
 
 def test_the_calibration_analysis_recomputes_the_spec_constant_in_either_reading():
     # the analysis kind a user's spec can name: the same fit as exp3's readings, one at a time
-    from servo_cli import runner
-    from servo_cli.context import Output
-    from servo_cli.loading import read, validate
+    from servo_cli.kinds.context import Output
+    from servo_cli.record import runner
+    from servo_cli.spec.loading import read, validate
 
     data = read(spec_path("exp3"))
     data["reported"], data["plots"] = {}, []
@@ -321,10 +321,10 @@ def test_exp4_band_metrics_are_the_runs_and_the_models_own():
 @pytest.mark.parametrize("runs", [["optimal"], ["suboptimal", "sub_wide"]])
 def test_the_band_refuses_runs_without_one_suboptimal_bound(runs):
     # a bang-bang run has no band; two runs with different M have no one band
-    from servo_cli import runner
-    from servo_cli.context import Output
     from servo_cli.errors import SpecError
-    from servo_cli.loading import read, validate
+    from servo_cli.kinds.context import Output
+    from servo_cli.record import runner
+    from servo_cli.spec.loading import read, validate
 
     data = read(spec_path("exp4"))
     data["reported"], data["plots"] = {}, []

@@ -5,9 +5,9 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-from servo_cli.effects import Rig
 from servo_cli.papers.gorczyca.controllers import OpenLoopBangBang, SwitchingCurveRegulator
-from servo_cli.simulate import Trajectory, simulate
+from servo_cli.sim.effects import Rig
+from servo_cli.sim.simulate import Trajectory, simulate
 
 
 class _Pulses:
@@ -166,11 +166,11 @@ def test_a_table_point_on_the_grid_tolerance_is_reached_as_the_bang_bang_switch_
 def test_compiled_rk4_equals_the_plain_expressions_to_the_bit(linear, nonlinear):
     # rk4.advance documents its order of operations; the linear plant has no transcendental
     # function, so the plain numpy expressions in that order give the same bits, and the
-    # nonlinear one with servo_cli.portable's exp and arctan does too
-    from servo_cli import portable
+    # nonlinear one with servo_cli.numerics.portable's exp and arctan does too
+    from servo_cli.numerics import portable
+    from servo_cli.numerics.rk4 import NO_INPUT, advance
     from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS
     from servo_cli.papers.gorczyca.plants import g_static
-    from servo_cli.rk4 import NO_INPUT, advance
 
     rng = np.random.default_rng(3)
     x2 = np.concatenate((rng.uniform(0.001, 4.0, 300), -rng.uniform(0.001, 4.0, 300), [0.0]))

@@ -6,9 +6,9 @@ import pytest
 
 from servo_cli.defaults import shipped_experiments, spec_files
 from servo_cli.errors import SpecError
-from servo_cli.loading import load, spec_path
-from servo_cli.spec import spec_values
-from servo_cli.spec_forms import spec_hash
+from servo_cli.spec.forms import spec_hash
+from servo_cli.spec.loading import load, spec_path
+from servo_cli.spec.schema import spec_values
 
 EXPERIMENTS_DIR = shipped_experiments()
 
@@ -168,7 +168,7 @@ def test_every_metric_an_analysis_returns_is_one_it_declares(exp_id):
 
     from conftest import experiment
 
-    from servo_cli import registry
+    from servo_cli.kinds import registry
 
     result = experiment(exp_id)
     spec = result.spec

@@ -7,12 +7,12 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from servo_cli import runner
-from servo_cli.build import generators, run_metrics, seed_sequences
-from servo_cli.cli import app
+from servo_cli.cli.main import app
 from servo_cli.errors import SolverError, SpecError
-from servo_cli.loading import read, spec_path
-from servo_cli.sweeps import MAX_POINTS, Vary, iter_batches, make_plan, run_batch, summarise
+from servo_cli.record import runner
+from servo_cli.record.sweeps import MAX_POINTS, Vary, iter_batches, make_plan, run_batch, summarise
+from servo_cli.sim.resolve import generators, run_metrics, seed_sequences
+from servo_cli.spec.loading import read, spec_path
 
 EXP4 = spec_path("exp4")
 SHORT = ["t_final=3.0"]  # keeps the tests quick; the physics is the same
@@ -299,7 +299,7 @@ def test_a_self_tuner_sweep_is_batched_and_each_point_is_its_single_run():
 
 def test_a_two_field_sweep_is_drawn_as_small_multiples():
     # one panel per value of the second field, sharing the y-axis; 12 lines in one axes before
-    from servo_cli.sweep_files import plot_sweep
+    from servo_cli.record.sweep_files import plot_sweep
 
     rows = pd.DataFrame(
         [{"a": a, "b": b, "run": "r", "seed": s, "point": 0, "m": a * b + 0.01 * s}
@@ -316,9 +316,9 @@ def test_a_two_field_sweep_is_drawn_as_small_multiples():
 def test_a_sweep_plot_marks_where_the_experiment_stands():
     # the swept field's value in the committed spec is a vertical line, named: M = 0.1 rad in
     # exp4 (a run's controller), c = 2.99 in the parameter table of exp2
-    from servo_cli.loading import load, spec_path, value_at
-    from servo_cli.spec import resolved
-    from servo_cli.sweep_files import plot_sweep
+    from servo_cli.record.sweep_files import plot_sweep
+    from servo_cli.spec.loading import load, spec_path, value_at
+    from servo_cli.spec.schema import resolved
 
     exp4 = load(spec_path("exp4"))
     assert value_at(resolved(exp4), "runs.suboptimal.controller.M") == 0.1
@@ -334,8 +334,8 @@ def test_a_sweep_plot_marks_where_the_experiment_stands():
 
 def test_a_run_whose_own_field_is_swept_is_named_by_its_name_the_others_by_their_labels():
     # exp3_t1: nl_t162's label states t1 = 1.62 s, which the sweep varies; sim_nl_t162's holds
-    from servo_cli.loading import load, spec_path
-    from servo_cli.sweep_files import plot_sweep
+    from servo_cli.record.sweep_files import plot_sweep
+    from servo_cli.spec.loading import load, spec_path
 
     exp3 = load(spec_path("exp3"))
     x = "runs.nl_t162.controller.t1"
@@ -360,7 +360,7 @@ def test_a_dense_two_field_grid_also_gets_a_heat_map(tmp_path):
     # a point that is not finite left out of the colours (masked), not drawn as a value
     from matplotlib.collections import QuadMesh
 
-    from servo_cli.sweep_files import pending_batches, plot_heatmap, write_sweep
+    from servo_cli.record.sweep_files import pending_batches, plot_heatmap, write_sweep
 
     rows = pd.DataFrame(
         [{"a": a, "b": b, "run": r, "seed": 0, "point": 0,
@@ -466,7 +466,7 @@ def fake_dask(monkeypatch: pytest.MonkeyPatch) -> _FakeDask:
     def run_batch(plan: object, b: int) -> pd.DataFrame:
         return pd.DataFrame({"batch": [b], "plan": [id(plan)]})
 
-    monkeypatch.setattr("servo_cli.sweeps.run_batch", run_batch)
+    monkeypatch.setattr("servo_cli.record.sweeps.run_batch", run_batch)
     return fake
 
 

@@ -1,12 +1,10 @@
 """A sweep plan's bookkeeping: its time estimate in closed form, its key, its summary's order
-(servo_cli.sweeps), and the verdict's boundaries (servo_cli.placeholders.verdict)."""
+(servo_cli.record.sweeps), and the verdict's boundaries (servo_cli.spec.placeholders.verdict)."""
 
 import pandas as pd
 import pytest
 
-from servo_cli.loading import read, spec_path
-from servo_cli.placeholders import verdict
-from servo_cli.sweeps import (
+from servo_cli.record.sweeps import (
     RK4_STEPS_PER_S,
     SEPARATE_SIMULATION_S,
     Vary,
@@ -14,6 +12,8 @@ from servo_cli.sweeps import (
     make_plan,
     summarise,
 )
+from servo_cli.spec.loading import read, spec_path
+from servo_cli.spec.placeholders import verdict
 
 EXP4 = spec_path("exp4")
 
@@ -86,10 +86,10 @@ def test_a_builtin_plan_is_the_sweep_servo_sweep_name_runs_and_results_sweeps_ho
     import inspect
     import json
 
-    from servo_cli.cli_sweep import sweep
+    from servo_cli.cli.sweep import sweep
     from servo_cli.defaults import results_dir, sweeps_dir
-    from servo_cli.loading import load_sweep
-    from servo_cli.sweeps import builtin_plan
+    from servo_cli.record.sweeps import builtin_plan
+    from servo_cli.spec.loading import load_sweep
 
     default = inspect.signature(sweep).parameters["batch_size"].default
     names = sorted(p.stem for p in sweeps_dir().glob("*.toml"))

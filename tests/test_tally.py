@@ -1,6 +1,6 @@
-"""The verdict paragraph counts the rows it is given (servo_cli.tally.Group.verdict)."""
+"""The verdict paragraph counts the rows it is given (servo_cli.report.tally.Group.verdict)."""
 
-from servo_cli.tally import Group, Row
+from servo_cli.report.tally import Group, Row
 
 
 def _row(quantity, status, unit="s", reproduced="1", reading_of=None, experiment="e1"):

@@ -6,7 +6,6 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 from scipy.special import lambertw
 
-from servo_cli.effects import Rig
 from servo_cli.papers.gorczyca.controllers import SwitchingCurveRegulator
 from servo_cli.papers.gorczyca.phase_plane import (
     coasting_angle,
@@ -17,7 +16,8 @@ from servo_cli.papers.gorczyca.phase_plane import (
     switching_curve,
     switching_curve_entry,
 )
-from servo_cli.simulate import simulate
+from servo_cli.sim.effects import Rig
+from servo_cli.sim.simulate import simulate
 
 
 def _ivp(model, u, z0, t_span):

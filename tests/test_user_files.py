@@ -12,8 +12,8 @@ import tempfile
 import pytest
 from typer.testing import CliRunner
 
-from servo_cli.cli import app
-from servo_cli.files import folder_lock
+from servo_cli.cli.main import app
+from servo_cli.record.files import folder_lock
 
 CLI = CliRunner()
 
@@ -202,7 +202,7 @@ def test_a_report_of_another_results_folder_leaves_the_checkouts_readme_alone(tm
 def test_a_manifest_is_servos_only_with_a_spec_hash_and_files_named_by_digest(tmp_path, manifest):
     # files._listed: what lets servo replace a folder is a manifest object with a text
     # spec_hash and a mapping of file names to text digests; anything else lists nothing
-    from servo_cli.files import _listed
+    from servo_cli.record.files import _listed
 
     (tmp_path / "manifest.json").write_text(manifest)
     assert _listed(tmp_path) is None

@@ -1,1 +1,2 @@
-"""Numerics that know no paper: multi-arc collocation of boundary-value problems."""
+"""Numerics that know no paper: compiled integrators (RK4, DOP853), multi-arc collocation,
+portable elementary functions and the numba glue."""

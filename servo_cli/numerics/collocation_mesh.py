@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import CubicHermiteSpline
 
-from servo_cli.compiled import njit
+from servo_cli.numerics.compiled import njit
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.intp]

@@ -6,10 +6,10 @@ Sec. II.10, and their Fortran code): the order-8 solution, the error of the 5th-
 estimates combined as ``err5^2 / sqrt(err5^2 + 0.01 err3^2)``, SAFETY 0.9, step factors within
 [0.2, 10] (at most 1 after a rejection), the initial step of ``select_initial_step`` and the
 7th-degree interpolant of three extra stages. The loop is compiled (numba, like the rig's RK4 in
-``servo_cli.rk4``): a solver that integrates a 6-state system a few thousand times per solve
-spends its time in scipy's Python step loop otherwise. Sums run in index order with no fused
+``servo_cli.numerics.rk4``): a solver that integrates a 6-state system a few thousand times per
+solve spends its time in scipy's Python step loop otherwise. Sums run in index order with no fused
 multiply-add, so a result has the same bits on every CPU as long as the right-hand side does
-(``servo_cli.portable``). ``tests/test_dop853.py`` checks it against scipy's ``solve_ivp``.
+(``servo_cli.numerics.portable``). ``tests/test_dop853.py`` checks it against scipy's ``solve_ivp``.
 
 The right-hand side is a compiled function of type ``ODE``: ``rhs(y, u, p, out)``, out <- dy/dt
 for the state y, the held input u and the constants p.
@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate._ivp import dop853_coefficients as _dop
 
-from servo_cli.compiled import njit, types
+from servo_cli.numerics.compiled import njit, types
 
 Array = NDArray[np.float64]
 

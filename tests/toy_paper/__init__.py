@@ -5,7 +5,7 @@ control from rest; ``toy.toml`` is its spec. ``tests/test_architecture.py`` regi
 (as ``servo.papers`` entry points would) and runs the spec through the unchanged core.
 """
 
-from servo_cli.registry import AnalysisKind, ControllerKind, Paper, Param, PlantKind
+from servo_cli.kinds.registry import AnalysisKind, ControllerKind, Paper, Param, PlantKind
 
 PAPER = Paper(
     key="toy",

@@ -7,10 +7,10 @@ from typing import Literal
 
 import numpy as np
 
-from servo_cli.compiled import njit
-from servo_cli.context import Output
-from servo_cli.options import KindOptions
-from servo_cli.rk4 import RHS_SIGNATURE, CompiledPlant, constants
+from servo_cli.kinds.context import Output
+from servo_cli.kinds.options import KindOptions
+from servo_cli.numerics.compiled import njit
+from servo_cli.numerics.rk4 import RHS_SIGNATURE, CompiledPlant, constants
 
 
 @njit(RHS_SIGNATURE, cache=True)

@@ -11,9 +11,9 @@ structural evolution) and the
 figures (``figures``, ``optimal_figures``).
 """
 
+from servo_cli.kinds.registry import AnalysisKind, ControllerKind, Paper, PlantKind
 from servo_cli.papers.gorczyca.kinds import METRIC_UNITS, SETTINGS
 from servo_cli.papers.gorczyca.params import PAPER_A
-from servo_cli.registry import AnalysisKind, ControllerKind, Paper, PlantKind
 
 _M = "servo_cli.papers.gorczyca"
 
@@ -60,60 +60,60 @@ PAPER = Paper(
             (
                 "time_optimal",
                 "TimeOptimalAnalysis",
-                "analyses",
+                "analyses.runs",
                 "time_optimal",
                 "time_optimal_metrics",
             ),
             (
                 "time_optimal_inverse",
                 "TimeOptimalInverse",
-                "analyses",
+                "analyses.runs",
                 "time_optimal_inverse",
                 "time_optimal_inverse_metrics",
             ),
             (
                 "suboptimal_band",
                 "SuboptimalBand",
-                "analyses",
+                "analyses.runs",
                 "suboptimal_band",
                 "suboptimal_band_metrics",
             ),
             (
                 "switching_time_search",
                 "SwitchingTimeSearch",
-                "rig_analyses",
+                "analyses.rig",
                 "switching_time_search",
                 "search_metrics",
             ),
-            ("calibration", "Calibration", "rig_analyses", "calibration", "calibration_metrics"),
-            ("readings", "Readings", "sensor_readings", "readings", "readings_metrics"),
-            ("braking_bound", "BrakingBound", "rig_analyses", "braking_bound", "braking_metrics"),
-            ("model_error", "ModelError", "analyses", "model_error", "no_metrics"),
+            ("calibration", "Calibration", "analyses.rig", "calibration", "calibration_metrics"),
+            ("readings", "Readings", "analyses.sensor_readings", "readings", "readings_metrics"),
+            ("braking_bound", "BrakingBound", "analyses.rig", "braking_bound", "braking_metrics"),
+            ("model_error", "ModelError", "analyses.runs", "model_error", "no_metrics"),
             (
                 "time_optimal_mse",
                 "TimeOptimalOptions",
-                "optimal_analyses",
+                "analyses.optimal",
                 "time_optimal_mse",
                 "time_optimal_mse_metrics",
             ),
             (
                 "quadratic_optimal",
                 "QuadraticOptions",
-                "optimal_analyses",
+                "analyses.optimal",
                 "quadratic_optimal",
                 "quadratic_metrics",
             ),
         )
     },
     figures={
-        "phase_plane": f"{_M}.figures:plot_phase_plane",
-        "states": f"{_M}.figures:plot_states",
-        "errors": f"{_M}.figures:plot_errors",
-        "g_characteristic": f"{_M}.figures:plot_g",
-        "switching_function": f"{_M}.optimal_figures:switching_function",
-        "time_optimal_states": f"{_M}.optimal_figures:time_optimal_states",
-        "quadratic_nominal": f"{_M}.optimal_figures:quadratic_nominal",
-        "quadratic_rig": f"{_M}.optimal_figures:quadratic_rig",
+        "phase_plane": f"{_M}.figures.runs:plot_phase_plane",
+        "states": f"{_M}.figures.runs:plot_states",
+        "errors": f"{_M}.figures.runs:plot_errors",
+        "g_characteristic": f"{_M}.figures.runs:plot_g",
+        "switching_function": f"{_M}.figures.optimal:switching_function",
+        "time_optimal_states": f"{_M}.figures.optimal:time_optimal_states",
+        "quadratic_nominal": f"{_M}.figures.optimal:quadratic_nominal",
+        "quadratic_rig": f"{_M}.figures.optimal:quadratic_rig",
     },
     metric_units=METRIC_UNITS,
 )

@@ -1,6 +1,6 @@
 """Discrete controllers acting at the sample instants of the rig.
 
-Each follows ``servo_cli.simulate.Controller``: ``reset(n_runs)`` before a simulation, then
+Each follows ``servo_cli.sim.simulate.Controller``: ``reset(n_runs)`` before a simulation, then
 ``u = controller(t, y)`` at each sample, with ``y`` the measured outputs of shape (N, 2) (angle,
 velocity) and ``u`` the commanded control of shape (N,). Controllers hold only the state their
 law needs.

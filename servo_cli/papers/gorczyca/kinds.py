@@ -13,10 +13,10 @@ from typing import TYPE_CHECKING, Annotated, Literal
 from pydantic import BaseModel, Field, model_validator
 
 from servo_cli.errors import SpecError
-from servo_cli.options import KindOptions
+from servo_cli.kinds.options import KindOptions
 
 if TYPE_CHECKING:
-    from servo_cli.spec import RunSpec
+    from servo_cli.spec.schema import RunSpec
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 Name = Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")]

@@ -1,4 +1,5 @@
-"""Paper A's plant and controller kinds: builders and per-run metrics (``servo_cli.registry``).
+"""Paper A's plant and controller kinds: builders and per-run metrics
+(``servo_cli.kinds.registry``).
 
 The plant kinds are the linear model (Eqs. 2-3) and the nonlinear model (Eqs. 15-16) as nominal
 models with ideal measurements (``linear``, ``nonlinear``), and the nonlinear model behind the
@@ -10,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from servo_cli.context import RunContext
+from servo_cli.kinds.context import RunContext
 from servo_cli.papers.gorczyca.controllers import OpenLoopBangBang, SwitchingCurveRegulator
 from servo_cli.papers.gorczyca.kinds import BangBangSpec, SwitchingCurveSpec
 from servo_cli.papers.gorczyca.metrics import run_metrics
@@ -20,7 +21,7 @@ from servo_cli.papers.gorczyca.plants import (
     linear_model,
     nonlinear_model,
 )
-from servo_cli.simulate import Trajectory
+from servo_cli.sim.simulate import Trajectory
 
 
 def linear_plant(p: Mapping[str, float]) -> LinearServo:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from types import MappingProxyType
 
-from servo_cli.registry import Param
+from servo_cli.kinds.registry import Param
 
 # Table 1 of paper A, column a_i^- (x2 < 0, Eq. 6), as printed.
 A_MINUS: tuple[float, ...] = (

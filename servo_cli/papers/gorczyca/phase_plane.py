@@ -13,7 +13,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import quad
 from scipy.optimize import brentq, root
 
-from servo_cli import portable
+from servo_cli.numerics import portable
 
 Array = NDArray[np.float64]
 
@@ -42,8 +42,8 @@ def switching_curve(z2: ArrayLike, a: float, b: float) -> Array:
 
     phi(z2) = (1/a) (z2 - (b/a) ln(1 + (a/b) z2)) for z2 <= 0 (the u = +1 arc into the origin)
     and (1/a) (z2 + (b/a) ln(1 - (a/b) z2)) for z2 >= 0 (the u = -1 arc). Both are Eq. (13) with
-    z(0) = 0, and follow from Eqs. (11)-(12). The logarithm is ``servo_cli.portable``'s: the
-    regulator decides from it at every sample of a quantised rig, so its bits must not depend
+    z(0) = 0, and follow from Eqs. (11)-(12). The logarithm is ``servo_cli.numerics.portable``'s:
+    the regulator decides from it at every sample of a quantised rig, so its bits must not depend
     on the CPU.
     """
     z2 = np.asarray(z2, dtype=float)

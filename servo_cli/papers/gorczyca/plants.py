@@ -1,10 +1,10 @@
 """Right-hand sides of paper A's servo models (Sec. 2), and the builders of its plant kinds.
 
 Each plant is a small frozen dataclass with a compiled right-hand side (``kernel``, the form
-``servo_cli.rk4`` integrates) and, from it, ``rhs(x, u)``: ``x`` has shape ``(N, nx)`` (one row
-per run, column 0 the angle x1 [rad], column 1 the velocity x2 [rad/s]) and ``u`` shape ``(N,)``;
-it returns dx/dt of shape ``(N, nx)``. exp and arctan are ``servo_cli.portable``'s, so a
-simulation gives the same bits on every CPU.
+``servo_cli.numerics.rk4`` integrates) and, from it, ``rhs(x, u)``: ``x`` has shape ``(N, nx)`` (one
+row per run, column 0 the angle x1 [rad], column 1 the velocity x2 [rad/s]) and ``u`` shape
+``(N,)``; it returns dx/dt of shape ``(N, nx)``. exp and arctan are
+``servo_cli.numerics.portable``'s, so a simulation gives the same bits on every CPU.
 """
 
 from __future__ import annotations
@@ -16,10 +16,9 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from servo_cli.compiled import njit
-from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS, linear_coefficients
-from servo_cli.portable import arctan_scalar, exp_scalar
-from servo_cli.rk4 import (
+from servo_cli.numerics.compiled import njit
+from servo_cli.numerics.portable import arctan_scalar, exp_scalar
+from servo_cli.numerics.rk4 import (
     INTEGRATOR_SIGNATURE,
     RHS_SIGNATURE,
     CompiledPlant,
@@ -28,6 +27,7 @@ from servo_cli.rk4 import (
     constants,
     rk4_lanes,
 )
+from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS, linear_coefficients
 
 Array = NDArray[np.float64]
 
@@ -91,7 +91,7 @@ def g_static(x2: ArrayLike, a_minus: tuple[float, ...], a_plus: tuple[float, ...
     -------
     numpy.ndarray
         g(x2), with g(0) = 0 (Eq. 7) and the dry-friction jump at zero; the same compiled code
-        as the rig's right-hand side (``servo_cli.portable.exp``).
+        as the rig's right-hand side (``servo_cli.numerics.portable.exp``).
     """
     x = np.asarray(x2, dtype=float)
     coef = np.array((*a_plus, *a_minus), dtype=float)

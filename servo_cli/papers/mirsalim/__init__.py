@@ -19,9 +19,9 @@ sections:
 * ``figures``: Figs. 2-4.
 """
 
+from servo_cli.kinds.registry import AnalysisKind, ControllerKind, Paper, PlantKind
 from servo_cli.papers.mirsalim.kinds import SETTINGS, TRACKING_UNITS
 from servo_cli.papers.mirsalim.params import PAPER_B
-from servo_cli.registry import AnalysisKind, ControllerKind, Paper, PlantKind
 
 _M = "servo_cli.papers.mirsalim"
 
@@ -43,8 +43,8 @@ PAPER = Paper(
     controllers={
         "self_tuner": ControllerKind(
             options=f"{_M}.kinds:SelfTunerSpec",
-            build=f"{_M}.tracking:self_tuner",
-            metrics=f"{_M}.tracking:tracking_metrics",
+            build=f"{_M}.analyses.tracking:self_tuner",
+            metrics=f"{_M}.analyses.tracking:tracking_metrics",
             metric_names=f"{_M}.kinds:tracking_metric_names",
             settings=SETTINGS,
         )
@@ -54,40 +54,40 @@ PAPER = Paper(
             f"{_M}.kinds:{model}", f"{_M}.{module}:{function}", metric_names=f"{_M}.kinds:{names}"
         )
         for kind, model, module, function, names in (
-            ("datasheet", "DatasheetOptions", "model_checks", "datasheet", "datasheet_metrics"),
+            ("datasheet", "DatasheetOptions", "analyses.model_checks", "datasheet", "datasheet_metrics"),
             (
                 "discrete_models",
                 "DiscreteModelsOptions",
-                "model_checks",
+                "analyses.model_checks",
                 "discrete_models",
                 "discrete_models_metrics",
             ),
             (
                 "time_scales",
                 "TimeScalesOptions",
-                "model_checks",
+                "analyses.model_checks",
                 "time_scales",
                 "time_scales_metrics",
             ),
-            ("rls_convergence", "RLSOptions", "rls_analysis", "rls_convergence", "rls_metrics"),
+            ("rls_convergence", "RLSOptions", "analyses.rls_estimates", "rls_convergence", "rls_metrics"),
             (
                 "tracking_claims",
                 "TrackingClaimsOptions",
-                "tracking",
+                "analyses.tracking",
                 "tracking_claims",
                 "tracking_claims_metrics",
             ),
             (
                 "final_design",
                 "FinalDesignOptions",
-                "final_design",
+                "analyses.final_design",
                 "final_design",
                 "final_design_metrics",
             ),
             (
                 "paired_claims",
                 "PairedClaimsOptions",
-                "claims",
+                "analyses.claims",
                 "paired_claims",
                 "paired_claims_metrics",
             ),

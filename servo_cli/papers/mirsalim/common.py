@@ -1,7 +1,7 @@
 """Pieces every paper B analysis and kind shares: the sampling check, the self-tuners, units.
 
-Every random draw of paper B's runs comes from the spec's seed (``servo_cli.build``), so the same
-spec and seed give the same numbers.
+Every random draw of paper B's runs comes from the spec's seed (``servo_cli.sim.resolve``), so the
+same spec and seed give the same numbers.
 """
 
 from __future__ import annotations
@@ -14,14 +14,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from servo_cli.errors import SpecError
-from servo_cli.papers.mirsalim.selftuning import (
+from servo_cli.papers.mirsalim.controllers.selftuning import (
     MinimumVarianceSelfTuner,
     PolePlacementSelfTuner,
     PulseReference,
     SelfTuner,
     double_pole,
 )
-from servo_cli.spec import ExperimentSpec
+from servo_cli.spec.schema import ExperimentSpec
 
 Array = NDArray[np.float64]
 

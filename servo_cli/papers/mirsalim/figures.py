@@ -1,9 +1,9 @@
-"""Figures of paper B's experiments (the paper's ``figures`` in ``servo_cli.registry``), drawn
+"""Figures of paper B's experiments (the paper's ``figures`` in ``servo_cli.kinds.registry``), drawn
 from a run's tables.
 
-Each function takes the ``servo_cli.runner.Result`` and the ``[[plots]]`` entry and returns a
-matplotlib figure; ``servo_cli.outputs`` applies its style and saves it. They only draw what the
-analyses of paper B (``model_checks``, ``rls_analysis``, ``tracking``, ``claims``) put into
+Each function takes the ``servo_cli.record.runner.Result`` and the ``[[plots]]`` entry and returns a
+matplotlib figure; ``servo_cli.record.outputs`` applies its style and saves it. They only draw what
+the analyses of paper B (``model_checks``, ``rls_analysis``, ``tracking``, ``claims``) put into
 ``result.tables`` and ``result.metrics``.
 """
 
@@ -16,19 +16,19 @@ import numpy as np
 import pandas as pd
 from matplotlib.ticker import MaxNLocator
 
-from servo_cli import registry
-from servo_cli.papers.mirsalim.claims import CLAIMS, CONDITIONS
+from servo_cli.kinds import registry
+from servo_cli.papers.mirsalim.analyses.claims import CLAIMS, CONDITIONS
+from servo_cli.papers.mirsalim.analyses.rls_estimates import combination_history
 from servo_cli.papers.mirsalim.common import UNITS
+from servo_cli.papers.mirsalim.controllers.rls import NAMES
 from servo_cli.papers.mirsalim.kinds import RLSOptions
 from servo_cli.papers.mirsalim.params import design_coefficients
-from servo_cli.papers.mirsalim.rls import NAMES
-from servo_cli.papers.mirsalim.rls_analysis import combination_history
-from servo_cli.runner import Result
-from servo_cli.spec import PlotSpec
+from servo_cli.record.runner import Result
+from servo_cli.spec.schema import PlotSpec
 
 VERDICT_SHORT = {1.0: "holds", 0.5: "MV better, below the margin", 0.0: "no difference",
                  -0.5: "PP better, below the margin", -1.0: "the opposite"}  # fmt: skip
-"""A verdict code (``servo_cli.placeholders.verdict``) in the few words a panel title holds."""
+"""A verdict code (``servo_cli.spec.placeholders.verdict``) in the few words a panel title holds."""
 
 
 def discrete_errors(result: Result, plot: PlotSpec) -> plt.Figure:

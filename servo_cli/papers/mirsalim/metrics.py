@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from servo_cli.compiled import njit
+from servo_cli.numerics.compiled import njit
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]

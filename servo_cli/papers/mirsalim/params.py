@@ -19,7 +19,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
 
-from servo_cli.registry import Param
+from servo_cli.kinds.registry import Param
 
 OZ_IN = 0.27801385095 * 0.0254
 """One ounce-force inch in N m (1 ozf = 0.27801385095 N, 1 in = 0.0254 m): 7.0615518e-3."""

@@ -3,8 +3,9 @@
 State columns: 0 the angle theta [rad] from the downward vertical (Fig. 1), 1 the velocity
 omega [rad/s], and for the third-order model 2 the armature current I [A]. The gravity torque is
 T_d = m g l sin(theta) (Eq. 13). An external load torque comes from the rig
-(``servo_cli.effects.Rig.load_torque``, the external input of the compiled right-hand side), as
-does the noise on the angle reading. sin is ``servo_cli.portable``'s: the same bits on every CPU.
+(``servo_cli.sim.effects.Rig.load_torque``, the external input of the compiled right-hand side), as
+does the noise on the angle reading. sin is ``servo_cli.numerics.portable``'s: the same bits on
+every CPU.
 """
 
 from __future__ import annotations
@@ -16,10 +17,9 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from servo_cli.compiled import njit
-from servo_cli.papers.mirsalim.params import design_coefficients
-from servo_cli.portable import sin_lane, sin_scalar
-from servo_cli.rk4 import (
+from servo_cli.numerics.compiled import njit
+from servo_cli.numerics.portable import sin_lane, sin_scalar
+from servo_cli.numerics.rk4 import (
     INTEGRATOR_SIGNATURE,
     RHS_SIGNATURE,
     CompiledPlant,
@@ -29,6 +29,7 @@ from servo_cli.rk4 import (
     level_index,
     rk4_lanes,
 )
+from servo_cli.papers.mirsalim.params import design_coefficients
 
 Array = NDArray[np.float64]
 
@@ -116,10 +117,10 @@ class MotorArm3(CompiledPlant):
 
     dtheta = omega; domega = (-B omega + Ka I - T_d) / J; mu dI = -I - (Kb / Ra) omega + Va / Ra,
     mu = La / Ra, T_d = mgl sin(theta) plus the rig's load torque (the external input ``w`` of
-    ``servo_cli.rk4``). The electrical pole -1 / mu is about 300 times faster than
-    the mechanical one: with the classical RK4 of ``servo_cli.simulate`` the step must stay below
-    about 2.8 mu for stability, so use at least ``Delta / (2 mu)`` substeps (55 at Delta = 10 ms;
-    60 substeps agree with 220 to 2e-12 rad over a 12 s self-tuning run, 40 only to 7e-5 rad).
+    ``servo_cli.numerics.rk4``). The electrical pole -1 / mu is about 300 times faster than
+    the mechanical one: with the classical RK4 of ``servo_cli.sim.simulate`` the step must stay
+    below about 2.8 mu for stability, so use at least ``Delta / (2 mu)`` substeps (55 at Delta = 10
+    ms; 60 substeps agree with 220 to 2e-12 rad over a 12 s self-tuning run, 40 only to 7e-5 rad).
     """
 
     Ra: float

@@ -11,7 +11,7 @@ and their durations, and the structure evolves (arcs added or removed) while the
   gradients and structural evolution (exp2), with ``time_optimal_sensitivities``.
 * ``lq_gain``, ``simulate_lq``, ``solve_quadratic``: the quadratic index of Eq. (10), the LQ gain,
   the saturated LQ control and the optimal bounded control (exp5); the readings of the
-  paper's S are ``servo_cli.papers.gorczyca.cost_readings``.
+  paper's S are ``servo_cli.papers.gorczyca.analyses.cost_readings``.
 * ``direct_time_optimal``, ``direct_quadratic``: a plain direct method for the same problems.
 """
 

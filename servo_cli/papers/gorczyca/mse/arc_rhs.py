@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from servo_cli.compiled import njit
+from servo_cli.numerics.compiled import njit
 from servo_cli.numerics.dop853 import ODE_SIGNATURE, OdeFunction
 from servo_cli.papers.gorczyca.mse.drag_kernel import drag_terms
 from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo

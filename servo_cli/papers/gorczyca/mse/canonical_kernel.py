@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from servo_cli.compiled import njit
+from servo_cli.numerics.compiled import njit
 from servo_cli.papers.gorczyca.mse.drag_kernel import model_drag
 
 Array = NDArray[np.float64]

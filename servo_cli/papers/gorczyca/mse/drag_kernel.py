@@ -10,8 +10,8 @@ alpha^2 x^2) and w' = -2 alpha^3 x / (1 + alpha^2 x^2)^2:
 
 The constants are those of the plant's compiled kernel (``plants.NonlinearServo.kernel``: c,
 alpha, friction_scale 2/pi, the 11 a+ of Eq. 8, the 12 a- of Eq. 6), and exp and arctan are
-``servo_cli.portable``'s: the solvers and the rig read one set of numbers, with the same bits on
-every CPU. ``tests/test_optimal.py`` checks the derivatives against finite differences.
+``servo_cli.numerics.portable``'s: the solvers and the rig read one set of numbers, with the same
+bits on every CPU. ``tests/test_optimal.py`` checks the derivatives against finite differences.
 """
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from servo_cli.compiled import njit
-from servo_cli.portable import arctan_scalar, exp_scalar
+from servo_cli.numerics.compiled import njit
+from servo_cli.numerics.portable import arctan_scalar, exp_scalar
 
 Array = NDArray[np.float64]
 

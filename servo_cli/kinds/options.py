@@ -1,0 +1,36 @@
+"""The base of every kind's options: the table a spec gives a controller or an analysis.
+
+A paper's options model (``kind = "..."`` and its fields) subclasses ``KindOptions``; the core
+calls only the hooks declared here, each with a default, so a kind overrides what it needs.
+The functions a kind registers are declared in ``servo_cli.kinds.contracts``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from pydantic import BaseModel, ConfigDict
+
+
+class KindOptions(BaseModel):
+    """Options of one controller or analysis of a spec (``[runs.controller]``, ``[[analyses]]``).
+
+    Frozen, no unknown keys, no NaN or infinity; a subclass narrows ``kind`` to its own name
+    (``kind: Literal["bang_bang"]``).
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    kind: str
+
+    def runs_named(self) -> list[str]:
+        """Return the spec's runs these options name; the spec refuses an unknown one on load."""
+        return []
+
+    def param_overrides(self) -> Mapping[str, float]:
+        """Return the parameters these options set for their own computation (``params``)."""
+        return {}
+
+    def horizon(self) -> float | None:
+        """Return a controller's horizon T [s], which must fit in its run; None without one."""
+        return None

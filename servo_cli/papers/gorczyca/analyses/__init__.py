@@ -1,0 +1,1 @@
+"""Paper A's analyses: each takes its options and the runs, and returns metrics and tables."""

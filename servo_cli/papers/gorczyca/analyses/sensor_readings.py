@@ -1,0 +1,171 @@
+"""exp3's sensor question (paper A, Sec. 3.3): which sensor readings the paper's values can be.
+
+``readings``: the dead zone calibrated and the other run predicted on one sensor at a time (the
+true angle and encoders of several resolutions), with each encoder's quantisation step, and
+whether the paper's printed values are readable levels of it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pandas as pd
+
+from servo_cli.kinds.context import AnalysisContext, Output
+from servo_cli.papers.gorczyca.analyses.rig import calibrate_all, rel_errors, with_rig
+from servo_cli.papers.gorczyca.kinds import (
+    READINGS,
+    Calibration,
+    Reading,
+    Readings,
+)
+from servo_cli.sim.resolve import build_rig
+
+
+def reading_cell(x1f: float, step: float, value: float) -> tuple[float, float]:
+    """Return the encoder level nearest ``value`` and the level above it [%].
+
+    An encoder of increment ``step`` [rad] reads the angle as ``floor(x1 / step) step``
+    (``servo_cli.sim.effects.quantise``), so the relative error it reads takes only the levels
+    ``100 (k step - x1f) / x1f`` (steps of ``100 step / x1f`` %), and level k is read for every
+    true error in [level k, level k + 1). ``step = 0``, the true angle, reads every value:
+    ``(value, value)``.
+    """
+    if step == 0.0:
+        return value, value
+    k = round(x1f * (1.0 + value / 100.0) / step)
+    return 100.0 * (k * step - x1f) / x1f, 100.0 * ((k + 1) * step - x1f) / x1f
+
+
+READABLE_SLACK = 1e-9
+"""Relative slack of the readability bound: a level at exactly half the paper's last digit
+(8000 counts read -1.315 % for -1.31 %) stays readable when the arithmetic moves by an ulp."""
+
+
+def prints_as(level: float, paper: float, resolution: float) -> bool:
+    """Whether a sensor's ``level`` [%] can be printed as the paper's ``paper`` [%].
+
+    The paper prints to ``resolution`` (its last digit), so a reading prints as ``paper`` if it
+    lies within half of it: ``|level - paper| <= resolution / 2``, the bound included (a level
+    exactly half a digit away prints either way, depending on the rounding; ``READABLE_SLACK``).
+    """
+    return abs(level - paper) <= 0.5 * resolution * (1.0 + READABLE_SLACK)
+
+
+def readings(a: Readings, ctx: AnalysisContext) -> Output:
+    """Both readings of a bang-bang angle error, each on one sensor: calibrate, then predict.
+
+    For each reading (``kinds.Reading``) and each sensor, the true angle and then every encoder
+    of ``a.encoder_counts``, the rig constant is calibrated on run ``a.calibrate`` through that
+    sensor and run ``a.predict`` is predicted through the same sensor. An encoder of increment
+    q reads only the levels of ``reading_cell``, so the calibration aims at the level nearest
+    ``a.target``: every constant whose true error falls in that level's cell gives the same
+    reading; the constant reported is the one putting the true error at the cell's centre, with
+    the interval of constants that read the level (``calibrate_all`` at the cell's two edges).
+    Both runs are then simulated on the full rig with that encoder (``rel_errors``): the
+    calibrated run reads its level, the other run's reading is the prediction, and its readings
+    over the whole interval are its range. A paper value is readable on an encoder if a level
+    lies within half of ``a.resolution`` of it (the bound included, ``READABLE_SLACK``).
+
+    Metrics: on the true angle ``readings.READING.PARAM`` and ``readings.READING.RUN`` [%] (the
+    spec's calibrated constant is the true angle's reading A), and
+    ``readings.READING.CALIBRATE.OTHER``, the calibrated run's other reading on that reading's
+    rig (reading A's rig at rest: exp4's time-optimal run); per encoder N
+    ``encoder.N.counts``, ``encoder.N.step`` (the quantisation step [%]), ``encoder.N.level.RUN``
+    and ``encoder.N.readable.RUN`` (the level nearest the paper's value of RUN, 1 if it prints
+    as that value), ``encoder.N.READING.PARAM`` with ``.lo`` and ``.hi``, ``encoder.N.READING.RUN``
+    for both runs and ``.lo`` / ``.hi`` for the predicted one; over the encoders
+    ``encoder.both_readable`` (how many read both paper values), ``encoder.coarsest_both``
+    (the fewest counts that do, NaN if none) and ``encoder.READING.PREDICT.{lowest, highest}``
+    (the range of every encoder's predictions). Table ``readings``: one row per sensor,
+    reading and run, the true angle as encoder 0 with step 0.
+    """
+    spec = ctx.spec
+    x1f = spec.param("x1f")
+    sensors = [0, *a.encoder_counts]
+    steps = {n: float(build_rig(with_rig(spec, encoder_counts=n)).encoder_step) for n in sensors}
+    cells = {n: reading_cell(x1f, steps[n], a.target) for n in sensors}
+    # per sensor and reading: the true error at the cell's centre, its lower and upper edge
+    cases = [(n, reading) for n in sensors for reading in READINGS]
+    targets = [(0.5 * (cells[n][0] + cells[n][1]), cells[n][0], cells[n][1]) for n, _ in cases]
+    # one calibration per distinct (reading, target): encoders share levels, the true angle's
+    # three targets are one
+    distinct = list(dict.fromkeys((reading, t) for (_, reading), three in zip(cases, targets,
+                                                                              strict=True)
+                                  for t in three))  # fmt: skip
+    calibs = [Calibration(kind="calibration", param=a.param, run=a.calibrate, target=target,
+                          bracket=a.bracket, reading=reading)
+              for reading, target in distinct]  # fmt: skip
+    fitted = dict(zip(distinct, calibrate_all(spec, spec.run(a.calibrate), calibs), strict=True))
+    constants = {case: [fitted[(case[1], t)] for t in three]
+                 for case, three in zip(cases, targets, strict=True)}  # fmt: skip
+    variants = []
+    for n, reading in cases:
+        centre, *edges = constants[(n, reading)]
+        on = [with_rig(spec, **{a.param: v, "encoder_counts": n}) for v in (centre, *edges)]
+        variants += [(on[0], spec.run(a.calibrate), reading),
+                     *((s, spec.run(a.predict), reading) for s in on)]  # fmt: skip
+    # on the true angle also the calibrated run's other reading, on each reading's rig
+    other: dict[Reading, Reading] = {"at_T": "at_rest", "at_rest": "at_T"}
+    variants += [(with_rig(spec, **{a.param: constants[(0, r)][0], "encoder_counts": 0}),
+                  spec.run(a.calibrate), other[r]) for r in READINGS]  # fmt: skip
+    errors = rel_errors(variants)
+    metrics: dict[str, float] = {
+        f"readings.{r}.{a.calibrate}.{other[r]}": value
+        for r, value in zip(READINGS, errors[4 * len(cases) :], strict=True)
+    }
+    rows = []
+    papers = {a.calibrate: a.target, a.predict: a.paper_prediction}
+    for i, (n, reading) in enumerate(cases):
+        centre, *edges = constants[(n, reading)]
+        calibrated, predicted, *ends = errors[4 * i : 4 * i + 4]
+        step = 100.0 * steps[n] / x1f
+        levels = {run: reading_cell(x1f, steps[n], p)[0] for run, p in papers.items()}
+        readable = {run: float(prints_as(levels[run], p, a.resolution))
+                    for run, p in papers.items()}  # fmt: skip
+        spread = {a.calibrate: (calibrated, calibrated),
+                  a.predict: (min(predicted, *ends), max(predicted, *ends))}  # fmt: skip
+        for run, value, role in ((a.calibrate, calibrated, "calibrated"),
+                                 (a.predict, predicted, "predicted")):  # fmt: skip
+            rows.append({
+                "encoder [counts/rev]": n, "step [%]": step, "reading": reading, "run": run,
+                "role": role, "paper [%]": papers[run], "nearest level [%]": levels[run],
+                "readable": readable[run], f"rig.{a.param}": centre,
+                f"rig.{a.param} lo": min(edges), f"rig.{a.param} hi": max(edges),
+                "simulated [%]": value, "simulated lo [%]": spread[run][0],
+                "simulated hi [%]": spread[run][1], "deviation [%]": value - papers[run],
+            })  # fmt: skip
+        if n == 0:
+            metrics[f"readings.{reading}.{a.param}"] = centre
+            metrics[f"readings.{reading}.{a.calibrate}"] = calibrated
+            metrics[f"readings.{reading}.{a.predict}"] = predicted
+            continue
+        head = f"encoder.{n}"
+        metrics[f"{head}.counts"] = float(n)
+        metrics[f"{head}.step"] = step
+        for run in papers:
+            metrics[f"{head}.level.{run}"] = levels[run]
+            metrics[f"{head}.readable.{run}"] = readable[run]
+        metrics |= {
+            f"{head}.{reading}.{a.param}": centre,
+            f"{head}.{reading}.{a.param}.lo": min(edges),
+            f"{head}.{reading}.{a.param}.hi": max(edges),
+            f"{head}.{reading}.{a.calibrate}": calibrated,
+            f"{head}.{reading}.{a.predict}": predicted,
+            f"{head}.{reading}.{a.predict}.lo": spread[a.predict][0],
+            f"{head}.{reading}.{a.predict}.hi": spread[a.predict][1],
+        }
+    if a.encoder_counts:
+        both = [n for n in a.encoder_counts
+                if all(metrics[f"encoder.{n}.readable.{run}"] for run in papers)]  # fmt: skip
+        metrics["encoder.both_readable"] = float(len(both))
+        metrics["encoder.coarsest_both"] = float(min(both)) if both else math.nan
+        for reading in READINGS:
+            key = f"{reading}.{a.predict}"
+            metrics[f"encoder.{key}.lowest"] = min(
+                metrics[f"encoder.{n}.{key}.lo"] for n in a.encoder_counts
+            )
+            metrics[f"encoder.{key}.highest"] = max(
+                metrics[f"encoder.{n}.{key}.hi"] for n in a.encoder_counts
+            )
+    return Output(metrics=metrics, tables={"readings": pd.DataFrame(rows)})

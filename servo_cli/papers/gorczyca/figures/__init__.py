@@ -1,0 +1,1 @@
+"""Paper A's figures, drawn for the record layer (``servo_cli.record.outputs`` saves them)."""

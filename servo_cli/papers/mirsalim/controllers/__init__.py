@@ -1,0 +1,1 @@
+"""Paper B's controllers: recursive least squares and the self-tuners built on it (Secs. 4-6)."""

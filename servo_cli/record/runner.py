@@ -1,0 +1,201 @@
+"""From a validated spec to results: simulate the runs, measure them, analyse, compare.
+
+``run(spec)`` simulates every run (``servo_cli.sim.resolve`` turns its names into objects), computes
+each run's metrics, runs the spec's analyses (``servo_cli.kinds.context``: each returns its output,
+merged here with name collisions refused) and compares the metrics with the paper. It does no
+I/O (``servo_cli.record.outputs`` writes the files).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from types import MappingProxyType
+
+import numpy as np
+import pandas as pd
+
+from servo_cli.defaults import MAX_SAMPLES
+from servo_cli.errors import SolverError, SpecError
+from servo_cli.kinds import registry
+from servo_cli.kinds.context import AnalysisContext, Output
+from servo_cli.record.comparison import compare
+from servo_cli.sim.resolve import (
+    Stacked,
+    build_controller,
+    build_plant,
+    generators,
+    initial_state,
+    run_metrics,
+    seed_sequences,
+    stack,
+)
+from servo_cli.sim.simulate import Trajectory, simulate
+from servo_cli.spec.schema import ExperimentSpec, RunSpec, spec_values
+
+
+@dataclass
+class Result:
+    """Everything an experiment produced, ready for ``servo_cli.record.outputs``.
+
+    Attributes
+    ----------
+    spec : ExperimentSpec
+        The resolved spec.
+    trajectories : dict of str to Trajectory
+        One trajectory per run name (all replicates), and those the analyses add.
+    metrics : dict of str to float
+        ``run.metric`` and ``analysis.metric`` values.
+    comparison : pandas.DataFrame
+        Paper versus reproduced (``servo_cli.record.comparison.COMPARISON_COLUMNS``).
+    tables : dict of str to pandas.DataFrame
+        Further tables written as CSV (e.g. ``errors`` for Fig. 5).
+    """
+
+    spec: ExperimentSpec
+    trajectories: dict[str, Trajectory] = field(default_factory=dict)
+    metrics: dict[str, float] = field(default_factory=dict)
+    comparison: pd.DataFrame | None = None
+    tables: dict[str, pd.DataFrame] = field(default_factory=dict)
+
+    def trajectory_frame(self) -> pd.DataFrame:
+        """Return all runs' trajectories in one long-format table (units in the headers).
+
+        A run with replicates contributes its first replicate (the others are summarised in its
+        metrics; ``Result.trajectories`` holds them all).
+        """
+        u_unit = registry.paper(self.spec.paper).u_unit
+        frames = [tr.lane(0).to_frame([name], u_unit) for name, tr in self.trajectories.items()]
+        return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+def simulate_run(
+    spec: ExperimentSpec, run: RunSpec, rngs: list[np.random.Generator] | None = None
+) -> Trajectory:
+    """Simulate one run of the spec (all its replicates in one batch)."""
+    plant, rig = build_plant(spec, run)
+    rngs = rngs if rngs is not None else generators(seed_sequences(spec, run))
+    return simulate(plant, build_controller(spec, run), rig, initial_state(run, plant), spec.ts,
+                    run.t_final or spec.t_final, rngs, spec.substeps)  # fmt: skip
+
+
+def simulate_runs(spec: ExperimentSpec) -> dict[str, Trajectory]:
+    """Simulate every run of the spec, batching the runs that can share one simulation.
+
+    Runs with the same length and the same types of plant and rig advance together: their
+    plants and rigs are stacked (``servo_cli.sim.resolve.stack`` puts their differences into per-run
+    arrays), their controllers too where they are of one type, and controllers of different
+    types side by side (``servo_cli.sim.resolve.Stacked``). Each run keeps its own generators
+    (``seed_sequences``), so its trajectory is the one it has alone. Runs that cannot be stacked
+    are simulated on their own.
+    """
+    built = {}
+    groups: dict[tuple[float, type, type], list[RunSpec]] = {}
+    for run in spec.runs:
+        plant, rig = build_plant(spec, run)
+        controller = build_controller(spec, run)
+        built[run.name] = (plant, rig, controller)
+        key = (run.t_final or spec.t_final, type(plant), type(rig))
+        groups.setdefault(key, []).append(run)
+    out: dict[str, Trajectory] = {}
+    for (t_final, *_), members in groups.items():
+        # runs of one controller type next to each other: one stacked controller per type
+        kinds = list(dict.fromkeys(type(built[r.name][2]) for r in members))
+        runs = [r for k in kinds for r in members if type(built[r.name][2]) is k]
+        lanes = [r for r in runs for _ in range(r.replicates)]
+        try:
+            plant, rig = (stack([built[r.name][i] for r in lanes]) for i in range(2))
+            parts = [[r for r in lanes if type(built[r.name][2]) is k] for k in kinds]
+            controllers = [stack([built[r.name][2] for r in part]) for part in parts]
+        except SpecError:
+            out |= {r.name: simulate_run(spec, r) for r in runs}
+            continue
+        controller = (
+            controllers[0] if len(controllers) == 1
+            else Stacked(controllers, [len(part) for part in parts])
+        )  # fmt: skip
+        x0 = np.stack([initial_state(r, built[r.name][0]) for r in lanes])
+        rngs = [g for r in runs for g in generators(seed_sequences(spec, r))]
+        tr = simulate(plant, controller, rig, x0, spec.ts, t_final, rngs, spec.substeps)
+        start = 0
+        for r in runs:
+            out[r.name] = tr.lanes(start, r.replicates)
+            start += r.replicates
+    return {r.name: out[r.name] for r in spec.runs}
+
+
+def _quiet(step: str) -> None:
+    """The default ``on_step``: tell nobody."""
+
+
+def check_size(spec: ExperimentSpec, max_samples: int = MAX_SAMPLES) -> None:
+    """Refuse, before anything is allocated, a spec whose trajectories would not fit.
+
+    Raises
+    ------
+    SpecError
+        Some run (or, for a spec without runs, ``t_final``) needs more than ``max_samples``
+        samples; the message gives the estimate in samples and bytes.
+    """
+    lengths = [r.t_final or spec.t_final for r in spec.runs] or [spec.t_final]
+    lanes = [r.replicates for r in spec.runs] or [1]
+    samples = [math.floor(t / spec.ts) + 1 for t in lengths]
+    if max(samples) > max_samples:
+        # x, y (2 each), u_cmd and u, float64, per sample and run; the CSV is about twice that
+        bytes_ = 6 * 8 * sum(s * n for s, n in zip(samples, lanes, strict=True))
+        raise SpecError(
+            f"{spec.id}: t_final / ts = {max(samples):.3g} samples per trajectory x "
+            f"{sum(lanes)} run(s), about {bytes_ / 2**30:.3g} GiB of arrays: over the limit of "
+            f"{max_samples:.3g} samples (--max-samples)"
+        )
+
+
+def analyse(spec: ExperimentSpec, output: Output, on_step: Callable[[str], None] = _quiet) -> None:
+    """Run the spec's analyses in order, merging each one's output into ``output``; name each
+    to ``on_step`` as it starts."""
+    for a in spec.analyses:
+        on_step(f"analysis {a.kind}")
+        paper, kind = registry.kind("analyses", a.kind)
+        ctx = AnalysisContext(
+            spec=spec,
+            params=MappingProxyType(spec.params_of(paper.key)),
+            trajectories=MappingProxyType(dict(output.trajectories)),
+            metrics=MappingProxyType(dict(output.metrics)),
+        )
+        output.merge(registry.resolve(kind.analyse)(a, ctx), f"{spec.id}: analysis {a.kind!r}")
+
+
+def run(
+    spec: ExperimentSpec, max_samples: int = MAX_SAMPLES, on_step: Callable[[str], None] = _quiet
+) -> Result:
+    """Execute an experiment: simulate its runs, compute metrics and analyses, compare.
+
+    The spec's size is checked first (``check_size``). ``on_step`` is told each step as it
+    starts ("simulating 3 runs", "analysis quadratic_optimal"): the CLI's progress line.
+
+    Raises
+    ------
+    SolverError
+        A run diverged (its state is not finite), or an analysis' solver failed.
+    """
+    check_size(spec, max_samples)
+    output = Output()
+    if spec.runs:
+        on_step(f"simulating {len(spec.runs)} run{'s' if len(spec.runs) > 1 else ''}")
+    for run_spec, tr in zip(spec.runs, simulate_runs(spec).values(), strict=True):
+        bad = ~np.isfinite(tr.x).all(axis=(0, 2))
+        if bad.any():  # a diverged simulation is never a result: no metric, no figure
+            raise SolverError(
+                f"{spec.id}: run {run_spec.name!r}: the simulation diverged (state not finite "
+                f"from t = {tr.t[np.argmax(bad)]:.4g} s); a smaller ts or more substeps may help"
+            )
+        metrics = {f"{run_spec.name}.{k}": v for k, v in run_metrics(spec, run_spec, tr).items()}
+        output.merge(Output(metrics=metrics, trajectories={run_spec.name: tr}),
+                     f"{spec.id}: run {run_spec.name!r}")  # fmt: skip
+    analyse(spec, output, on_step)
+    params = {f"params.{k}": v for k, v in spec.param_values().items()}
+    result = Result(spec=spec, trajectories=output.trajectories, metrics=output.metrics,
+                    tables=output.tables)  # fmt: skip
+    result.comparison = compare(result.metrics | params | spec_values(spec), spec.reported)
+    return result

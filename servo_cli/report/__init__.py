@@ -1,0 +1,1 @@
+"""From result files to the reproduction report: the tally, REPORT.md and REPORT.html."""

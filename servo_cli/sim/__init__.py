@@ -1,0 +1,2 @@
+"""From a resolved run to a trajectory: the rig's effects, the sampled loop, the batching of
+runs."""

@@ -1,0 +1,2 @@
+"""The experiment spec: its schema, how files and overrides are read and validated, its written
+forms."""
