@@ -28,7 +28,7 @@ if TYPE_CHECKING:
     import pandas as pd
     from matplotlib.figure import Figure
 
-    from servo_cli.record.runner import Result
+    from servo_cli.kinds.context import Result
     from servo_cli.sim.simulate import Trajectory
     from servo_cli.spec.schema import ExperimentSpec
 
@@ -241,7 +241,9 @@ class Trajectories(Mapping[str, RunTrajectory]):
 
     def to_pandas(self) -> pd.DataFrame:
         """Return every run in long format: ``run, t [s], x1 [rad], ...`` (``trajectories.csv``)."""
-        return self._result.trajectory_frame()
+        from servo_cli.record.outputs import trajectory_frame
+
+        return trajectory_frame(self._result)
 
 
 class RunResult:

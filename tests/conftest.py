@@ -15,6 +15,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
+from servo_cli.kinds.context import Result
 from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS, PAPER_A, linear_coefficients
 from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo
 from servo_cli.record import outputs, runner
@@ -27,13 +28,13 @@ P = {k: v.value for k, v in PAPER_A.items()}
 fresh_run = runner.run
 """The runner itself, uncached: for tests that compare two independent runs."""
 
-_RESULTS: dict[str, runner.Result] = {}
+_RESULTS: dict[str, Result] = {}
 _FOLDERS: dict[str, Path] = {}
 
 
 def cached_run(
     spec: ExperimentSpec, max_samples: int = runner.MAX_SAMPLES, on_step=runner._quiet
-) -> runner.Result:
+) -> Result:
     """Return the result of ``spec``, computed once per test session (keyed by its hash); the
     steps are told only when it is computed."""
     runner.check_size(spec, max_samples)
@@ -52,7 +53,7 @@ def _one_run_per_spec():
     runner.run = fresh_run
 
 
-def experiment(exp_id: str) -> runner.Result:
+def experiment(exp_id: str) -> Result:
     """Return the result of a shipped experiment (the session's one run of it)."""
     return cached_run(load(spec_path(exp_id)))
 

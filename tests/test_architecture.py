@@ -1,11 +1,13 @@
-"""The house rules, checked: a core that knows no paper, no import cycle, small files, a third
-paper without a core edit."""
+"""The house rules, checked: a core that knows no paper, layers that import only downwards, no
+import cycle, small files, a third paper and a new kind without a core edit."""
 
 import ast
+import dataclasses
 import sys
 from datetime import UTC, datetime
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from servo_cli.kinds import registry
@@ -25,14 +27,32 @@ def _modules() -> dict[str, Path]:
     return out
 
 
-def _imports(path: Path, name: str) -> set[str]:
-    """Every servo_cli module ``path`` imports, at the top or inside a function."""
+def _is_type_checking(node: ast.AST) -> bool:
+    return isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test)
+
+
+def _import_nodes(tree: ast.AST, at_import_time: bool) -> list[ast.Import | ast.ImportFrom]:
+    """The import statements that run: never those under ``if TYPE_CHECKING``; with
+    ``at_import_time`` only those the module runs when it is imported (not in a function)."""
+    found: list[ast.Import | ast.ImportFrom] = []
+    for node in ast.iter_child_nodes(tree):
+        if _is_type_checking(node):
+            continue
+        if isinstance(node, ast.Import | ast.ImportFrom):
+            found.append(node)
+        elif not (at_import_time and isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef)):
+            found += _import_nodes(node, at_import_time)
+    return found
+
+
+def _imports(path: Path, name: str, at_import_time: bool = False) -> set[str]:
+    """Every servo_cli module ``path`` imports when it runs (``_import_nodes``)."""
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     found = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    for node in _import_nodes(ast.parse(path.read_text()), at_import_time):
         if isinstance(node, ast.Import):
             found |= {a.name for a in node.names}
-        elif isinstance(node, ast.ImportFrom):
+        else:
             base = node.module or ""
             if node.level:
                 base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1])
@@ -40,6 +60,57 @@ def _imports(path: Path, name: str) -> set[str]:
             found.add(base)
             found |= {f"{base}.{a.name}" for a in node.names}
     return {m for m in found if m.startswith("servo_cli")}
+
+
+LAYERS = ("numerics", "kinds", "spec", "sim", "record", "verify", "report", "cli", "api")
+"""The core's layers, lowest first: the way the data flows (spec -> kinds -> simulation ->
+record -> verification -> report -> commands). A module imports only its own layer and those
+below it; ``errors`` and ``defaults`` sit below all of them. The papers are plugins above
+``record`` (they never import verify, report or the commands). Type-only imports (``if
+TYPE_CHECKING``) name the types a contract connects and are not counted."""
+
+
+def _layer(module: str) -> int | None:
+    if module == "servo_cli":  # the package's face: its API, imported lazily
+        return LAYERS.index("api")
+    part = module.split(".")[1] if module.count(".") else ""
+    if part in ("errors", "defaults", ""):
+        return -1
+    if part == "__main__":
+        return LAYERS.index("cli")
+    if part == "papers":
+        return None
+    return LAYERS.index(part)
+
+
+def layer_violations() -> list[str]:
+    """Every runtime import of a core module or a paper that points to a higher layer."""
+    found = []
+    for name, path in _modules().items():
+        mine = _layer(name)
+        ceiling = LAYERS.index("record") if mine is None else mine
+        # the package itself (``from servo_cli import __version__``) is no layer's
+        for dep in _imports(path, name) & set(_modules()) - {"servo_cli"}:
+            theirs = _layer(dep)
+            if theirs is not None and theirs > ceiling:
+                found.append(f"{name} -> {dep}")
+    return sorted(found)
+
+
+def test_every_module_imports_only_its_layer_and_those_below():
+    assert layer_violations() == []
+
+
+def test_the_layer_check_finds_an_upward_import(monkeypatch):
+    # it can fail: the simulator importing the runner (sim -> record) is an upward import
+    real = _imports
+
+    def with_back_edge(path, name, at_import_time=False):
+        extra = {"servo_cli.record.runner"} if name == "servo_cli.sim.simulate" else set()
+        return real(path, name, at_import_time) | extra
+
+    monkeypatch.setattr(sys.modules[__name__], "_imports", with_back_edge)
+    assert layer_violations() == ["servo_cli.sim.simulate -> servo_cli.record.runner"]
 
 
 def test_no_module_outside_the_papers_names_a_paper():
@@ -76,14 +147,16 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 
 def import_graph() -> dict[str, set[str]]:
-    """servo_cli's modules and the servo_cli modules each imports (top level or in a function).
+    """servo_cli's modules and the servo_cli modules each imports when it is imported (a lazy
+    import in a function, such as a kind's call of the code behind it, runs later and cannot
+    close a cycle of imports).
 
     A package's ``__init__`` importing its own submodules is left out (no cycle of ideas).
     """
     modules = _modules()
     graph = {}
     for name, path in modules.items():
-        deps = {m for m in _imports(path, name) if m in modules and m != name}
+        deps = {m for m in _imports(path, name, at_import_time=True) if m in modules and m != name}
         if path.name == "__init__.py":
             deps = {m for m in deps if not m.startswith(name + ".")}
         graph[name] = deps
@@ -100,9 +173,11 @@ def test_the_import_graph_has_no_cycle():
 
 
 def test_the_cycle_search_finds_a_cycle():
-    # the check can fail: a back-edge (the runner importing the CLI) is found
+    # the check can fail: a back-edge (the simulator importing the runner, which imports the
+    # simulator when it is imported) is found
     graph = import_graph()
-    graph["servo_cli.record.runner"] = graph["servo_cli.record.runner"] | {"servo_cli.cli.main"}
+    assert "servo_cli.sim.simulate" in graph["servo_cli.record.runner"]
+    graph["servo_cli.sim.simulate"] = graph["servo_cli.sim.simulate"] | {"servo_cli.record.runner"}
     cycle = find_cycle(graph)
     assert cycle is not None and cycle[0] == cycle[-1] and "servo_cli.record.runner" in cycle
 
@@ -139,6 +214,89 @@ def test_a_third_paper_is_a_package_and_a_spec(toy_paper, tmp_path):
                                         "y2 [rad/s]"]  # fmt: skip
     assert (table["y1 [rad]"] == table["x1 [rad]"]).all()
     assert table["z [s]"].iloc[-1] == pytest.approx(2.0)
+
+
+PD_KIND_MODULE = '''
+"""A PD controller for the toy paper, written as a new kind: this module and one line."""
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from servo_cli.kinds.kind import ControllerKind
+from servo_cli.kinds.options import KindOptions
+
+
+class PDOptions(KindOptions):
+    kind: Literal["toy_pd"]
+    kp: float
+    kd: float
+
+
+@dataclass
+class PD:
+    kp: float
+    kd: float
+    x1f: float
+    _n: int = field(default=1, init=False)
+
+    def reset(self, n_runs):
+        self._n = n_runs
+
+    def __call__(self, t, y):
+        return self.kp * (self.x1f - y[:, 0]) - self.kd * y[:, 1]
+
+    def signals(self):
+        return {}
+
+
+def build(options, ctx):
+    return PD(kp=options.kp, kd=options.kd, x1f=1.0)
+
+
+def metrics(options, ctx, tr):
+    return {"x1_final": float(tr.x[0, -1, 1])}
+
+
+PD_KIND = ControllerKind(
+    options=PDOptions, build=build, metrics=metrics, metric_names=lambda o: ("x1_final",)
+)
+'''
+
+
+def test_a_new_controller_kind_is_its_module_and_one_line_of_the_list(
+    toy_paper, tmp_path, monkeypatch
+):
+    # the kind module and one more line in the paper's list; the core is not touched
+    (tmp_path / "toy_pd.py").write_text(PD_KIND_MODULE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    registry.unregister(toy_paper.key)
+    registry.register(
+        dataclasses.replace(
+            toy_paper, controllers={**toy_paper.controllers, "toy_pd": "toy_pd:PD_KIND"}
+        )
+    )
+    text = (
+        (TESTS / "toy_paper" / "toy.toml")
+        .read_text()
+        .replace(
+            'controller = { kind = "toy_constant" }',
+            'controller = { kind = "toy_pd", kp = 0.5, kd = 0.5 }',
+        )
+    )
+    spec_file = tmp_path / "toy_pd.toml"
+    spec_file.write_text(text.split("[reported.x1_final]")[0])
+    result = runner.run(load(spec_file))
+    # x1'' + (k + kd) x1' + kp x1 = kp from rest, k = 2 (|u| <= 0.5 stays inside the bound):
+    # x1 = 1 + A exp(r1 t) + B exp(r2 t) with r1, r2 the roots of s^2 + 2.5 s + 0.5, held to
+    # the zero-order hold's error at ts = 0.01 s
+    r1, r2 = np.roots([1.0, 2.5, 0.5])
+    A = r2 / (r1 - r2)
+    B = -1.0 - A
+    x1 = result.trajectories["step"].x[0, :, 1]
+    assert x1[-1] == pytest.approx(1.0 + A * np.exp(2.0 * r1) + B * np.exp(2.0 * r2), rel=5e-3)
+    assert result.metrics["step.x1_final"] == x1[-1]
 
 
 def test_kind_names_belong_to_one_paper(toy_paper):

@@ -1,70 +1,58 @@
-"""Every kind a paper registers resolves to what servo_cli.kinds.contracts declares (issue 21)."""
+"""The contract between the core and a paper: every kind is a typed object of servo_cli.kinds.kind,
+loaded from its one lazy reference, and mypy pairs each options model with its functions."""
 
-import dataclasses
-import inspect
+import textwrap
 import typing
+from pathlib import Path
 
 import pytest
+from mypy import api as mypy_api
 
-from servo_cli.kinds import contracts, registry
+from servo_cli.kinds import registry
+from servo_cli.kinds.kind import AnalysisKind, ControllerKind, FigureKind, PlantKind
 from servo_cli.kinds.options import KindOptions
 from servo_cli.sim.simulate import Plant
 from servo_cli.spec.schema import ExperimentSpec, RunSpec
 
-
-def _hooks(paper):
-    """(where, "module:attribute", Protocol or KindOptions) of every string the paper registers."""
-    for name, k in paper.plants.items():
-        yield f"plants.{name}.build", k.build, contracts.BuildPlant
-    for name, k in paper.controllers.items():
-        yield f"controllers.{name}.options", k.options, KindOptions
-        yield f"controllers.{name}.build", k.build, contracts.BuildController
-        yield f"controllers.{name}.metrics", k.metrics, contracts.RunMetrics
-        yield f"controllers.{name}.metric_names", k.metric_names, contracts.MetricNames
-    for name, k in paper.analyses.items():
-        yield f"analyses.{name}.options", k.options, KindOptions
-        yield f"analyses.{name}.analyse", k.analyse, contracts.Analyse
-        if k.metric_names is not None:
-            yield f"analyses.{name}.metric_names", k.metric_names, contracts.MetricNames
-    for name, target in paper.figures.items():
-        yield f"figures.{name}", target, contracts.DrawFigure
-
-
-def _positional(fn):
-    """The number of parameters a call must give positionally (no default, not keyword-only)."""
-    kinds = (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
-    params = inspect.signature(fn).parameters.values()
-    return sum(p.kind in kinds and p.default is inspect.Parameter.empty for p in params)
+ROOT = Path(__file__).resolve().parents[1]
+CLASSES = {"plant": PlantKind, "controller": ControllerKind, "analysis": AnalysisKind,
+           "plot": FigureKind}  # fmt: skip
 
 
 def violations(paper):
-    """Return what in a paper's registration breaks the contract, one line each."""
+    """Return what in a paper's list of kinds breaks the contract, one line each."""
     found = []
-    for where, target, expected in _hooks(paper):
-        try:
-            obj = registry.resolve(target)
-        except (ImportError, AttributeError) as exc:
-            found.append(f"{where}: {target!r} does not resolve ({exc})")
-            continue
-        if expected is KindOptions:
-            if not (isinstance(obj, type) and issubclass(obj, KindOptions)):
-                found.append(f"{where}: {target!r} is no KindOptions subclass")
-            continue
-        if not callable(obj):
-            found.append(f"{where}: {target!r} is not callable")
-            continue
-        want = _positional(expected.__call__) - 1  # without self
-        got = _positional(obj)
-        if got != want:
-            found.append(f"{where}: {target!r} takes {got} arguments, {expected.__name__} {want}")
-        if inspect.signature(obj).return_annotation is inspect.Signature.empty:
-            found.append(f"{where}: {target!r} declares no return type")
+    for group, refs in paper.groups().items():
+        for name, ref in refs.items():
+            try:
+                kind = registry.load(ref, CLASSES[group])
+            except registry.SpecError as exc:
+                found.append(f"{group}.{name}: {exc}")
+                continue
+            if isinstance(kind, ControllerKind | AnalysisKind) and not issubclass(
+                kind.options, KindOptions
+            ):
+                found.append(f"{group}.{name}: its options are no KindOptions")
     return found
 
 
 @pytest.mark.parametrize("key", sorted(registry.papers()))
-def test_every_registered_kind_resolves_to_its_protocol(key):
+def test_every_listed_kind_loads_as_an_object_of_its_class(key):
     assert violations(registry.paper(key)) == []
+
+
+def test_a_misspelled_reference_or_an_object_of_another_class_is_found():
+    paper = registry.paper("A")
+    broken = registry.Paper(
+        key="broken", title="", params={},
+        controllers={"t1": "servo_cli.papers.gorczyca.kinds.controllers:BANG_BANGG",
+                     "t2": "servo_cli.papers.gorczyca.kinds.plants:RIG"},
+        figures={"f": "servo_cli.papers.gorczyca.kinds.nowhere:STATES"},
+    )  # fmt: skip
+    found = violations(broken)
+    assert [line.split(":")[0] for line in found] == ["controller.t1", "controller.t2", "plot.f"]
+    assert "is a PlantKind, not a ControllerKind" in found[1]
+    assert violations(paper) == []
 
 
 @pytest.mark.parametrize("key", sorted(registry.papers()))
@@ -72,26 +60,69 @@ def test_every_plant_kind_builds_a_plant(key):
     # the plants are cheap dataclasses: build each from its paper's table and check the Protocol
     paper = registry.paper(key)
     params = {k: v.value for k, v in paper.params.items()}
-    for name, kind in paper.plants.items():
-        plant = registry.resolve(kind.build)(params)
+    for name in paper.plants:
+        plant = registry.plant_kind(name)[1].build(params)
         assert isinstance(plant, Plant), name
         assert len(plant.state_labels) == plant.nx, name
 
 
-def test_a_misspelled_or_misshapen_kind_is_found():
-    paper = registry.paper("A")
-    kind = paper.controllers["bang_bang"]
-    typo = dataclasses.replace(kind, build=kind.build.replace("loops:", "loop:"))
-    shape = dataclasses.replace(kind, metrics=kind.build)  # build takes 2 arguments, metrics 3
-    options = dataclasses.replace(kind, options="servo_cli.spec.schema:RigSpec")  # no KindOptions
-    broken = dataclasses.replace(
-        paper, controllers={"t1": typo, "t2": shape, "t3": options}, plants={}, analyses={},
-        figures={"f": "servo_cli.papers.gorczyca.figures.runs:plot_phase_plan"},
-    )  # fmt: skip
-    found = violations(broken)
-    assert [line.split(":")[0] for line in found] == [
-        "controllers.t1.build", "controllers.t2.metrics", "controllers.t3.options", "figures.f"
-    ]  # fmt: skip
+def _mypy(tmp_path, body):
+    """Run mypy (the project's configuration and cache: `make test` has just filled it) on one
+    module and return its exit status and report."""
+    path = tmp_path / "kind_module.py"
+    path.write_text(textwrap.dedent(body))
+    out, err, status = mypy_api.run(
+        [
+            "--config-file",
+            str(ROOT / "pyproject.toml"),
+            "--cache-dir",
+            str(ROOT / ".mypy_cache"),
+            str(path),
+        ]
+    )
+    return status, out + err
+
+
+KIND_MODULE = """
+    from typing import Literal
+
+    from servo_cli.kinds.context import RunContext
+    from servo_cli.kinds.kind import ControllerKind
+    from servo_cli.kinds.options import KindOptions
+    from servo_cli.sim.simulate import Controller, Trajectory
+
+
+    class HoldOptions(KindOptions):
+        kind: Literal["hold"]
+        u0: float = 0.0
+
+
+    class OtherOptions(KindOptions):
+        kind: Literal["other"]
+
+
+    def build(options: HoldOptions, ctx: RunContext) -> Controller:
+        raise NotImplementedError(options.u0)
+
+
+    def metrics(options: HoldOptions, ctx: RunContext, tr: Trajectory) -> dict[str, float]:
+        return {"u0": options.u0}
+
+
+    def names(options: HoldOptions) -> tuple[str, ...]:
+        return ("u0",)
+
+
+    HOLD = ControllerKind(options=OPTIONS, build=build, metrics=metrics, metric_names=names)
+"""
+
+
+def test_mypy_refuses_a_kind_registered_with_another_options_model(tmp_path):
+    status, report = _mypy(tmp_path, KIND_MODULE.replace("OPTIONS", "OtherOptions"))
+    assert status == 1 and 'Argument "build" to "ControllerKind"' in report, report
+    # and it passes where nothing is wrong: the same module with its own options model
+    status, report = _mypy(tmp_path, KIND_MODULE.replace("OPTIONS", "HoldOptions"))
+    assert status == 0, report
 
 
 def _mentions_any(tp):

@@ -14,7 +14,7 @@ from servo_cli.papers.mirsalim.controllers.selftuning import (
     double_pole,
     mv_design,
 )
-from servo_cli.papers.mirsalim.kinds import FinalDesignOptions
+from servo_cli.papers.mirsalim.kinds.analyses import FinalDesignOptions
 
 DELTA, G, LEVEL = 0.01, 9.80665, 0.5
 C = double_pole(3.0, DELTA)  # exp10's noise polynomial

@@ -21,7 +21,8 @@ from servo_cli.papers.mirsalim.controllers.rls import (
     samples_to_within,
     simulate_regression_model,
 )
-from servo_cli.papers.mirsalim.kinds import Parameter, SelfTunerSpec
+from servo_cli.papers.mirsalim.kinds.controllers import SelfTunerOptions
+from servo_cli.papers.mirsalim.kinds.fields import Parameter
 from servo_cli.papers.mirsalim.params import design_coefficients, nominal
 from servo_cli.papers.mirsalim.plants import MotorArm2
 from servo_cli.sim.effects import Rig
@@ -137,9 +138,9 @@ def test_rls_with_zeros_on_the_diagonal_of_p0_holds_those_parameters_and_fits_th
 def test_the_spec_names_the_parameters_of_eq28b_in_their_order():
     # the controller option estimate maps names to the columns of q by rls.NAMES
     assert typing.get_args(Parameter) == NAMES
-    assert SelfTunerSpec(kind="self_tuner").estimate == NAMES  # all six by default
+    assert SelfTunerOptions(kind="self_tuner").estimate == NAMES  # all six by default
     with pytest.raises(ValidationError, match="twice"):
-        SelfTunerSpec(kind="self_tuner", estimate=["b1", "b1"])
+        SelfTunerOptions(kind="self_tuner", estimate=["b1", "b1"])
 
 
 def test_samples_to_within():

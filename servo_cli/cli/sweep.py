@@ -125,9 +125,9 @@ def sweep(
                 name
                 for r in spec.runs
                 if r.name in simulated
-                for name in registry.resolve(
-                    registry.kind("controllers", r.controller.kind)[1].metric_names
-                )(r.controller)
+                for name in registry.controller_kind(r.controller.kind)[1].metric_names(
+                    r.controller
+                )
             }
             unknown = unknown_metrics(sorted(set(wanted)), dict.fromkeys(per_run, 0.0))
             if unknown:

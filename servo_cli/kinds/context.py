@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from servo_cli.errors import SpecError
 from servo_cli.kinds import registry
@@ -71,15 +71,21 @@ class Output:
         SpecError
             ``other`` has a metric, table or trajectory name this output has already.
         """
-        for group in ("metrics", "tables", "trajectories"):
-            mine, theirs = getattr(self, group), getattr(other, group)
-            taken = sorted(set(mine) & set(theirs))
+        names = (
+            ("metric", self.metrics.keys(), other.metrics.keys()),
+            ("table", self.tables.keys(), other.tables.keys()),
+            ("trajectory", self.trajectories.keys(), other.trajectories.keys()),
+        )
+        for group, mine, theirs in names:
+            taken = sorted(mine & theirs)
             if taken:
                 raise SpecError(
-                    f"{source}: {group[:-1]} name {taken[0]!r} is taken "
+                    f"{source}: {group} name {taken[0]!r} is taken "
                     f"({len(taken)} name(s) in all); rename the run or the analysis"
                 )
-            mine.update(theirs)
+        self.metrics.update(other.metrics)
+        self.tables.update(other.tables)
+        self.trajectories.update(other.trajectories)
 
 
 @dataclass(frozen=True)
@@ -104,7 +110,20 @@ class RunContext:
     run: RunSpec
     params: Mapping[str, float]
     rig: RigSpec
-    settings: Mapping[str, Any]
+    settings: Mapping[str, float | None]
+
+    def setting(self, name: str) -> float:
+        """Return ``[metrics]`` setting ``name``, which must have a value (given or default).
+
+        Raises
+        ------
+        SpecError
+            The setting's default is computed by the kind (``None``) and the spec gives none.
+        """
+        value = self.settings[name]
+        if value is None:
+            raise SpecError(f"metrics.{name}: no value (give it in [metrics])")
+        return value
 
     @property
     def t_final(self) -> float:
@@ -119,7 +138,32 @@ def rig_spec(spec: ExperimentSpec, run: RunSpec | None = None) -> RigSpec:
 
 def context(spec: ExperimentSpec, run: RunSpec) -> RunContext:
     """Return the context of a run's controller kind."""
-    paper, _ = registry.kind("controllers", run.controller.kind)
+    paper, _ = registry.controller_kind(run.controller.kind)
     return RunContext(spec=spec, run=run, params=spec.params_of(paper.key),
                       rig=rig_spec(spec, run),
                       settings=spec.metric_settings(run.controller.kind))  # fmt: skip
+
+
+@dataclass
+class Result:
+    """Everything an experiment produced, ready for ``servo_cli.record.outputs``.
+
+    Attributes
+    ----------
+    spec : ExperimentSpec
+        The resolved spec.
+    trajectories : dict of str to Trajectory
+        One trajectory per run name (all replicates), and those the analyses add.
+    metrics : dict of str to float
+        ``run.metric`` and ``analysis.metric`` values.
+    comparison : pandas.DataFrame
+        Paper versus reproduced (``servo_cli.record.comparison.COMPARISON_COLUMNS``).
+    tables : dict of str to pandas.DataFrame
+        Further tables written as CSV (e.g. ``errors`` for Fig. 5).
+    """
+
+    spec: ExperimentSpec
+    trajectories: dict[str, Trajectory] = field(default_factory=dict)
+    metrics: dict[str, float] = field(default_factory=dict)
+    comparison: pd.DataFrame | None = None
+    tables: dict[str, pd.DataFrame] = field(default_factory=dict)

@@ -2,7 +2,7 @@
 
 A paper's options model (``kind = "..."`` and its fields) subclasses ``KindOptions``; the core
 calls only the hooks declared here, each with a default, so a kind overrides what it needs.
-The functions a kind registers are declared in ``servo_cli.kinds.contracts``.
+The kind objects that pair an options model with its functions are ``servo_cli.kinds.kind``.
 """
 
 from __future__ import annotations

@@ -1,22 +1,16 @@
 """Papers as packages: the one registry in which the core looks up every kind a spec names.
 
 A paper is a package that exports a ``Paper``: its parameter table, and its kinds of plant,
-controller, analysis and figure, each named by ``"module:attribute"`` strings that are imported
-only when used (so validating a spec imports no numerics and listing the experiments stays
-fast). The core finds papers through the ``servo.papers`` entry-point group of the installed
-distributions (``pyproject.toml``), never by name; ``register`` adds one at run time (a test, a
-notebook). A spec's ``paper`` is the key of its paper here; kinds are global (a spec may run a
-controller of one paper on a plant of another), so a kind name belongs to one paper only.
+controller, analysis and figure, one lazy reference each: ``"module:ATTRIBUTE"`` naming a kind
+object of ``servo_cli.kinds.kind``, imported on first use (so validating a spec imports no
+numerics and listing the experiments stays fast) and checked against its class then. The core
+finds papers through the ``servo.papers`` entry-point group of the installed distributions
+(``pyproject.toml``), never by name; ``register`` adds one at run time (a test, a notebook). A
+spec's ``paper`` is the key of its paper here; kinds are global (a spec may run a controller of
+one paper on a plant of another), so a kind name belongs to one paper only.
 
-The contracts, by kind (``servo_cli.sim.resolve`` and ``servo_cli.record.runner`` call them):
-
-* plant: ``build(params) -> Plant`` (``servo_cli.sim.simulate.Plant``); ``rig`` says whether the
-  run sees the spec's rig effects or ideal I/O (a nominal model).
-* controller: an options model (a pydantic model with ``kind``), ``build(options, ctx) ->
-  Controller``, and ``metrics(options, ctx, trajectory) -> dict`` (the per-run metrics, named in
-  ``metric_names`` so a spec's references are checked when it loads).
-* analysis: an options model and ``analyse(options, ctx) -> Output`` (``servo_cli.kinds.context``).
-* figure: ``plot(result, plot_spec) -> matplotlib Figure``.
+Each group has its typed lookup (``plant_kind``, ``controller_kind``, ``analysis_kind``,
+``figure_kind``), which returns the owning paper and the kind object.
 """
 
 from __future__ import annotations
@@ -26,10 +20,13 @@ import importlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
-from typing import Any
+from typing import TypeVar
 
 from servo_cli.errors import SpecError
+from servo_cli.kinds.kind import AnalysisKind, ControllerKind, FigureKind, PlantKind
 from servo_cli.kinds.options import KindOptions
+
+K = TypeVar("K", PlantKind, ControllerKind[KindOptions], AnalysisKind[KindOptions], FigureKind)
 
 ENTRY_POINT_GROUP = "servo.papers"
 
@@ -54,74 +51,6 @@ class Param:
 
 
 @dataclass(frozen=True)
-class PlantKind:
-    """A plant a run can name (``plant = "..."``).
-
-    Attributes
-    ----------
-    build : str
-        ``"module:function"``, ``function(params) -> Plant``.
-    rig : bool
-        True if the run sees the spec's ``[rig]`` effects; False for a nominal model with ideal
-        measurements (only the saturation bound applies).
-    description : str
-        One line for ``servo show`` and errors.
-    """
-
-    build: str
-    rig: bool = True
-    description: str = ""
-
-
-@dataclass(frozen=True)
-class ControllerKind:
-    """A controller a run can name (``[runs.controller] kind = "..."``).
-
-    Attributes
-    ----------
-    options : str
-        ``"module:Model"``, the pydantic model of the controller table (with a ``kind`` field).
-    build : str
-        ``"module:function"``, ``function(options, ctx) -> Controller``.
-    metrics : str
-        ``"module:function"``, ``function(options, ctx, trajectory) -> dict[str, float]``.
-    metric_names : str
-        ``"module:function"``, ``function(options) -> tuple[str, ...]``: the names ``metrics``
-        returns (light: called when a spec loads).
-    settings : Mapping of str to float or None
-        The ``[metrics]`` settings ``metrics`` reads, with their defaults.
-    """
-
-    options: str
-    build: str
-    metrics: str
-    metric_names: str
-    settings: Mapping[str, float | None] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class AnalysisKind:
-    """An analysis a spec can name (``[[analyses]] kind = "..."``).
-
-    Attributes
-    ----------
-    options : str
-        ``"module:Model"``, the pydantic model of the analysis table (with a ``kind`` field).
-    analyse : str
-        ``"module:function"``, ``function(options, ctx) -> servo_cli.kinds.context.Output``.
-    metric_names : str, optional
-        ``"module:function"``, ``function(options) -> tuple[str, ...]``: the names of the
-        metrics ``analyse`` returns, ``fnmatch`` patterns allowed (``"rls.*"``); light, called
-        when a spec loads, so a misspelled metric in ``[reported]`` is refused before any run.
-        Without it the spec's references to the analysis are checked only after the run.
-    """
-
-    options: str
-    analyse: str
-    metric_names: str | None = None
-
-
-@dataclass(frozen=True)
 class Paper:
     """Everything a paper contributes.
 
@@ -135,10 +64,9 @@ class Paper:
         The paper's parameter table (a spec's ``[params]`` overrides it).
     u_unit : str
         Unit of the control in trajectory tables (``-`` for a scaled control, ``V``).
-    plants, controllers, analyses : Mapping
-        Kinds by name.
-    figures : Mapping of str to str
-        Figure kinds: ``"module:function"``.
+    plants, controllers, analyses, figures : Mapping of str to str
+        Kinds by name, each a lazy reference ``"module:ATTRIBUTE"`` to a ``PlantKind``,
+        ``ControllerKind``, ``AnalysisKind`` or ``FigureKind`` object.
     metric_units : Mapping of str to str
         Units of the per-run metrics of its controllers (``metrics.csv``, sweep axes).
     """
@@ -147,10 +75,20 @@ class Paper:
     title: str
     params: Mapping[str, Param]
     u_unit: str = "-"
-    plants: Mapping[str, PlantKind] = field(default_factory=dict)
-    controllers: Mapping[str, ControllerKind] = field(default_factory=dict)
-    analyses: Mapping[str, AnalysisKind] = field(default_factory=dict)
+    plants: Mapping[str, str] = field(default_factory=dict)
+    controllers: Mapping[str, str] = field(default_factory=dict)
+    analyses: Mapping[str, str] = field(default_factory=dict)
     figures: Mapping[str, str] = field(default_factory=dict)
+
+    def groups(self) -> dict[str, Mapping[str, str]]:
+        """Return the paper's kinds by group: what a spec calls them (``plant``, ...) to refs."""
+        return {
+            "plant": self.plants,
+            "controller": self.controllers,
+            "analysis": self.analyses,
+            "plot": self.figures,
+        }
+
     metric_units: Mapping[str, str] = field(default_factory=dict)
 
 
@@ -158,10 +96,27 @@ _PAPERS: dict[str, Paper] = {}
 _DISCOVERED = False
 
 
-def resolve(target: str) -> Any:
-    """Import ``"module:attribute"`` and return the attribute."""
-    module, _, attr = target.partition(":")
-    return getattr(importlib.import_module(module), attr)
+_LOADED: dict[str, object] = {}
+
+
+def load(target: str, cls: type[K]) -> K:
+    """Import the kind object ``"module:ATTRIBUTE"`` once and check it is a ``cls``.
+
+    Raises
+    ------
+    SpecError
+        The module or attribute is missing, or the object is of another class.
+    """
+    if target not in _LOADED:
+        module, _, attr = target.partition(":")
+        try:
+            _LOADED[target] = vars(importlib.import_module(module))[attr]
+        except (ImportError, KeyError) as exc:
+            raise SpecError(f"kind {target!r} cannot be loaded: {exc!r}") from exc
+    obj = _LOADED[target]
+    if not isinstance(obj, cls):
+        raise SpecError(f"kind {target!r} is a {type(obj).__name__}, not a {cls.__name__}")
+    return obj
 
 
 def register(paper: Paper) -> None:
@@ -175,12 +130,12 @@ def register(paper: Paper) -> None:
     current = papers()
     if paper.key in current and current[paper.key] is not paper:
         raise SpecError(f"paper {paper.key!r} is registered twice")
-    for group in ("plants", "controllers", "analyses", "figures"):
-        for name in getattr(paper, group):
+    for group, names in paper.groups().items():
+        for name in names:
             for other in current.values():
-                if other is not paper and name in getattr(other, group):
+                if other is not paper and name in other.groups()[group]:
                     raise SpecError(
-                        f"paper {paper.key!r}: {group[:-1]} kind {name!r} belongs to paper "
+                        f"paper {paper.key!r}: {group} kind {name!r} belongs to paper "
                         f"{other.key!r} already"
                     )
     _PAPERS[paper.key] = paper
@@ -212,12 +167,8 @@ def paper(key: str) -> Paper:
     return known[key]
 
 
-def _kinds(group: str) -> dict[str, tuple[Paper, Any]]:
-    return {name: (p, k) for p in papers().values() for name, k in getattr(p, group).items()}
-
-
-def kind(group: str, name: str) -> tuple[Paper, Any]:
-    """Return (owning paper, kind) of a plant, controller, analysis or figure kind.
+def owner(group: str, name: str) -> tuple[Paper, str]:
+    """Return (owning paper, lazy reference) of kind ``name`` of ``group``, loading nothing.
 
     Raises
     ------
@@ -225,24 +176,38 @@ def kind(group: str, name: str) -> tuple[Paper, Any]:
         No paper has it (with the nearest names); a ``ValueError`` so that pydantic reports it at
         the spec key that names it.
     """
-    table = _kinds(group)
+    table = {n: (p, ref) for p in papers().values() for n, ref in p.groups()[group].items()}
     if name not in table:
         near = difflib.get_close_matches(name, table, n=3, cutoff=0.5)
         hint = f" (nearest: {', '.join(near)})" if near else ""
-        label = {"plants": "plant", "controllers": "controller", "analyses": "analysis",
-                 "figures": "plot"}[group]  # fmt: skip
-        raise ValueError(f"unknown {label} kind {name!r}{hint}; known: {', '.join(sorted(table))}")
+        raise ValueError(f"unknown {group} kind {name!r}{hint}; known: {', '.join(sorted(table))}")
     return table[name]
 
 
-def options_model(group: str, name: str) -> type[KindOptions]:
-    """Return the options model of a controller or analysis kind (a ``KindOptions``)."""
-    model = resolve(kind(group, name)[1].options)
-    if not (isinstance(model, type) and issubclass(model, KindOptions)):
-        raise ValueError(
-            f"{name}: its options {model!r} are no KindOptions (servo_cli.kinds.options)"
-        )
-    return model
+def _lookup(group: str, name: str, cls: type[K]) -> tuple[Paper, K]:
+    """Return (owning paper, kind object) of kind ``name`` of ``group`` (``owner``, loaded)."""
+    paper, ref = owner(group, name)
+    return paper, load(ref, cls)
+
+
+def plant_kind(name: str) -> tuple[Paper, PlantKind]:
+    """Return (owning paper, kind) of plant kind ``name`` (``ValueError`` if none has it)."""
+    return _lookup("plant", name, PlantKind)
+
+
+def controller_kind(name: str) -> tuple[Paper, ControllerKind[KindOptions]]:
+    """Return (owning paper, kind) of controller kind ``name``."""
+    return _lookup("controller", name, ControllerKind)
+
+
+def analysis_kind(name: str) -> tuple[Paper, AnalysisKind[KindOptions]]:
+    """Return (owning paper, kind) of analysis kind ``name``."""
+    return _lookup("analysis", name, AnalysisKind)
+
+
+def figure_kind(name: str) -> tuple[Paper, FigureKind]:
+    """Return (owning paper, kind) of figure kind ``name``."""
+    return _lookup("plot", name, FigureKind)
 
 
 def metric_unit(name: str) -> str:

@@ -25,10 +25,10 @@ import pandas as pd
 from servo_cli import __version__
 from servo_cli.errors import ServoError
 from servo_cli.kinds import registry
+from servo_cli.kinds.context import Result
 from servo_cli.numerics.compiled import source_hash
 from servo_cli.record.files import atomic_write, is_complete, publish, sha256
 from servo_cli.record.machine import fingerprint
-from servo_cli.record.runner import Result
 from servo_cli.spec.forms import spec_hash
 from servo_cli.spec.schema import ExperimentSpec
 
@@ -48,6 +48,17 @@ STYLE: dict[RcKeyType, Any] = {
     "figure.constrained_layout.use": True,
 }
 PACKAGES = ("numpy", "scipy", "pandas", "matplotlib", "pydantic", "typer", "rich")
+
+
+def trajectory_frame(result: Result) -> pd.DataFrame:
+    """Return all runs' trajectories in one long-format table (units in the headers).
+
+    A run with replicates contributes its first replicate (the others are summarised in its
+    metrics; ``Result.trajectories`` holds them all).
+    """
+    u_unit = registry.paper(result.spec.paper).u_unit
+    frames = [tr.lane(0).to_frame([name], u_unit) for name, tr in result.trajectories.items()]
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
 
 def write_csv(frame: pd.DataFrame, path: Path) -> None:
@@ -164,8 +175,7 @@ def draw_figures(result: Result, name: str | None = None) -> dict[str, plt.Figur
     with plt.rc_context(STYLE):
         out = {}
         for plot in chosen:
-            _, target = registry.kind("figures", plot.kind)
-            out[plot.name] = registry.resolve(target)(result, plot)
+            out[plot.name] = registry.figure_kind(plot.kind)[1].draw(result, plot)
     return out
 
 
@@ -194,7 +204,7 @@ def write(
     def write_into(folder: Path) -> list[Path]:
         written = []
         tables = {
-            "trajectories": result.trajectory_frame(),
+            "trajectories": trajectory_frame(result),
             "metrics": metrics_frame(result.metrics, with_units=True),
             "comparison": result.comparison,
             **result.tables,

@@ -10,16 +10,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from types import MappingProxyType
 
 import numpy as np
-import pandas as pd
 
 from servo_cli.defaults import MAX_SAMPLES
 from servo_cli.errors import SolverError, SpecError
 from servo_cli.kinds import registry
-from servo_cli.kinds.context import AnalysisContext, Output
+from servo_cli.kinds.context import AnalysisContext, Output, Result
 from servo_cli.record.comparison import compare
 from servo_cli.sim.resolve import (
     Stacked,
@@ -33,41 +31,6 @@ from servo_cli.sim.resolve import (
 )
 from servo_cli.sim.simulate import Trajectory, simulate
 from servo_cli.spec.schema import ExperimentSpec, RunSpec, spec_values
-
-
-@dataclass
-class Result:
-    """Everything an experiment produced, ready for ``servo_cli.record.outputs``.
-
-    Attributes
-    ----------
-    spec : ExperimentSpec
-        The resolved spec.
-    trajectories : dict of str to Trajectory
-        One trajectory per run name (all replicates), and those the analyses add.
-    metrics : dict of str to float
-        ``run.metric`` and ``analysis.metric`` values.
-    comparison : pandas.DataFrame
-        Paper versus reproduced (``servo_cli.record.comparison.COMPARISON_COLUMNS``).
-    tables : dict of str to pandas.DataFrame
-        Further tables written as CSV (e.g. ``errors`` for Fig. 5).
-    """
-
-    spec: ExperimentSpec
-    trajectories: dict[str, Trajectory] = field(default_factory=dict)
-    metrics: dict[str, float] = field(default_factory=dict)
-    comparison: pd.DataFrame | None = None
-    tables: dict[str, pd.DataFrame] = field(default_factory=dict)
-
-    def trajectory_frame(self) -> pd.DataFrame:
-        """Return all runs' trajectories in one long-format table (units in the headers).
-
-        A run with replicates contributes its first replicate (the others are summarised in its
-        metrics; ``Result.trajectories`` holds them all).
-        """
-        u_unit = registry.paper(self.spec.paper).u_unit
-        frames = [tr.lane(0).to_frame([name], u_unit) for name, tr in self.trajectories.items()]
-        return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
 
 def simulate_run(
@@ -156,14 +119,14 @@ def analyse(spec: ExperimentSpec, output: Output, on_step: Callable[[str], None]
     to ``on_step`` as it starts."""
     for a in spec.analyses:
         on_step(f"analysis {a.kind}")
-        paper, kind = registry.kind("analyses", a.kind)
+        paper, kind = registry.analysis_kind(a.kind)
         ctx = AnalysisContext(
             spec=spec,
             params=MappingProxyType(spec.params_of(paper.key)),
             trajectories=MappingProxyType(dict(output.trajectories)),
             metrics=MappingProxyType(dict(output.metrics)),
         )
-        output.merge(registry.resolve(kind.analyse)(a, ctx), f"{spec.id}: analysis {a.kind!r}")
+        output.merge(kind.analyse(a, ctx), f"{spec.id}: analysis {a.kind!r}")
 
 
 def run(

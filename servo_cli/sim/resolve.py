@@ -45,16 +45,16 @@ def build_plant(spec: ExperimentSpec, run: RunSpec) -> tuple[Plant, Rig]:
 
     A nominal model (a plant kind with ``rig = False``) sees only the saturation bound.
     """
-    paper, kind = registry.kind("plants", run.plant)
-    plant = registry.resolve(kind.build)(spec.params_of(paper.key))
+    paper, kind = registry.plant_kind(run.plant)
+    plant = kind.build(spec.params_of(paper.key))
     rig = build_rig(spec, run) if kind.rig else Rig(u_bound=rig_spec(spec, run).u_bound)
     return plant, rig
 
 
 def build_controller(spec: ExperimentSpec, run: RunSpec) -> Controller:
     """Return the controller of a run."""
-    _, kind = registry.kind("controllers", run.controller.kind)
-    return registry.resolve(kind.build)(run.controller, context(spec, run))
+    _, kind = registry.controller_kind(run.controller.kind)
+    return kind.build(run.controller, context(spec, run))
 
 
 def run_metrics(spec: ExperimentSpec, run: RunSpec, tr: Trajectory) -> dict[str, float]:
@@ -63,8 +63,8 @@ def run_metrics(spec: ExperimentSpec, run: RunSpec, tr: Trajectory) -> dict[str,
     A run with replicates gets the mean of each metric over its replicates (NaN ignored; NaN
     where every replicate is NaN).
     """
-    _, kind = registry.kind("controllers", run.controller.kind)
-    measure = registry.resolve(kind.metrics)
+    _, kind = registry.controller_kind(run.controller.kind)
+    measure = kind.metrics
     ctx = context(spec, run)
     lanes = [measure(run.controller, ctx, tr.lane(i)) for i in range(tr.n_runs)]
     if len(lanes) == 1:

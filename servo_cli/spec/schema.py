@@ -12,15 +12,16 @@ from __future__ import annotations
 
 import difflib
 import fnmatch
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 from pydantic.functional_serializers import SerializeAsAny
 
 from servo_cli.kinds import registry
+from servo_cli.kinds.kind import AnalysisKind, ControllerKind
 from servo_cli.kinds.options import KindOptions
-from servo_cli.kinds.registry import Param
+from servo_cli.kinds.registry import Paper, Param
 from servo_cli.spec.placeholders import placeholders
 from servo_cli.spec.reported import Reported
 from servo_cli.spec.validation_errors import SUBPATH, first_error, format_error
@@ -48,7 +49,11 @@ class RigSpec(_Model):
     calibrated: dict[str, str] = Field(default_factory=dict)
 
 
-def _registered(group: str, data: Any, prefix: str = "") -> KindOptions:
+def _registered(
+    lookup: Callable[[str], tuple[Paper, ControllerKind[KindOptions] | AnalysisKind[KindOptions]]],
+    data: object,
+    prefix: str = "",
+) -> KindOptions:
     """Validate a ``kind = ...`` table against the options model its kind registered.
 
     An error names the key inside the table (``SUBPATH``), with the kind.
@@ -59,7 +64,7 @@ def _registered(group: str, data: Any, prefix: str = "") -> KindOptions:
     if not isinstance(kind, str):
         raise ValueError(f'{SUBPATH}{prefix}kind: missing (kind = "..." names what it is)')
     try:
-        model = registry.options_model(group, kind)
+        model = lookup(kind)[1].options
     except ValueError as exc:
         raise ValueError(f"{SUBPATH}{prefix}kind: {exc}") from None
     try:
@@ -93,13 +98,13 @@ class RunSpec(_Model):
     @field_validator("plant")
     @classmethod
     def _known_plant(cls, value: str) -> str:
-        registry.kind("plants", value)
+        registry.owner("plant", value)
         return value
 
     @field_validator("controller", mode="before")
     @classmethod
     def _controller(cls, value: Any) -> KindOptions:
-        return _registered("controllers", value)
+        return _registered(registry.controller_kind, value)
 
 
 class MarkSpec(_Model):
@@ -125,7 +130,7 @@ class PlotSpec(_Model):
     @field_validator("kind")
     @classmethod
     def _known(cls, value: str) -> str:
-        registry.kind("figures", value)
+        registry.owner("plot", value)
         return value
 
 
@@ -184,7 +189,7 @@ class ExperimentSpec(_Model):
     def _analyses(cls, value: Any) -> Any:
         if not isinstance(value, list):
             return value
-        return [_registered("analyses", item, f"{i}.") for i, item in enumerate(value)]
+        return [_registered(registry.analysis_kind, item, f"{i}.") for i, item in enumerate(value)]
 
     @model_validator(mode="after")
     def _consistent(self) -> ExperimentSpec:
@@ -258,7 +263,7 @@ class ExperimentSpec(_Model):
     def _check_metric_settings(self) -> None:
         known: dict[str, Any] = {}
         for r in self.runs:
-            known |= registry.kind("controllers", r.controller.kind)[1].settings
+            known |= registry.controller_kind(r.controller.kind)[1].settings
         for key, value in self.metrics.items():
             if key not in known:
                 near = difflib.get_close_matches(key, known, n=2, cutoff=0.5)
@@ -272,7 +277,7 @@ class ExperimentSpec(_Model):
 
     def metric_settings(self, controller_kind: str) -> dict[str, Any]:
         """Return the metric settings a controller kind reads: its defaults, then ``[metrics]``."""
-        defaults = registry.kind("controllers", controller_kind)[1].settings
+        defaults = registry.controller_kind(controller_kind)[1].settings
         return {k: self.metrics.get(k, v) for k, v in defaults.items()}
 
     def metric_values(self) -> dict[str, float]:
@@ -311,8 +316,7 @@ class ExperimentSpec(_Model):
             self._check_analysis_metric(where, metric)
             return
         controller = runs[run_name].controller
-        names_of = registry.resolve(registry.kind("controllers", controller.kind)[1].metric_names)
-        known = list(names_of(controller))
+        known = list(registry.controller_kind(controller.kind)[1].metric_names(controller))
         if name not in known:
             near = difflib.get_close_matches(name, known, n=2, cutoff=0.5)
             hint = f" (nearest: {', '.join(f'{run_name}.{n}' for n in near)})" if near else ""
@@ -321,10 +325,7 @@ class ExperimentSpec(_Model):
     def _check_analysis_metric(self, where: str, metric: str) -> None:
         patterns: list[str] = []
         for a in self.analyses:
-            declared = registry.kind("analyses", a.kind)[1].metric_names
-            if declared is None:
-                return  # an analysis whose names are known only once it has run
-            patterns += registry.resolve(declared)(a)
+            patterns += registry.analysis_kind(a.kind)[1].metric_names(a)
         if any(fnmatch.fnmatchcase(metric, p) for p in patterns):
             return
         known = [*patterns, *(f"{r.name}.*" for r in self.runs), "params.*"]

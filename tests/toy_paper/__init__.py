@@ -5,7 +5,7 @@ control from rest; ``toy.toml`` is its spec. ``tests/test_architecture.py`` regi
 (as ``servo.papers`` entry points would) and runs the spec through the unchanged core.
 """
 
-from servo_cli.kinds.registry import AnalysisKind, ControllerKind, Paper, Param, PlantKind
+from servo_cli.kinds.registry import Paper, Param
 
 PAPER = Paper(
     key="toy",
@@ -14,16 +14,9 @@ PAPER = Paper(
         "k": Param(2.0, "1/s", "damping of the toy model"),
         "u0": Param(1.0, "-", "the constant control"),
     },
-    plants={"toy_integrator": PlantKind("toy_paper.kinds:plant")},
-    controllers={
-        "toy_constant": ControllerKind(
-            options="toy_paper.kinds:ConstantSpec",
-            build="toy_paper.kinds:build",
-            metrics="toy_paper.kinds:metrics",
-            metric_names="toy_paper.kinds:metric_names",
-        )
-    },
-    analyses={"toy_peak": AnalysisKind("toy_paper.kinds:PeakOptions", "toy_paper.kinds:peak")},
-    figures={"toy_angle": "toy_paper.kinds:figure"},
+    plants={"toy_integrator": "toy_paper.kinds:PLANT"},
+    controllers={"toy_constant": "toy_paper.kinds:CONSTANT"},
+    analyses={"toy_peak": "toy_paper.kinds:PEAK"},
+    figures={"toy_angle": "toy_paper.kinds:ANGLE"},
     metric_units={"x1_final": "rad"},
 )

@@ -8,6 +8,7 @@ from typing import Literal
 import numpy as np
 
 from servo_cli.kinds.context import Output
+from servo_cli.kinds.kind import AnalysisKind, ControllerKind, FigureKind, PlantKind
 from servo_cli.kinds.options import KindOptions
 from servo_cli.numerics.compiled import njit
 from servo_cli.numerics.rk4 import RHS_SIGNATURE, CompiledPlant, constants
@@ -40,6 +41,9 @@ def plant(p):
     return Integrator(k=p["k"])
 
 
+PLANT = PlantKind(plant)
+
+
 class ConstantSpec(KindOptions):
     kind: Literal["toy_constant"]
 
@@ -68,6 +72,11 @@ def metric_names(options):
     return ("x1_final",)
 
 
+CONSTANT = ControllerKind(
+    options=ConstantSpec, build=build, metrics=metrics, metric_names=metric_names
+)
+
+
 class PeakOptions(KindOptions):
     kind: Literal["toy_peak"]
     run: str
@@ -81,6 +90,9 @@ def peak(options, ctx):
     return Output(metrics={"peak.x2": float(tr.x[0, :, 2].max())})
 
 
+PEAK = AnalysisKind(options=PeakOptions, analyse=peak, metric_names=lambda options: ("peak.x2",))
+
+
 def figure(result, plot):
     import matplotlib.pyplot as plt
 
@@ -91,3 +103,6 @@ def figure(result, plot):
     ax.set_ylabel("x1 [rad]")
     ax.legend()
     return fig
+
+
+ANGLE = FigureKind(figure)

@@ -1,21 +1,17 @@
 """Paper A: Gorczyca, Hajduk, Kolek, "Optimal Control of a Laboratory DC Servo Motor".
 
 The package registers, as ``PAPER`` (entry point ``servo.papers``, key ``A``): the parameter
-table (``params``), the plants (``plants``: linear, nonlinear, rig), the controllers
-(``controllers``: bang-bang, switching curve), the analyses (``analyses``: time-optimal
-solutions and their inverse, the suboptimal band, model errors; ``rig_analyses``:
-switching-time search, calibration of the dead zone, braking bound; ``sensor_readings``: exp3's
-sensor question;
-``optimal_analyses``: the structural solvers of Secs. 3.2 and 3.5 in ``mse``, monotone
-structural evolution) and the
-figures (``figures``, ``optimal_figures``).
+table (``params``) and its kinds, one line each, from the kind modules of ``kinds``: the plants
+(linear, nonlinear, rig), the controllers (bang-bang, switching curve), the analyses of the
+time-optimal problem in closed form (``kinds.time_optimal``), on the rig (``kinds.rig``) and by
+the structural solvers of ``mse`` (``kinds.optimal``), and the figures (``kinds.figures``).
 """
 
-from servo_cli.kinds.registry import AnalysisKind, ControllerKind, Paper, PlantKind
-from servo_cli.papers.gorczyca.kinds import METRIC_UNITS, SETTINGS
+from servo_cli.kinds.registry import Paper
+from servo_cli.papers.gorczyca.kinds.controllers import METRIC_UNITS
 from servo_cli.papers.gorczyca.params import PAPER_A
 
-_M = "servo_cli.papers.gorczyca"
+_K = "servo_cli.papers.gorczyca.kinds"
 
 PAPER = Paper(
     key="A",
@@ -23,97 +19,35 @@ PAPER = Paper(
     params=PAPER_A,
     u_unit="-",
     plants={
-        "linear": PlantKind(
-            f"{_M}.loops:linear_plant",
-            rig=False,
-            description="linear model, Eqs. (2)-(3), ideal sensors",
-        ),
-        "nonlinear": PlantKind(
-            f"{_M}.loops:nonlinear_plant",
-            rig=False,
-            description="nonlinear model, Eqs. (15)-(16), ideal sensors",
-        ),
-        "rig": PlantKind(
-            f"{_M}.loops:nonlinear_plant",
-            rig=True,
-            description="nonlinear model behind the rig's effects ([rig])",
-        ),
+        "linear": f"{_K}.plants:LINEAR",
+        "nonlinear": f"{_K}.plants:NONLINEAR",
+        "rig": f"{_K}.plants:RIG",
     },
     controllers={
-        kind: ControllerKind(
-            options=f"{_M}.kinds:{model}",
-            build=f"{_M}.loops:{kind}",
-            metrics=f"{_M}.loops:set_point_metrics",
-            metric_names=f"{_M}.kinds:metric_names",
-            settings=SETTINGS,
-        )
-        for kind, model in (
-            ("bang_bang", "BangBangSpec"),
-            ("switching_curve", "SwitchingCurveSpec"),
-        )
+        "bang_bang": f"{_K}.controllers:BANG_BANG",
+        "switching_curve": f"{_K}.controllers:SWITCHING_CURVE",
     },
     analyses={
-        kind: AnalysisKind(
-            f"{_M}.kinds:{model}", f"{_M}.{module}:{function}", metric_names=f"{_M}.kinds:{names}"
-        )
-        for kind, model, module, function, names in (
-            (
-                "time_optimal",
-                "TimeOptimalAnalysis",
-                "analyses.runs",
-                "time_optimal",
-                "time_optimal_metrics",
-            ),
-            (
-                "time_optimal_inverse",
-                "TimeOptimalInverse",
-                "analyses.runs",
-                "time_optimal_inverse",
-                "time_optimal_inverse_metrics",
-            ),
-            (
-                "suboptimal_band",
-                "SuboptimalBand",
-                "analyses.runs",
-                "suboptimal_band",
-                "suboptimal_band_metrics",
-            ),
-            (
-                "switching_time_search",
-                "SwitchingTimeSearch",
-                "analyses.rig",
-                "switching_time_search",
-                "search_metrics",
-            ),
-            ("calibration", "Calibration", "analyses.rig", "calibration", "calibration_metrics"),
-            ("readings", "Readings", "analyses.sensor_readings", "readings", "readings_metrics"),
-            ("braking_bound", "BrakingBound", "analyses.rig", "braking_bound", "braking_metrics"),
-            ("model_error", "ModelError", "analyses.runs", "model_error", "no_metrics"),
-            (
-                "time_optimal_mse",
-                "TimeOptimalOptions",
-                "analyses.optimal",
-                "time_optimal_mse",
-                "time_optimal_mse_metrics",
-            ),
-            (
-                "quadratic_optimal",
-                "QuadraticOptions",
-                "analyses.optimal",
-                "quadratic_optimal",
-                "quadratic_metrics",
-            ),
-        )
+        "time_optimal": f"{_K}.time_optimal:TIME_OPTIMAL",
+        "time_optimal_inverse": f"{_K}.time_optimal:TIME_OPTIMAL_INVERSE",
+        "suboptimal_band": f"{_K}.time_optimal:SUBOPTIMAL_BAND",
+        "model_error": f"{_K}.time_optimal:MODEL_ERROR",
+        "switching_time_search": f"{_K}.rig:SWITCHING_TIME_SEARCH",
+        "calibration": f"{_K}.rig:CALIBRATION",
+        "readings": f"{_K}.rig:READINGS_KIND",
+        "braking_bound": f"{_K}.rig:BRAKING_BOUND",
+        "time_optimal_mse": f"{_K}.optimal:TIME_OPTIMAL_MSE",
+        "quadratic_optimal": f"{_K}.optimal:QUADRATIC_OPTIMAL",
     },
     figures={
-        "phase_plane": f"{_M}.figures.runs:plot_phase_plane",
-        "states": f"{_M}.figures.runs:plot_states",
-        "errors": f"{_M}.figures.runs:plot_errors",
-        "g_characteristic": f"{_M}.figures.runs:plot_g",
-        "switching_function": f"{_M}.figures.optimal:switching_function",
-        "time_optimal_states": f"{_M}.figures.optimal:time_optimal_states",
-        "quadratic_nominal": f"{_M}.figures.optimal:quadratic_nominal",
-        "quadratic_rig": f"{_M}.figures.optimal:quadratic_rig",
+        "phase_plane": f"{_K}.figures:PHASE_PLANE",
+        "states": f"{_K}.figures:STATES",
+        "errors": f"{_K}.figures:ERRORS",
+        "g_characteristic": f"{_K}.figures:G_CHARACTERISTIC",
+        "switching_function": f"{_K}.figures:SWITCHING_FUNCTION",
+        "time_optimal_states": f"{_K}.figures:TIME_OPTIMAL_STATES",
+        "quadratic_nominal": f"{_K}.figures:QUADRATIC_NOMINAL",
+        "quadratic_rig": f"{_K}.figures:QUADRATIC_RIG",
     },
     metric_units=METRIC_UNITS,
 )

@@ -19,11 +19,11 @@ sections:
 * ``figures``: Figs. 2-4.
 """
 
-from servo_cli.kinds.registry import AnalysisKind, ControllerKind, Paper, PlantKind
-from servo_cli.papers.mirsalim.kinds import SETTINGS, TRACKING_UNITS
+from servo_cli.kinds.registry import Paper
+from servo_cli.papers.mirsalim.kinds.controllers import TRACKING_UNITS
 from servo_cli.papers.mirsalim.params import PAPER_B
 
-_M = "servo_cli.papers.mirsalim"
+_K = "servo_cli.papers.mirsalim.kinds"
 
 PAPER = Paper(
     key="B",
@@ -31,76 +31,25 @@ PAPER = Paper(
     "with Nonlinear Load Using Feedback Linearization",
     params=PAPER_B,
     u_unit="V",
-    plants={
-        "third_order": PlantKind(
-            f"{_M}.plants:third_order_plant",
-            description="motor with the arm, Eq. (3), armature current",
-        ),
-        "design": PlantKind(
-            f"{_M}.plants:design_plant", description="reduced design model, Eqs. (12)-(13)"
-        ),
-    },
-    controllers={
-        "self_tuner": ControllerKind(
-            options=f"{_M}.kinds:SelfTunerSpec",
-            build=f"{_M}.analyses.tracking:self_tuner",
-            metrics=f"{_M}.analyses.tracking:tracking_metrics",
-            metric_names=f"{_M}.kinds:tracking_metric_names",
-            settings=SETTINGS,
-        )
-    },
+    plants={"third_order": f"{_K}.plants:THIRD_ORDER", "design": f"{_K}.plants:DESIGN"},
+    controllers={"self_tuner": f"{_K}.controllers:SELF_TUNER"},
     analyses={
-        kind: AnalysisKind(
-            f"{_M}.kinds:{model}", f"{_M}.{module}:{function}", metric_names=f"{_M}.kinds:{names}"
-        )
-        for kind, model, module, function, names in (
-            ("datasheet", "DatasheetOptions", "analyses.model_checks", "datasheet", "datasheet_metrics"),
-            (
-                "discrete_models",
-                "DiscreteModelsOptions",
-                "analyses.model_checks",
-                "discrete_models",
-                "discrete_models_metrics",
-            ),
-            (
-                "time_scales",
-                "TimeScalesOptions",
-                "analyses.model_checks",
-                "time_scales",
-                "time_scales_metrics",
-            ),
-            ("rls_convergence", "RLSOptions", "analyses.rls_estimates", "rls_convergence", "rls_metrics"),
-            (
-                "tracking_claims",
-                "TrackingClaimsOptions",
-                "analyses.tracking",
-                "tracking_claims",
-                "tracking_claims_metrics",
-            ),
-            (
-                "final_design",
-                "FinalDesignOptions",
-                "analyses.final_design",
-                "final_design",
-                "final_design_metrics",
-            ),
-            (
-                "paired_claims",
-                "PairedClaimsOptions",
-                "analyses.claims",
-                "paired_claims",
-                "paired_claims_metrics",
-            ),
-        )
+        "datasheet": f"{_K}.analyses:DATASHEET",
+        "discrete_models": f"{_K}.analyses:DISCRETE_MODELS",
+        "time_scales": f"{_K}.analyses:TIME_SCALES",
+        "rls_convergence": f"{_K}.analyses:RLS_CONVERGENCE",
+        "tracking_claims": f"{_K}.analyses:TRACKING_CLAIMS",
+        "final_design": f"{_K}.analyses:FINAL_DESIGN",
+        "paired_claims": f"{_K}.analyses:PAIRED_CLAIMS",
     },
     figures={
-        "discrete_errors": f"{_M}.figures:discrete_errors",
-        "time_scales": f"{_M}.figures:time_scales",
-        "rls_convergence": f"{_M}.figures:rls_convergence",
-        "rls_errors": f"{_M}.figures:rls_errors",
-        "tracking": f"{_M}.figures:tracking",
-        "disturbed": f"{_M}.figures:disturbed",
-        "paired": f"{_M}.figures:paired",
+        "discrete_errors": f"{_K}.figures:DISCRETE_ERRORS",
+        "time_scales": f"{_K}.figures:TIME_SCALES",
+        "rls_convergence": f"{_K}.figures:RLS_CONVERGENCE",
+        "rls_errors": f"{_K}.figures:RLS_ERRORS",
+        "tracking": f"{_K}.figures:TRACKING",
+        "disturbed": f"{_K}.figures:DISTURBED",
+        "paired": f"{_K}.figures:PAIRED",
     },
     metric_units=TRACKING_UNITS,
 )

@@ -1,7 +1,7 @@
 """Figures of paper B's experiments (the paper's ``figures`` in ``servo_cli.kinds.registry``), drawn
 from a run's tables.
 
-Each function takes the ``servo_cli.record.runner.Result`` and the ``[[plots]]`` entry and returns a
+Each function takes the ``servo_cli.kinds.context.Result`` and the ``[[plots]]`` entry and returns a
 matplotlib figure; ``servo_cli.record.outputs`` applies its style and saves it. They only draw what
 the analyses of paper B (``model_checks``, ``rls_analysis``, ``tracking``, ``claims``) put into
 ``result.tables`` and ``result.metrics``.
@@ -17,13 +17,13 @@ import pandas as pd
 from matplotlib.ticker import MaxNLocator
 
 from servo_cli.kinds import registry
+from servo_cli.kinds.context import Result
 from servo_cli.papers.mirsalim.analyses.claims import CLAIMS, CONDITIONS
 from servo_cli.papers.mirsalim.analyses.rls_estimates import combination_history
 from servo_cli.papers.mirsalim.common import UNITS
 from servo_cli.papers.mirsalim.controllers.rls import NAMES
-from servo_cli.papers.mirsalim.kinds import RLSOptions
+from servo_cli.papers.mirsalim.kinds.analyses import RLSOptions
 from servo_cli.papers.mirsalim.params import design_coefficients
-from servo_cli.record.runner import Result
 from servo_cli.spec.schema import PlotSpec
 
 VERDICT_SHORT = {1.0: "holds", 0.5: "MV better, below the margin", 0.0: "no difference",

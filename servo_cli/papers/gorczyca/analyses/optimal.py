@@ -15,7 +15,7 @@ from servo_cli.kinds.context import AnalysisContext, Output
 from servo_cli.papers.gorczyca.analyses.cost_readings import readings_table, standard_readings
 from servo_cli.papers.gorczyca.analyses.runs import solve_time_optimal_phase_plane
 from servo_cli.papers.gorczyca.controllers import OpenLoopSchedule, StateFeedback
-from servo_cli.papers.gorczyca.kinds import QuadraticOptions, TimeOptimalOptions
+from servo_cli.papers.gorczyca.kinds.optimal import QuadraticOptions, TimeOptimalOptions
 from servo_cli.papers.gorczyca.mse.lq import QuadraticIndex, cost, lq_gain, simulate_lq
 from servo_cli.papers.gorczyca.mse.minimum_time import (
     solve_time_optimal,

@@ -18,12 +18,12 @@ import numpy as np
 from servo_cli.errors import SolverError
 from servo_cli.kinds.context import AnalysisContext, Output
 from servo_cli.papers.gorczyca.controllers import OpenLoopBangBang
-from servo_cli.papers.gorczyca.kinds import (
+from servo_cli.papers.gorczyca.kinds.controllers import bang_bang_of
+from servo_cli.papers.gorczyca.kinds.rig import (
     BrakingBound,
     Calibration,
     Reading,
     SwitchingTimeSearch,
-    bang_bang_of,
 )
 from servo_cli.papers.gorczyca.plants import g_static, nonlinear_model
 from servo_cli.sim.effects import Rig

@@ -21,7 +21,7 @@ import pandas as pd
 
 from servo_cli.errors import SolverError, SpecError
 from servo_cli.kinds.context import AnalysisContext, Output
-from servo_cli.papers.gorczyca.kinds import (
+from servo_cli.papers.gorczyca.kinds.time_optimal import (
     ModelError,
     SuboptimalBand,
     TimeOptimalAnalysis,

@@ -13,12 +13,7 @@ import pandas as pd
 
 from servo_cli.kinds.context import AnalysisContext, Output
 from servo_cli.papers.gorczyca.analyses.rig import calibrate_all, rel_errors, with_rig
-from servo_cli.papers.gorczyca.kinds import (
-    READINGS,
-    Calibration,
-    Reading,
-    Readings,
-)
+from servo_cli.papers.gorczyca.kinds.rig import READINGS, Calibration, Reading, Readings
 from servo_cli.sim.resolve import build_rig
 
 

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 import matplotlib.pyplot as plt
 
 if TYPE_CHECKING:
-    from servo_cli.record.runner import Result
+    from servo_cli.kinds.context import Result
     from servo_cli.spec.schema import PlotSpec
 
 

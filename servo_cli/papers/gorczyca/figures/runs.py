@@ -11,10 +11,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.ticker import MaxNLocator
 
+from servo_cli.kinds.context import Result
 from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS_PRINTED
 from servo_cli.papers.gorczyca.phase_plane import switching_curve
 from servo_cli.papers.gorczyca.plants import g_static, linear_model, nonlinear_model
-from servo_cli.record.runner import Result
 from servo_cli.spec.schema import PlotSpec
 
 

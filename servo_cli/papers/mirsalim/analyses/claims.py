@@ -19,7 +19,7 @@ import pandas as pd
 from servo_cli.kinds import registry
 from servo_cli.kinds.context import AnalysisContext, Output
 from servo_cli.papers.mirsalim.analyses.tracking import command_table
-from servo_cli.papers.mirsalim.kinds import PairedClaimsOptions
+from servo_cli.papers.mirsalim.kinds.analyses import PairedClaimsOptions
 from servo_cli.papers.mirsalim.metrics import pulse_metrics
 from servo_cli.spec.placeholders import VERDICTS, verdict
 

@@ -38,7 +38,8 @@ from servo_cli.papers.mirsalim.analyses.tracking import (
 from servo_cli.papers.mirsalim.common import kappa_of
 from servo_cli.papers.mirsalim.controllers.rls import NAMES
 from servo_cli.papers.mirsalim.controllers.selftuning import Design, MinimumVarianceSelfTuner
-from servo_cli.papers.mirsalim.kinds import FinalDesignOptions, SelfTunerSpec
+from servo_cli.papers.mirsalim.kinds.analyses import FinalDesignOptions
+from servo_cli.papers.mirsalim.kinds.controllers import SelfTunerOptions
 from servo_cli.papers.mirsalim.metrics import pulse_metrics
 from servo_cli.sim.resolve import (
     build_plant,
@@ -122,7 +123,7 @@ def final_design(options: FinalDesignOptions, ctx: AnalysisContext) -> Output:
     """
     spec = ctx.spec
     run = spec.run(options.run)
-    if not isinstance(run.controller, SelfTunerSpec):
+    if not isinstance(run.controller, SelfTunerOptions):
         raise SpecError(f"{spec.id}: final_design: run {options.run!r} is no self-tuner run")
     rc = context(spec, run)
     q_end = ctx.trajectories[options.run].signals["q"][0, -1]
@@ -159,7 +160,7 @@ def final_design(options: FinalDesignOptions, ctx: AnalysisContext) -> Output:
         static["static_slope"] = static["B_at_1"] - static["gravity"]
         numbers = static | pulse_metrics(lane.t, lane.x[0, :, 0], lane.signals["u_c"][0],
                                          lane.u_cmd[0], rc.rig.u_bound, t_from, band,
-                                         rise_fraction=rc.settings["rise_fraction"])  # fmt: skip
+                                         rise_fraction=rc.setting("rise_fraction"))  # fmt: skip
         out.metrics |= {f"{options.name}.{name}.{k}": v for k, v in numbers.items()}
         out.trajectories[f"{options.name}_{name}"] = lane
         rows.append({"design": name, **dict(zip(NAMES, map(float, q), strict=True)), **numbers})

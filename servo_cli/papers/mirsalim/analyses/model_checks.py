@@ -33,7 +33,7 @@ from servo_cli.papers.mirsalim.analyses.timescales import (
 )
 from servo_cli.papers.mirsalim.common import EQUATIONS, parameters
 from servo_cli.papers.mirsalim.controllers.rls import regression_parameters
-from servo_cli.papers.mirsalim.kinds import (
+from servo_cli.papers.mirsalim.kinds.analyses import (
     DatasheetOptions,
     DiscreteModelsOptions,
     TimeScalesOptions,

@@ -24,7 +24,7 @@ from servo_cli.papers.mirsalim.controllers.rls import (
     samples_to_within,
 )
 from servo_cli.papers.mirsalim.controllers.selftuning import PulseReference
-from servo_cli.papers.mirsalim.kinds import RLSOptions
+from servo_cli.papers.mirsalim.kinds.analyses import RLSOptions
 from servo_cli.papers.mirsalim.plants import MotorArm2, MotorArm3
 from servo_cli.sim.resolve import build_rig, generators
 from servo_cli.sim.simulate import simulate

@@ -2,7 +2,7 @@
 and the claims of Sec. 6.
 
 ``self_tuner`` builds the minimum-variance or pole-placement self-tuner of a run
-(``kinds.SelfTunerSpec``); ``tracking_metrics`` measures a run on the true angle; the analysis
+(``kinds.SelfTunerOptions``); ``tracking_metrics`` measures a run on the true angle; the analysis
 ``tracking_claims`` tests the claims of Sec. 6 on the runs' metrics and writes the table the
 figures draw the command and kappa from.
 """
@@ -22,7 +22,8 @@ from servo_cli.papers.mirsalim import common
 from servo_cli.papers.mirsalim.common import kappa_of, kappa_unit
 from servo_cli.papers.mirsalim.controllers.rls import NAMES, parameters_of, prior_without_arm
 from servo_cli.papers.mirsalim.controllers.selftuning import PulseReference, SelfTuner
-from servo_cli.papers.mirsalim.kinds import SelfTunerSpec, TrackingClaimsOptions
+from servo_cli.papers.mirsalim.kinds.analyses import TrackingClaimsOptions
+from servo_cli.papers.mirsalim.kinds.controllers import SelfTunerOptions
 from servo_cli.papers.mirsalim.metrics import mean_or_nan, pulse_metrics
 from servo_cli.papers.mirsalim.params import design_coefficients
 from servo_cli.sim.resolve import build_rig
@@ -32,7 +33,7 @@ Array = NDArray[np.float64]
 
 
 def variant_priors(p: Mapping[str, float]) -> dict[str, Array]:
-    """Return the two diagnostic initial estimates of exp8 (``SelfTunerSpec.prior``).
+    """Return the two diagnostic initial estimates of exp8 (``SelfTunerOptions.prior``).
 
     ``gravity_known``: the motor-only prior (``prior_without_arm``) with c_i = (gamma m l / beta)
     b_i (Eq. 26 gives c_i / b_i = gamma m l / beta), so that the feedback linearisation of
@@ -70,8 +71,8 @@ def pulse_and_first_step(
     return out
 
 
-def prior(options: SelfTunerSpec, p: Mapping[str, float]) -> Array:
-    """Return the initial estimate q0 a run's options name (``SelfTunerSpec.prior``)."""
+def prior(options: SelfTunerOptions, p: Mapping[str, float]) -> Array:
+    """Return the initial estimate q0 a run's options name (``SelfTunerOptions.prior``)."""
     if isinstance(options.prior, tuple):
         return np.asarray(options.prior, dtype=float)
     if options.prior == "motor_only":
@@ -79,13 +80,13 @@ def prior(options: SelfTunerSpec, p: Mapping[str, float]) -> Array:
     return variant_priors(p)[options.prior]
 
 
-def reference(options: SelfTunerSpec, p: Mapping[str, float]) -> PulseReference:
+def reference(options: SelfTunerOptions, p: Mapping[str, float]) -> PulseReference:
     """Return the pulse reference of a run: its own period and amplitude, else the table's."""
     return PulseReference(options.amplitude or p["pulse_amplitude"],
                           options.period or p["pulse_period"])  # fmt: skip
 
 
-def self_tuner(options: SelfTunerSpec, ctx: RunContext) -> SelfTuner:
+def self_tuner(options: SelfTunerOptions, ctx: RunContext) -> SelfTuner:
     """Controller kind ``self_tuner``: MV (Eqs. 38-40) or PP, feedback linearisation (Eq. 33).
 
     The supply bound is the run's ``rig.u_bound`` [V]; the estimator and design constants come
@@ -105,15 +106,17 @@ def self_tuner(options: SelfTunerSpec, ctx: RunContext) -> SelfTuner:
                              ctx.rig.u_bound, estimated)  # fmt: skip
 
 
-def evaluation_window(options: SelfTunerSpec, ctx: RunContext) -> tuple[float, float]:
+def evaluation_window(options: SelfTunerOptions, ctx: RunContext) -> tuple[float, float]:
     """Return ``t_from`` [s] (``[metrics]``; one pulse period by default) and the settling band."""
     t_from = ctx.settings["t_from"]
     if t_from is None:
         t_from = float(reference(options, ctx.params).period)
-    return t_from, ctx.settings["band"]
+    return t_from, ctx.setting("band")
 
 
-def tracking_metrics(options: SelfTunerSpec, ctx: RunContext, tr: Trajectory) -> dict[str, float]:
+def tracking_metrics(
+    options: SelfTunerOptions, ctx: RunContext, tr: Trajectory
+) -> dict[str, float]:
     """Per-run metrics of a pulse-tracking run, on the true angle (``metrics.pulse_metrics``).
 
     The steps after ``t_from`` (``[metrics]``; one pulse period by default): settling, rise and
@@ -131,7 +134,7 @@ def tracking_metrics(options: SelfTunerSpec, ctx: RunContext, tr: Trajectory) ->
     p = ctx.params
     period = float(reference(options, p).period)
     t_from, band = evaluation_window(options, ctx)
-    rise_fraction = ctx.settings["rise_fraction"]
+    rise_fraction = ctx.setting("rise_fraction")
     theta, u_c, u_cmd = tr.x[0, :, 0], tr.signals["u_c"][0], tr.u_cmd[0]
     V_max = ctx.rig.u_bound
     out = pulse_and_first_step(tr.t, theta, u_c, u_cmd, V_max, t_from, band, float(theta[0]),
@@ -141,7 +144,7 @@ def tracking_metrics(options: SelfTunerSpec, ctx: RunContext, tr: Trajectory) ->
     out["gain_ratio"] = out["gain_final"] / float(q0[2] + q0[3])
     out["B_at_1_final"] = float(1.0 - q_end[0] - q_end[1])
     out["kappa_final"] = float(kappa_of(q_end))
-    plant_paper, _ = registry.kind("plants", ctx.run.plant)
+    plant_paper, _ = registry.owner("plant", ctx.run.plant)
     nan = {"kappa_err": math.nan, "kappa_err_first": math.nan, "kappa_err_late": math.nan}
     if plant_paper.key != "B":
         return out | nan

@@ -1,96 +1,29 @@
-"""Paper B's kinds as a spec writes them: the option models of its controller and analyses.
-
-Light on purpose (pydantic only): validating a spec imports this module and nothing numeric.
-The registry (``servo_cli.papers.mirsalim.PAPER``) ties each kind to its functions.
-"""
+"""Paper B's analysis kinds, by section: the datasheet and the models (Secs. 2-3, exp6), RLS
+(Sec. 4, exp7), the claims of Sec. 6 (exp8), the final design (exp10), MV against PP (Sec. 7,
+exp9)."""
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import TYPE_CHECKING, Annotated, Literal
 
-from pydantic import BaseModel, Field, model_validator
+from pydantic import Field, model_validator
 
+from servo_cli.kinds.kind import AnalysisKind
 from servo_cli.kinds.options import KindOptions
+from servo_cli.papers.mirsalim.kinds.fields import Fraction, Parameter, PositiveFloat
 
-PositiveFloat = Annotated[float, Field(gt=0)]
-Fraction = Annotated[float, Field(gt=0, lt=1)]
-Parameter = Literal["a1", "a2", "b1", "b2", "c1", "c2"]
-"""A parameter of Eq. (28b), as ``rls.NAMES`` orders them."""
-
-TRACKING_UNITS = {
-    "settling_mean": "s", "settling_max": "s", "rise_mean": "s", "rise_max": "s",
-    "overshoot_mean": "%", "overshoot_max": "%", "unsettled": "-", "rms_error": "rad",
-    "steady_rms": "rad", "saturated": "-", "first.settling": "s", "first.rise": "s",
-    "first.overshoot": "%", "gain_final": "rad per control unit", "kappa_err": "-",
-    "kappa_err_first": "-", "kappa_err_late": "-", "steps": "-", "gain_ratio": "-",
-    "B_at_1_final": "-", "kappa_final": "control unit s^2/m",
-}  # fmt: skip
-"""Units of a self-tuner run's per-run metrics (``tracking.tracking_metrics``)."""
-
-SETTINGS: dict[str, float | None] = {"t_from": None, "band": 0.02, "rise_fraction": 0.9}
-"""``[metrics]`` of a pulse-tracking run: the end of the first transient [s] (one pulse period
-by default), the settling band and the share of the step that ends the rise time (fractions of
-the step; ``metrics.pulse_metrics``)."""
+if TYPE_CHECKING:
+    from servo_cli.kinds.context import AnalysisContext, Output
 
 
-class _Model(KindOptions):
-    """Every options model of this paper (frozen, no unknown keys, no NaN: ``KindOptions``)."""
-
-
-class SelfTunerSpec(_Model):
-    """The self-tuners of Secs. 5-7 with feedback linearisation (Eq. 33) and RLS (Eq. 29).
-
-    Attributes
-    ----------
-    law : {"mv", "pp"}
-        Minimum variance (Eqs. 38-40, the paper's) or pole placement (the comparison of Sec. 6).
-    prior : {"motor_only", "gravity_known", "linear_known"} or list of 6 floats
-        The initial estimate q0 of Eq. (25): the motor without the arm (chosen, the paper gives
-        none), the two diagnostic priors of exp8 (``tracking.variant_priors``), or explicit
-        [a1, a2, b1, b2, c1, c2].
-    period, amplitude : float, optional
-        The pulse reference of Sec. 6 [s, rad]; the parameter table's by default.
-    omega_c, omega_m : float, optional
-        The design poles [rad/s]: C(q) of Eq. (34) (MV) and A_m(q) (PP) as double poles at
-        exp(-omega Delta); the parameter table's by default (a design choice of the run, so a
-        spec of another paper can set it).
-    estimate : list of {"a1", "a2", "b1", "b2", "c1", "c2"}
-        The parameters of Eq. (28b) RLS estimates; the others stay at the prior (all six by
-        default, the paper's; none: a fixed design from the prior).
-    """
-
-    kind: Literal["self_tuner"]
-    law: Literal["mv", "pp"] = "mv"
-    prior: (
-        Literal["motor_only", "gravity_known", "linear_known"]
-        | tuple[float, float, float, float, float, float]
-    ) = "motor_only"
-    period: PositiveFloat | None = None
-    amplitude: PositiveFloat | None = None
-    omega_c: PositiveFloat | None = None
-    omega_m: PositiveFloat | None = None
-    estimate: tuple[Parameter, ...] = ("a1", "a2", "b1", "b2", "c1", "c2")
-
-    @model_validator(mode="after")
-    def _once_each(self) -> SelfTunerSpec:
-        if len(set(self.estimate)) != len(self.estimate):
-            raise ValueError(f"estimate names a parameter twice: {list(self.estimate)}")
-        return self
-
-
-def tracking_metric_names(controller: BaseModel) -> tuple[str, ...]:
-    """Return the per-run metrics of a self-tuner run (``tracking.tracking_metrics``)."""
-    return tuple(TRACKING_UNITS)
-
-
-class DatasheetOptions(_Model):
+class DatasheetOptions(KindOptions):
     """Options of ``datasheet`` (exp6): the relative deviation the printed digits allow."""
 
     kind: Literal["datasheet"]
     rel_tol: Annotated[float, Field(gt=0, lt=1)] = 0.02
 
 
-class DiscreteModelsOptions(_Model):
+class DiscreteModelsOptions(KindOptions):
     """Options of ``discrete_models``.
 
     Attributes
@@ -124,7 +57,7 @@ class DiscreteModelsOptions(_Model):
         return self
 
 
-class TimeScalesOptions(_Model):
+class TimeScalesOptions(KindOptions):
     """Options of ``time_scales``.
 
     Attributes
@@ -158,7 +91,7 @@ class TimeScalesOptions(_Model):
     agreement: Fraction = 0.01
 
 
-class RLSOptions(_Model):
+class RLSOptions(KindOptions):
     """Options of ``rls_convergence``.
 
     Attributes
@@ -177,7 +110,7 @@ class RLSOptions(_Model):
     tol: Fraction = 0.01
 
 
-class TrackingClaimsOptions(_Model):
+class TrackingClaimsOptions(KindOptions):
     """Options of ``tracking_claims`` (exp8, Sec. 6): the runs and the transient's threshold.
 
     Attributes
@@ -209,7 +142,7 @@ class TrackingClaimsOptions(_Model):
         return [*named, *self.compare]
 
 
-class FinalDesignOptions(_Model):
+class FinalDesignOptions(KindOptions):
     """Options of ``final_design`` (exp10): a run's final estimate at rest and frozen in the loop.
 
     Attributes
@@ -243,7 +176,7 @@ class FinalDesignOptions(_Model):
         return [self.run]
 
 
-class PairedClaimsOptions(_Model):
+class PairedClaimsOptions(KindOptions):
     """Options of ``paired_claims`` (exp9, Sec. 7): MV against PP, paired over replicates.
 
     The runs are named ``LAW_CONDITION`` and ``LAW_CONDITION_fast`` for LAW in (mv, pp) and
@@ -309,3 +242,68 @@ def paired_claims_metrics(a: PairedClaimsOptions) -> tuple[str, ...]:
     claims = ("less_sensitive_dev", "less_sensitive_steady", "more_rapid", "high_frequency")
     return (*(f"{c}.{cond}.*" for c in claims for cond in ("noise", "load")),
             "maintains.noise.*", "clean.*", "claims.*")  # fmt: skip
+
+
+def _datasheet(options: DatasheetOptions, ctx: AnalysisContext) -> Output:
+    from servo_cli.papers.mirsalim.analyses.model_checks import datasheet
+
+    return datasheet(options, ctx)
+
+
+def _discrete_models(options: DiscreteModelsOptions, ctx: AnalysisContext) -> Output:
+    from servo_cli.papers.mirsalim.analyses.model_checks import discrete_models
+
+    return discrete_models(options, ctx)
+
+
+def _time_scales(options: TimeScalesOptions, ctx: AnalysisContext) -> Output:
+    from servo_cli.papers.mirsalim.analyses.model_checks import time_scales
+
+    return time_scales(options, ctx)
+
+
+def _rls_convergence(options: RLSOptions, ctx: AnalysisContext) -> Output:
+    from servo_cli.papers.mirsalim.analyses.rls_estimates import rls_convergence
+
+    return rls_convergence(options, ctx)
+
+
+def _tracking_claims(options: TrackingClaimsOptions, ctx: AnalysisContext) -> Output:
+    from servo_cli.papers.mirsalim.analyses.tracking import tracking_claims
+
+    return tracking_claims(options, ctx)
+
+
+def _final_design(options: FinalDesignOptions, ctx: AnalysisContext) -> Output:
+    from servo_cli.papers.mirsalim.analyses.final_design import final_design
+
+    return final_design(options, ctx)
+
+
+def _paired_claims(options: PairedClaimsOptions, ctx: AnalysisContext) -> Output:
+    from servo_cli.papers.mirsalim.analyses.claims import paired_claims
+
+    return paired_claims(options, ctx)
+
+
+DATASHEET = AnalysisKind(
+    options=DatasheetOptions, analyse=_datasheet, metric_names=datasheet_metrics
+)
+DISCRETE_MODELS = AnalysisKind(
+    options=DiscreteModelsOptions, analyse=_discrete_models, metric_names=discrete_models_metrics
+)
+TIME_SCALES = AnalysisKind(
+    options=TimeScalesOptions, analyse=_time_scales, metric_names=time_scales_metrics
+)
+RLS_CONVERGENCE = AnalysisKind(
+    options=RLSOptions, analyse=_rls_convergence, metric_names=rls_metrics
+)
+TRACKING_CLAIMS = AnalysisKind(
+    options=TrackingClaimsOptions, analyse=_tracking_claims, metric_names=tracking_claims_metrics
+)
+FINAL_DESIGN = AnalysisKind(
+    options=FinalDesignOptions, analyse=_final_design, metric_names=final_design_metrics
+)
+PAIRED_CLAIMS = AnalysisKind(
+    options=PairedClaimsOptions, analyse=_paired_claims, metric_names=paired_claims_metrics
+)
