@@ -293,10 +293,11 @@ class RunResult:
             raise SpecError(f"{self.spec.id}: no run {run!r} among the spec's [[runs]] (an "
                             f"analysis's runs build their plants themselves; {known})")  # fmt: skip
         plant, _ = build_plant(self.spec, runs[run])
-        if not hasattr(plant, "linearised"):
+        linear = plant.linearised()
+        if linear is None:
             raise SpecError(f"{self.spec.id}: run {run!r}: {type(plant).__name__} has no "
                             "linearisation about rest")  # fmt: skip
-        A, B = plant.linearised()
+        A, B = linear
         states = list(plant.state_labels)
         return control.ss(A, B, np.eye(len(states)), np.zeros((len(states), 1)),
                           states=states, outputs=states,

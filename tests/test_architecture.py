@@ -210,9 +210,11 @@ def test_a_third_paper_is_a_package_and_a_spec(toy_paper, tmp_path):
     import pandas as pd
 
     table = pd.read_csv(tmp_path / "toy" / "trajectories.csv")
-    assert list(table.columns)[2:7] == ["z [s]", "x1 [rad]", "x2 [rad/s]", "y1 [rad]",
-                                        "y2 [rad/s]"]  # fmt: skip
+    assert list(table.columns)[2:8] == [
+        "z [s]", "x1 [rad]", "x2 [rad/s]", "y1 [rad]", "y2 [rad/s]", "y3 [s]"
+    ]  # fmt: skip
     assert (table["y1 [rad]"] == table["x1 [rad]"]).all()
+    assert (table["y3 [s]"] == table["z [s]"]).all()  # the third sensor, no core edit
     assert table["z [s]"].iloc[-1] == pytest.approx(2.0)
 
 
@@ -300,14 +302,14 @@ def test_a_new_controller_kind_is_its_module_and_one_line_of_the_list(
 
 
 def test_kind_names_belong_to_one_paper(toy_paper):
-    clash = registry.Paper(key="clash", title="", params={},
-                           plants={"rig": registry.PlantKind("x:y")})  # fmt: skip
+    clash = registry.Paper(key="clash", title="", params={}, plants={"rig": "x:y"})
     with pytest.raises(registry.SpecError, match="plant kind 'rig' belongs to paper 'A' already"):
         registry.register(clash)
 
 
 def test_validating_every_spec_imports_no_numerics_and_no_runner():
-    # the registry names functions as strings: loading a spec imports option models only, so
+    # a paper lists its kinds as lazy references, and the kind modules import the numerics only
+    # when a kind's function is called: loading a spec imports option models only, so
     # servo list and servo show stay fast (a fresh interpreter: this session has imported all)
     import subprocess
 

@@ -76,9 +76,20 @@ def test_each_sensor_adds_its_own_draws():
     rig = Rig(tach_noise_std=0.5, angle_noise_std=0.25)
     x = np.array([[1.0, 2.0], [3.0, 4.0]])
     e = np.array([[1.0, -2.0], [0.5, 3.0]])
-    y = rig.measure(x, e)
+    y = rig.measure(x, ("encoder", "tachogenerator"), e)
     assert np.array_equal(y[:, 0], x[:, 0] + 0.25 * e[:, 0])
     assert np.array_equal(y[:, 1], x[:, 1] + 0.5 * e[:, 1])
+
+
+def test_each_output_is_read_by_the_sensor_its_plant_declares():
+    # the velocity first, an ideal third sensor: columns follow the declaration, not a position
+    rig = Rig(tach_noise_std=0.5, angle_noise_std=0.25, encoder_step=1.0)
+    x = np.array([[2.0, 1.5, 7.0], [4.0, -0.5, 8.0]])
+    e = np.array([[1.0, -2.0], [0.5, 3.0]])
+    y = rig.measure(x, ("tachogenerator", "encoder", "ideal"), e)
+    assert np.array_equal(y[:, 0], x[:, 0] + 0.5 * e[:, 1])
+    assert np.array_equal(y[:, 1], np.floor(x[:, 1]) + 0.25 * e[:, 0])
+    assert np.array_equal(y[:, 2], x[:, 2])
 
 
 def test_noise_and_encoder_at_unit_size_and_switched_off():

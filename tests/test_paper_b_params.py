@@ -218,7 +218,13 @@ def test_rig_draws_each_runs_load_from_its_own_generator():
 def test_angle_noise_rig():
     rig = Rig(u_bound=6.0, angle_noise_std=0.01)
     e = rig.noise_draws([np.random.default_rng(s) for s in range(2)], 20000)
-    y = np.stack([rig.measure(np.zeros((2, 2)), e[:, k]) for k in range(e.shape[1])], axis=1)
+    y = np.stack(
+        [
+            rig.measure(np.zeros((2, 2)), ("encoder", "tachogenerator"), e[:, k])
+            for k in range(e.shape[1])
+        ],
+        axis=1,
+    )
     assert np.std(y[:, :, 0]) == pytest.approx(0.01, rel=0.02)
     assert np.all(y[:, :, 1] == 0.0)
 
@@ -228,6 +234,9 @@ class _Hold:
 
     def reset(self, n_runs):
         pass
+
+    def signals(self):
+        return {}
 
     def __call__(self, t, y):
         return np.full(y.shape[0], 0.5)

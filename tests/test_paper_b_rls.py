@@ -75,6 +75,9 @@ def test_rls_recovers_the_linear_part_of_the_continuous_plant():
         def reset(self, n_runs):
             self.k = 0
 
+        def signals(self):
+            return {}
+
         def __call__(self, t, y):
             self.k += 1
             return np.array([V[self.k - 1]])

@@ -19,6 +19,9 @@ class _Pulses:
     def reset(self, n_runs):
         self.k, self.n = 0, n_runs
 
+    def signals(self):
+        return {}
+
     def __call__(self, t, y):
         u = self.u[min(self.k, len(self.u) - 1)]
         self.k += 1

@@ -1,9 +1,10 @@
 """What a kind offers, declared once and typed: plant, controller, analysis and figure kinds.
 
-A paper offers its kinds as objects of these classes (after Hydra's typed plugins). A controller
-or analysis kind is generic in its options model ``OptionsT``: ``options`` is the model a spec's table
-is validated with, and every function of the kind takes an ``OptionsT``, so mypy pairs the two; a kind
-whose functions take another model than its ``options`` is a type error where it is written.
+A paper offers its kinds as objects of these classes (after Hydra's typed plugins). A
+controller or analysis kind is generic in its options model ``OptionsT``: ``options`` is the
+model a spec's table is validated with, and every function of the kind takes an ``OptionsT``,
+so mypy pairs the two; a kind whose functions take another model than its ``options`` is a
+type error where it is written.
 Capabilities are fields, never discovered by attribute lookups.
 
 The types named in the fields (the plant, controller and trajectory of ``servo_cli.sim``, the

@@ -220,9 +220,19 @@ class CompiledPlant:
     """
 
     state_labels: ClassVar[tuple[str, ...]] = ()
-    """Each state's name and unit (``servo_cli.sim.simulate.Plant``); a plant class sets them."""
-    measured: ClassVar[tuple[int, int]] = (0, 1)
-    """The states the encoder and the tachogenerator read: the first two by default."""
+    """Each state's name and unit (``servo_cli.sim.simulate.Plant``); a plant class sets them,
+    and its measured ``outputs`` (``servo_cli.sim.simulate.Measurement``)."""
+    takes_load: bool = False
+    """Whether the plant carries the rig's external load torque (the input ``w``)."""
+
+    @property
+    def max_step(self) -> float | None:
+        """The largest stable RK4 step [s], or None where no step limit applies."""
+        return None
+
+    def linearised(self) -> tuple[Array, Array] | None:
+        """Return (A, B) of the model linearised about rest, or None where it offers none."""
+        return None
 
     def kernel(self) -> tuple[RhsFunction, Array]:
         """Return the compiled right-hand side (type ``RHS``) and its constants ``p``."""

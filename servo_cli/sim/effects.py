@@ -12,9 +12,13 @@ scalar or an array with one value per run (a batch of runs with different rigs).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from servo_cli.sim.simulate import Sensor
 
 Array = NDArray[np.float64]
 
@@ -153,8 +157,21 @@ class Rig:
         amplitude = np.broadcast_to(np.asarray(self.load_torque, dtype=float), (len(rngs),))
         return LoadSchedule(t_switch=t_switch, levels=amplitude[:, None] * unit)
 
-    def measure(self, x: Array, e: Array) -> Array:
-        """Return the measured ``(y1, y2)`` rows for states ``x`` (N, nx) and draws ``e`` (N, 2)."""
-        y1 = add_noise(quantise(x[:, 0], self.encoder_step), self.angle_noise_std, e[:, 0])
-        y2 = add_noise(x[:, 1], self.tach_noise_std, e[:, 1])
-        return np.column_stack((y1, y2))
+    def measure(self, x: Array, sensors: tuple[Sensor, ...], e: Array) -> Array:
+        """Return the measured rows (N, n_outputs) of the read states ``x`` (N, n_outputs).
+
+        Column i is read by ``sensors[i]``: the encoder (quantised, then the angle noise, draw
+        ``e[:, 0]``), the tachogenerator (the velocity noise, draw ``e[:, 1]``) or an ideal
+        sensor (the state itself). The rig has one source of each noise, so two outputs on one
+        kind of sensor read the same draw.
+        """
+        columns = []
+        for i, sensor in enumerate(sensors):
+            if sensor == "encoder":
+                read = quantise(x[:, i], self.encoder_step)
+                columns.append(add_noise(read, self.angle_noise_std, e[:, 0]))
+            elif sensor == "tachogenerator":
+                columns.append(add_noise(x[:, i], self.tach_noise_std, e[:, 1]))
+            else:
+                columns.append(x[:, i])
+        return np.column_stack(columns)

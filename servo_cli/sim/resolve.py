@@ -185,6 +185,6 @@ class Stacked:
 
     def signals(self) -> dict[str, np.ndarray]:
         """Return the signals all controllers record, concatenated over the runs."""
-        each = [c.signals() if hasattr(c, "signals") else {} for c in self.controllers]
+        each = [c.signals() for c in self.controllers]
         common = set(each[0]).intersection(*each[1:])
         return {k: np.concatenate([e[k] for e in each]) for k in sorted(common)}

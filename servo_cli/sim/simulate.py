@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 import pandas as pd
@@ -23,6 +23,27 @@ from servo_cli.numerics.rk4 import NO_INPUT, Integrator, RhsFunction, on_cores
 from servo_cli.sim.effects import Rig
 
 Array = NDArray[np.float64]
+
+
+Sensor = Literal["encoder", "tachogenerator", "ideal"]
+"""How the rig reads an output: the encoder (quantised, with the angle noise), the
+tachogenerator (with the velocity noise), or an ideal sensor (the state itself)."""
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """A measured output of a plant: the state it reads, by the state's name, and its sensor.
+
+    Attributes
+    ----------
+    state : str
+        The name of the state read (``x1`` of the label ``x1 [rad]``).
+    sensor : {"encoder", "tachogenerator", "ideal"}
+        The rig's sensor on it (``servo_cli.sim.effects.Rig.measure``).
+    """
+
+    state: str
+    sensor: Sensor
 
 
 @runtime_checkable
@@ -51,8 +72,22 @@ class Plant(Protocol):
         ...
 
     @property
-    def measured(self) -> tuple[int, int]:
-        """Indices of the states the encoder and the tachogenerator read."""
+    def outputs(self) -> tuple[Measurement, ...]:
+        """The measured outputs, in the order of the rows ``y``."""
+        ...
+
+    @property
+    def takes_load(self) -> bool:
+        """Whether the plant carries the rig's load torque."""
+        ...
+
+    @property
+    def max_step(self) -> float | None:
+        """The largest stable RK4 step [s], or None."""
+        ...
+
+    def linearised(self) -> tuple[Array, Array] | None:
+        """Return (A, B) of the model linearised about rest, or None."""
         ...
 
     def kernel(self) -> tuple[RhsFunction, Array]:
@@ -73,10 +108,9 @@ class Plant(Protocol):
 @runtime_checkable
 class Controller(Protocol):
     """A sampled controller: ``reset(n_runs)`` before a simulation, then ``u = controller(t, y)``
-    at each sample with the measured outputs ``y`` (N, 2) (angle, velocity); ``u`` has shape (N,).
-
-    A controller with internal signals worth keeping (a reference, estimates) also has
-    ``signals() -> dict[str, Array]``, arrays (N, K + 1, ...) over the samples of the last run.
+    at each sample with the measured outputs ``y`` (N, n_outputs), in the order of the plant's
+    ``outputs``; ``u`` has shape (N,). ``signals()`` returns its internal signals worth keeping
+    (a reference, estimates), arrays (N, K + 1, ...) over the samples of the last run, or {}.
     """
 
     def reset(self, n_runs: int) -> None:
@@ -84,7 +118,11 @@ class Controller(Protocol):
         ...
 
     def __call__(self, t: float, y: Array) -> Array:
-        """Return the commanded control at time ``t`` for measurements ``y`` (N, 2)."""
+        """Return the commanded control at time ``t`` for measurements ``y`` (N, n_outputs)."""
+        ...
+
+    def signals(self) -> dict[str, Array]:
+        """Return the internal signals of the last simulation by name ({} for none)."""
         ...
 
 
@@ -99,10 +137,10 @@ class Trajectory:
     x : numpy.ndarray
         True plant states at the samples, shape (N, K + 1, nx).
     y : numpy.ndarray
-        Measured outputs (encoder angle, tachogenerator velocity), shape (N, K + 1, 2).
+        Measured outputs, shape (N, K + 1, n_outputs), in the order of the plant's ``outputs``.
     state_labels, output_labels : tuple of str
-        Names and units of the states (the plant's) and of the two outputs (``y1 [UNIT]``,
-        ``y2 [UNIT]``, in the units of the states they read).
+        Names and units of the states (the plant's) and of the outputs (``y1 [UNIT]``, ``y2
+        [UNIT]``, ..., in the units of the states they read).
     u_cmd : numpy.ndarray
         Commanded control at each sample, shape (N, K + 1).
     u : numpy.ndarray
@@ -143,7 +181,7 @@ class Trajectory:
         """
         n_runs, n_t = self.u.shape
         states = self.state_labels or tuple(f"x{i + 1}" for i in range(self.x.shape[2]))
-        outputs = self.output_labels or ("y1", "y2")
+        outputs = self.output_labels or tuple(f"y{i + 1}" for i in range(self.y.shape[2]))
         columns: dict[str, object] = {"run": np.repeat(run_names, n_t),
                                       "t [s]": np.tile(self.t, n_runs)}  # fmt: skip
         columns |= {label: self.x[:, :, i].ravel() for i, label in enumerate(states)}
@@ -193,15 +231,18 @@ def simulate(
     n_steps = t.size - 1
     x = np.broadcast_to(np.asarray(x0, dtype=float), (n_runs, plant.nx)).copy()
     xs = np.empty((n_runs, n_steps + 1, plant.nx))
-    ys = np.empty((n_runs, n_steps + 1, 2))
+    names = [label.partition(" [")[0] for label in plant.state_labels]
+    read = [names.index(out.state) for out in plant.outputs]
+    sensors = tuple(out.sensor for out in plant.outputs)
+    ys = np.empty((n_runs, n_steps + 1, len(read)))
     u_cmds = np.empty((n_runs, n_steps + 1))
     us = np.empty((n_runs, n_steps + 1))
     e = rig.noise_draws(rngs, n_steps + 1)
     load = rig.load_schedule(rngs, t_final)
-    if load is not None and not getattr(plant, "takes_load", False):
+    if load is not None and not plant.takes_load:
         raise SpecError(f"{type(plant).__name__} takes no load torque (rig.load_torque > 0)")
     h = ts / substeps
-    max_step = getattr(plant, "max_step", None)
+    max_step = plant.max_step
     if max_step is not None and h > max_step:
         need = math.ceil(ts / max_step * (1.0 - 1e-12))
         raise SpecError(
@@ -213,18 +254,17 @@ def simulate(
     levels, t_switch = NO_INPUT if load is None else (load.levels, load.t_switch)
     levels = np.ascontiguousarray(levels, dtype=np.float64)
     t_switch = np.ascontiguousarray(t_switch, dtype=np.float64)
-    read = list(plant.measured)
     controller.reset(n_runs)
     with on_cores(plant.integrator(), n_runs) as integrate:
         for k in range(n_steps + 1):
-            y = rig.measure(x[:, read], e[:, k])
+            y = rig.measure(x[:, read], sensors, e[:, k])
             u_cmd = controller(float(t[k]), y)
             u = rig.actuate(u_cmd)
             xs[:, k], ys[:, k], u_cmds[:, k], us[:, k] = x, y, u_cmd, u
             if k < n_steps:
                 u = np.ascontiguousarray(u, dtype=np.float64)
                 x = integrate(p, x, u, levels, t_switch, float(t[k]), h, substeps)
-    signals = controller.signals() if hasattr(controller, "signals") else {}
+    signals = controller.signals()
     units = [label.partition("[")[2].rstrip("]") for label in plant.state_labels]
     outputs = tuple(f"y{i + 1} [{units[j]}]" for i, j in enumerate(read))
     return Trajectory(t=t, x=xs, y=ys, u_cmd=u_cmds, u=us, signals=signals,

@@ -12,6 +12,7 @@ from servo_cli.kinds.kind import AnalysisKind, ControllerKind, FigureKind, Plant
 from servo_cli.kinds.options import KindOptions
 from servo_cli.numerics.compiled import njit
 from servo_cli.numerics.rk4 import RHS_SIGNATURE, CompiledPlant, constants
+from servo_cli.sim.simulate import Measurement
 
 
 @njit(RHS_SIGNATURE, cache=True)
@@ -23,15 +24,21 @@ def _rhs(x, u, w, p, out):
 
 @dataclass(frozen=True)
 class Integrator(CompiledPlant):
-    """dz = 1 (a clock), dx1 = x2, dx2 = -k x2 + u: three states, the sensors on the last two.
+    """dz = 1 (a clock), dx1 = x2, dx2 = -k x2 + u: three states, the rig's two sensors on the
+    last two and a third, ideal one on the clock.
 
-    A core that took the first two states for the angle and the velocity would read the clock.
+    A core that took the first two states for the angle and the velocity would read the clock;
+    one that knew two outputs would drop the third.
     """
 
     k: float
     nx: int = 3
     state_labels = ("z [s]", "x1 [rad]", "x2 [rad/s]")
-    measured = (1, 2)
+    outputs = (
+        Measurement("x1", "encoder"),
+        Measurement("x2", "tachogenerator"),
+        Measurement("z", "ideal"),  # a third sensor, declared here only: the clock read as is
+    )
 
     def kernel(self):
         return _rhs, constants(self.k)
@@ -58,6 +65,9 @@ class Constant:
 
     def __call__(self, t, y):
         return np.full(self._n, self.u0)
+
+    def signals(self):
+        return {}
 
 
 def build(options, ctx):

@@ -38,6 +38,10 @@ class OpenLoopBangBang:
         """Remember the number of runs; the schedule itself has no state."""
         self._n = n_runs
 
+    def signals(self) -> dict[str, Array]:
+        """No internal signals: the schedule and the measurements are all there is."""
+        return {}
+
     def __call__(self, t: float, y: Array) -> Array:
         """Return the scheduled control for all runs."""
         t = t + _GRID_EPS
@@ -79,6 +83,10 @@ class SwitchingCurveRegulator:
         """Restore the full bound u_max = 1 for every run."""
         self.u_max = np.ones(n_runs)
 
+    def signals(self) -> dict[str, Array]:
+        """No internal signals: the schedule and the measurements are all there is."""
+        return {}
+
     def __call__(self, t: float, y: Array) -> Array:
         """Return u_max rho(z) for the measured state."""
         z1 = y[:, 0] - self.x1f
@@ -104,6 +112,10 @@ class StateFeedback:
     def reset(self, n_runs: int) -> None:
         """Nothing to clear: the law has no state, and its output has the runs of ``y``."""
 
+    def signals(self) -> dict[str, Array]:
+        """No internal signals: the schedule and the measurements are all there is."""
+        return {}
+
     def __call__(self, t: float, y: Array) -> Array:
         """Return -K (y - xf) for every run."""
         return -(self.K[0] * (y[:, 0] - self.x1f) + self.K[1] * (y[:, 1] - self.x2f))
@@ -125,6 +137,10 @@ class OpenLoopSchedule:
     def reset(self, n_runs: int) -> None:
         """Remember the number of runs; the schedule has no state."""
         self._n = n_runs
+
+    def signals(self) -> dict[str, Array]:
+        """No internal signals: the schedule and the measurements are all there is."""
+        return {}
 
     def __call__(self, t: float, y: Array) -> Array:
         """Return the tabulated control at ``t`` for every run."""

@@ -28,6 +28,7 @@ from servo_cli.numerics.rk4 import (
     rk4_lanes,
 )
 from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS, linear_coefficients
+from servo_cli.sim.simulate import Measurement
 
 Array = NDArray[np.float64]
 
@@ -118,6 +119,10 @@ class LinearServo(CompiledPlant):
     """Linear model, Eqs. (2)-(3), paper A: dx1 = x2, dx2 = a x2 + b u."""
 
     state_labels: ClassVar[tuple[str, ...]] = ("x1 [rad]", "x2 [rad/s]")
+    outputs: ClassVar[tuple[Measurement, ...]] = (
+        Measurement("x1", "encoder"),
+        Measurement("x2", "tachogenerator"),
+    )
 
     a: float
     b: float
@@ -181,6 +186,10 @@ class NonlinearServo(CompiledPlant):
     friction_scale: float = 1.0
     nx: int = 2
     state_labels: ClassVar[tuple[str, ...]] = ("x1 [rad]", "x2 [rad/s]")
+    outputs: ClassVar[tuple[Measurement, ...]] = (
+        Measurement("x1", "encoder"),
+        Measurement("x2", "tachogenerator"),
+    )
 
     def kernel(self) -> tuple[RhsFunction, Array]:
         """Return the compiled right-hand side and its constants (c, alpha, s, a+, a-)."""

@@ -30,6 +30,7 @@ from servo_cli.numerics.rk4 import (
     rk4_lanes,
 )
 from servo_cli.papers.mirsalim.params import design_coefficients
+from servo_cli.sim.simulate import Measurement
 
 Array = NDArray[np.float64]
 
@@ -133,6 +134,10 @@ class MotorArm3(CompiledPlant):
     nx: int = 3
     takes_load: bool = True
     state_labels: ClassVar[tuple[str, ...]] = ("theta [rad]", "omega [rad/s]", "I [A]")
+    outputs: ClassVar[tuple[Measurement, ...]] = (
+        Measurement("theta", "encoder"),
+        Measurement("omega", "tachogenerator"),
+    )
 
     @property
     def max_step(self) -> float:
@@ -194,6 +199,10 @@ class MotorArm2(CompiledPlant):
     nx: int = 2
     takes_load: bool = True
     state_labels: ClassVar[tuple[str, ...]] = ("theta [rad]", "omega [rad/s]")
+    outputs: ClassVar[tuple[Measurement, ...]] = (
+        Measurement("theta", "encoder"),
+        Measurement("omega", "tachogenerator"),
+    )
 
     @classmethod
     def from_params(cls, p: Mapping[str, float]) -> MotorArm2:
