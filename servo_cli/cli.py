@@ -27,6 +27,7 @@ from servo_cli.cli_common import (
     OutputFormat,
     SeedOption,
     SetOption,
+    check_targets,
     comparison_records,
     complete_experiment,
     console,
@@ -261,6 +262,7 @@ def run(
     ids = experiment_ids(exp_ids, all_)
     if out is not None and len(ids) > 1:
         fail(ServoError("--out takes one experiment; got " + ", ".join(ids)))
+    check_targets(ids, set_, seed, out, force, results)
     args = [(i, set_, seed, out, force, max_samples, results) for i in ids]
     done = {}
     with progress_bar(to_stderr=fmt is not OutputFormat.table) as progress:
@@ -317,8 +319,10 @@ def report_(
 ) -> None:
     """Write results/REPORT.md from the results folders (and the README's table).
 
-    The README is the one beside the specs folder, if it has the table's markers (a checkout).
-    It reads the files only: run the experiments first (servo run, make reproduce).
+    The README is the one of the servo checkout the working directory is in, if it has the
+    tables' markers and the results are that checkout's. It reads the files only: run the
+    experiments first (servo run, make reproduce). A REPORT.md or REPORT.html that servo did not
+    write (its first line is servo's marker) stops the command before anything is written.
 
     Examples:
 
@@ -327,10 +331,13 @@ def report_(
       servo report --html                           # and results/REPORT.html
       servo report --results /tmp/r --no-readme     # a results root of its own
     """
+    from servo_cli.files import check_ours
     from servo_cli.loading import load
-    from servo_cli.report import has_table, update_readme, write_summary
+    from servo_cli.report import project_readme, update_readme, write_summary
 
     results = results or results_dir()
+    for name in ("REPORT.md", "REPORT.html") if html else ("REPORT.md",):
+        check_ours(results / name)  # every file first: refused before anything is written
     specs = [load(p) for p in spec_files()]
     path, wrote = write_summary(results, specs)
     if html:
@@ -338,12 +345,10 @@ def report_(
 
         page, changed = write_report_html(results, specs)
         console.print(f"{'wrote' if changed else 'unchanged:'} {page}")
-    checkout = experiments_dir().resolve().parent
-    readme_path = checkout / "README.md"
-    if readme and has_table(readme_path):
-        if results.resolve() != (checkout / "results").resolve():
-            # the README describes the checkout's own results, never another folder's
-            console.print(f"README left alone: {results} is not {checkout / 'results'}")
+    if readme:
+        readme_path, why = project_readme(results)
+        if readme_path is None:
+            console.print(f"README left alone: {why}", highlight=False)
         else:
             changed = update_readme(readme_path, results, specs)
             console.print(f"{'updated' if changed else 'unchanged:'} {readme_path}")

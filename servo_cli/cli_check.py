@@ -107,6 +107,7 @@ def check(
         fail(ServoError("--out takes one experiment (--results DIR keeps several); got "
                          + ", ".join(ids)))  # fmt: skip
     try:
+        _check_targets(ids, out, results, set_, seed)
         for warning in lock_warnings():
             err_console.print(f"[yellow]warning:[/] {escape(warning)} (requirements.lock)")
         bar = progress_bar(to_stderr=machine)
@@ -199,6 +200,41 @@ def check(
     _record(levels, line, passed, True, set_, seed)
 
 
+RECORD_KEYS = {"when", "passed", "verdict", "level", "experiments"}
+"""The keys of ``results/check.json`` (``_record``): a JSON object with exactly these is servo's."""
+
+
+def _is_record(path: Path) -> bool:
+    import json
+
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(record, dict) and set(record) == RECORD_KEYS
+
+
+def _check_targets(
+    ids: list[str],
+    out: Path | None,
+    results: Path | None,
+    set_: list[str] | None,
+    seed: int | None,
+) -> None:
+    """Refuse before anything runs if a folder the fresh results are kept in (--out, --results)
+    or the verdict file ``check.json`` holds something of the user's."""
+    from servo_cli.files import check_ours, check_replaceable
+    from servo_cli.report_html import CHECK_FILE
+
+    if out is not None:
+        check_replaceable(out)
+    elif results is not None:
+        for exp_id in ids:
+            check_replaceable(results / load_spec(exp_id, set_, seed).id)
+    if not set_ and seed is None:
+        check_ours(results_dir() / CHECK_FILE, _is_record)
+
+
 def _record(
     levels: dict[str, tuple[str, str]], line: str, verdict: str, passed: bool,
     overrides: list[str] | None, seed: int | None,
@@ -258,8 +294,12 @@ def tolerance(
       servo tolerance --trials 4 --no-environments
     """
     from servo_cli import tolerance as tol
+    from servo_cli.files import check_ours
 
-    for exp_id in experiment_ids(exp_ids, False):
+    ids = experiment_ids(exp_ids, False)
+    for exp_id in ids:  # every table first: refused before anything is measured
+        check_ours(tol.path_of(results_dir(), exp_id), lambda p: tol.read(p) is not None)
+    for exp_id in ids:
         committed = results_dir() / exp_id
         path = tol.path_of(results_dir(), exp_id)
         if not force and tol.current_for(tol.read(path), committed / "metrics.csv"):

@@ -136,6 +136,29 @@ def results_folder(spec: ExperimentSpec, out: Path | None, results: Path | None 
     return variants / spec.id / spec_hash(spec)[:12]
 
 
+def check_targets(
+    ids: list[str],
+    set_: list[str] | None,
+    seed: int | None,
+    out: Path | None,
+    force: bool = True,
+    results: Path | None = None,
+) -> None:
+    """Refuse, before any experiment runs, if a folder the command would write holds a file of
+    the user's (``servo_cli.files.check_replaceable``): one line, and nothing written anywhere.
+
+    Without ``force`` a folder whose results are current is not written, so not checked.
+    """
+    from servo_cli import outputs
+    from servo_cli.files import check_replaceable
+
+    for exp_id in ids:
+        spec = load_spec(exp_id, set_, seed)
+        folder = results_folder(spec, out, results)
+        if force or not outputs.is_current(folder, spec):
+            check_replaceable(folder)
+
+
 def fail(exc: ServoError) -> None:
     err_console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
     raise typer.Exit(code=2)

@@ -11,6 +11,8 @@
 * ``check_replaceable``: a folder is replaced only if it is a servo result, exactly the files
   its manifest lists and unchanged; anything of the user's in it stops the write in one line.
 * ``folder_lock``: one writer per folder (a lock file beside it); a second is refused.
+* ``check_ours``: a single file (a report, a verdict, a tolerance table) is written only where
+  there is none or where servo wrote the one there (its marker line, or its exact form).
 
 Files are created with the user's umask (``tempfile`` would leave them 0600).
 """
@@ -202,6 +204,46 @@ def check_replaceable(out: Path) -> None:
         raise ServoError(
             f"{out}: holds files that are not a servo result ({shown}); name a new or empty "
             "folder, or move them away"
+        )
+
+
+GENERATED = "<!-- written by servo: servo rewrites this file; rename it to keep it as it is -->"
+"""The first line of every text file servo writes outside a results folder (REPORT.md,
+REPORT.html): what tells a file servo may rewrite from one of the user's."""
+
+
+def has_marker(path: Path) -> bool:
+    """Whether the first line of ``path`` is servo's marker ``GENERATED``."""
+    try:
+        with path.open(encoding="utf-8", errors="replace") as handle:
+            return handle.readline().rstrip("\r\n") == GENERATED
+    except OSError:
+        return False
+
+
+def check_ours(path: Path, ours: Callable[[Path], bool] = has_marker) -> None:
+    """Refuse, in one line, to write ``path`` unless it is absent or servo wrote it.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file about to be written.
+    ours : callable
+        Whether an existing file is one servo wrote (default: its first line is ``GENERATED``).
+
+    Raises
+    ------
+    ServoError
+        ``path`` is a symbolic link, not a file, or a file ``ours`` does not recognise.
+    """
+    if path.is_symlink():
+        raise ServoError(f"{path}: is a symbolic link; servo writes only files of its own")
+    if not path.exists():
+        return
+    if not path.is_file() or not ours(path):
+        raise ServoError(
+            f"{path}: exists and servo did not write it; nothing was written (move it away, "
+            "or name another results folder)"
         )
 
 

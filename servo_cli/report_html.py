@@ -21,7 +21,7 @@ from typing import Any
 
 from servo_cli.comparison import STATUSES
 from servo_cli.defaults import sweeps_dir
-from servo_cli.files import write_text_if_changed
+from servo_cli.files import GENERATED, check_ours, write_text_if_changed
 from servo_cli.outputs import read_manifest
 from servo_cli.spec import ExperimentSpec
 from servo_cli.tally import Row, groups
@@ -104,7 +104,7 @@ def report_html(results: Path, specs: list[ExperimentSpec]) -> str:
     packages: dict[str, Any] = next((m["packages"] for m in manifests if m.get("packages")), {})
     python = next((m["python"] for m in manifests if m.get("python")), "?")
     return env.get_template("report.html.j2").render(
-        results=str(results), papers=papers, statuses=STATUSES, check=check,
+        generated=GENERATED, results=str(results), papers=papers, statuses=STATUSES, check=check,
         sweeps=_sweeps(results),
         machine=describe(machine) if machine else "unknown", python=python,
         packages=", ".join(f"{k} {v}" for k, v in packages.items()),
@@ -113,6 +113,13 @@ def report_html(results: Path, specs: list[ExperimentSpec]) -> str:
 
 def write_report_html(results: Path, specs: list[ExperimentSpec]) -> tuple[Path, bool]:
     """Write ``results/REPORT.html`` atomically unless it already says the same; return its
-    path and whether it changed."""
+    path and whether it changed.
+
+    Raises
+    ------
+    ServoError
+        A ``REPORT.html`` is there that servo did not write (``servo_cli.files.check_ours``).
+    """
     path = results / "REPORT.html"
+    check_ours(path)
     return path, write_text_if_changed(path, report_html(results, specs))

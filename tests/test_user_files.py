@@ -208,3 +208,113 @@ def test_a_manifest_is_servos_only_with_a_spec_hash_and_files_named_by_digest(tm
     assert _listed(tmp_path) is None
     (tmp_path / "manifest.json").write_text('{"spec_hash": "x", "files": {"a.csv": "0"}}')
     assert _listed(tmp_path) == {"a.csv": "0"}
+
+
+# Every command that writes refuses before writing anything when one file or folder it would
+# write is the user's (issue 31): servo report, report --html, run --all --workers, check,
+# tolerance. (sweep: the tests at the top.)
+
+
+def _tree(root):
+    files = (p for p in sorted(root.rglob("*")) if p.is_file())
+    return {str(p.relative_to(root)): p.read_bytes() for p in files}
+
+
+def test_report_in_a_folder_of_the_users_own_refuses_naming_their_report(tmp_path, monkeypatch):
+    (tmp_path / "results").mkdir()
+    (tmp_path / "REPORT.md").write_text("# my report\n")
+    (tmp_path / "results" / "REPORT.md").write_text("# my results, by hand\n")
+    monkeypatch.chdir(tmp_path)
+    before = _tree(tmp_path)
+    _refused(CLI.invoke(app, ["report"]), "results/REPORT.md", "servo did not write it")
+    assert _tree(tmp_path) == before
+
+
+def test_report_html_over_the_users_page_refuses_before_writing_the_markdown(tmp_path):
+    (tmp_path / "REPORT.html").write_text("<html>my page</html>\n")
+    before = _tree(tmp_path)
+    result = CLI.invoke(app, ["report", "--html", "--results", str(tmp_path), "--no-readme"])
+    _refused(result, "REPORT.html", "servo did not write it")
+    assert _tree(tmp_path) == before  # no REPORT.md either
+
+
+def test_report_rewrites_the_reports_it_wrote_and_only_those(tmp_path):
+    from servo_cli.files import GENERATED
+
+    args = ["report", "--html", "--results", str(tmp_path), "--no-readme"]
+    assert CLI.invoke(app, args).exit_code == 0
+    for name in ("REPORT.md", "REPORT.html"):
+        assert (tmp_path / name).read_text().splitlines()[0] == GENERATED
+    assert CLI.invoke(app, args).exit_code == 0  # its own: rewritten (here: unchanged)
+    (tmp_path / "REPORT.md").write_text("mine now\n" + (tmp_path / "REPORT.md").read_text())
+    _refused(CLI.invoke(app, args), "REPORT.md")
+
+
+def test_report_leaves_a_readme_with_the_markers_alone_outside_a_checkout_of_servo(
+    tmp_path, monkeypatch
+):
+    # the user's project, with specs of their own and a README that copied servo's markers
+    from servo_cli.defaults import shipped_experiments
+    from servo_cli.report import README_END, README_START, TALLY_END, TALLY_START
+
+    (tmp_path / "experiments").mkdir()
+    (tmp_path / "results").mkdir()
+    (tmp_path / "experiments" / "exp1.toml").write_bytes(
+        (shipped_experiments() / "exp1.toml").read_bytes()
+    )
+    readme = tmp_path / "README.md"
+    markers = [README_START, "my table", README_END, TALLY_START, "my tally", TALLY_END]
+    readme.write_text("# mine\n" + "\n".join(markers) + "\n")
+    before = readme.read_bytes()
+    monkeypatch.chdir(tmp_path)
+    result = CLI.invoke(app, ["report"])
+    assert result.exit_code == 0, result.output
+    assert "README left alone: not in a checkout of servo" in result.output
+    assert readme.read_bytes() == before
+
+
+def test_run_all_with_workers_and_a_notebook_in_one_folder_writes_nothing_anywhere(tmp_path):
+    r = tmp_path / "r"
+    (r / "exp1").mkdir(parents=True)
+    (r / "exp1" / "notes.ipynb").write_text("{}")
+    result = CLI.invoke(app, ["run", "--all", "--force", "--workers", "2", "--results", str(r)])
+    _refused(result, "exp1", "notes.ipynb")
+    assert _tree(tmp_path) == {"r/exp1/notes.ipynb": b"{}"}  # no other folder, no staging
+
+
+def test_check_keeping_results_refuses_before_it_runs_if_one_folder_is_the_users(tmp_path):
+    r = tmp_path / "r"
+    (r / "exp2").mkdir(parents=True)
+    (r / "exp2" / "thesis.tex").write_text("x\n")
+    _refused(CLI.invoke(app, ["check", "exp1", "exp2", "--results", str(r)]), "thesis.tex")
+    assert _tree(tmp_path) == {"r/exp2/thesis.tex": b"x\n"}  # exp1 was not run into r/
+
+
+def test_check_refuses_before_it_runs_if_the_verdict_file_is_the_users(tmp_path, monkeypatch):
+    import shutil
+
+    from servo_cli.defaults import shipped_experiments
+
+    res = tmp_path / "res"
+    shutil.copytree(shipped_experiments().parent / "results" / "exp1", res / "exp1")
+    (res / "check.json").write_text('{"my": "notes"}\n')
+    monkeypatch.setenv("SERVO_RESULTS", str(res))
+    before = _tree(tmp_path)
+    _refused(CLI.invoke(app, ["check", "exp1"]), "check.json", "servo did not write it")
+    assert _tree(tmp_path) == before
+
+
+def test_tolerance_refuses_before_it_measures_if_one_table_is_the_users(tmp_path, monkeypatch):
+    import shutil
+
+    from servo_cli.defaults import shipped_experiments
+
+    res = tmp_path / "res"
+    shutil.copytree(shipped_experiments().parent / "results" / "exp1", res / "exp1")
+    (res / "tolerance").mkdir()
+    (res / "tolerance" / "exp2.json").write_text('{"mine": 1}\n')
+    monkeypatch.setenv("SERVO_RESULTS", str(res))
+    before = _tree(tmp_path)
+    args = ["tolerance", "exp1", "exp2", "--trials", "1", "--no-environments"]
+    _refused(CLI.invoke(app, args), "exp2.json", "servo did not write it")
+    assert _tree(tmp_path) == before  # exp1's table was not measured nor written
