@@ -222,9 +222,11 @@ def _check_targets(
     seed: int | None,
 ) -> None:
     """Refuse before anything runs if a folder the fresh results are kept in (--out, --results)
-    or the verdict file ``check.json`` holds something of the user's."""
+    or the verdict file ``check.json`` holds something of the user's, or a committed table of
+    tolerances is not as measured (``servo_cli.tolerance.verified``)."""
     from servo_cli.files import check_ours, check_replaceable
     from servo_cli.report_html import CHECK_FILE
+    from servo_cli.tolerance import path_of, verified
 
     if out is not None:
         check_replaceable(out)
@@ -233,6 +235,10 @@ def _check_targets(
             check_replaceable(results / load_spec(exp_id, set_, seed).id)
     if not set_ and seed is None:
         check_ours(results_dir() / CHECK_FILE, _is_record)
+    for exp_id in ids:  # a loosened tolerance table, on this machine too
+        spec = load_spec(exp_id, set_, seed)
+        if is_reference(spec) and (results_dir() / spec.id / "metrics.csv").is_file():
+            verified(path_of(results_dir(), spec.id), results_dir() / spec.id)
 
 
 def _record(
@@ -302,7 +308,7 @@ def tolerance(
     for exp_id in ids:
         committed = results_dir() / exp_id
         path = tol.path_of(results_dir(), exp_id)
-        if not force and tol.current_for(tol.read(path), committed / "metrics.csv"):
+        if not force and _measured(path, committed):
             console.print(f"{exp_id}: tolerances current (skipped); {path}", highlight=False)
             continue
         if not (committed / "metrics.csv").is_file():
@@ -325,6 +331,16 @@ def tolerance(
             f"every trial: {fragile}; {path}",
             highlight=False, soft_wrap=True,
         )  # fmt: skip
+
+
+def _measured(path: Path, committed: Path) -> bool:
+    """Whether the table ``path`` is current for ``committed`` and as measured (else measure)."""
+    from servo_cli import tolerance as tol
+
+    try:
+        return tol.verified(path, committed) is not None
+    except ServoError:
+        return False
 
 
 def _relative(spread: float, committed: Path, name: str) -> float:

@@ -136,18 +136,23 @@ def level(exp_id: str, committed: Path, results_root: Path) -> tuple[str, Tolera
     tuple
         The level (``SAME``, ``OTHER`` or ``UNMEASURED``), the tolerances to pass to ``drift``
         (None for ``SAME`` and ``UNMEASURED``), and the fingerprint id that wrote the results.
+
+    Raises
+    ------
+    ServoError
+        The current table is not as measured (``servo_cli.tolerance.verified``).
     """
     from servo_cli.machine import fingerprint
     from servo_cli.outputs import read_manifest
-    from servo_cli.tolerance import current_for, path_of, read
+    from servo_cli.tolerance import path_of, verified
 
     record = read_manifest(committed) or {}
     machine = record.get("machine")
     wrote = str(machine.get("id", "?")) if isinstance(machine, dict) else "?"
     if wrote == fingerprint()["id"]:
         return SAME, None, wrote
-    tol = read(path_of(results_root, exp_id))
-    if current_for(tol, committed / "metrics.csv"):
+    tol = verified(path_of(results_root, exp_id), committed)
+    if tol is not None:
         return OTHER, tol, wrote
     return UNMEASURED, None, wrote
 

@@ -126,6 +126,61 @@ def current_for(tol: Tolerances | None, metrics_csv: Path) -> bool:
         return False
 
 
+def floor(value: float) -> float:
+    """The least tolerance of a number of committed value ``value``: the same-machine bound
+    ``allowed(value, value)``, or 0 for a value that is not finite (it may not move at all)."""
+    return allowed(value, value) if math.isfinite(value) else 0.0
+
+
+def committed_values(folder: Path) -> dict[str, float]:
+    """The numbers a table holds to their tolerances: every metric of ``folder/metrics.csv``
+    and, as ``reported.Q``, every reproduced value of ``folder/comparison.csv``."""
+    reported = _reported(folder)["reproduced"].astype(float)
+    return {**_metrics(folder).to_dict(), **{f"reported.{q}": v for q, v in reported.items()}}
+
+
+def underived(tol: Tolerances, committed: Path) -> list[str]:
+    """Name what in ``tol`` is not as ``measure`` derives it from its spreads: the factor must
+    be ``FACTOR``, and each ``allowed`` of a number of ``committed`` (``committed_values``)
+    exactly max(``FACTOR`` x its spread, ``floor`` of its committed value). Empty for a table
+    as measured. (A number without a tolerance is held to ``floor`` by ``servo_cli.drift``.)"""
+    values = committed_values(committed)
+    bad = [] if tol.factor == FACTOR else [f"factor {tol.factor:g} (not {FACTOR:g})"]
+    for name, limit in sorted(tol.allowed.items()):
+        if name not in values:
+            continue  # no number of that name: the tolerance holds nothing
+        spread = tol.spread.get(name, math.nan)  # none recorded: nothing to derive it from
+        derived = math.nan if math.isnan(spread) else max(FACTOR * spread, floor(values[name]))
+        if limit != derived:
+            bad.append(f"{name} (allowed {limit:.3g}, its spread gives {derived:.3g})")
+    return bad
+
+
+def verified(path: Path, committed: Path) -> Tolerances | None:
+    """Read the table ``path`` of the results ``committed``: None if there is none or it was
+    measured around another ``metrics.csv``; the table if it is as measured.
+
+    Raises
+    ------
+    ServoError
+        The table is current but an ``allowed`` value (or the factor) is not derived from its
+        spreads (``underived``): edited by hand, say, to loosen it.
+    """
+    tol = read(path)
+    if not current_for(tol, committed / "metrics.csv"):
+        return None
+    assert tol is not None  # current_for
+    bad = underived(tol, committed)
+    if bad:
+        shown = ", ".join(bad[:3]) + (f" and {len(bad) - 3} more" if len(bad) > 3 else "")
+        raise ServoError(
+            f"{path}: not as measured: {shown}; every allowed is max({FACTOR:g} x spread, "
+            f"{RTOL:g} x |value| + {ATOL:g}); measure it again with `servo tolerance "
+            f"{tol.experiment} --force`"
+        )
+    return tol
+
+
 def perturbation(params: Mapping[str, float], trial: int) -> dict[str, float]:
     """Every nonzero parameter moved by one ulp, up or down by a draw of SeedSequence(trial)."""
     rng = np.random.default_rng(np.random.SeedSequence(trial))
@@ -279,11 +334,9 @@ def measure(
         **m0.to_dict(),
         **{f"reported.{q}": r0.loc[q, "reproduced"] for q in r0.index},
     }
-    limits = {}
-    for name, dev in spread.items():
-        v = float(nominal_values[name])
-        base = allowed(v, v) if math.isfinite(v) else 0.0
-        limits[name] = max(FACTOR * dev, base)
+    limits = {
+        name: max(FACTOR * dev, floor(float(nominal_values[name]))) for name, dev in spread.items()
+    }
     return Tolerances(
         experiment=exp_id,
         metrics_sha256=sha256(committed / "metrics.csv"),

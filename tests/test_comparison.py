@@ -259,3 +259,19 @@ def test_an_unknown_metric_is_named_with_at_most_three_neighbours_of_similarity_
     assert unknown_metrics(["abcdefgh"], metrics) == ["'abcdefgh' (nearest: abcdwxyz)"]
     assert unknown_metrics(["qqqq"], metrics) == ["'qqqq'"]
     assert unknown_metrics(["rms"], metrics) == []
+
+
+def test_the_relative_deviation_is_over_the_papers_value_by_hand():
+    # The paper's value is the reference: rel_dev = (reproduced - paper) / |paper|, and a
+    # relative tolerance bounds |reproduced - paper| / |paper|. By hand, tolerance 22 %:
+    #   paper 4, reproduced 5: (5 - 4) / 4 = +25 %  > 22 %: outside (over |5| it would be 20 %)
+    #   paper 5, reproduced 4: (4 - 5) / 5 = -20 %, 20 % <= 22 %: inside (over |4|: 25 %)
+    #   paper -4, reproduced -5: (-5 + 4) / 4 = -25 %: outside
+    reported = {
+        "up": _rep(paper=4.0, tolerance=0.22, relative=True, metric="up"),
+        "down": _rep(paper=5.0, tolerance=0.22, relative=True, metric="down"),
+        "negative": _rep(paper=-4.0, tolerance=0.22, relative=True, metric="negative"),
+    }
+    rows = compare({"up": 5.0, "down": 4.0, "negative": -5.0}, reported).set_index("quantity")
+    assert rows.rel_dev.to_dict() == {"up": 0.25, "down": -0.2, "negative": -0.25}
+    assert rows.status.to_dict() == {"up": "fail", "down": "reproduced", "negative": "fail"}

@@ -343,3 +343,38 @@ def test_a_sweep_cell_that_moved_is_named_with_what_it_was_allowed(tmp_path):
     assert sweep_drift("s", committed, fresh).what.tolist() == ["summary.csv", "runs.csv"]
     assert sweep_drift("s", committed, fresh).now.tolist() == ["missing", "4 x 5"]
     assert sweep_drift("s", tmp_path / "none", committed).committed.tolist() == ["missing"] * 2
+
+
+def test_on_the_machine_that_wrote_the_results_no_cross_machine_table_applies(
+    tmp_path, monkeypatch
+):
+    # From first principles: the machine that wrote results/ reruns them byte for byte (same
+    # spec, seed, code and arithmetic), so there a number that moved by 2e-6 relative has
+    # moved, however wide the current table of results/tolerance/ is: that table measures how
+    # far other machines' arithmetic moves the numbers and applies only on another machine.
+    import json
+
+    from servo_cli import machine
+    from servo_cli.drift import OTHER, SAME, level
+    from servo_cli.tolerance import floor, path_of, read
+
+    root = tmp_path / "results"
+    shutil.copytree(RESULTS / "exp1", root / "exp1")
+    table = json.loads(path_of(RESULTS, "exp1").read_text())
+    value = pd.read_csv(RESULTS / "exp1" / "metrics.csv").set_index("metric")["value"]["linear.T"]
+    table["spread"]["linear.T"] = 1e-6 * value  # as if measured: allowed = max(4 x spread, floor)
+    table["allowed"]["linear.T"] = max(4.0 * 1e-6 * value, floor(value))
+    path_of(root, "exp1").parent.mkdir()
+    path_of(root, "exp1").write_text(json.dumps(table))
+    fresh = _copy_with(tmp_path / "fresh", "exp1", "linear.T", 1 + 2e-6)
+    wrote = json.loads((root / "exp1" / "manifest.json").read_text())["machine"]["id"]
+
+    monkeypatch.setattr(machine, "fingerprint", lambda: {"id": wrote})
+    kind, tolerances, who = level("exp1", root / "exp1", root)
+    assert (kind, tolerances, who) == (SAME, None, wrote)
+    assert set(drift("exp1", root / "exp1", fresh, tolerances).what) == {"linear.T"}
+
+    monkeypatch.setattr(machine, "fingerprint", lambda: {"id": "another machine"})
+    kind, tolerances, who = level("exp1", root / "exp1", root)
+    assert (kind, tolerances, who) == (OTHER, read(path_of(root, "exp1")), wrote)
+    assert drift("exp1", root / "exp1", fresh, tolerances).empty
