@@ -152,14 +152,17 @@ def project_readme(results_dir: Path) -> tuple[Path | None, str]:
     """Return the README ``servo report`` may update with ``results_dir``, or None and why not.
 
     It is this project's: the ``README.md`` of the servo checkout the working directory is in
-    (``servo_cli.defaults.project_root``), holding both tables' markers, and ``results_dir`` is
-    that checkout's ``results/``. A README elsewhere, or one without the markers, is the user's.
+    (``servo_cli.defaults.project_root``), holding both tables' markers, and the specs and
+    ``results_dir`` are that checkout's. A README elsewhere, or one without the markers, is the
+    user's.
     """
-    from servo_cli.defaults import project_root
+    from servo_cli.defaults import experiments_dir, project_root
 
     root = project_root()
     if root is None:
         return None, "not in a checkout of servo"
+    if experiments_dir().resolve() != (root / "experiments").resolve():
+        return None, f"the specs of {experiments_dir()} are not {root / 'experiments'}"
     readme = root / "README.md"
     try:
         text = readme.read_text()

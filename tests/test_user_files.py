@@ -318,3 +318,26 @@ def test_tolerance_refuses_before_it_measures_if_one_table_is_the_users(tmp_path
     args = ["tolerance", "exp1", "exp2", "--trials", "1", "--no-environments"]
     _refused(CLI.invoke(app, args), "exp2.json", "servo did not write it")
     assert _tree(tmp_path) == before  # exp1's table was not measured nor written
+
+
+def test_report_of_other_specs_leaves_the_checkouts_readme_alone(tmp_path, monkeypatch):
+    # in a checkout of servo, specs of one's own (--experiments): the README's tables list the
+    # checkout's specs, never another folder's (they were rewritten with that folder's list)
+    from servo_cli.defaults import shipped_experiments
+    from servo_cli.report import README_END, README_START, TALLY_END, TALLY_START
+
+    (tmp_path / "pyproject.toml").write_text('[project]\nname = "servo-cli"\n')
+    for folder in ("experiments", "specs"):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "exp1.toml").write_bytes(
+            (shipped_experiments() / "exp1.toml").read_bytes()
+        )
+    readme = tmp_path / "README.md"
+    readme.write_text("\n".join([README_START, "x", README_END, TALLY_START, "y", TALLY_END]))
+    before = readme.read_bytes()
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("SERVO_EXPERIMENTS", str(tmp_path / "specs"))
+    result = CLI.invoke(app, ["report"])
+    assert result.exit_code == 0, result.output
+    assert "README left alone: the specs of" in result.output
+    assert readme.read_bytes() == before
