@@ -1,35 +1,26 @@
 """The Python API: the same experiments as the ``servo`` command, for notebooks and scripts.
 
->>> import servo_cli
->>> spec = servo_cli.load("exp4", overrides=["rig.dead_zone=0"])
->>> result = servo_cli.run("exp4", overrides=["rig.dead_zone=0"], seed=7)
->>> result.comparison            # paper against reproduced, with statuses
->>> result.metrics               # metric, value, unit
->>> result.trajectories.to_pandas()          # every run, long format
->>> result.trajectories["optimal"].to_pandas()  # one run
->>> figures = result.plot()      # the spec's figures, name -> matplotlib Figure
->>> result.write("out/exp4")     # the files ``servo run --out out/exp4`` writes
-
-The command line is a thin layer over the same functions (``servo_cli.spec.schema``,
-``servo_cli.record.runner``, ``servo_cli.record.outputs``); nothing here prints.
+``load`` validates a spec, ``run`` runs it (``RunResult``: comparison, metrics, trajectories,
+tables, figures), ``sweep`` sweeps it; ``help(servo_cli.run)`` has an example. The command line
+is a thin layer over the same functions; nothing here prints, and nothing is written until
+``RunResult.write``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
-from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from servo_cli.run_trajectories import Trajectories
+
 if TYPE_CHECKING:
     import pandas as pd
     from matplotlib.figure import Figure
 
     from servo_cli.record.runner import Result
-    from servo_cli.sim.simulate import Trajectory
     from servo_cli.spec.schema import ExperimentSpec
 
 
@@ -119,7 +110,50 @@ def run(
 ) -> RunResult:
     """Run an experiment (an id, a spec file or a loaded spec) and return its results.
 
-    Nothing is written; ``RunResult.write`` writes the files.
+    Nothing is written; ``RunResult.write`` writes the files of ``servo run --out``.
+
+    Parameters
+    ----------
+    experiment : str, pathlib.Path or ExperimentSpec
+        A shipped experiment id (``"exp4"``, see ``servo list``), a spec file, or a spec from
+        ``load`` (then ``overrides`` and ``seed`` are not applied).
+    overrides : list of str, optional
+        ``key.path=value`` items, as ``servo run --set``, applied before validation. The value
+        is read as TOML (``1.6``, ``true``, ``"text"``); a run is addressed by its name
+        (``runs.NAME.controller.t1=1.62``), an unnamed list entry by its kind if that is unique
+        (``analyses.datasheet.rel_tol=0.05``) or by its index (``analyses.0.rel_tol=0.05``).
+    seed : int, optional
+        Replaces the spec's seed (every random draw comes from it).
+
+    Returns
+    -------
+    RunResult
+        ``.comparison`` (paper against reproduced, one row per reported number, with its
+        status, as ``comparison.csv``), ``.metrics`` (``metric, value, unit``),
+        ``.trajectories`` (each run by name: ``RunTrajectory``), ``.tables`` (an experiment's
+        own tables by name), ``.spec`` (the resolved spec), ``.plot()`` (the spec's figures)
+        and ``.write(folder)``.
+
+    Raises
+    ------
+    servo_cli.errors.SpecError
+        The spec or an override is invalid (one line naming the override and the key).
+    servo_cli.errors.SolverError
+        A solver or a simulation failed (one line naming the run).
+
+    Examples
+    --------
+    >>> import servo_cli
+    >>> result = servo_cli.run("exp4", overrides=["rig.dead_zone=0"], seed=7)
+    >>> result.comparison.set_index("quantity").status["control_time_optimal"]
+    'by_construction'
+    >>> result.metrics.columns.tolist()
+    ['metric', 'value', 'unit']
+    >>> optimal = result.trajectories["optimal"]
+    >>> optimal.x.shape == (len(optimal.t), len(optimal.labels["x"]))  # (samples, states)
+    True
+    >>> optimal.labels["x"]
+    ['x1 [rad]', 'x2 [rad/s]']
     """
     from servo_cli.record import runner
     from servo_cli.spec.schema import ExperimentSpec
@@ -128,120 +162,6 @@ def run(
         experiment if isinstance(experiment, ExperimentSpec) else load(experiment, overrides, seed)
     )
     return RunResult(runner.run(spec))
-
-
-@dataclass(frozen=True)
-class RunTrajectory:
-    """One run's sampled trajectory: arrays without the batch dimension, and a table."""
-
-    name: str
-    trajectory: Trajectory
-    u_unit: str
-
-    @property
-    def t(self):
-        """Sample times (K + 1,) [s]."""
-        return self.trajectory.t
-
-    @property
-    def labels(self) -> dict[str, object]:
-        """Names and units of the signals: ``x`` (one per state), ``y`` (the two sensors),
-        ``u_cmd`` and ``u``."""
-        tr = self.trajectory
-        return {"t": "t [s]", "x": list(tr.state_labels), "y": list(tr.output_labels),
-                "u_cmd": f"u_cmd [{self.u_unit}]", "u": f"u [{self.u_unit}]"}  # fmt: skip
-
-    def plot(self) -> Figure:
-        """Return a figure of the run (first replicate): each state and what the sensors read,
-        then the commanded and the applied control, against t."""
-        import matplotlib.pyplot as plt
-
-        from servo_cli.record.outputs import STYLE
-
-        tr = self.trajectory
-        nx = tr.x.shape[2]
-        states = tr.state_labels or tuple(f"x{i + 1}" for i in range(nx))
-        with plt.rc_context(STYLE):
-            fig, axes = plt.subplots(nx + 1, 1, sharex=True, figsize=(7.0, 1.9 * (nx + 1) + 0.6))
-            for i, ax in enumerate(axes[:-1]):
-                ax.plot(tr.t, tr.x[0, :, i], label=states[i])
-                ax.set_ylabel(states[i])
-            for j, output in enumerate(tr.output_labels):  # what each sensor read, beside it
-                unit = output.partition(" ")[2]
-                match = [k for k, label in enumerate(states) if label.endswith(unit)]
-                if match:
-                    axes[match[0]].plot(tr.t, tr.y[0, :, j], lw=0.8, alpha=0.8, label=output)
-            for ax in axes[:-1]:
-                ax.legend(loc="best", fontsize=7)
-            u_cmd, u = f"u_cmd [{self.u_unit}]", f"u [{self.u_unit}]"
-            axes[-1].step(tr.t, tr.u_cmd[0], where="post", lw=0.8, label=u_cmd)
-            axes[-1].step(tr.t, tr.u[0], where="post", label=u)
-            axes[-1].set_ylabel(u)
-            axes[-1].set_xlabel("t [s]")
-            axes[-1].legend(loc="best", fontsize=7)
-            fig.suptitle(self.name)
-        return fig
-
-    @property
-    def replicates(self) -> int:
-        """Number of replicates (noise seeds) of the run; ``.x`` and the others are the first's,
-        ``replicate(i)`` gives the others."""
-        return self.trajectory.n_runs
-
-    def replicate(self, i: int) -> RunTrajectory:
-        """Return replicate ``i`` of the run (0 is what ``.x``, ``.y``, ``.u`` show)."""
-        return RunTrajectory(f"{self.name}[{i}]", self.trajectory.lane(i), self.u_unit)
-
-    @property
-    def x(self):
-        """True states (K + 1, nx) of the first replicate: x1 [rad], x2 [rad/s], ..."""
-        return self.trajectory.x[0]
-
-    @property
-    def y(self):
-        """Measured outputs (K + 1, 2) of the first replicate: y1 [rad] (encoder), y2 [rad/s]."""
-        return self.trajectory.y[0]
-
-    @property
-    def u_cmd(self):
-        """Commanded control (K + 1,) of the first replicate, before saturation and dead zone."""
-        return self.trajectory.u_cmd[0]
-
-    @property
-    def u(self):
-        """Control applied to the plant (K + 1,) of the first replicate."""
-        return self.trajectory.u[0]
-
-    def to_pandas(self) -> pd.DataFrame:
-        """Return the run as a table with units in the headers (as ``trajectories.csv``).
-
-        A run with replicates gives its first (``replicate(i)`` the others).
-        """
-        return self.trajectory.lane(0).to_frame([self.name], self.u_unit)
-
-
-class Trajectories(Mapping[str, RunTrajectory]):
-    """The runs of an experiment by name, and all of them as one table (``to_pandas``)."""
-
-    def __init__(self, result: Result) -> None:
-        from servo_cli.kinds import registry
-
-        u_unit = registry.paper(result.spec.paper).u_unit
-        self._runs = {n: RunTrajectory(n, tr, u_unit) for n, tr in result.trajectories.items()}
-        self._result = result
-
-    def __getitem__(self, name: str) -> RunTrajectory:
-        return self._runs[name]
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._runs)
-
-    def __len__(self) -> int:
-        return len(self._runs)
-
-    def to_pandas(self) -> pd.DataFrame:
-        """Return every run in long format: ``run, t [s], x1 [rad], ...`` (``trajectories.csv``)."""
-        return self._result.trajectory_frame()
 
 
 class RunResult:

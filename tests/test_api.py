@@ -99,3 +99,82 @@ def test_the_linearised_plants_are_the_jacobians_of_the_simulated_physics():
         arm.state_space("nosuch")
     with pytest.raises(SpecError, match="it has no \\[\\[runs\\]\\]"):
         servo_cli.run("exp7", overrides=["t_final=0.1"]).state_space("ideal")
+
+
+@pytest.fixture(scope="module")
+def exp4():
+    return servo_cli.run("exp4")
+
+
+@pytest.mark.parametrize("i", [1, -2, 5])
+def test_a_replicate_outside_the_run_is_an_index_error_naming_the_valid_range(exp4, i):
+    # exp4's runs have one replicate: replicate(1) returned an empty run that failed only on .x
+    one = exp4.trajectories["optimal"]
+    assert one.replicates == 1
+    with pytest.raises(
+        IndexError,
+        match=r"optimal has 1 replicate: replicate\(i\) takes "
+        r"0 <= i < 1 \(or -1 <= i < 0\)",
+    ):
+        one.replicate(i)
+
+
+def test_negative_replicates_count_from_the_end_as_in_python():
+    runs = servo_cli.run("exp4", overrides=["runs.optimal.replicates=3"]).trajectories
+    three = runs["optimal"]
+    assert three.replicates == 3 and not np.array_equal(three.replicate(2).y, three.y)
+    np.testing.assert_array_equal(three.replicate(-1).y, three.replicate(2).y)
+    np.testing.assert_array_equal(three.replicate(-3).y, three.y)
+    with pytest.raises(IndexError, match=r"0 <= i < 3 \(or -3 <= i < 0\); got -4"):
+        three.replicate(-4)
+
+
+def test_the_trajectories_print_names_and_shapes_not_arrays(exp4):
+    runs = exp4.trajectories
+    one = runs["optimal"]
+    text = repr(one)
+    assert text == (
+        "<RunTrajectory optimal: 601 samples, 1 replicate; x (601, 2): x1 [rad], "
+        "x2 [rad/s]; y (601, 2): y1 [rad], y2 [rad/s]; u_cmd, u (601,) [-]>"
+    )
+    assert repr(runs).startswith("<Trajectories of exp4: 5 runs: optimal, suboptimal, ")
+    assert "0x" not in repr(runs) and len(repr(runs)) < 300
+
+
+def test_a_bad_run_name_is_a_key_error_naming_the_runs_and_the_nearest(exp4):
+    with pytest.raises(
+        KeyError,
+        match=r"no run 'optiml' in exp4 \(did you mean 'optimal'\?; "
+        r"runs: optimal, suboptimal, ",
+    ):
+        exp4.trajectories["optiml"]
+    assert "nope" not in exp4.trajectories and exp4.trajectories.get("nope") is None
+
+
+def test_the_axis_orders_are_stated_and_python_controls_is_offered(exp4):
+    one = exp4.trajectories["optimal"]
+    for name in ("x", "y"):  # (samples, signals): each row is one sample
+        doc = " ".join(type(one).__dict__[name].__doc__.split())
+        assert "(K + 1, " in doc and "one row per sample" in doc
+    response = one.to_control()  # python-control's TimeResponseData: (signal, time)
+    np.testing.assert_array_equal(response.time, one.t)
+    np.testing.assert_array_equal(response.states, one.x.T)
+    np.testing.assert_array_equal(response.outputs, one.y.T)
+    np.testing.assert_array_equal(response.inputs, one.u[np.newaxis])  # one input
+    assert response.state_labels == one.labels["x"] and response.output_labels == one.labels["y"]
+
+
+def test_help_of_run_documents_the_overrides_and_the_result():
+    doc = servo_cli.run.__doc__
+    for words in (
+        "key.path=value",
+        "runs.NAME",
+        "RunResult",
+        ".comparison",
+        ".metrics",
+        ".trajectories",
+        ".tables",
+        "Examples",
+        ">>> ",
+    ):
+        assert words in doc, words
