@@ -54,7 +54,13 @@ def load(
 
 
 def _for_python(message: str) -> str:
-    return message.replace("--set ", "overrides item ").replace("--vary ", "vary item ")
+    for option, argument in (
+        ("--set ", "overrides item "),
+        ("--vary ", "vary item "),
+        ("--seed ", "seed="),
+    ):
+        message = message.replace(option, argument)
+    return message
 
 
 def sweep(

@@ -6,7 +6,8 @@ else ``experiments/`` in the working directory if there is one, else the specs s
 the package. Results: the folder given by ``--results`` (or ``SERVO_RESULTS``), else the
 checkout's ``results/`` inside a checkout (``cd tests && servo run exp1`` writes the project's
 results, not ``tests/results/``), else ``results/`` in the working directory. ``MAX_SAMPLES``
-bounds one trajectory (``servo_cli.record.runner.check_size``).
+bounds one trajectory (``servo_cli.record.runner.check_size``). ``paper_column`` is what the
+lists of experiments (``servo list``, the README, the report) say in their paper column.
 """
 
 from __future__ import annotations
@@ -87,3 +88,10 @@ def spec_files(folder: Path | None = None) -> list[Path]:
 
 def _natural(text: str) -> list[tuple[int, int | str]]:
     return [(0, int(t)) if t.isdigit() else (1, t) for t in re.split(r"(\d+)", text) if t]
+
+
+def paper_column(paper: str, cross_paper: bool) -> str:
+    """Return an experiment's paper column: its spec's ``paper``, or for a cross-paper one
+    (``ExperimentSpec.cross_paper``: a model of one paper, a method of the other) both papers,
+    and that neither has it."""
+    return "A and B (neither has it)" if cross_paper else paper

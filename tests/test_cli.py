@@ -497,3 +497,52 @@ for address in ("not a url", "tcp://127.0.0.1:1"):
     done = subprocess.run([sys.executable, "-c", f"OUT = {str(tmp_path / 'o')!r}\n" + script],
                           capture_output=True, text=True, timeout=90, check=False)  # fmt: skip
     assert done.stdout.split() == ["2", "2"], done.stderr[-2000:]
+
+
+@pytest.mark.parametrize(
+    ("args", "blamed"),
+    [
+        (["--seed", "-1"], "--seed -1: Input should be greater than or equal to 0"),
+        (["--set", "=3"], "--set '=3': no key before '=' (expected key.path=value)"),
+        (["--set", "rig..dead_zone=3"], "--set 'rig..dead_zone=3': an empty key in 'rig..dead_zone'"),
+    ],
+)
+def test_a_bad_option_value_blames_the_option_not_the_spec_file(tmp_path, args, blamed):
+    result = runner.invoke(app, ["run", "exp4", *args, "--results", str(tmp_path)])
+    assert result.exit_code == 2
+    assert result.output.strip() == f"error: {blamed}"
+    assert "exp4.toml" not in result.output and not any(tmp_path.iterdir())
+
+
+def test_an_unknown_experiment_suggests_the_nearest_names(tmp_path):
+    result = runner.invoke(app, ["run", "exp44", "--results", str(tmp_path)])
+    assert result.exit_code == 2
+    assert "unknown experiment 'exp44' (nearest: exp4; known: exp1, exp2," in result.output
+
+
+def test_sweep_takes_results_as_run_does(tmp_path):
+    args = ["sweep", "exp3", "--vary", "params.c=2.9:3.1:2", "--results", str(tmp_path)]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    (folder,) = (tmp_path / "sweeps").iterdir()
+    assert folder.name.startswith("exp3-") and (folder / "runs.csv").is_file()
+
+
+def test_check_prints_a_short_summary_and_the_tables_only_with_verbose(tmp_path):
+    args = ["check", "exp1", "--set", "reported.t1.tolerance=0.02"]
+    short = runner.invoke(app, args)
+    assert short.exit_code == 0, short.output
+    lines = short.output.strip().splitlines()
+    assert lines[0].startswith("exp1: checked in ") and "1 reproduced, 0 calibrated" in lines[0]
+    assert lines[-1].startswith("check passed") and len(lines) <= 3, short.output
+    verbose = runner.invoke(app, [*args, "--verbose"])
+    assert verbose.exit_code == 0 and "T_regulator" in verbose.output  # the comparison table
+    assert verbose.output.strip().splitlines()[-1].startswith("check passed")
+
+
+def test_list_names_both_papers_for_a_cross_paper_experiment():
+    records = json.loads(runner.invoke(app, ["list", "--format", "json"]).output)
+    papers = {r["id"]: r["paper"] for r in records}
+    assert papers["exp10"] == "A and B (neither has it)" and papers["exp4"] == "A"
+    readme = (EXPERIMENTS_DIR.parent / "README.md").read_text()
+    assert "| exp10 | A and B (neither has it) |" in readme  # the same words as the README's

@@ -74,6 +74,10 @@ def check(
             "results/sweeps/ (repeatable; 'all' for every one). Alone: only the sweeps.",
         ),
     ] = None,
+    verbose: Annotated[
+        bool,
+        typer.Option("--verbose", "-v", help="Print each experiment's comparison table too."),
+    ] = False,
 ) -> None:
     """Rerun experiments and check them against the paper and against the committed results.
 
@@ -85,6 +89,8 @@ def check(
     machine that wrote them (the fingerprint in their manifest.json), by more than the measured
     tolerances of results/tolerance/ on another machine (statuses and the words of the notes
     exactly); one line says which. A variant (--set, --seed) is checked against the paper only.
+    One line per experiment (its statuses), then what failed or moved and the verdict;
+    --verbose also prints the comparison tables.
 
     Examples:
 
@@ -92,8 +98,10 @@ def check(
       servo check                              # every experiment, about 30 s
       servo check exp2 --set params.c=2.0      # a variant: exits 1, T and t1 fail
       servo check exp4 --format json           # the rows as JSON; the verdict in the exit code
+      servo check exp3 --verbose               # with the paper-versus-reproduced table
     """
     from servo_cli.record import outputs, runner
+    from servo_cli.report.markdown import experiment_status
     from servo_cli.verify.drift import drift, level, level_line
 
     machine = fmt is not OutputFormat.table
@@ -132,6 +140,11 @@ def check(
                     progress.console.print(f"{spec.id}: checked in {seconds:.1f} s",
                                            highlight=False)  # fmt: skip
                 else:
+                    progress.console.print(
+                        f"{spec.id}: checked in {seconds:.1f} s; {experiment_status(comparison)}",
+                        highlight=False,
+                    )
+                if verbose and not machine:
                     progress.console.print(
                         comparison_table(
                             spec, comparison, shown, console.width, not console.is_terminal

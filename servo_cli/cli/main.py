@@ -42,7 +42,13 @@ from servo_cli.cli.common import (
     write_records,
 )
 from servo_cli.cli.tables import comparison_table
-from servo_cli.defaults import MAX_SAMPLES, experiments_dir, results_dir, spec_files
+from servo_cli.defaults import (
+    MAX_SAMPLES,
+    experiments_dir,
+    paper_column,
+    results_dir,
+    spec_files,
+)
 from servo_cli.errors import ServoError
 
 if TYPE_CHECKING:
@@ -113,7 +119,8 @@ def list_(fmt: FormatOption = OutputFormat.table) -> None:
     records = []
     for path in spec_files():
         data = tomllib.loads(path.read_text())
-        records.append({"id": path.stem, "paper": data.get("paper", "?"),
+        paper = paper_column(str(data.get("paper", "?")), data.get("cross_paper") is True)
+        records.append({"id": path.stem, "paper": paper,
                         "source": data.get("source", ""),
                         "title": data.get("title", "")})  # fmt: skip
     if fmt is not OutputFormat.table:

@@ -51,6 +51,10 @@ def sweep(
             help="Default: results/sweeps/SWEEP, or results/sweeps/EXP-HASH for --vary.",
         ),
     ] = None,
+    results: Annotated[
+        Path | None,
+        typer.Option("--results", help="Root of the results folders (default: results/)."),
+    ] = None,
     batch_size: Annotated[int, typer.Option("--batch-size", min=1, help="Points per batch.")] = 64,
     workers: Annotated[
         int | None,
@@ -78,6 +82,7 @@ def sweep(
       servo sweep exp3 --vary rig.dead_zone=0:0.05:11 --seeds 20
       servo sweep exp4 --vary runs.optimal.plant=rig,nonlinear --run optimal
       servo sweep exp4 --vary rig.tach_noise=1e-4:1e-2:5:log --workers 2
+      servo sweep exp4_M --results /tmp/r                      # into /tmp/r/sweeps/exp4_M/
     """
     from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
@@ -109,7 +114,7 @@ def sweep(
         spec = plan.spec_of(tuple(v.values[0] for v in plan.varies))
         # each sweep its own folder: a built-in one by name, an ad-hoc one by its arguments
         adhoc = f"{spec.id}-{plan.key()[:12]}"
-        folder = out or results_dir() / "sweeps" / (name if builtin else adhoc)
+        folder = out or (results or results_dir()) / "sweeps" / (name if builtin else adhoc)
         sweep_files.check_sweep_folder(folder)  # before the lock: its file goes beside the folder
         lock.enter_context(folder_lock(folder))  # one process writes a sweep's folder
         sweep_files.check_sweep_folder(folder)  # again, now that no other servo can write it

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from servo_cli.defaults import paper_column
 from servo_cli.record.comparison import STATUSES
 from servo_cli.record.files import is_complete, write_text_if_changed
 from servo_cli.record.outputs import read_manifest
@@ -48,7 +49,7 @@ def experiments_table(results_dir: Path, specs: list[ExperimentSpec]) -> str:
         else:
             status = experiment_status(read_comparison(path))
         reproduces = f"{spec.source}: {spec.title}"
-        paper = "A and B (neither has it)" if spec.cross_paper else spec.paper
+        paper = paper_column(spec.paper, spec.cross_paper)
         rows.append({"id": spec.id, "paper": paper, "reproduces": reproduces, "status": status})
     return _md_table(pd.DataFrame(rows, columns=["id", "paper", "reproduces", "status"]))
 

@@ -8,6 +8,7 @@ overrides and validates it (``servo_cli.spec.schema.ExperimentSpec``).
 from __future__ import annotations
 
 import copy
+import difflib
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -26,6 +27,10 @@ def parse_override(item: str) -> tuple[list[str], Any]:
     if "=" not in item:
         raise SpecError(f"--set {item!r}: expected key.path=value")
     key, raw = item.split("=", 1)
+    if not key.strip():
+        raise SpecError(f"--set {item!r}: no key before '=' (expected key.path=value)")
+    if not all(part.strip() for part in key.split(".")):
+        raise SpecError(f"--set {item!r}: an empty key in {key.strip()!r}")
     if "\n" in raw or "\r" in raw:
         raise SpecError(f"--set {item!r}: one value per --set (no line breaks)")
     if key.strip() == "id":
@@ -96,8 +101,10 @@ def spec_path(exp_id: str, directory: Path | None = None) -> Path:
     directory = directory or experiments_dir()
     path = directory / f"{exp_id}.toml"
     if not path.is_file():
-        known = ", ".join(p.stem for p in spec_files(directory))
-        raise SpecError(f"unknown experiment {exp_id!r} (known: {known})")
+        known = [p.stem for p in spec_files(directory)]
+        near = difflib.get_close_matches(exp_id, known, n=1, cutoff=0.6)
+        nearest = f"nearest: {', '.join(near)}; " if near else ""
+        raise SpecError(f"unknown experiment {exp_id!r} ({nearest}known: {', '.join(known)})")
     return path
 
 
@@ -164,6 +171,8 @@ def validate(
         return ExperimentSpec.model_validate(data)
     except ValidationError as exc:
         loc, msg = describe_error(exc, data, ExperimentSpec)
+        if seed is not None and loc == "seed":  # the seed given on the command line
+            raise SpecError(f"--seed {seed}: {msg}") from None
         # an error in a value given on the command line names the --set item that gave it
         given = [(o, i) for o, i in labelled if _covers(i.split("=", 1)[0].strip(), loc)]
         if given and given[-1][1].split("=", 1)[0].strip() == loc:
