@@ -426,9 +426,10 @@ def test_a_finished_sweep_reaches_no_scheduler(tmp_path):
     assert "0 of 1 batches to run" in again.output
 
 
-def test_the_readmes_spec_example_runs(tmp_path):
-    # the first TOML block under "## Writing a spec", pasted into a file as a reader would
-    text = (EXPERIMENTS_DIR.parent / "README.md").read_text()
+def test_the_user_guides_spec_example_runs(tmp_path):
+    # the first TOML block under "## Writing a spec" (docs/specs.md), pasted into a file as a
+    # reader would
+    text = (EXPERIMENTS_DIR.parent / "docs" / "specs.md").read_text()
     block = text.split("## Writing a spec", 1)[1].split("```toml\n", 1)[1].split("```", 1)[0]
     path = tmp_path / "mine.toml"
     path.write_text(block)
@@ -504,7 +505,10 @@ for address in ("not a url", "tcp://127.0.0.1:1"):
     [
         (["--seed", "-1"], "--seed -1: Input should be greater than or equal to 0"),
         (["--set", "=3"], "--set '=3': no key before '=' (expected key.path=value)"),
-        (["--set", "rig..dead_zone=3"], "--set 'rig..dead_zone=3': an empty key in 'rig..dead_zone'"),
+        (
+            ["--set", "rig..dead_zone=3"],
+            "--set 'rig..dead_zone=3': an empty key in 'rig..dead_zone'",
+        ),
     ],
 )
 def test_a_bad_option_value_blames_the_option_not_the_spec_file(tmp_path, args, blamed):
