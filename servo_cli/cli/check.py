@@ -1,8 +1,8 @@
-"""``servo check`` and ``servo tolerance``: the committed results against a fresh run.
+"""``servo check``: the committed results against a fresh run.
 
 ``check`` reruns experiments and compares them with the paper and with ``results/`` at the
-level ``servo_cli.verify.drift.level`` chooses (this machine or another); ``tolerance`` measures the
-cross-machine tolerances that level uses (``servo_cli.verify.tolerance``). This module parses and
+level ``servo_cli.verify.drift.level`` chooses (this machine or another), with the cross-machine
+tolerances ``servo tolerance`` measured (``servo_cli.cli.tolerance``). This module parses and
 displays.
 """
 
@@ -41,7 +41,7 @@ from servo_cli.errors import ServoError
 
 if TYPE_CHECKING:
     import pandas as pd
-    from rich.progress import Progress, TaskID
+    from rich.progress import Progress
 
 
 @guarded
@@ -74,6 +74,10 @@ def check(
             "results/sweeps/ (repeatable; 'all' for every one). Alone: only the sweeps.",
         ),
     ] = None,
+    verbose: Annotated[
+        bool,
+        typer.Option("--verbose", "-v", help="Print each experiment's comparison table too."),
+    ] = False,
 ) -> None:
     """Rerun experiments and check them against the paper and against the committed results.
 
@@ -85,6 +89,8 @@ def check(
     machine that wrote them (the fingerprint in their manifest.json), by more than the measured
     tolerances of results/tolerance/ on another machine (statuses and the words of the notes
     exactly); one line says which. A variant (--set, --seed) is checked against the paper only.
+    One line per experiment (its statuses), then what failed or moved and the verdict;
+    --verbose also prints the comparison tables.
 
     Examples:
 
@@ -92,8 +98,10 @@ def check(
       servo check                              # every experiment, about 30 s
       servo check exp2 --set params.c=2.0      # a variant: exits 1, T and t1 fail
       servo check exp4 --format json           # the rows as JSON; the verdict in the exit code
+      servo check exp3 --verbose               # with the paper-versus-reproduced table
     """
     from servo_cli.record import outputs, runner
+    from servo_cli.report.markdown import experiment_status
     from servo_cli.verify.drift import drift, level, level_line
 
     machine = fmt is not OutputFormat.table
@@ -133,6 +141,11 @@ def check(
                     progress.console.print(f"{spec.id}: checked in {seconds:.1f} s",
                                            highlight=False)  # fmt: skip
                 else:
+                    progress.console.print(
+                        f"{spec.id}: checked in {seconds:.1f} s; {experiment_status(comparison)}",
+                        highlight=False,
+                    )
+                if verbose and not machine:
                     progress.console.print(
                         comparison_table(
                             spec, comparison, shown, console.width, not console.is_terminal
@@ -257,99 +270,6 @@ def _record(
               "verdict": verdict, "level": line, "experiments": sorted(levels)}  # fmt: skip
     atomic_write(results_dir() / CHECK_FILE,
                  lambda p: p.write_text(json.dumps(record, indent=2) + "\n"))  # fmt: skip
-
-
-@guarded
-def tolerance(
-    exp_ids: Annotated[
-        list[str] | None,
-        typer.Argument(
-            metavar="EXP...",
-            autocompletion=complete_experiment,
-            help="Experiment ids (default: every one).",
-        ),
-    ] = None,
-    trials: Annotated[
-        int, typer.Option("--trials", min=1, help="One-ulp perturbation trials per experiment.")
-    ] = 12,
-    environments: Annotated[
-        bool,
-        typer.Option(
-            "--environments/--no-environments",
-            help="Also rerun under each arithmetic environment this machine offers.",
-        ),
-    ] = True,
-    force: Annotated[
-        bool, typer.Option("--force", help="Measure even if the table is current.")
-    ] = False,
-) -> None:
-    """Measure how far each number moves when the arithmetic moves, for servo check elsewhere.
-
-    For each experiment: its committed results/EXP are rerun with every parameter moved by one
-    ulp (--trials times, random signs) and, with --environments, in a subprocess under each
-    arithmetic environment this machine can select (numpy SIMD levels, OpenBLAS kernel sets,
-    glibc without FMA, numba's generic target), saying whether the files come out byte for
-    byte the same. Each number's tolerance is 4 x its largest deviation (never less than the
-    same-machine 1e-9); results/tolerance/EXP.json keeps it, with the SHA-256 of the
-    metrics.csv it belongs to. A current table is skipped unless --force. Minutes, not seconds.
-
-    Examples:
-
-    \b
-      servo tolerance exp9                  # after servo run exp9
-      servo tolerance --trials 4 --no-environments
-    """
-    from servo_cli.record.files import check_ours
-    from servo_cli.verify import tolerance as tol
-
-    ids = experiment_ids(exp_ids, False)
-    for exp_id in ids:  # every table first: refused before anything is measured
-        check_ours(tol.path_of(results_dir(), exp_id), lambda p: tol.read(p) is not None)
-    for exp_id in ids:
-        committed = results_dir() / exp_id
-        path = tol.path_of(results_dir(), exp_id)
-        if not force and _measured(path, committed):
-            console.print(f"{exp_id}: tolerances current (skipped); {path}", highlight=False)
-            continue
-        if not (committed / "metrics.csv").is_file():
-            raise ServoError(f"{exp_id}: no results in {committed}; run `servo run {exp_id}`")
-        with progress_bar() as progress:
-            task = progress.add_task(exp_id, total=None)
-
-            def step(what: str, task: TaskID = task, progress: Progress = progress) -> None:
-                progress.update(task, description=what)
-
-            table = tol.measure(exp_id, committed, trials, None if environments else [], step)
-        tol.write(table, path)
-        wide = sorted(table.spread, key=lambda k: -_relative(table.spread[k], committed, k))[:3]
-        identical = sum("byte-identical" in t for t in table.trials)
-        n_env = sum(":" in t and not t.startswith("one ulp") for t in table.trials)
-        fragile = ", ".join(table.statuses) or "none"
-        console.print(
-            f"{exp_id}: {trials} one-ulp trials, {n_env} environments ({identical} "
-            f"byte-identical); widest spreads: {', '.join(wide)}; statuses not the same in "
-            f"every trial: {fragile}; {path}",
-            highlight=False, soft_wrap=True,
-        )  # fmt: skip
-
-
-def _measured(path: Path, committed: Path) -> bool:
-    """Whether the table ``path`` is current for ``committed`` and as measured (else measure)."""
-    from servo_cli.verify import tolerance as tol
-
-    try:
-        return tol.verified(path, committed) is not None
-    except ServoError:
-        return False
-
-
-def _relative(spread: float, committed: Path, name: str) -> float:
-    """A spread relative to the committed value (for the summary line's ordering)."""
-    import pandas as pd
-
-    frame = pd.read_csv(committed / "metrics.csv").set_index("metric")["value"]
-    value = abs(float(frame.get(name, 1.0))) if name in frame.index else 1.0
-    return spread / value if value else spread
 
 
 def _sweep_names(names: list[str]) -> list[str]:

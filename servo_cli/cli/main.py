@@ -22,6 +22,7 @@ from rich.markup import escape
 
 from servo_cli.cli import check as cli_check
 from servo_cli.cli import sweep as cli_sweep
+from servo_cli.cli import tolerance as cli_tolerance
 from servo_cli.cli.common import (
     FormatOption,
     MaxSamplesOption,
@@ -43,7 +44,13 @@ from servo_cli.cli.common import (
     write_records,
 )
 from servo_cli.cli.tables import comparison_table
-from servo_cli.defaults import MAX_SAMPLES, experiments_dir, results_dir, spec_files
+from servo_cli.defaults import (
+    MAX_SAMPLES,
+    experiments_dir,
+    paper_column,
+    results_dir,
+    spec_files,
+)
 from servo_cli.errors import ServoError
 
 if TYPE_CHECKING:
@@ -114,7 +121,8 @@ def list_(fmt: FormatOption = OutputFormat.table) -> None:
     records = []
     for path in spec_files():
         data = tomllib.loads(path.read_text())
-        records.append({"id": path.stem, "paper": data.get("paper", "?"),
+        paper = paper_column(str(data.get("paper", "?")), data.get("cross_paper") is True)
+        records.append({"id": path.stem, "paper": paper,
                         "source": data.get("source", ""),
                         "title": data.get("title", "")})  # fmt: skip
     if fmt is not OutputFormat.table:
@@ -358,7 +366,7 @@ def report_(
 
 app.command(short_help="Rerun; check against the paper and results/.")(cli_check.check)
 app.command(short_help="Measure cross-machine tolerances (results/tolerance/).")(
-    cli_check.tolerance
+    cli_tolerance.tolerance
 )
 app.command(short_help="Sweep spec fields over a grid and noise seeds.")(cli_sweep.sweep)
 
