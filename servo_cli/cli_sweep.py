@@ -17,6 +17,7 @@ from rich.markup import escape
 from servo_cli.cli_common import SetOption, console, fail, guarded, last_wall_time
 from servo_cli.defaults import experiments_dir, results_dir, spec_files, sweeps_dir
 from servo_cli.errors import ServoError
+from servo_cli.spec import ExperimentSpec
 
 
 @guarded
@@ -131,10 +132,12 @@ def sweep(
             unknown = unknown_metrics(sorted(set(wanted)), dict.fromkeys(per_run, 0.0))
             if unknown:
                 raise ServoError(f"--metric: no per-run metric {unknown[0]}")
-            if not wanted:  # the reported numbers come from analyses: say what can be drawn
+            if not wanted:  # the reported numbers come from analyses: draw the first metric
+                wanted = [first_metric(spec, simulated)]
                 console.print(
-                    f"sweep {escape(name)}: no plots (no reported number is a run's metric); "
-                    f"name some with --metric: {', '.join(sorted(per_run))}",
+                    f"sweep {escape(name)}: no reported number is a run's metric; plotting "
+                    f"{wanted[0]}, the first of the runs' metrics (choose with --metric: "
+                    f"{', '.join(sorted(per_run))})",
                     highlight=False,
                 )
         else:
@@ -175,8 +178,17 @@ def sweep(
             raise ServoError(f"no metric {unknown[0]!r}; metrics: {', '.join(rows.columns[3:])}")
         summary = sw.summarise(rows, plan.varies)
         committed = validate(plan.data, plan.source, list(plan.overrides))
-        paths = sweep_files.write_sweep(folder, rows, summary, plan.varies[0].path,
-                                   sorted(set(wanted)), f"{name} sweep", committed)  # fmt: skip
+        title = builtin.title if builtin else f"{name} sweep"
+        paths = sweep_files.write_sweep(
+            folder,
+            rows,
+            summary,
+            plan.varies[0].path,
+            sorted(set(wanted)),
+            title,
+            committed,
+            plan.varies,
+        )
     except ServoError as exc:
         fail(exc)
     finally:
@@ -185,3 +197,16 @@ def sweep(
                   f"({plan.n_batches - len(todo)} batches reused); wrote {folder}:")  # fmt: skip
     for p in paths:
         console.print(f"  {p.name}")
+
+
+def first_metric(spec: ExperimentSpec, simulated: set[str]) -> str:
+    """Return the first per-run metric of the first simulated run, in its paper's order.
+
+    What a sweep draws when no reported number is a run's metric (exp3's come from analyses):
+    a plot, rather than none.
+    """
+    from servo_cli import registry
+
+    run = next(r for r in spec.runs if r.name in simulated)
+    names = registry.resolve(registry.kind("controllers", run.controller.kind)[1].metric_names)
+    return str(names(run.controller)[0])

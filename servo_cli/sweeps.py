@@ -18,7 +18,6 @@ of the experiment is recorded. Nothing here writes files.
 
 from __future__ import annotations
 
-import dataclasses
 import gc
 import hashlib
 import itertools
@@ -65,10 +64,15 @@ sweep starts."""
 
 @dataclass(frozen=True)
 class Vary:
-    """One swept spec field: ``path`` takes each of ``values`` in turn."""
+    """One swept spec field: ``path`` takes each of ``values`` in turn.
+
+    ``log`` marks a geometrically spaced range (``start:stop:count:log``): its plots use a log
+    axis. It is how the values are drawn, not which: the sweep's key leaves it out.
+    """
 
     path: str
     values: tuple[Any, ...]
+    log: bool = False
 
     @classmethod
     def parse(cls, item: str) -> Vary:
@@ -109,7 +113,7 @@ class Vary:
         values = tuple(grid.tolist())
         if all(float(v).is_integer() for v in values) and not any("." in p for p in parts[:2]):
             values = tuple(int(v) for v in values)
-        return cls(path=key.strip(), values=values)
+        return cls(path=key.strip(), values=values, log=len(parts) == 4)
 
 
 def _value(text: str) -> Any:
@@ -168,7 +172,8 @@ class SweepPlan:
     def key(self) -> str:
         """Return a hash identifying the sweep (finished batches are reused only if it matches)."""
         text = json.dumps(
-            [self.data, list(self.overrides), [dataclasses.asdict(v) for v in self.varies],
+            [self.data, list(self.overrides),
+             [{"path": v.path, "values": v.values} for v in self.varies],  # not v.log
              self.n_seeds, self.batch_size, list(self.runs)],
             sort_keys=True,
         )  # fmt: skip

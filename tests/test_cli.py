@@ -439,14 +439,21 @@ def test_the_readmes_spec_example_runs(tmp_path):
     assert [(r["quantity"], r["status"]) for r in rows] == [("err", "deviation")]
 
 
-def test_a_sweep_with_nothing_to_plot_says_what_it_could_plot(tmp_path):
-    # exp8's reported numbers are its analysis' claims: no run metric to draw by default
+def test_a_sweep_with_no_reported_run_metric_plots_the_first_and_names_the_others(tmp_path):
+    # exp8's reported numbers are its analysis' claims, exp3's its readings: no run metric is
+    # reported, so the first of the runs' metrics is drawn (the README's exp3 example drew none)
     args = ["sweep", "exp8", "--vary", "rig.dead_zone=0:0.05:2", "--run", "mv",
-            "--set", "t_final=1", "--out", str(tmp_path)]  # fmt: skip
+            "--set", "t_final=1", "--out", str(tmp_path / "exp8")]  # fmt: skip
     result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output
-    assert "no plots" in result.output and "--metric: B_at_1_final, first." in result.output
-    assert not list(tmp_path.glob("*.png")) and (tmp_path / "summary.csv").is_file()
+    assert "plotting settling_mean, the first" in result.output
+    assert "--metric: B_at_1_final, first." in result.output
+    assert [p.name for p in (tmp_path / "exp8").glob("*.png")] == ["settling_mean.png"]
+    args = ["sweep", "exp3", "--vary", "params.c=2.9:3.1:2", "--run", "nl_t162",
+            "--out", str(tmp_path / "exp3")]  # fmt: skip
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert [p.name for p in (tmp_path / "exp3").glob("*.png")] == ["x1_final.png"]
 
 
 def test_inside_a_checkout_the_commands_use_its_specs_and_results(monkeypatch):

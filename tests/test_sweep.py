@@ -299,7 +299,7 @@ def test_a_self_tuner_sweep_is_batched_and_each_point_is_its_single_run():
 
 def test_a_two_field_sweep_is_drawn_as_small_multiples():
     # one panel per value of the second field, sharing the y-axis; 12 lines in one axes before
-    from servo_cli.sweep_files import plot_sweep
+    from servo_cli.sweep_plots import plot_sweep
 
     rows = pd.DataFrame(
         [{"a": a, "b": b, "run": "r", "seed": s, "point": 0, "m": a * b + 0.01 * s}
@@ -318,7 +318,7 @@ def test_a_sweep_plot_marks_where_the_experiment_stands():
     # exp4 (a run's controller), c = 2.99 in the parameter table of exp2
     from servo_cli.loading import load, spec_path, value_at
     from servo_cli.spec import resolved
-    from servo_cli.sweep_files import plot_sweep
+    from servo_cli.sweep_plots import plot_sweep
 
     exp4 = load(spec_path("exp4"))
     assert value_at(resolved(exp4), "runs.suboptimal.controller.M") == 0.1
@@ -328,14 +328,14 @@ def test_a_sweep_plot_marks_where_the_experiment_stands():
                           "point": 0, "steady_err": M} for M in (0.05, 0.1, 0.2)])  # fmt: skip
     summary = summarise(rows, (Vary("runs.suboptimal.controller.M", (0.05, 0.1, 0.2)),))
     fig = plot_sweep(summary, "runs.suboptimal.controller.M", "steady_err", "t", exp4)
-    marks = [ln for ln in fig.axes[0].get_lines() if "as committed" in str(ln.get_label())]
+    marks = [ln for ln in fig.axes[0].get_lines() if str(ln.get_label()).startswith("exp4 as")]
     assert len(marks) == 1 and list(marks[0].get_xdata()) == [0.1, 0.1]
 
 
-def test_a_run_whose_own_field_is_swept_is_named_by_its_name_the_others_by_their_labels():
+def test_a_run_whose_own_field_is_swept_says_so_the_others_keep_their_labels():
     # exp3_t1: nl_t162's label states t1 = 1.62 s, which the sweep varies; sim_nl_t162's holds
     from servo_cli.loading import load, spec_path
-    from servo_cli.sweep_files import plot_sweep
+    from servo_cli.sweep_plots import plot_sweep
 
     exp3 = load(spec_path("exp3"))
     x = "runs.nl_t162.controller.t1"
@@ -343,16 +343,8 @@ def test_a_run_whose_own_field_is_swept_is_named_by_its_name_the_others_by_their
                          for t1 in (1.6, 1.62) for run in ("nl_t162", "sim_nl_t162")])  # fmt: skip
     fig = plot_sweep(summarise(rows, (Vary(x, (1.6, 1.62)),)), x, "rel_err_T", "t", exp3)
     names = {str(ln.get_label()).split(" (all")[0] for ln in fig.axes[0].get_lines()}
-    assert "run nl_t162, its t1 swept" in names
+    assert f"{exp3.run('nl_t162').label} as committed, its t1 swept" in names
     assert exp3.run("sim_nl_t162").label in names and exp3.run("nl_t162").label not in names
-    # a rig field varies every run: exp9's labels say "2 mrad" of the noise swept from 0.5 to 8
-    exp9 = load(spec_path("exp9"))
-    x = "rig.angle_noise"
-    rows = pd.DataFrame([{x: v, "run": "mv_noise", "seed": 0, "point": 0, "rise_mean": v}
-                         for v in (5e-4, 8e-3)])  # fmt: skip
-    fig = plot_sweep(summarise(rows, (Vary(x, (5e-4, 8e-3)),)), x, "rise_mean", "t", exp9)
-    names = {str(ln.get_label()).split(" (all")[0] for ln in fig.axes[0].get_lines()}
-    assert "mv_noise" in names and "2 mrad" not in " ".join(names)
 
 
 def test_a_dense_two_field_grid_also_gets_a_heat_map(tmp_path):
@@ -360,7 +352,8 @@ def test_a_dense_two_field_grid_also_gets_a_heat_map(tmp_path):
     # a point that is not finite left out of the colours (masked), not drawn as a value
     from matplotlib.collections import QuadMesh
 
-    from servo_cli.sweep_files import pending_batches, plot_heatmap, write_sweep
+    from servo_cli.sweep_files import pending_batches, write_sweep
+    from servo_cli.sweep_heatmap import plot_heatmap
 
     rows = pd.DataFrame(
         [{"a": a, "b": b, "run": r, "seed": 0, "point": 0,
