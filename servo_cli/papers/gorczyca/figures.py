@@ -103,19 +103,21 @@ def plot_states(result: Result, plot: PlotSpec) -> plt.Figure:
                        marker=line.get_marker(), ms=6, lw=line.get_linewidth())  # fmt: skip
         span = max(abs(x1f - a) for a in angles) + 0.01 * x1f
         steady = any(m.kind == "steady_error" for m in plot.marks)
-        inset.set_xlim(min(ts) - (1.5 if steady else 0.3), max(ts) + (0.1 if steady else 0.3))
+        # the marks inside the inset's frame, not on its right edge (a steady error's is at the
+        # end of the run)
+        inset.set_xlim(min(ts) - (1.5 if steady else 0.3), max(ts) + 0.3)
         inset.set_ylim(x1f - 1.3 * span, x1f + 0.6 * span)
-        inset.tick_params(labelsize=7)
+        inset.tick_params(labelsize=8)
         for axis in (inset.xaxis, inset.yaxis):  # few ticks: the labels must not run together
             axis.set_major_locator(MaxNLocator(4))
-        inset.set_title("final approach", fontsize=7)
+        inset.set_title("final approach", fontsize=8)
         axes[0].indicate_inset_zoom(inset, edgecolor="0.5")
     # marks at the end of a run sit inside the frame, not on its edge
-    axes[0].set_xlim(min(tr.t[0] for tr in (result.trajectories[n] for n in plot.runs)),
-                     max(ends) * 1.04)  # fmt: skip
+    start = min(result.trajectories[n].t[0] for n in plot.runs)
+    axes[0].set_xlim(start, max(ends) + 0.08 * (max(ends) - start))
     # below the plots, outside the data: every row of a run has traces where a legend could go
     handles, names = axes[0].get_legend_handles_labels()
-    fig.legend(handles, names, loc="outside lower center", ncol=2, fontsize=7, frameon=False)
+    fig.legend(handles, names, loc="outside lower center", ncol=2, frameon=False)
     fig.suptitle(axes[0].get_title())
     axes[0].set_title("")
     return fig
@@ -157,7 +159,7 @@ def plot_errors(result: Result, plot: PlotSpec) -> plt.Figure:
     axes[0].set_ylabel("ε1 = x1 (model) - y1 (rig) [rad]")
     axes[1].set_ylabel("ε2 = x2 (model) - y2 (rig) [rad/s]")
     axes[1].set_xlabel("t [s]")
-    axes[0].legend(loc="upper left", fontsize=7)
+    axes[0].legend(loc="upper left")
     axes[0].set_title(plot.title)
     return fig
 
@@ -191,12 +193,22 @@ def plot_g(result: Result, plot: PlotSpec) -> plt.Figure:
     exit_x = float(rising.max()) if rising.size else float(pos[0])
     speed = float(pos[np.argmax(printed >= 1.0)])
     at_one = float(g_static(np.array([1.0]), A_MINUS, A_PLUS_PRINTED)[0])
-    ax.annotate(f"as printed: g = 1 at x2 = {speed:.3g} rad/s (the top speed),\n"
-                f"g(1 rad/s) = {at_one:.3g}; off the scale from x2 = {exit_x:.2g} rad/s",
-                xy=(exit_x, top), xytext=(1.3, 0.15), fontsize=7, color="C3",
-                arrowprops={"arrowstyle": "->", "color": "C3", "lw": 0.8})  # fmt: skip
+    # in the empty upper left (x2 < 0, u > 0), the legend in the empty lower right: neither
+    # covers a curve, and the text stays inside the frame
+    ax.annotate(
+        f"as printed: g = 1 at x2 = {speed:.3g} rad/s (the top speed),\n"
+        f"g(1 rad/s) = {at_one:.3g}; off the scale from x2 = {exit_x:.2g} rad/s",
+        xy=(exit_x, top),
+        xytext=(0.03, 0.7),
+        textcoords="axes fraction",
+        ha="left",
+        va="center",
+        fontsize=8,
+        color="C3",
+        arrowprops={"arrowstyle": "->", "color": "C3", "lw": 0.8},
+    )
     ax.set_xlabel("x2 [rad/s]")
     ax.set_ylabel("u = g(x2) [-]")
-    ax.legend(loc="upper left")
+    ax.legend(loc="lower right")
     ax.set_title(plot.title)
     return fig

@@ -115,8 +115,7 @@ def rls_errors(result: Result, plot: PlotSpec) -> plt.Figure:
     axes[0, 0].set_ylabel("|estimate / true - 1| [-]")
     axes[0, 0].set_ylim(1e-5, 1e2)
     handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), fontsize=7,
-               frameon=False)  # fmt: skip
+    fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), frameon=False)
     fig.suptitle(f"{plot.title}\nE = exp(alpha Delta), the mechanical pole of Eq. (24)",
                  fontsize=9)  # fmt: skip
     return fig
@@ -196,23 +195,32 @@ def tracking(result: Result, plot: PlotSpec) -> plt.Figure:
             p = result.spec.param_values()
             d = design_coefficients(p)
             true = d.gamma * p["m"] * p["l"] / d.beta
-            axes[2].axhline(true, color="k", ls="--", lw=0.9, label="true γ m l / β")
+            truth = axes[2].axhline(true, color="k", ls="--", lw=0.9, label="true γ m l / β")
             axes[2].set_ylim(true - 4.0 * abs(true), true + 4.0 * abs(true))
         else:  # another paper's plant has no gravity term: the estimate should stay near 0
-            axes[2].axhline(0.0, color="k", ls="--", lw=0.9, label="true: 0 (no gravity)")
+            truth = axes[2].axhline(0.0, color="k", ls="--", lw=0.9, label="true: 0 (no gravity)")
             late = table[table["t [s]"] >= 1.0][kappa[0]]  # past the first second's transient
             lo, hi = float(late.min()), float(late.max())
             pad = 0.2 * max(hi - lo, 1e-12)
             axes[2].set_ylim(min(lo, 0.0) - pad, max(hi, 0.0) + pad)
         axes[2].set_ylabel(f"κ (Eq. 33) {kappa[0].removeprefix('kappa ')}")  # its unit
-        axes[2].legend(loc="lower right", fontsize=7)
     axes[-1].set_xlabel("t [s]")
-    # above the plots, outside the data (on another paper's slower servo the angle fills the
-    # corners a legend used)
-    names = axes[0].get_legend_handles_labels()[1]
+    # one legend above the plots, outside the data (on another paper's slower servo the angle
+    # fills the corners a legend used; in the kappa panel one covered the rig's curve): the
+    # runs, the reference and the true kappa
+    handles, names = axes[0].get_legend_handles_labels()
+    if kappa:
+        handles, names = [*handles, truth], [*names, str(truth.get_label())]
     ncol = 2 if max(map(len, names), default=0) <= 48 else 1  # two columns if they fit
-    axes[0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.02), ncol=ncol, fontsize=7,
-                   frameon=False, borderaxespad=0.0)  # fmt: skip
+    axes[0].legend(
+        handles,
+        names,
+        loc="lower left",
+        bbox_to_anchor=(0.0, 1.02),
+        ncol=ncol,
+        frameon=False,
+        borderaxespad=0.0,
+    )
     fig.suptitle(plot.title)
     return fig
 
@@ -229,20 +237,44 @@ def disturbed(result: Result, plot: PlotSpec) -> plt.Figure:
         axes[1, j].set_xlabel("t [s]")
         # below each column, outside the data: each names its own runs
         handles, names = axes[0, j].get_legend_handles_labels()
-        axes[1, j].legend(handles, names, loc="upper center", bbox_to_anchor=(0.5, -0.18),
-                          ncol=3, fontsize=7, frameon=False)  # fmt: skip
+        axes[1, j].legend(
+            handles, names, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=3, frameon=False
+        )
     fig.suptitle(plot.title)
     return fig
 
 
+def effect_words(effect: float) -> str:
+    """The effect of a claim (-mean(MV - PP) / mean(PP)) in words that follow its sign.
+
+    ``-0.241`` is "MV worse by 24.1%", not "MV better by -24.1%"; an effect that rounds to
+    0.0 % is a tie, "MV = PP to 0.1%".
+    """
+    if round(abs(effect), 3) == 0.0:
+        return "MV = PP to 0.1%"
+    return f"MV {'better' if effect > 0 else 'worse'} by {abs(effect):.1%}"
+
+
 def paired(result: Result, plot: PlotSpec) -> plt.Figure:
-    """Each claim's measure, MV against PP per seed, under each condition (below y = x: MV wins)."""
+    """Each claim's measure, MV against PP per seed, under each condition (below y = x: MV wins).
+
+    One row per claim, one column per condition; each title says the comparison row, the
+    verdict, t, the effect in words that follow its sign (``effect_words``) and in how many
+    seeds MV is better.
+    """
     per_seed = result.tables["per_seed"]
-    fig, axes = plt.subplots(len(CONDITIONS), len(CLAIMS), figsize=(12.0, 6.4),
-                             layout="constrained")  # fmt: skip
+    fig, axes = plt.subplots(
+        len(CLAIMS),
+        len(CONDITIONS),
+        figsize=(9.6, 3.3 * len(CLAIMS) + 1.6),
+        layout="constrained",
+        squeeze=False,
+    )
     rows = {rep.metric: quantity for quantity, rep in result.spec.reported.items()}
-    for i, cond in enumerate(CONDITIONS):
-        for j, (name, claim) in enumerate(CLAIMS.items()):
+    m = result.metrics
+    margin = m["claims.min_effect"]
+    for i, (name, claim) in enumerate(CLAIMS.items()):
+        for j, cond in enumerate(CONDITIONS):
             ax = axes[i, j]
             row = rows.get(f"{name}.{cond}.holds")  # the comparison row this panel decides
             sel = per_seed[(per_seed["condition"] == cond) & (per_seed["pulse"] == claim.pulse)]
@@ -252,27 +284,32 @@ def paired(result: Result, plot: PlotSpec) -> plt.Figure:
             )
             ax.plot(pp, mv, "o", ms=3, label="one seed")
             lo, hi = min(mv.min(), pp.min()), max(mv.max(), pp.max())
-            margin = result.metrics["claims.min_effect"]
             ax.plot([lo, hi], [lo, hi], "k:", lw=0.8, label="MV = PP")
-            ax.plot([lo, hi], [(1 - margin) * lo, (1 - margin) * hi], "k--", lw=0.6,
-                    label=f"MV better by {margin:.0%} (this project's margin)")  # fmt: skip
-            m = result.metrics
+            ax.plot(
+                [lo, hi],
+                [(1 - margin) * lo, (1 - margin) * hi],
+                "k--",
+                lw=0.6,
+                label=f"MV better by {margin:.0%} (this project's margin)",
+            )
             code, t = m[f"{name}.{cond}.verdict"], m[f"{name}.{cond}.t"]
             effect, wins = m[f"{name}.{cond}.effect"], m[f"{name}.{cond}.wins"]
             n = m[f"{name}.{cond}.n"]
             head = f"{row}\n" if row else ""
-            ax.set_title(f"{head}{claim.measure}, {cond}: {VERDICT_SHORT[code]}\n"
-                         f"t = {t:+.2f}, MV better by {effect:.1%}, in {wins:.0f} of {n:.0f}",
-                         fontsize=7)  # fmt: skip
-            ax.set_xlabel(f"PP {claim.measure} [{claim.unit}]", fontsize=7)
-            ax.set_ylabel(f"MV {claim.measure} [{claim.unit}]", fontsize=7)
-            ax.tick_params(labelsize=6)
+            ax.set_title(
+                f"{head}{claim.measure}, {cond}: {VERDICT_SHORT[code]}\n"
+                f"t = {t:+.2f}, {effect_words(effect)}, MV better in {wins:.0f} of "
+                f"{n:.0f} seeds",
+                fontsize=9,
+            )
+            ax.set_xlabel(f"PP {claim.measure} [{claim.unit}]")
+            ax.set_ylabel(f"MV {claim.measure} [{claim.unit}]")
             ax.xaxis.set_major_locator(MaxNLocator(5))  # 0.0025-wide ticks ran together
     handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=7, frameon=False)
+    fig.legend(handles, labels, loc="outside lower center", ncol=3, frameon=False)
     said: dict[str, list[str]] = {}
     for c in CLAIMS.values():
         said.setdefault(c.statement, []).append(c.measure)
-    statements = "; ".join(f"{' and '.join(m)}: '{text}'" for text, m in said.items())
-    fig.suptitle("\n".join([plot.title, *textwrap.wrap(statements, 150)]), fontsize=8)
+    statements = "; ".join(f"{' and '.join(ms)}: '{text}'" for text, ms in said.items())
+    fig.suptitle("\n".join([plot.title, *textwrap.wrap(statements, 110)]), fontsize=10)
     return fig
