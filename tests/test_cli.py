@@ -456,6 +456,26 @@ def test_a_sweep_with_no_reported_run_metric_plots_the_first_and_names_the_other
     assert [p.name for p in (tmp_path / "exp3").glob("*.png")] == ["x1_final.png"]
 
 
+def test_a_built_in_sweep_plots_under_its_own_title_with_its_fields(tmp_path, monkeypatch):
+    # the plots said "exp4_M sweep", not the sweep's title; the plot learns the swept fields
+    from servo_cli import sweep_files
+
+    seen = {}
+    write = sweep_files.write_sweep
+
+    def spy(*args, **kwargs):
+        seen["title"], seen["varies"] = args[5], args[7]
+        return write(*args, **kwargs)
+
+    monkeypatch.setattr(sweep_files, "write_sweep", spy)
+    args = ["sweep", "exp4_M", "--vary", "runs.suboptimal.controller.M=0.01:0.1:2:log",
+            "--seeds", "1", "--metric", "settled", "--out", str(tmp_path)]  # fmt: skip
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert seen["title"] == "exp4: time-suboptimal regulator against M"
+    assert [(v.path, v.log) for v in seen["varies"]] == [("runs.suboptimal.controller.M", True)]
+
+
 def test_inside_a_checkout_the_commands_use_its_specs_and_results(monkeypatch):
     # cd tests && servo run exp1 wrote a stray tests/results/ before
     from servo_cli.defaults import experiments_dir, results_dir, shipped_experiments
