@@ -9,6 +9,7 @@ from __future__ import annotations
 import difflib
 import math
 import re
+from decimal import ROUND_HALF_EVEN, Decimal, localcontext
 
 PLACEHOLDER = re.compile(r"\{([^{}:]+)(?::([^{}]*))?\}")
 """``{metric}`` or ``{metric:fmt}`` in a note or reason; a metric name is anything but ``{}:``."""
@@ -42,6 +43,59 @@ def verdict(t: float, effect: float, z: float, margin: float) -> float:
     if t <= -z:
         return 1.0 if effect >= margin else 0.5
     return -1.0 if effect <= -margin else -0.5
+
+
+DECIMAL_DIGITS = 12
+"""Significant digits of a float taken as the decimal it stands for (``as_decimal``): float
+arithmetic leaves noise in the last digits of its 17 (exp3's encoder level -1.315 % is computed
+as -1.3149999999999977), far below the 12th."""
+
+FORMAT_PARTS = re.compile(r"(?P<head>[+\- ]?#?0?\d{0,2})(?:\.(?P<precision>\d{1,2}))?(?P<type>[eEfFgG%]?)")
+"""A ``FORMAT_SPEC`` (not ``verdict``) split into what comes before its precision, the precision
+and the type."""
+
+
+def as_decimal(value: float) -> Decimal:
+    """Return the decimal a finite float stands for: the float to ``DECIMAL_DIGITS`` significant
+    digits (157/2000 is ``Decimal('0.0785')``, -1.3149999999999977 is ``Decimal('-1.315')``)."""
+    return Decimal(f"{value:.{DECIMAL_DIGITS}g}")
+
+
+def round_decimal(value: Decimal, places: int) -> Decimal:
+    """Return ``value`` rounded half-even to ``places`` digits after the point (a negative
+    ``places`` rounds to tens, hundreds, ...): ``Decimal('-1.315')`` to 2 places is -1.32."""
+    with localcontext() as ctx:
+        ctx.prec = 2 * DECIMAL_DIGITS + abs(places)
+        return value.quantize(Decimal(1).scaleb(-places), rounding=ROUND_HALF_EVEN)
+
+
+def format_decimal(value: float, fmt: str) -> str:
+    """Format ``value`` with the format spec ``fmt`` (``FORMAT_SPEC``), rounding it as a decimal.
+
+    ``format(0.0785, ".1%")`` rounds the binary float 0.07849999999999999... and
+    ``format(-1.315, ".2f")`` rounds -1.31499999999999994671...: both cut a tie the wrong way,
+    or cut a tie at all. Here the value is taken as the decimal it stands for (``as_decimal``),
+    rounded half-even to the digits ``fmt`` shows (``round_decimal``: places for ``f`` and
+    ``%``, significant digits for ``e`` and ``g``), and the rounded decimal, which the nearest
+    float prints exactly, is formatted as before (sign, width, exponent as Python prints them).
+    Not finite: formatted as it is.
+    """
+    parts = FORMAT_PARTS.fullmatch(fmt)
+    kind = parts["type"].lower() if parts is not None else ""
+    if parts is None or not math.isfinite(value) or value == 0.0:
+        return format(value, fmt)
+    if kind == "" and parts["precision"] is None:  # the float's repr: nothing is rounded
+        return format(value, fmt)
+    precision = int(parts["precision"]) if parts["precision"] is not None else 6
+    d = as_decimal(value)
+    if kind == "f":
+        rounded = round_decimal(d, precision)
+    elif kind == "%":
+        rounded = round_decimal(d * 100, precision) / 100
+    else:  # e: precision + 1 significant digits; g and none: precision (at least 1)
+        digits = precision + 1 if kind == "e" else max(precision, 1)
+        rounded = round_decimal(d, digits - 1 - d.adjusted())
+    return format(float(rounded), fmt)
 
 
 def placeholders(text: str) -> list[tuple[str, str]]:
@@ -108,6 +162,7 @@ def fill(text: str, metrics: dict[str, float]) -> str:
 
     Lets a spec state the evidence of a claim in words with the numbers filled in at run time
     (``"MV {mv.rms:.3g} rad against PP {pp.rms:.3g} rad"``), so the words cannot go stale.
+    Numbers are rounded as decimals (``format_decimal``: 157/2000 at ``.2%`` is 7.85 %).
     The result is one line (runs of white space, newlines included, become one space).
 
     Raises
@@ -120,7 +175,7 @@ def fill(text: str, metrics: dict[str, float]) -> str:
         value = metrics[m.group(1).strip()]
         if m.group(2) == "verdict":
             return VERDICTS.get(float(value), f"(no verdict {value!r})")
-        return format(value, m.group(2) or ".4g")
+        return format_decimal(float(value), m.group(2) or ".4g")
 
     placeholders(text)  # refuses malformed braces and format specs
     return " ".join(PLACEHOLDER.sub(sub, text).split())
