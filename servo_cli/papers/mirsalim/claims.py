@@ -66,6 +66,12 @@ at rest). Rapidity: the mean rise time to ``[metrics] rise_fraction`` of the ste
 default). High-frequency commands: the RMS tracking error at the faster pulse.
 """
 
+TIE_RTOL = 1e-9
+"""Two per-seed values within this relative distance are a tie: a rise time is a difference of
+sample times, so two means of equal rise times can differ by float rounding (~1e-16 s; exp9's
+more_rapid load had 9 such ties, 3 of them counted as wins), while two that differ do so by at
+least a sample over the steps (0.0025 s)."""
+
 CONDITIONS = ("noise", "load")
 """The two kinds of environmental noise: sensor noise on the angle, load-torque disturbance."""
 
@@ -103,7 +109,7 @@ def paired_claims(options: PairedClaimsOptions, ctx: AnalysisContext) -> Output:
 
     Per claim (``CLAIMS``) and condition: the mean of its measure for MV and PP, the mean
     paired difference MV - PP with its standard error, the number of seeds in which MV is
-    better, and the verdict (``servo_cli.placeholders.verdict``: holds if MV is better by more
+    better, in which the two tie and in which PP is better, and the verdict (``servo_cli.placeholders.verdict``: holds if MV is better by more
     than ``z`` standard errors and by at least ``min_effect``; the opposite if PP is, by the same
     rule; otherwise which way and short of which threshold). Also the claim of Sec. 6 that MV "is
     also able to maintain the system performance in more noisy environments": every step settles
@@ -111,7 +117,7 @@ def paired_claims(options: PairedClaimsOptions, ctx: AnalysisContext) -> Output:
 
     Returns tables ``claims``, ``per_seed``, ``tracking`` (the clean runs' commands) and
     ``disturbed`` (the first replicate of each disturbed run), metrics ``CLAIM.CONDITION.{mv,
-    pp, diff, se, t, effect, wins, holds}``, ``maintains.noise.*`` and ``clean.{mv, pp}.{nominal,
+    pp, diff, se, t, effect, wins, ties, losses, holds}``, ``maintains.noise.*`` and ``clean.{mv, pp}.{nominal,
     fast}.*``.
     """
     per_seed = per_seed_table(options, ctx)
@@ -139,7 +145,7 @@ def claims_table(
 
     For each claim and condition the paired differences d_s = MV_s - PP_s over the seeds give
     the mean, the standard error std(d) / sqrt(n), t = mean / SE and the effect -mean / mean(PP)
-    (how much better MV is), and the verdict code from t, the effect, z and min_effect
+    (how much better MV is), the seeds MV wins, ties (``TIE_RTOL``) and loses, and the verdict code from t, the effect, z and min_effect
     (``servo_cli.placeholders.verdict``; ``holds`` is the code 1). Also adds ``claims.z``,
     ``claims.min_effect``,
     ``maintains.noise.*`` (Sec. 6) and ``clean.{mv, pp}.{nominal, fast}.*``.
@@ -153,6 +159,7 @@ def claims_table(
                 for kind in ("mv", "pp")
             )
             diff = mv - pp
+            tied = np.isclose(mv, pp, rtol=TIE_RTOL, atol=0.0)
             mean = float(np.mean(diff))
             se = float(np.std(diff, ddof=1) / math.sqrt(len(diff)))
             t = mean / se if se > 0.0 else math.nan
@@ -163,7 +170,9 @@ def claims_table(
                 "se": se,
                 "t": t,
                 "effect": -mean / float(np.mean(pp)),
-                "wins": float(np.sum(diff < 0.0)),
+                "wins": float(np.sum((diff < 0.0) & ~tied)),
+                "ties": float(np.sum(tied)),
+                "losses": float(np.sum((diff > 0.0) & ~tied)),
             }
             stats["n"] = float(len(diff))
             stats["verdict"] = verdict(t, stats["effect"], options.z, options.min_effect)
@@ -183,6 +192,8 @@ def claims_table(
                     "t": t,
                     "MV better by": stats["effect"],
                     "MV better in": f"{int(stats['wins'])}/{len(diff)}",
+                    "tied in": f"{int(stats['ties'])}/{len(diff)}",
+                    "PP better in": f"{int(stats['losses'])}/{len(diff)}",
                     "verdict": VERDICTS[stats["verdict"]],
                 }
             )

@@ -259,10 +259,11 @@ def paired(result: Result, plot: PlotSpec) -> plt.Figure:
             m = result.metrics
             code, t = m[f"{name}.{cond}.verdict"], m[f"{name}.{cond}.t"]
             effect, wins = m[f"{name}.{cond}.effect"], m[f"{name}.{cond}.wins"]
-            n = m[f"{name}.{cond}.n"]
+            ties, n = m[f"{name}.{cond}.ties"], m[f"{name}.{cond}.n"]
             head = f"{row}\n" if row else ""
             ax.set_title(f"{head}{claim.measure}, {cond}: {VERDICT_SHORT[code]}\n"
-                         f"t = {t:+.2f}, MV better by {effect:.1%}, in {wins:.0f} of {n:.0f}",
+                         f"t = {t:+.2f}, MV better by {effect:.1%}, in {wins:.0f} of {n:.0f}"
+                         f" ({ties:.0f} tied)",
                          fontsize=7)  # fmt: skip
             ax.set_xlabel(f"PP {claim.measure} [{claim.unit}]", fontsize=7)
             ax.set_ylabel(f"MV {claim.measure} [{claim.unit}]", fontsize=7)
