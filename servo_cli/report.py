@@ -53,7 +53,14 @@ def experiments_table(results_dir: Path, specs: list[ExperimentSpec]) -> str:
     return _md_table(pd.DataFrame(rows, columns=["id", "paper", "reproduces", "status"]))
 
 
+ORIGIN_WORDS = {"derived": "derived from printed values, not counted",
+                "check": "a check of printed data, not counted"}
+"""How a report names a row that compares what the paper does not print (``Reported.origin``)."""
+
+
 def _quantity(row: Row) -> str:
+    if row.origin in ORIGIN_WORDS:
+        return f"{row.quantity} ({ORIGIN_WORDS[row.origin]})"
     if row.reading_of is None:
         return row.quantity
     return f"↳ {row.quantity} (another reading of {row.reading_of})"
@@ -134,7 +141,9 @@ def tally_table(results_dir: Path, specs: list[ExperimentSpec]) -> str:
     """Return the Markdown table of statuses per paper: each value the paper reports counted
     once (further readings of it apart), cross-paper experiments apart."""
     rows = [{"": f"paper {g.key}" if not g.cross_paper else "cross-paper (this project's)",
-             **g.counts, "values": len(g.values), "further readings": g.readings}
+             **g.counts, "values": len(g.values), "further readings": g.readings,
+             "derived (not counted)": len(g.derived),
+             "checks of printed data (not counted)": len(g.checks)}
             for g in groups(results_dir, specs) if g.rows]  # fmt: skip
     if not rows:
         return "*Nothing has been run yet.*"

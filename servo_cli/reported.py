@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -43,6 +43,12 @@ class Reported(BaseModel):
     reading_of: str | None = None
     """The row whose paper value this row reads another way (exp3's angle at T and at rest):
     the report counts the paper's value once, with its readings under it."""
+    origin: Literal["printed", "derived", "check"] = "printed"
+    """What the row compares: a number or claim the paper prints (``printed``, counted as the
+    paper's); a value derived from printed ones and not itself printed (``derived``: exp5's
+    S_lq / S_opt = 13341.2 / 12465.24); a check of the paper's printed data (``check``: a
+    printed equation or datasheet tested for consistency, not a claim the paper makes). The
+    tally counts only ``printed`` rows as the paper's and lists the other two apart."""
 
     @model_validator(mode="after")
     def _how_obtained(self) -> Reported:

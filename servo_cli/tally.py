@@ -5,7 +5,8 @@ A paper value that an experiment reads two ways (exp3's angle error at T and at 
 2.34 s as the closed form and as the regulator's arrival) has a row per reading; the first is
 the value (``Reported.reading_of`` unset), the others are its readings and are not counted again.
 Rows of cross-paper experiments (``ExperimentSpec.cross_paper``) are counted apart: neither paper
-reports them. Reads ``EXP/comparison.csv``; computes nothing but counts and formats.
+reports them. So are a paper's rows that compare what it does not print (``Reported.origin``): a
+value derived from printed ones, and checks of its printed data. Reads ``EXP/comparison.csv``; computes nothing but counts and formats.
 """
 
 from __future__ import annotations
@@ -53,6 +54,8 @@ class Row:
     """The band the reason explains, ``[lo, hi]``, or blank."""
     reading_of: str | None
     """The row whose paper value this one reads another way (not counted again), or None."""
+    origin: str = "printed"
+    """``Reported.origin``: ``printed`` (counted as the paper's), ``derived`` or ``check``."""
 
 
 def rows_of(spec: ExperimentSpec, comparison: pd.DataFrame) -> list[Row]:
@@ -73,7 +76,8 @@ def rows_of(spec: ExperimentSpec, comparison: pd.DataFrame) -> list[Row]:
         rep = spec.reported.get(str(r.quantity))
         out.append(Row(spec.id, str(r.quantity), str(r.unit), shown[0], shown[1], deviation,
                        str(r.status), str(r.note), band,
-                       rep.reading_of if rep is not None else None))  # fmt: skip
+                       rep.reading_of if rep is not None else None,
+                       rep.origin if rep is not None else "printed"))  # fmt: skip
     values = [r for r in out if r.reading_of is None]
     return [x for v in values for x in (v, *(r for r in out if r.reading_of == v.quantity))]
 
@@ -90,13 +94,23 @@ class Group:
 
     @property
     def values(self) -> list[Row]:
-        """The rows of distinct paper values (no further readings)."""
-        return [r for r in self.rows if r.reading_of is None]
+        """The rows of distinct values the paper prints (no further readings)."""
+        return [r for r in self.rows if r.reading_of is None and r.origin == "printed"]
+
+    @property
+    def derived(self) -> list[Row]:
+        """The rows of values derived from printed ones, not printed themselves (not counted)."""
+        return [r for r in self.rows if r.reading_of is None and r.origin == "derived"]
+
+    @property
+    def checks(self) -> list[Row]:
+        """The rows that check the paper's printed data: their own kind, not the paper's claims."""
+        return [r for r in self.rows if r.reading_of is None and r.origin == "check"]
 
     @property
     def readings(self) -> int:
         """How many rows read a value another way."""
-        return len(self.rows) - len(self.values)
+        return sum(r.reading_of is not None for r in self.rows)
 
     @property
     def read_again(self) -> int:
@@ -140,7 +154,21 @@ class Group:
         elif claims:
             text += (f" Of its {_n(len(claims), 'claim')} in words, "
                      f"{_n(held, 'holds', 'hold')} on the simulated rig.")  # fmt: skip
+        for rows, what in ((self.derived, ("value derived from the printed ones, not printed "
+                                           "itself", "values derived from the printed ones, not "
+                                           "printed themselves")),
+                           (self.checks, ("check of the paper's printed data, not a claim of "
+                                          "the paper", "checks of the paper's printed data, not "
+                                          "claims of the paper"))):  # fmt: skip
+            if rows:
+                text += f" Not counted above: {_apart(rows, *what)}."
         return text
+
+
+def _apart(rows: list[Row], one: str, many: str) -> str:
+    """Return rows listed apart from the count: how many, what they are, each with its status."""
+    each = ", ".join(f"{r.experiment} {r.quantity} ({r.status})" for r in rows)
+    return f"{_n(len(rows), one, many)}: {each}"
 
 
 def _n(count: int, one: str, many: str | None = None) -> str:

@@ -38,3 +38,24 @@ def test_claims_are_named_as_claims():
 
 def test_an_empty_group_says_so():
     assert Group("A", "Paper A").verdict() == "Paper A: nothing has been run yet."
+
+
+def test_derived_values_and_checks_of_printed_data_are_listed_apart_not_counted():
+    # exp5's ratio 1.0703 is 13341.2 / 12465.24, not printed; paper B's eq26_as_printed and
+    # datasheet_consistent check its printed data: the paper reports neither
+    rows = [
+        _row("S_lq", "deviation"),
+        Row("e1", "ratio", "-", "1.0703", "1.03", "", "deviation", "", "", None, "derived"),
+        Row("e1", "eq26", "claim", "holds", "0", "", "deviation", "", "", None, "check"),
+        Row("e1", "sheet", "claim", "holds", "0", "", "deviation", "", "", None, "check"),
+    ]
+    group = Group("A", "Paper A", ["e1"], rows)
+    assert [r.quantity for r in group.values] == ["S_lq"]
+    assert group.counts["deviation"] == 1 and group.readings == 0
+    text = group.verdict()
+    assert text.startswith("Of the 1 value paper A reports in 1 experiment: 0 reproduced")
+    assert text.endswith(
+        "Not counted above: 1 value derived from the printed ones, not printed itself: e1 ratio "
+        "(deviation). Not counted above: 2 checks of the paper's printed data, not claims of the "
+        "paper: e1 eq26 (deviation), e1 sheet (deviation)."
+    )
