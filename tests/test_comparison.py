@@ -259,3 +259,19 @@ def test_an_unknown_metric_is_named_with_at_most_three_neighbours_of_similarity_
     assert unknown_metrics(["abcdefgh"], metrics) == ["'abcdefgh' (nearest: abcdwxyz)"]
     assert unknown_metrics(["qqqq"], metrics) == ["'qqqq'"]
     assert unknown_metrics(["rms"], metrics) == []
+
+
+def test_run_metrics_say_when_a_run_leaves_the_band_and_from_when_it_stays():
+    # inside the band (x1f = 1, |y1 - 1| <= 0.1, y2 = 0) at samples 1, 3, 4: first entry 1 s,
+    # out again at 2 s, in for good from 3 s (issue 29: exp1's regulator enters at 2.30 s,
+    # leaves at 2.33 s, stays from 2.88 s)
+    t = np.arange(5.0)
+    y = np.column_stack((np.array([0.5, 1.05, 1.2, 0.95, 1.0]), np.zeros(5)))
+    m = run_metrics(t, y, np.zeros(5), 1.0, 0.0, u_off=0.01, band_x1=0.1, band_x2=0.05)
+    assert (m["arrival_time"], m["leave_time"], m["stay_time"]) == (1.0, 2.0, 3.0)
+    y[2, 0] = 1.0  # never leaves once in: no leave time, stays from the first entry
+    m = run_metrics(t, y, np.zeros(5), 1.0, 0.0, u_off=0.01, band_x1=0.1, band_x2=0.05)
+    assert math.isnan(m["leave_time"]) and m["stay_time"] == m["arrival_time"] == 1.0
+    y[4, 0] = 2.0  # ends outside: no stay time
+    m = run_metrics(t, y, np.zeros(5), 1.0, 0.0, u_off=0.01, band_x1=0.1, band_x2=0.05)
+    assert m["leave_time"] == 4.0 and math.isnan(m["stay_time"])

@@ -147,7 +147,9 @@ def test_encoder_levels_and_what_prints_as_the_paper_match_exact_arithmetic():
             # a nearest level (two at a tie, 9000 counts: -1.30 and -1.32 %)
             assert abs(level - float(paper)) == pytest.approx(float(distance), abs=1e-9)
             assert float(exact) == pytest.approx(level, abs=1e-9) or distance > Fraction(1, 200)
-            assert prints_as(level, float(paper), 0.01) == (distance <= Fraction(1, 200)), n
+            # prints as the paper's value: the exact level rounds half-even to it at 0.01 %
+            # (round on a Fraction is exact and half-even; -1.315 rounds to -1.32)
+            assert prints_as(level, float(paper), 0.01) == (round(exact, 2) == Fraction(paper)), n
 
 
 def test_exp3_encoder_levels_and_readability_match_exact_arithmetic():
@@ -161,17 +163,19 @@ def test_exp3_encoder_levels_and_readability_match_exact_arithmetic():
         assert m[f"encoder.{n}.step"] == pytest.approx(180.0 / n, rel=1e-12)
         readable = []
         for run, paper in (("nl_t162", "-1.31"), ("lin_t162", "-2.91")):
-            level, distance = _levels_exact(n, paper)
+            level, _ = _levels_exact(n, paper)
             assert m[f"encoder.{n}.level.{run}"] == pytest.approx(float(level), abs=1e-9)
-            # readable: a level within half the paper's last digit (0.005 %), the bound included
-            readable.append(distance <= Fraction(1, 200))
+            # readable: the exact level rounds half-even to the paper's value at 0.01 %; 8000
+            # counts' -1.315 % rounds to -1.32 % (half-up too)
+            readable.append(round(level, 2) == Fraction(paper))
             assert m[f"encoder.{n}.readable.{run}"] == float(readable[-1]), (n, run)
         if all(readable):
             both.append(n)
     # the issue's reading of the 2000-count encoder: levels -1.36 / -1.27 and -2.98 / -2.89 %
     assert m["encoder.2000.level.nl_t162"] == pytest.approx(-1.27)
     assert m["encoder.2000.level.lin_t162"] == pytest.approx(-2.89)
-    assert both == [8000, 10000, 20000]
+    assert m["encoder.8000.readable.nl_t162"] == 0.0  # -1.315 %: a tie, rounded to -1.32 %
+    assert both == [10000, 20000]
     assert m["encoder.both_readable"] == len(both) and m["encoder.coarsest_both"] == both[0]
 
 
@@ -245,8 +249,12 @@ def test_exp3_braking_bound_is_eq16_with_friction_opposing_the_backward_motion()
         x = result.trajectories[run].x[0, round(T / 0.01)]
         assert m[f"braking.x2_true.{run}"] == x[1]
         assert abs(m[f"braking.x2_true.{run}"] - m[f"{run}.x2_T"]) > 1e-3  # the tach's is noisy
-    x1_T = result.trajectories["nl_t162"].x[0, 227, 0]
-    assert m["braking.needed"] == pytest.approx(x1_T - p["x1f"] * (1 - 0.0291), abs=1e-12)
+    # needed from the rig the row describes, calibrated on -1.31 % (issue 29): there the
+    # earlier run's true angle at 2.27 s is x1f (1 - 0.0131) (readings.at_T.nl_t162), so
+    # -2.91 % needs 1.60 % of x1f = 0.05585 rad; the spec's rounded dead zone 0.0229 gave 0.0557
+    assert m["readings.at_T.nl_t162"] == pytest.approx(-1.31, abs=1e-9)
+    assert m["braking.needed"] == pytest.approx(p["x1f"] * 0.016, rel=1e-12)
+    assert m["braking.needed"] == pytest.approx(0.05585, abs=5e-6)
     v = result.trajectories["lin_t162"].x[0, :, 1]
     k = int(m["braking.t_stop"] / 0.01)
     assert v[k] > 0 >= v[k + 1] and 2.27 < m["braking.t_stop"] < 2.34
@@ -304,7 +312,10 @@ def test_exp4_band_metrics_are_the_runs_and_the_models_own():
         tr = result.trajectories[name]
         k = int(np.flatnonzero(np.abs(tr.y[0, :, 0] - x1f) < M)[0])
         assert abs(tr.y[0, k - 1, 0] - x1f) >= M  # the sample before is outside the band
-        assert m[f"band.{name}.x2_entry"] == tr.y[0, k, 1]
+        # the true speed at entry, not the tachogenerator's reading (issue 29: 0.8968 and
+        # 0.8979 rad/s read, 0.89890 rad/s true for both, trajectories.csv)
+        assert m[f"band.{name}.x2_entry"] == tr.x[0, k, 1] != tr.y[0, k, 1]
+        assert m[f"band.{name}.x2_entry"] == pytest.approx(0.89890, abs=5e-6)
         assert m[f"band.{name}.u_cmd_final"] == abs(tr.u_cmd[0, -1])
         assert m[f"band.{name}.u_final"] == abs(tr.u[0, -1])
     # the other reading holds a command beyond the dead zone whose applied part exceeds u_off:

@@ -107,7 +107,7 @@ def suboptimal_band(a: SuboptimalBand, ctx: AnalysisContext) -> Output:
 
     Metrics as in ``kinds.SuboptimalBand``: from M and the models, where the switching curve of
     the linear model enters the band, and how far the nominal nonlinear model (Eq. 16) coasts
-    from there with u = 0; per run, the measured velocity on entering the band and the command
+    from there with u = 0; per run, the true velocity on entering the band and the command
     and applied control at the end of the run.
 
     Raises
@@ -134,7 +134,7 @@ def suboptimal_band(a: SuboptimalBand, ctx: AnalysisContext) -> Output:
         tr = ctx.trajectories[r.name]
         inside = np.flatnonzero(np.abs(tr.y[0, :, 0] - x1f) < M)
         metrics |= {
-            f"band.{r.name}.x2_entry": float(tr.y[0, inside[0], 1]) if inside.size else math.nan,
+            f"band.{r.name}.x2_entry": float(tr.x[0, inside[0], 1]) if inside.size else math.nan,
             f"band.{r.name}.u_cmd_final": float(abs(tr.u_cmd[0, -1])),
             f"band.{r.name}.u_final": float(abs(tr.u[0, -1])),
         }

@@ -26,6 +26,8 @@ METRIC_UNITS = {
     "steady_err": "%",
     "control_time": "s",
     "arrival_time": "s",
+    "leave_time": "s",
+    "stay_time": "s",
     "settled": "-",
     "x1_T": "rad",
     "x2_T": "rad/s",
@@ -193,7 +195,7 @@ class Readings(_Bracketed):
     Calibration and prediction read the angle through one sensor: the true angle, and then each
     encoder of ``encoder_counts`` (counts per revolution) in turn. ``resolution`` is the last
     digit the paper prints [%]: an encoder can give the paper's value only if one of its levels
-    lies within half of it.
+    rounds to it at that digit, as a decimal (``sensor_readings.prints_as``).
     """
 
     kind: Literal["readings"]
@@ -221,12 +223,15 @@ class BrakingBound(_Model):
 
     Runs ``earlier`` and ``later`` share the schedule up to the earlier horizon; from there the
     later one brakes on to its own horizon. ``paper_later`` is the paper's angle error of the
-    later run [%], the value the bound is held against.
+    later run [%], the value the bound is held against; ``paper_earlier`` the earlier run's, on
+    which the rig is calibrated (its true angle at the earlier horizon is then
+    x1f (1 + paper_earlier / 100) by construction).
     """
 
     kind: Literal["braking_bound"]
     earlier: str
     later: str
+    paper_earlier: float
     paper_later: float
 
     def runs_named(self) -> list[str]:
@@ -254,8 +259,9 @@ class SuboptimalBand(_Model):
     ``band.x2_curve`` [rad/s], the velocity at which the linear model's switching curve enters
     the band (``phase_plane.switching_curve_entry``); ``band.coast`` [rad], the angle the
     nominal nonlinear model (Eq. 16) covers from that velocity to rest with u = 0
-    (``phase_plane.coasting_angle``). Per run: ``band.RUN.x2_entry`` [rad/s], the measured
-    velocity at the first sample inside the band; ``band.RUN.u_cmd_final`` and
+    (``phase_plane.coasting_angle``). Per run: ``band.RUN.x2_entry`` [rad/s], the true
+    velocity (not the tachogenerator's reading) at the first sample whose measured angle, the
+    regulator's, is inside the band; ``band.RUN.u_cmd_final`` and
     ``band.RUN.u_final`` [-], |u_cmd| and the |u| applied after the dead zone at the end of the
     run.
     """

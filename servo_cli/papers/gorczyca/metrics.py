@@ -14,6 +14,10 @@ Arrays in, plain values out. The definitions (also in the README):
   (after saturation and dead zone) stays within |u| <= u_off until the end of the run; for a
   bang-bang schedule this is T. NaN if the control never dies out.
 * ``arrival_time`` [s]: the first sample time with |y1 - x1f| <= band_x1 and |y2 - x2f| <= band_x2.
+* ``leave_time`` [s]: the first sample time after ``arrival_time`` outside that band (the run
+  overshoots it or passes through); NaN if it never leaves.
+* ``stay_time`` [s]: the first sample time from which the run stays in that band to its end; NaN
+  if it ends outside.
 * ``settled`` [-]: 1 if |y2| <= band_x2 over the last tenth of the run (the motor is at rest, so
   ``steady_err`` is a steady state), else 0.
 """
@@ -74,7 +78,12 @@ def run_metrics(
         "steady_err": float(100.0 * abs(y[-1, 0] - x1f) / x1f),
         "control_time": first_time_from_which(t, np.abs(u) <= u_off),
         "arrival_time": float(t[hits[0]]) if hits.size else math.nan,
+        "leave_time": math.nan,
+        "stay_time": first_time_from_which(t, inside),
     }
+    if hits.size:
+        gone = np.flatnonzero(~inside[hits[0] :])
+        out["leave_time"] = float(t[hits[0] + gone[0]]) if gone.size else math.nan
     if T is not None:
         k = round(T / (t[1] - t[0]))
         out |= {

@@ -227,12 +227,15 @@ def braking_bound(a: BrakingBound, ctx: AnalysisContext) -> Output:
     (|x2| of order 1 / alpha), and the drop over tau is about ``c (1 + g(0-)) tau^2 / 2``.
     ``drop`` simulates the nominal model (no dead zone: the rig's dead zone brakes with only
     1 - dead_zone and lowers it less) from rest with ``u = -1`` for tau; ``drop_closed_form`` is
-    the formula. The angle the paper's error at T1 needs is held against it.
+    the formula. The angle the paper's error at T1 needs is held against it, from where the rig
+    calibrated on the paper's error at T0 puts the earlier run: x1f (1 + paper_earlier / 100)
+    (exp3's calibrated dead zone, 0.02286, not the spec's rounded 0.0229 of the runs).
 
     Metrics ``braking.*``: ``tau`` [s], ``g_0m`` (g(0-), Eq. 6 at x2 -> 0-), ``decel``
     (c (1 + g(0-)) [rad/s^2]), ``drop`` and ``drop_closed_form`` [rad], ``drop_pct`` (drop as
-    % of x1f), ``needed`` (the true angle of the earlier run at T0 minus x1f (1 + paper_later /
-    100) [rad]) and ``needed_pct`` [%], ``t_stop`` (the later run's true velocity crosses zero
+    % of x1f), ``needed`` (the calibrated rig's true angle of the earlier run at T0,
+    x1f (1 + paper_earlier / 100), minus x1f (1 + paper_later / 100) [rad]) and ``needed_pct``
+    [%], ``t_stop`` (the later run's true velocity crosses zero
     after T0, interpolated between samples [s]) and ``x2_true.RUN`` (each run's true velocity at
     its horizon [rad/s]; the tachogenerator's ``RUN.x2_T`` is noisy).
     """
@@ -249,7 +252,7 @@ def braking_bound(a: BrakingBound, ctx: AnalysisContext) -> Output:
     x1f = p["x1f"]
     tr_early, tr_late = ctx.trajectories[a.earlier], ctx.trajectories[a.later]
     k0, k1 = round(T0 / spec.ts), round(T1 / spec.ts)
-    needed = float(tr_early.x[0, k0, 0] - x1f * (1.0 + a.paper_later / 100.0))
+    needed = x1f * (a.paper_earlier - a.paper_later) / 100.0
     v = tr_late.x[0, :, 1]
     after = np.flatnonzero((tr_late.t >= T0 - 1e-9)[:-1] & (v[:-1] > 0.0) & (v[1:] <= 0.0))
     if after.size:

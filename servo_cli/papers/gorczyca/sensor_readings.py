@@ -20,6 +20,7 @@ from servo_cli.papers.gorczyca.kinds import (
     Readings,
 )
 from servo_cli.papers.gorczyca.rig_analyses import calibrate_all, rel_errors, with_rig
+from servo_cli.placeholders import as_decimal, round_decimal
 
 
 def reading_cell(x1f: float, step: float, value: float) -> tuple[float, float]:
@@ -37,19 +38,16 @@ def reading_cell(x1f: float, step: float, value: float) -> tuple[float, float]:
     return 100.0 * (k * step - x1f) / x1f, 100.0 * ((k + 1) * step - x1f) / x1f
 
 
-READABLE_SLACK = 1e-9
-"""Relative slack of the readability bound: a level at exactly half the paper's last digit
-(8000 counts read -1.315 % for -1.31 %) stays readable when the arithmetic moves by an ulp."""
-
-
 def prints_as(level: float, paper: float, resolution: float) -> bool:
-    """Whether a sensor's ``level`` [%] can be printed as the paper's ``paper`` [%].
+    """Whether a sensor's ``level`` [%] prints as the paper's ``paper`` [%].
 
-    The paper prints to ``resolution`` (its last digit), so a reading prints as ``paper`` if it
-    lies within half of it: ``|level - paper| <= resolution / 2``, the bound included (a level
-    exactly half a digit away prints either way, depending on the rounding; ``READABLE_SLACK``).
+    The paper prints to ``resolution`` (its last digit, a power of ten), so a reading prints as
+    ``paper`` if, taken as the decimal it stands for (``as_decimal``: float arithmetic puts
+    8000 counts' level -1.315 % at -1.3149999999999977), it rounds to ``paper`` at that digit,
+    half-even (``round_decimal``): -1.315 rounds to -1.32 (half-up too), not to -1.31.
     """
-    return abs(level - paper) <= 0.5 * resolution * (1.0 + READABLE_SLACK)
+    places = -as_decimal(resolution).adjusted()
+    return round_decimal(as_decimal(level), places) == as_decimal(paper)
 
 
 def readings(a: Readings, ctx: AnalysisContext) -> Output:
@@ -64,8 +62,8 @@ def readings(a: Readings, ctx: AnalysisContext) -> Output:
     the interval of constants that read the level (``calibrate_all`` at the cell's two edges).
     Both runs are then simulated on the full rig with that encoder (``rel_errors``): the
     calibrated run reads its level, the other run's reading is the prediction, and its readings
-    over the whole interval are its range. A paper value is readable on an encoder if a level
-    lies within half of ``a.resolution`` of it (the bound included, ``READABLE_SLACK``).
+    over the whole interval are its range. A paper value is readable on an encoder if its level
+    nearest the value prints as it, rounded as a decimal to ``a.resolution`` (``prints_as``).
 
     Metrics: on the true angle ``readings.READING.PARAM`` and ``readings.READING.RUN`` [%] (the
     spec's calibrated constant is the true angle's reading A), and
