@@ -113,6 +113,10 @@ def test_exp6_discrete_models_and_time_scales():
     assert m["timescales.switching.V_ud_max"] == pytest.approx(6.0, rel=1e-3)
     assert m["timescales.switching.domega_max"] == pytest.approx(D.mu * D.beta * 3.0, rel=0.1)
     assert m["timescales.V_ud_ratio"] > 30
+    # the words say "times the smooth input's difference" of the absolute differences: the
+    # ratio of the domega_max (issue 29: 0.0502 / 0.0202 = 2.49; 2.36 was of domega_rel)
+    ratio = m["timescales.switching.domega_max"] / m["timescales.smooth.domega_max"]
+    assert m["timescales.domega_ratio"] == ratio and ratio == pytest.approx(2.49, abs=0.005)
     # the numbers exp6's words cite: mu = La / Ra, mu beta A (A = 3 V, the spec's amplitude),
     # the period from which Eq. (22) predicts better (discrete_models.csv), the missing term
     assert m["timescales.mu"] == pytest.approx(P["La"] / P["Ra"], rel=1e-12)

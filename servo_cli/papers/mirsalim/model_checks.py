@@ -201,7 +201,9 @@ def time_scales(options: TimeScalesOptions, ctx: AnalysisContext) -> Output:
     wave of the same amplitude (``servo_cli.papers.mirsalim.timescales``); the parasitic voltage
     V_ud = Ra I - (Va - Kb omega) (Eqs. 6-8) is recorded. Returns table ``time_scales`` and metrics
     ``timescales.INPUT.{dtheta_max, domega_max, domega_rel, V_ud_max, V_ud_rms, V_ud_rel}``,
-    ``timescales.V_ud_ratio``, ``timescales.domega_ratio`` (switching over smooth),
+    ``timescales.V_ud_ratio`` (switching over smooth, of V_ud_rel), ``timescales.domega_ratio``
+    (switching over smooth, of the largest velocity differences domega_max: both inputs have
+    the same amplitude, and the words quote the absolute differences),
     ``timescales.mu`` [s] (La / Ra, the time constant of the parasitic pole -1 / mu of Eq. 8),
     ``timescales.mu_beta_A`` [rad/s] (the current of Eq. 4b lags a jump dV of Va as
     exp(-t / mu), which costs the velocity beta mu dV against Eq. 12b; the square wave's first
@@ -246,7 +248,7 @@ def time_scales(options: TimeScalesOptions, ctx: AnalysisContext) -> Output:
     m["timescales.mu"] = m3.mu
     m["timescales.mu_beta_A"] = m3.mu * design_coefficients(p).beta * options.amplitude
     m["timescales.V_ud_ratio"] = w["V_ud_rel"] / s["V_ud_rel"]
-    m["timescales.domega_ratio"] = w["domega_rel"] / s["domega_rel"]
+    m["timescales.domega_ratio"] = w["domega_max"] / s["domega_max"]
     m["timescales.switching_excites"] = float(
         m["timescales.V_ud_ratio"] >= options.excitation_ratio
     )
