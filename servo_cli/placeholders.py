@@ -50,7 +50,9 @@ DECIMAL_DIGITS = 12
 arithmetic leaves noise in the last digits of its 17 (exp3's encoder level -1.315 % is computed
 as -1.3149999999999977), far below the 12th."""
 
-FORMAT_PARTS = re.compile(r"(?P<head>[+\- ]?#?0?\d{0,2})(?:\.(?P<precision>\d{1,2}))?(?P<type>[eEfFgG%]?)")
+FORMAT_PARTS = re.compile(
+    r"(?P<head>[+\- ]?#?0?\d{0,2})(?:\.(?P<precision>\d{1,2}))?(?P<type>[eEfFgG%]?)"
+)
 """A ``FORMAT_SPEC`` (not ``verdict``) split into what comes before its precision, the precision
 and the type."""
 

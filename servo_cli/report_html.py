@@ -92,7 +92,8 @@ def report_html(results: Path, specs: list[ExperimentSpec]) -> str:
     )
     by_id = {s.id: s for s in specs}
     papers = [{"key": g.key, "title": g.title, "counts": g.counts, "n_values": len(g.values),
-               "readings": g.readings, "verdict": g.verdict(),
+               "readings": g.readings, "n_derived": len(g.derived), "n_checks": len(g.checks),
+               "verdict": g.verdict(),
                "experiments": [_experiment(results, by_id[e], g.rows) for e in g.experiments]}
               for g in groups(results, specs)]  # fmt: skip
     try:

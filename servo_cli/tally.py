@@ -6,7 +6,8 @@ A paper value that an experiment reads two ways (exp3's angle error at T and at 
 the value (``Reported.reading_of`` unset), the others are its readings and are not counted again.
 Rows of cross-paper experiments (``ExperimentSpec.cross_paper``) are counted apart: neither paper
 reports them. So are a paper's rows that compare what it does not print (``Reported.origin``): a
-value derived from printed ones, and checks of its printed data. Reads ``EXP/comparison.csv``; computes nothing but counts and formats.
+value derived from printed ones, and checks of its printed data. Reads ``EXP/comparison.csv``;
+computes nothing but counts and formats.
 """
 
 from __future__ import annotations
@@ -23,6 +24,19 @@ from servo_cli.spec import ExperimentSpec
 
 CLAIM_WORDS = {1.0: "holds", 0.0: "does not hold"}
 """A claim's paper and reproduced value (1 or 0) in words."""
+
+
+DERIVED_WORDS = (
+    "value derived from the printed ones, not printed itself",
+    "values derived from the printed ones, not printed themselves",
+)
+"""A row of ``Reported.origin`` ``derived`` in the verdict, one and many."""
+
+CHECK_WORDS = (
+    "check of the paper's printed data, not a claim of the paper",
+    "checks of the paper's printed data, not claims of the paper",
+)
+"""A row of ``Reported.origin`` ``check`` in the verdict, one and many."""
 
 
 def read_comparison(path: Path) -> pd.DataFrame:
@@ -154,14 +168,12 @@ class Group:
         elif claims:
             text += (f" Of its {_n(len(claims), 'claim')} in words, "
                      f"{_n(held, 'holds', 'hold')} on the simulated rig.")  # fmt: skip
-        for rows, what in ((self.derived, ("value derived from the printed ones, not printed "
-                                           "itself", "values derived from the printed ones, not "
-                                           "printed themselves")),
-                           (self.checks, ("check of the paper's printed data, not a claim of "
-                                          "the paper", "checks of the paper's printed data, not "
-                                          "claims of the paper"))):  # fmt: skip
+        for rows, one, many in (
+            (self.derived, DERIVED_WORDS[0], DERIVED_WORDS[1]),
+            (self.checks, CHECK_WORDS[0], CHECK_WORDS[1]),
+        ):
             if rows:
-                text += f" Not counted above: {_apart(rows, *what)}."
+                text += f" Not counted above: {_apart(rows, one, many)}."
         return text
 
 

@@ -34,6 +34,7 @@ def test_the_page_counts_each_paper_and_keeps_the_cross_paper_rows_apart():
     for g in groups(ROOT / "results", specs):
         cells = "".join(f'<td class="num">{g.counts[s]}</td>' for s in STATUSES)
         cells += f'<td class="num">{len(g.values)}</td><td class="num">{g.readings}</td>'
+        cells += f'<td class="num">{len(g.derived)}</td><td class="num">{len(g.checks)}</td>'
         assert f"<tr><td>{g.key}</td>{cells}</tr>" in page, g.key
     figures = sum(len(s.plots) for s in specs)
     assert page.count('src="data:image/png;base64,') >= figures  # the sweeps' plots come on top

@@ -109,16 +109,17 @@ def paired_claims(options: PairedClaimsOptions, ctx: AnalysisContext) -> Output:
 
     Per claim (``CLAIMS``) and condition: the mean of its measure for MV and PP, the mean
     paired difference MV - PP with its standard error, the number of seeds in which MV is
-    better, in which the two tie and in which PP is better, and the verdict (``servo_cli.placeholders.verdict``: holds if MV is better by more
-    than ``z`` standard errors and by at least ``min_effect``; the opposite if PP is, by the same
-    rule; otherwise which way and short of which threshold). Also the claim of Sec. 6 that MV "is
+    better, in which the two tie and in which PP is better, and the verdict
+    (``servo_cli.placeholders.verdict``: holds if MV is better by more than ``z`` standard
+    errors and by at least ``min_effect``; the opposite if PP is, by the same rule; otherwise
+    which way and short of which threshold). Also the claim of Sec. 6 that MV "is
     also able to maintain the system performance in more noisy environments": every step settles
     under sensor noise in every seed.
 
     Returns tables ``claims``, ``per_seed``, ``tracking`` (the clean runs' commands) and
     ``disturbed`` (the first replicate of each disturbed run), metrics ``CLAIM.CONDITION.{mv,
-    pp, diff, se, t, effect, wins, ties, losses, holds}``, ``maintains.noise.*`` and ``clean.{mv, pp}.{nominal,
-    fast}.*``.
+    pp, diff, se, t, effect, wins, ties, losses, holds}``, ``maintains.noise.*`` and
+    ``clean.{mv, pp}.{nominal, fast}.*``.
     """
     per_seed = per_seed_table(options, ctx)
     metrics: dict[str, float] = {}
@@ -145,8 +146,9 @@ def claims_table(
 
     For each claim and condition the paired differences d_s = MV_s - PP_s over the seeds give
     the mean, the standard error std(d) / sqrt(n), t = mean / SE and the effect -mean / mean(PP)
-    (how much better MV is), the seeds MV wins, ties (``TIE_RTOL``) and loses, and the verdict code from t, the effect, z and min_effect
-    (``servo_cli.placeholders.verdict``; ``holds`` is the code 1). Also adds ``claims.z``,
+    (how much better MV is), the seeds MV wins, ties (``TIE_RTOL``) and loses, and the verdict
+    code from t, the effect, z and min_effect (``servo_cli.placeholders.verdict``; ``holds`` is
+    the code 1). Also adds ``claims.z``,
     ``claims.min_effect``,
     ``maintains.noise.*`` (Sec. 6) and ``clean.{mv, pp}.{nominal, fast}.*``.
     """
