@@ -53,8 +53,10 @@ def experiments_table(results_dir: Path, specs: list[ExperimentSpec]) -> str:
     return _md_table(pd.DataFrame(rows, columns=["id", "paper", "reproduces", "status"]))
 
 
-ORIGIN_WORDS = {"derived": "derived from printed values, not counted",
-                "check": "a check of printed data, not counted"}
+ORIGIN_WORDS = {
+    "derived": "derived from printed values, not counted",
+    "check": "a check of printed data, not counted",
+}
 """How a report names a row that compares what the paper does not print (``Reported.origin``)."""
 
 
