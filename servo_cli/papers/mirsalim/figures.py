@@ -294,12 +294,12 @@ def paired(result: Result, plot: PlotSpec) -> plt.Figure:
             )
             code, t = m[f"{name}.{cond}.verdict"], m[f"{name}.{cond}.t"]
             effect, wins = m[f"{name}.{cond}.effect"], m[f"{name}.{cond}.wins"]
-            n = m[f"{name}.{cond}.n"]
+            ties, n = m[f"{name}.{cond}.ties"], m[f"{name}.{cond}.n"]
             head = f"{row}\n" if row else ""
             ax.set_title(
                 f"{head}{claim.measure}, {cond}: {VERDICT_SHORT[code]}\n"
                 f"t = {t:+.2f}, {effect_words(effect)}, MV better in {wins:.0f} of "
-                f"{n:.0f} seeds",
+                f"{n:.0f} seeds ({ties:.0f} tied)",
                 fontsize=9,
             )
             ax.set_xlabel(f"PP {claim.measure} [{claim.unit}]")

@@ -24,6 +24,8 @@ METRIC_UNITS = {
     "steady_err": "%",
     "control_time": "s",
     "arrival_time": "s",
+    "leave_time": "s",
+    "stay_time": "s",
     "settled": "-",
     "x1_T": "rad",
     "x2_T": "rad/s",

@@ -79,7 +79,7 @@ class Readings(_Bracketed):
     Calibration and prediction read the angle through one sensor: the true angle, and then each
     encoder of ``encoder_counts`` (counts per revolution) in turn. ``resolution`` is the last
     digit the paper prints [%]: an encoder can give the paper's value only if one of its levels
-    lies within half of it.
+    rounds to it at that digit, as a decimal (``sensor_readings.prints_as``).
     """
 
     kind: Literal["readings"]
@@ -134,12 +134,15 @@ class BrakingBound(KindOptions):
 
     Runs ``earlier`` and ``later`` share the schedule up to the earlier horizon; from there the
     later one brakes on to its own horizon. ``paper_later`` is the paper's angle error of the
-    later run [%], the value the bound is held against.
+    later run [%], the value the bound is held against; ``paper_earlier`` the earlier run's, on
+    which the rig is calibrated (its true angle at the earlier horizon is then
+    x1f (1 + paper_earlier / 100) by construction).
     """
 
     kind: Literal["braking_bound"]
     earlier: str
     later: str
+    paper_earlier: float
     paper_later: float
 
     def runs_named(self) -> list[str]:
