@@ -113,14 +113,14 @@ def test_a_diverged_simulation_is_one_line_and_writes_nothing(tmp_path, monkeypa
 
     from servo_cli.record import runner
 
-    real = runner.simulate_runs
+    real = runner.simulate_batch
 
-    def diverging(spec):
-        out = real(spec)
-        next(iter(out.values())).x[0, 50:] = np.inf  # the first run
+    def diverging(runs):
+        out = real(runs)
+        out[0].x[0, 50:] = np.inf  # the first run
         return out
 
-    monkeypatch.setattr(runner, "simulate_runs", diverging)
+    monkeypatch.setattr(runner, "simulate_batch", diverging)
     args = ["run", "exp1", "--out", str(tmp_path / "o"), "--seed", "77"]  # not in the cache
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 2

@@ -187,7 +187,7 @@ def test_the_rise_fraction_of_the_spec_reaches_every_rise_time():
     assert half["rise_mean"] == again["rise_mean"] < result.metrics["mv.rise_mean"]
     nine = experiment("exp9")
     spec = load(spec_path("exp9"), ["metrics.rise_fraction=0.5"])
-    ctx = AnalysisContext(spec, spec.param_values(), nine.trajectories, nine.metrics)
+    ctx = AnalysisContext(spec, spec.param_values(), nine.trajectories, nine.metrics, "V")
     faster = per_seed_table(spec.analyses[0], ctx)
     assert (faster["rise_mean"] < nine.tables["per_seed"]["rise_mean"]).all()
 

@@ -189,7 +189,7 @@ class RunResult:
         """Every metric with its unit where known (``metric, value, unit``)."""
         from servo_cli.record.outputs import metrics_frame
 
-        return metrics_frame(self._result.metrics, with_units=True)
+        return metrics_frame(self._result.metrics, self._result.metric_units)
 
     def plot(self, name: str | None = None) -> dict[str, Figure]:
         """Return the spec's figures (``[[plots]]``) by name, or only figure ``name``."""

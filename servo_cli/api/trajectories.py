@@ -176,10 +176,9 @@ class Trajectories(Mapping[str, RunTrajectory]):
     """
 
     def __init__(self, result: Result) -> None:
-        from servo_cli.kinds import registry
-
-        u_unit = registry.paper(result.spec.paper).u_unit
-        self._runs = {n: RunTrajectory(n, tr, u_unit) for n, tr in result.trajectories.items()}
+        self._runs = {
+            n: RunTrajectory(n, tr, result.u_unit) for n, tr in result.trajectories.items()
+        }
         self._result = result
 
     def __getitem__(self, name: str) -> RunTrajectory:

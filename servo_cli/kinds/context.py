@@ -19,6 +19,7 @@ from servo_cli.kinds import registry
 if TYPE_CHECKING:
     import pandas as pd
 
+    from servo_cli.kinds.kind import FigureKind
     from servo_cli.sim.simulate import Trajectory
     from servo_cli.spec.schema import ExperimentSpec, RigSpec, RunSpec
 
@@ -37,12 +38,15 @@ class AnalysisContext:
         The runs' trajectories (all replicates), by run name.
     metrics : Mapping of str to float
         The metrics so far (per-run metrics, and those of earlier analyses).
+    u_unit : str
+        Unit of the control of the spec's paper (``-``, ``V``).
     """
 
     spec: ExperimentSpec
     params: Mapping[str, float]
     trajectories: Mapping[str, Trajectory]
     metrics: Mapping[str, float]
+    u_unit: str = "-"
 
 
 @dataclass
@@ -61,6 +65,9 @@ class Output:
 
     metrics: dict[str, float] = field(default_factory=dict)
     tables: dict[str, pd.DataFrame] = field(default_factory=dict)
+    figures: dict[str, FigureKind] = field(default_factory=dict)
+    u_unit: str = "-"
+    metric_units: Mapping[str, str] = field(default_factory=dict)
     trajectories: dict[str, Trajectory] = field(default_factory=dict)
 
     def merge(self, other: Output, source: str) -> None:
@@ -104,6 +111,8 @@ class RunContext:
         The run's rig (``[rig]`` with the run's overrides).
     settings : Mapping of str to float or None
         The ``[metrics]`` settings the controller kind reads (``ExperimentSpec.metric_settings``).
+    plant_paper : str
+        The key of the paper whose plant the run drives (a kind may run on another paper's).
     """
 
     spec: ExperimentSpec
@@ -111,6 +120,7 @@ class RunContext:
     params: Mapping[str, float]
     rig: RigSpec
     settings: Mapping[str, float | None]
+    plant_paper: str = ""
 
     def setting(self, name: str) -> float:
         """Return ``[metrics]`` setting ``name``, which must have a value (given or default).
@@ -139,9 +149,14 @@ def rig_spec(spec: ExperimentSpec, run: RunSpec | None = None) -> RigSpec:
 def context(spec: ExperimentSpec, run: RunSpec) -> RunContext:
     """Return the context of a run's controller kind."""
     paper, _ = registry.controller_kind(run.controller.kind)
-    return RunContext(spec=spec, run=run, params=spec.params_of(paper.key),
-                      rig=rig_spec(spec, run),
-                      settings=spec.metric_settings(run.controller.kind))  # fmt: skip
+    return RunContext(
+        spec=spec,
+        run=run,
+        params=spec.params_of(paper.key),
+        rig=rig_spec(spec, run),
+        settings=spec.metric_settings(run.controller.kind),
+        plant_paper=registry.owner("plant", run.plant)[0].key,
+    )
 
 
 @dataclass
@@ -160,6 +175,12 @@ class Result:
         Paper versus reproduced (``servo_cli.record.comparison.COMPARISON_COLUMNS``).
     tables : dict of str to pandas.DataFrame
         Further tables written as CSV (e.g. ``errors`` for Fig. 5).
+    figures : dict of str to FigureKind
+        The kind of each of the spec's figures, by plot name (``servo_cli.record.outputs``).
+    u_unit : str
+        Unit of the control in the trajectory tables (``-``, ``V``).
+    metric_units : Mapping of str to str
+        Units of the per-run metrics by name.
     """
 
     spec: ExperimentSpec
@@ -167,3 +188,6 @@ class Result:
     metrics: dict[str, float] = field(default_factory=dict)
     comparison: pd.DataFrame | None = None
     tables: dict[str, pd.DataFrame] = field(default_factory=dict)
+    figures: dict[str, FigureKind] = field(default_factory=dict)
+    u_unit: str = "-"
+    metric_units: Mapping[str, str] = field(default_factory=dict)

@@ -39,7 +39,7 @@ if TYPE_CHECKING:
 
     from servo_cli.kinds.context import AnalysisContext, Output, Result, RunContext
     from servo_cli.sim.simulate import Controller, Plant, Trajectory
-    from servo_cli.spec.schema import PlotSpec
+    from servo_cli.spec.plots import PlotSpec
 
 OptionsT = TypeVar("OptionsT", bound=KindOptions)
 

@@ -8,8 +8,14 @@ The kind objects that pair an options model with its functions are ``servo_cli.k
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Annotated
 
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, Field
+
+PositiveFloat = Annotated[float, Field(gt=0)]
+"""A number > 0 (a time, a gain, a tolerance)."""
+Name = Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")]
+"""A name a spec gives (a run, an analysis' prefix): letters, digits and underscores."""
 
 
 class KindOptions(BaseModel):

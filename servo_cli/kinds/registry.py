@@ -210,6 +210,14 @@ def figure_kind(name: str) -> tuple[Paper, FigureKind]:
     return _lookup("plot", name, FigureKind)
 
 
+def metric_units() -> dict[str, str]:
+    """Return the units of every paper's per-run metrics by name (the first paper's unit wins)."""
+    out: dict[str, str] = {}
+    for p in papers().values():
+        out = dict(p.metric_units) | out
+    return out
+
+
 def metric_unit(name: str) -> str:
     """Return the unit of per-run metric ``name`` from any paper, ``""`` if none has it."""
     for p in papers().values():

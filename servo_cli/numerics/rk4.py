@@ -73,7 +73,7 @@ def rk4_lanes(
         The plant's right-hand side.
     p : numpy.ndarray
         The plant's constants: shape (1, P) for all runs, or (N, P), one row per run (a batch
-        of plants that differ, ``servo_cli.sim.resolve.stack``; see ``constants``).
+        of plants that differ, ``servo_cli.sim.batch.stack``; see ``constants``).
     X : numpy.ndarray
         States (N, nx), one row per run.
     U : numpy.ndarray

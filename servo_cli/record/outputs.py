@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import platform
 import subprocess
+from collections.abc import Mapping
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
@@ -24,7 +25,6 @@ import pandas as pd
 
 from servo_cli import __version__
 from servo_cli.errors import ServoError
-from servo_cli.kinds import registry
 from servo_cli.kinds.context import Result
 from servo_cli.numerics.compiled import source_hash
 from servo_cli.record.files import atomic_write, is_complete, publish, sha256
@@ -56,8 +56,9 @@ def trajectory_frame(result: Result) -> pd.DataFrame:
     A run with replicates contributes its first replicate (the others are summarised in its
     metrics; ``Result.trajectories`` holds them all).
     """
-    u_unit = registry.paper(result.spec.paper).u_unit
-    frames = [tr.lane(0).to_frame([name], u_unit) for name, tr in result.trajectories.items()]
+    frames = [
+        tr.lane(0).to_frame([name], result.u_unit) for name, tr in result.trajectories.items()
+    ]
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
 
@@ -154,15 +155,17 @@ def _save(fig: plt.Figure, path: Path) -> None:
     plt.close(fig)
 
 
-def metrics_frame(metrics: dict[str, float], with_units: bool = False) -> pd.DataFrame:
-    """Return the metrics as a table sorted by name; ``with_units`` adds the unit where known.
+def metrics_frame(
+    metrics: Mapping[str, float], units: Mapping[str, str] | None = None
+) -> pd.DataFrame:
+    """Return the metrics as a table sorted by name; with ``units`` the unit where known.
 
     The unit of a per-run metric ``RUN.NAME`` is that of ``NAME`` (its paper's
-    ``metric_units``); analyses' metrics have none recorded (empty).
+    ``metric_units``, ``Result.metric_units``); analyses' metrics have none recorded (empty).
     """
     frame = pd.DataFrame(sorted(metrics.items()), columns=["metric", "value"])
-    if with_units:
-        frame["unit"] = [registry.metric_unit(m.rpartition(".")[2]) for m in frame["metric"]]
+    if units is not None:
+        frame["unit"] = [units.get(m.rpartition(".")[2], "") for m in frame["metric"]]
     return frame
 
 
@@ -175,7 +178,7 @@ def draw_figures(result: Result, name: str | None = None) -> dict[str, plt.Figur
     with plt.rc_context(STYLE):
         out = {}
         for plot in chosen:
-            out[plot.name] = registry.figure_kind(plot.kind)[1].draw(result, plot)
+            out[plot.name] = result.figures[plot.name].draw(result, plot)
     return out
 
 
@@ -205,7 +208,7 @@ def write(
         written = []
         tables = {
             "trajectories": trajectory_frame(result),
-            "metrics": metrics_frame(result.metrics, with_units=True),
+            "metrics": metrics_frame(result.metrics, result.metric_units),
             "comparison": result.comparison,
             **result.tables,
         }

@@ -34,16 +34,8 @@ from servo_cli.defaults import MAX_SAMPLES
 from servo_cli.errors import SolverError, SpecError
 from servo_cli.record.runner import check_size
 from servo_cli.record.runner import run as run_experiment
-from servo_cli.sim.resolve import (
-    build_controller,
-    build_plant,
-    generators,
-    initial_state,
-    run_metrics,
-    seed_sequences,
-    stack,
-)
-from servo_cli.sim.simulate import simulate
+from servo_cli.sim.batch import simulate_batch
+from servo_cli.sim.resolve import resolve_run
 from servo_cli.spec.loading import parse_override, validate
 from servo_cli.spec.schema import ExperimentSpec
 
@@ -256,35 +248,17 @@ def run_batch(plan: SweepPlan, batch: int) -> pd.DataFrame:
     for run in base.runs:
         if plan.runs and run.name not in plan.runs:
             continue
-        runs = [s.run(run.name) for s in specs]
-        built = [build_plant(s, r) for s, r in zip(specs, runs, strict=True)]
-        controllers = [build_controller(s, r) for s, r in zip(specs, runs, strict=True)]
-        # one simulation per group of points that share the sampling grid and the model types
-        groups: dict[tuple[Any, ...], list[int]] = {}
-        for i, (s, r) in enumerate(zip(specs, runs, strict=True)):
-            key = (s.ts, r.t_final or s.t_final, s.substeps, r.replicates, type(built[i][0]),
-                   type(built[i][1]), type(controllers[i]))  # fmt: skip
-            groups.setdefault(key, []).append(i)
-        for (ts, t_final, substeps, n_rep, *_), members in groups.items():
-            lanes = [i for i in members for _ in range(n_rep)]
-            tr = simulate(
-                stack([built[i][0] for i in lanes]),
-                stack([controllers[i] for i in lanes]),
-                stack([built[i][1] for i in lanes]),
-                np.array([initial_state(runs[i], built[i][0]) for i in lanes]),
-                ts, t_final,
-                [g for i in members
-                 for g in generators(seed_sequences(specs[i], runs[i], points[i][1]))],
-                substeps,
-            )  # fmt: skip
-            for n, i in enumerate(members):
-                values, seed_index = points[i]
-                row = {
-                    "point": first + i,
-                    **{v.path: x for v, x in zip(plan.varies, values, strict=True)},
-                }
-                metrics = run_metrics(specs[i], runs[i], tr.lanes(n * n_rep, n_rep))
-                rows.append({**row, "seed": seed_index, "run": run.name, **metrics})
+        resolved = [
+            resolve_run(spec, spec.run(run.name), seed_index)
+            for spec, (_, seed_index) in zip(specs, points, strict=True)
+        ]
+        for i, (r, tr) in enumerate(zip(resolved, simulate_batch(resolved), strict=True)):
+            values, seed_index = points[i]
+            row = {
+                "point": first + i,
+                **{v.path: x for v, x in zip(plan.varies, values, strict=True)},
+            }
+            rows.append({**row, "seed": seed_index, "run": run.name, **r.measure(tr)})
     return pd.DataFrame(rows).sort_values(["point", "run"], kind="stable", ignore_index=True)
 
 

@@ -1,21 +1,25 @@
 """From a validated spec to the objects of a run: plant, rig effects, controller, generators.
 
-The only place where the names in a spec's ``[[runs]]`` become objects; every kind is looked up
-in the papers' registry (``servo_cli.kinds.registry``), so nothing here knows a paper.
+The only place where the names in a spec's ``[[runs]]`` become objects: ``resolve_runs`` looks
+every kind up once in the papers' registry (``servo_cli.kinds.registry``) and returns one
+``ResolvedRun`` per run, which the simulation and the measurement use without another lookup.
+Nothing here knows a paper.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from servo_cli.errors import SpecError
 from servo_cli.kinds import registry
-from servo_cli.kinds.context import context, rig_spec
+from servo_cli.kinds.context import RunContext, context, rig_spec
+from servo_cli.kinds.kind import AnalysisKind, ControllerKind, FigureKind
+from servo_cli.kinds.options import KindOptions
 from servo_cli.sim.effects import Rig
 from servo_cli.sim.simulate import Controller, Plant, Trajectory
 from servo_cli.spec.schema import ExperimentSpec, RigSpec, RunSpec
@@ -58,23 +62,91 @@ def build_controller(spec: ExperimentSpec, run: RunSpec) -> Controller:
 
 
 def run_metrics(spec: ExperimentSpec, run: RunSpec, tr: Trajectory) -> dict[str, float]:
-    """Return the per-run metrics of a run's trajectory (its controller kind's ``metrics``).
+    """Return the per-run metrics of a run's trajectory (``ResolvedRun.measure``)."""
+    return resolve_run(spec, run).measure(tr)
 
-    A run with replicates gets the mean of each metric over its replicates (NaN ignored; NaN
-    where every replicate is NaN).
+
+@dataclass(frozen=True)
+class ResolvedRun:
+    """One run of a spec with every name turned into its object, once.
+
+    Attributes
+    ----------
+    name : str
+        The run's name in the spec.
+    plant, rig, controller
+        The plant, the rig's effects it sees and the controller (``servo_cli.sim.simulate``).
+    x0 : numpy.ndarray
+        Initial state (nx,).
+    seeds : list of numpy.random.SeedSequence
+        One per replicate (``seed_sequences``); ``generators`` gives fresh draws from them.
+    ts, t_final : float
+        Sample period and length of the run [s].
+    substeps : int
+        RK4 steps per sample period.
+    kind : ControllerKind
+        The controller's kind (its per-run metrics), with its ``options`` and ``ctx``.
     """
+
+    name: str
+    plant: Plant
+    rig: Rig
+    controller: Controller
+    x0: NDArray[np.float64]
+    seeds: list[np.random.SeedSequence]
+    ts: float
+    t_final: float
+    substeps: int
+    kind: ControllerKind[KindOptions]
+    options: KindOptions
+    ctx: RunContext
+
+    @property
+    def replicates(self) -> int:
+        """Number of replicates (noise seeds) of the run."""
+        return len(self.seeds)
+
+    def measure(self, tr: Trajectory) -> dict[str, float]:
+        """Return the per-run metrics of this run's trajectory (its kind's ``metrics``).
+
+        A run with replicates gets the mean of each metric over its replicates (NaN ignored;
+        NaN where every replicate is NaN).
+        """
+        lanes = [self.kind.metrics(self.options, self.ctx, tr.lane(i)) for i in range(tr.n_runs)]
+        if len(lanes) == 1:
+            return lanes[0]
+        out = {}
+        for key in lanes[0]:
+            values = np.array([lane[key] for lane in lanes], dtype=float)
+            finite = values[np.isfinite(values)]
+            out[key] = float(np.mean(finite)) if finite.size else math.nan
+        return out
+
+
+def resolve_run(spec: ExperimentSpec, run: RunSpec, seed_index: int | None = None) -> ResolvedRun:
+    """Return ``run`` of ``spec`` resolved into its objects (``seed_index``: a sweep's seed)."""
+    plant, rig = build_plant(spec, run)
     _, kind = registry.controller_kind(run.controller.kind)
-    measure = kind.metrics
     ctx = context(spec, run)
-    lanes = [measure(run.controller, ctx, tr.lane(i)) for i in range(tr.n_runs)]
-    if len(lanes) == 1:
-        return lanes[0]
-    out = {}
-    for key in lanes[0]:
-        values = np.array([lane[key] for lane in lanes], dtype=float)
-        out[key] = float(np.mean(values[np.isfinite(values)])) if np.isfinite(values).any() \
-            else math.nan  # fmt: skip
-    return out
+    return ResolvedRun(
+        name=run.name,
+        plant=plant,
+        rig=rig,
+        controller=kind.build(run.controller, ctx),
+        x0=initial_state(run, plant),
+        seeds=seed_sequences(spec, run, seed_index),
+        ts=spec.ts,
+        t_final=run.t_final or spec.t_final,
+        substeps=spec.substeps,
+        kind=kind,
+        options=run.controller,
+        ctx=ctx,
+    )
+
+
+def resolve_runs(spec: ExperimentSpec, seed_index: int | None = None) -> list[ResolvedRun]:
+    """Return every run of ``spec`` resolved (``resolve_run``), in the spec's order."""
+    return [resolve_run(spec, run, seed_index) for run in spec.runs]
 
 
 def stream_index(spec: ExperimentSpec, run: RunSpec) -> int:
@@ -114,77 +186,37 @@ def initial_state(run: RunSpec, plant: Plant) -> np.ndarray:
     return np.asarray(run.x0, dtype=float) if run.x0 else np.zeros(plant.nx)
 
 
-def stack(objects: list[Any]) -> Any:
-    """Return one dataclass whose fields hold one value per object where the objects differ.
+@dataclass(frozen=True)
+class ResolvedAnalysis:
+    """An analysis of a spec with its kind looked up: its options, its kind, its paper's table."""
 
-    All objects must be of one dataclass type; fields that agree stay as they are. Differing
-    numbers become an array (one per run), differing nested dataclasses are stacked in turn, and
-    differing arrays are stacked along a new first axis only for the fields the class names in
-    ``PER_RUN_ARRAYS`` (an array field such as a polynomial's coefficients would otherwise be
-    misread). Only the ``init`` fields are stacked (controller state is rebuilt by ``reset``).
-
-    Raises
-    ------
-    SpecError
-        A field differs and cannot hold one value per run.
-    """
-    first = objects[0]
-    per_run_arrays = getattr(first, "PER_RUN_ARRAYS", ())
-    kwargs = {}
-    for f in dataclasses.fields(first):
-        if not f.init:
-            continue
-        values = [getattr(o, f.name) for o in objects]
-        if all(_same(v, values[0]) for v in values):
-            kwargs[f.name] = values[0]
-        elif all(isinstance(v, int | float) for v in values):
-            kwargs[f.name] = np.asarray(values, dtype=float)
-        elif all(dataclasses.is_dataclass(v) and type(v) is type(values[0]) for v in values):
-            kwargs[f.name] = stack(values)
-        elif f.name in per_run_arrays and all(isinstance(v, np.ndarray) for v in values):
-            kwargs[f.name] = np.stack(values)
-        else:
-            raise SpecError(
-                f"{type(first).__name__}.{f.name} differs between runs of one batch and is not "
-                "a number"
-            )
-    return type(first)(**kwargs)
+    options: KindOptions
+    kind: AnalysisKind[KindOptions]
+    params: Mapping[str, float]
 
 
-def _same(a: Any, b: Any) -> bool:
-    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        return bool(np.array_equal(a, b))
-    return bool(a == b)
+@dataclass(frozen=True)
+class Resolved:
+    """A whole spec resolved once: its runs, analyses and figures as objects, and the units the
+    record needs (the control's, the per-run metrics'), so nothing after looks a name up."""
+
+    runs: list[ResolvedRun]
+    analyses: list[ResolvedAnalysis]
+    figures: dict[str, FigureKind]
+    u_unit: str
+    metric_units: Mapping[str, str]
 
 
-@dataclass
-class Stacked:
-    """Controllers of different types side by side in one simulated batch.
-
-    The first ``sizes[0]`` runs go to the first controller, the next ``sizes[1]`` to the second,
-    and so on, so that one pass of the integrator serves all of them. Signals (``signals``) are
-    kept only where every controller records them.
-    """
-
-    controllers: list[Controller]
-    sizes: list[int]
-
-    def reset(self, n_runs: int) -> None:
-        """Reset every controller for its share of the ``n_runs`` runs."""
-        if n_runs != sum(self.sizes):
-            raise ValueError(f"Stacked controller of {sum(self.sizes)} runs given {n_runs}")
-        for controller, n in zip(self.controllers, self.sizes, strict=True):
-            controller.reset(n)
-
-    def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
-        """Return every controller's command for its runs, in order."""
-        edges = np.cumsum([0, *self.sizes])
-        return np.concatenate(
-            [c(t, y[a:b]) for c, a, b in zip(self.controllers, edges[:-1], edges[1:], strict=True)]
-        )
-
-    def signals(self) -> dict[str, np.ndarray]:
-        """Return the signals all controllers record, concatenated over the runs."""
-        each = [c.signals() for c in self.controllers]
-        common = set(each[0]).intersection(*each[1:])
-        return {k: np.concatenate([e[k] for e in each]) for k in sorted(common)}
+def resolve(spec: ExperimentSpec) -> Resolved:
+    """Return ``spec`` resolved: every kind it names looked up once (``Resolved``)."""
+    analyses = []
+    for a in spec.analyses:
+        paper, kind = registry.analysis_kind(a.kind)
+        analyses.append(ResolvedAnalysis(a, kind, spec.params_of(paper.key)))
+    return Resolved(
+        runs=resolve_runs(spec),
+        analyses=analyses,
+        figures={plot.name: registry.figure_kind(plot.kind)[1] for plot in spec.plots},
+        u_unit=registry.paper(spec.paper).u_unit,
+        metric_units=registry.metric_units(),
+    )

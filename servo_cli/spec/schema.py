@@ -13,28 +13,29 @@ from __future__ import annotations
 import difflib
 import fnmatch
 from collections.abc import Callable, Mapping
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    Field,
+    PrivateAttr,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 from pydantic.functional_serializers import SerializeAsAny
 
 from servo_cli.kinds import registry
 from servo_cli.kinds.kind import AnalysisKind, ControllerKind
-from servo_cli.kinds.options import KindOptions
+from servo_cli.kinds.options import KindOptions, Name, PositiveFloat
 from servo_cli.kinds.registry import Paper, Param
+from servo_cli.spec.base import SpecModel
 from servo_cli.spec.placeholders import placeholders
+from servo_cli.spec.plots import PlotSpec
 from servo_cli.spec.reported import Reported
 from servo_cli.spec.validation_errors import SUBPATH, first_error, format_error
 
-PositiveFloat = Annotated[float, Field(gt=0)]
-Name = Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")]
 
-
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
-
-
-class RigSpec(_Model):
+class RigSpec(SpecModel):
     """The rig's imperfections (``[rig]``); each switched off by 0 (``servo_cli.sim.effects``)."""
 
     u_bound: PositiveFloat = 1.0
@@ -74,7 +75,7 @@ def _registered(
         raise ValueError(f"{SUBPATH}{prefix}{loc}: {msg} (kind {kind!r}){extra}") from None
 
 
-class RunSpec(_Model):
+class RunSpec(SpecModel):
     """One simulated run (``[[runs]]``): a plant, a controller, the rig.
 
     ``replicates`` runs the same loop that many times in one batch, each with its own noise and
@@ -107,39 +108,12 @@ class RunSpec(_Model):
         return _registered(registry.controller_kind, value)
 
 
-class MarkSpec(_Model):
-    """A paper value drawn on a figure: ``time`` as a vertical line at the reported time,
-    ``angle_error`` as a point at (t, x1f (1 + value / 100)) for a reported error in %,
-    ``steady_error`` as a point at x1f (1 - value / 100) at the end of the run (or at ``t``)."""
-
-    quantity: str
-    kind: Literal["time", "angle_error", "steady_error"]
-    t: float | None = None
-
-
-class PlotSpec(_Model):
-    """One figure (``[[plots]]``)."""
-
-    kind: str
-    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")]
-    title: str
-    runs: list[str] = Field(default_factory=list)
-    t_from: float = 0.0
-    marks: list[MarkSpec] = Field(default_factory=list)
-
-    @field_validator("kind")
-    @classmethod
-    def _known(cls, value: str) -> str:
-        registry.owner("plot", value)
-        return value
-
-
 RESERVED_IDS = frozenset({"variants", "sweeps", "tolerance"})
 """Folders servo keeps under the results root beside the experiments' own: no spec may take
 their names (``results/variants`` would become one experiment's folder and be replaced)."""
 
 
-class ExperimentSpec(_Model):
+class ExperimentSpec(SpecModel):
     """A whole experiment, as written in ``experiments/EXP.toml``.
 
     ``paper`` is the key of a registered paper (``servo_cli.kinds.registry``): ``[params]``
@@ -166,6 +140,10 @@ class ExperimentSpec(_Model):
     analyses: list[SerializeAsAny[KindOptions]] = Field(default_factory=list)
     plots: list[PlotSpec] = Field(default_factory=list)
     reported: dict[str, Reported] = Field(default_factory=dict)
+    _table: Mapping[str, Param] = PrivateAttr(default_factory=dict)
+    """The paper's parameter table, set once when the spec is validated."""
+    _settings: dict[str, Mapping[str, float | None]] = PrivateAttr(default_factory=dict)
+    """The ``[metrics]`` defaults of each controller kind of the runs, set when validated."""
 
     @field_validator("id")
     @classmethod
@@ -195,6 +173,7 @@ class ExperimentSpec(_Model):
     def _consistent(self) -> ExperimentSpec:
         if self.ts > self.t_final:
             raise ValueError(f"ts = {self.ts} s exceeds t_final = {self.t_final} s")
+        self._table = registry.paper(self.paper).params  # looked up once, when validated
         table = self.parameter_table()
         unknown = sorted(set(self.params) - set(table))
         if unknown:
@@ -261,9 +240,13 @@ class ExperimentSpec(_Model):
             raise ValueError(f"run {r.name!r}: horizon T = {T} s exceeds its t_final = {t_final} s")
 
     def _check_metric_settings(self) -> None:
+        self._settings = {
+            r.controller.kind: registry.controller_kind(r.controller.kind)[1].settings
+            for r in self.runs
+        }  # looked up once, when validated
         known: dict[str, Any] = {}
-        for r in self.runs:
-            known |= registry.controller_kind(r.controller.kind)[1].settings
+        for settings in self._settings.values():
+            known |= settings
         for key, value in self.metrics.items():
             if key not in known:
                 near = difflib.get_close_matches(key, known, n=2, cutoff=0.5)
@@ -277,7 +260,9 @@ class ExperimentSpec(_Model):
 
     def metric_settings(self, controller_kind: str) -> dict[str, Any]:
         """Return the metric settings a controller kind reads: its defaults, then ``[metrics]``."""
-        defaults = registry.controller_kind(controller_kind)[1].settings
+        defaults = self._settings.get(controller_kind)
+        if defaults is None:  # a kind none of the spec's runs has (an analysis may ask)
+            defaults = registry.controller_kind(controller_kind)[1].settings
         return {k: self.metrics.get(k, v) for k, v in defaults.items()}
 
     def metric_values(self) -> dict[str, float]:
@@ -338,8 +323,9 @@ class ExperimentSpec(_Model):
         return next(r for r in self.runs if r.name == name)
 
     def parameter_table(self) -> Mapping[str, Param]:
-        """Return the parameter table of the spec's paper."""
-        return registry.paper(self.paper).params
+        """Return the parameter table of the spec's paper (looked up when the spec was
+        validated)."""
+        return self._table
 
     def param(self, name: str) -> float:
         """Return parameter ``name`` of the paper's table, with this spec's override if any."""

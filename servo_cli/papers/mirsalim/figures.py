@@ -16,7 +16,6 @@ import numpy as np
 import pandas as pd
 from matplotlib.ticker import MaxNLocator
 
-from servo_cli.kinds import registry
 from servo_cli.kinds.context import Result
 from servo_cli.papers.mirsalim.analyses.claims import CLAIMS, CONDITIONS
 from servo_cli.papers.mirsalim.analyses.rls_estimates import combination_history
@@ -24,7 +23,7 @@ from servo_cli.papers.mirsalim.common import UNITS
 from servo_cli.papers.mirsalim.controllers.rls import NAMES
 from servo_cli.papers.mirsalim.kinds.analyses import RLSOptions
 from servo_cli.papers.mirsalim.params import design_coefficients
-from servo_cli.spec.schema import PlotSpec
+from servo_cli.spec.plots import PlotSpec
 
 VERDICT_SHORT = {1.0: "holds", 0.5: "MV better, below the margin", 0.0: "no difference",
                  -0.5: "PP better, below the margin", -1.0: "the opposite"}  # fmt: skip
@@ -177,7 +176,7 @@ def _angle_and_voltage(
     for v in (bound, -bound):
         axes[1].axhline(v, color="k", ls="--", lw=0.7)
     axes[0].set_ylabel("θ [deg]")
-    volts = registry.paper(result.spec.paper).u_unit == "V"
+    volts = result.u_unit == "V"
     axes[1].set_ylabel("Va [V] (applied)" if volts else "u [-] (applied, scaled)")
 
 

@@ -24,8 +24,9 @@ from servo_cli.papers.gorczyca.mse.minimum_time import (
 from servo_cli.papers.gorczyca.mse.quadratic import solve_quadratic
 from servo_cli.papers.gorczyca.mse.solution import OptimalControl
 from servo_cli.papers.gorczyca.plants import linear_model, nonlinear_model
+from servo_cli.sim.batch import Stacked
 from servo_cli.sim.effects import saturate
-from servo_cli.sim.resolve import Stacked, build_rig
+from servo_cli.sim.resolve import build_rig
 from servo_cli.sim.simulate import Controller, sample_times, simulate
 from servo_cli.spec.schema import ExperimentSpec
 

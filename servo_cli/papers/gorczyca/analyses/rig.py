@@ -26,8 +26,9 @@ from servo_cli.papers.gorczyca.kinds.rig import (
     SwitchingTimeSearch,
 )
 from servo_cli.papers.gorczyca.plants import g_static, nonlinear_model
+from servo_cli.sim.batch import stack
 from servo_cli.sim.effects import Rig
-from servo_cli.sim.resolve import build_plant, initial_state, stack
+from servo_cli.sim.resolve import build_plant, initial_state
 from servo_cli.sim.simulate import simulate
 from servo_cli.spec.schema import ExperimentSpec, RunSpec
 

@@ -9,7 +9,7 @@ import matplotlib.pyplot as plt
 
 if TYPE_CHECKING:
     from servo_cli.kinds.context import Result
-    from servo_cli.spec.schema import PlotSpec
+    from servo_cli.spec.plots import PlotSpec
 
 
 def switching_function(result: Result, plot: PlotSpec) -> plt.Figure:

@@ -15,7 +15,7 @@ from servo_cli.kinds.context import Result
 from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS_PRINTED
 from servo_cli.papers.gorczyca.phase_plane import switching_curve
 from servo_cli.papers.gorczyca.plants import g_static, linear_model, nonlinear_model
-from servo_cli.spec.schema import PlotSpec
+from servo_cli.spec.plots import PlotSpec
 
 
 def _labels(result: Result) -> dict[str, str]:

@@ -10,8 +10,7 @@ from pydantic import model_validator
 
 from servo_cli.errors import SpecError
 from servo_cli.kinds.kind import ControllerKind
-from servo_cli.kinds.options import KindOptions
-from servo_cli.papers.gorczyca.kinds.fields import PositiveFloat
+from servo_cli.kinds.options import KindOptions, PositiveFloat
 
 if TYPE_CHECKING:
     from servo_cli.kinds.context import RunContext

@@ -10,7 +10,7 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from servo_cli.kinds.context import Result
-    from servo_cli.spec.schema import PlotSpec
+    from servo_cli.spec.plots import PlotSpec
 
 
 def _plot_phase_plane(result: Result, plot: PlotSpec) -> Figure:

@@ -7,8 +7,7 @@ from typing import TYPE_CHECKING, Annotated, Literal
 from pydantic import Field
 
 from servo_cli.kinds.kind import AnalysisKind
-from servo_cli.kinds.options import KindOptions
-from servo_cli.papers.gorczyca.kinds.fields import Name, PositiveFloat
+from servo_cli.kinds.options import KindOptions, Name, PositiveFloat
 
 if TYPE_CHECKING:
     from servo_cli.kinds.context import AnalysisContext, Output

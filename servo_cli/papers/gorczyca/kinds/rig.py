@@ -8,8 +8,7 @@ from typing import TYPE_CHECKING, Annotated, Literal
 from pydantic import Field, model_validator
 
 from servo_cli.kinds.kind import AnalysisKind
-from servo_cli.kinds.options import KindOptions
-from servo_cli.papers.gorczyca.kinds.fields import PositiveFloat
+from servo_cli.kinds.options import KindOptions, PositiveFloat
 
 if TYPE_CHECKING:
     from servo_cli.kinds.context import AnalysisContext, Output

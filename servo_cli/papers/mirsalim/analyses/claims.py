@@ -16,7 +16,6 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from servo_cli.kinds import registry
 from servo_cli.kinds.context import AnalysisContext, Output
 from servo_cli.papers.mirsalim.analyses.tracking import command_table
 from servo_cli.papers.mirsalim.kinds.analyses import PairedClaimsOptions
@@ -124,7 +123,7 @@ def paired_claims(options: PairedClaimsOptions, ctx: AnalysisContext) -> Output:
     per_seed = per_seed_table(options, ctx)
     metrics: dict[str, float] = {}
     claims = claims_table(per_seed, options, metrics)
-    u_unit = registry.paper(ctx.spec.paper).u_unit
+    u_unit = ctx.u_unit
     tracking = command_table([f"{law}_clean" for law in LAWS], ctx.trajectories, u_unit)
     disturbed = command_table([f"{law}_{cond}" for law in LAWS for cond in CONDITIONS],
                               ctx.trajectories, u_unit)  # fmt: skip

@@ -41,13 +41,8 @@ from servo_cli.papers.mirsalim.controllers.selftuning import Design, MinimumVari
 from servo_cli.papers.mirsalim.kinds.analyses import FinalDesignOptions
 from servo_cli.papers.mirsalim.kinds.controllers import SelfTunerOptions
 from servo_cli.papers.mirsalim.metrics import pulse_metrics
-from servo_cli.sim.resolve import (
-    build_plant,
-    generators,
-    initial_state,
-    seed_sequences,
-    stack,
-)
+from servo_cli.sim.batch import stack
+from servo_cli.sim.resolve import build_plant, generators, initial_state, seed_sequences
 from servo_cli.sim.simulate import simulate
 
 Array = NDArray[np.float64]

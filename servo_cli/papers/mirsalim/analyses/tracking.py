@@ -16,7 +16,6 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from servo_cli.kinds import registry
 from servo_cli.kinds.context import AnalysisContext, Output, RunContext
 from servo_cli.papers.mirsalim import common
 from servo_cli.papers.mirsalim.common import kappa_of, kappa_unit
@@ -144,9 +143,8 @@ def tracking_metrics(
     out["gain_ratio"] = out["gain_final"] / float(q0[2] + q0[3])
     out["B_at_1_final"] = float(1.0 - q_end[0] - q_end[1])
     out["kappa_final"] = float(kappa_of(q_end))
-    plant_paper, _ = registry.owner("plant", ctx.run.plant)
     nan = {"kappa_err": math.nan, "kappa_err_first": math.nan, "kappa_err_late": math.nan}
-    if plant_paper.key != "B":
+    if ctx.plant_paper != "B":
         return out | nan
     d = design_coefficients(p)
     kappa_err = kappa_of(tr.signals["q"][0]) / (d.gamma * p["m"] * p["l"] / d.beta) - 1.0
@@ -204,7 +202,5 @@ def tracking_claims(options: TrackingClaimsOptions, ctx: AnalysisContext) -> Out
     table = "tracking" if options.name == "claims" else f"tracking_{options.name}"
     return Output(
         metrics=metrics,
-        tables={
-            table: command_table(runs, ctx.trajectories, registry.paper(ctx.spec.paper).u_unit)
-        },
+        tables={table: command_table(runs, ctx.trajectories, ctx.u_unit)},
     )

@@ -238,7 +238,7 @@ class SelfTuner(ABC):
         (N, 6); all six by default. P_0 is P0 times this diagonal (``rls.RLS``).
     """
 
-    # servo_cli.sim.resolve.stack: q0 and estimated may hold one row per run
+    # servo_cli.sim.batch.stack: q0 and estimated may hold one row per run
     PER_RUN_ARRAYS = ("q0", "estimated")
 
     reference: PulseReference

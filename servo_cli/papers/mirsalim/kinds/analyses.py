@@ -9,8 +9,8 @@ from typing import TYPE_CHECKING, Annotated, Literal
 from pydantic import Field, model_validator
 
 from servo_cli.kinds.kind import AnalysisKind
-from servo_cli.kinds.options import KindOptions
-from servo_cli.papers.mirsalim.kinds.fields import Fraction, Parameter, PositiveFloat
+from servo_cli.kinds.options import KindOptions, PositiveFloat
+from servo_cli.papers.mirsalim.kinds.fields import Fraction, Parameter
 
 if TYPE_CHECKING:
     from servo_cli.kinds.context import AnalysisContext, Output

@@ -8,8 +8,8 @@ from typing import TYPE_CHECKING, Literal
 from pydantic import model_validator
 
 from servo_cli.kinds.kind import ControllerKind
-from servo_cli.kinds.options import KindOptions
-from servo_cli.papers.mirsalim.kinds.fields import Parameter, PositiveFloat
+from servo_cli.kinds.options import KindOptions, PositiveFloat
+from servo_cli.papers.mirsalim.kinds.fields import Parameter
 
 if TYPE_CHECKING:
     from servo_cli.kinds.context import RunContext
