@@ -12,13 +12,15 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TypeVar
 
 import numpy as np
 
 from servo_cli.errors import SpecError
 from servo_cli.sim.resolve import ResolvedRun, generators
 from servo_cli.sim.simulate import Controller, Trajectory, simulate
+
+T = TypeVar("T")
 
 
 def simulate_batch(runs: Sequence[ResolvedRun]) -> list[Trajectory]:
@@ -66,7 +68,7 @@ def _simulate_together(runs: list[ResolvedRun], kinds: list[type]) -> Trajectory
     return simulate(plant, controller, rig, x0, first.ts, first.t_final, rngs, first.substeps)
 
 
-def stack(objects: list[Any]) -> Any:
+def stack(objects: Sequence[T]) -> T:
     """Return one dataclass whose fields hold one value per object where the objects differ.
 
     All objects must be of one dataclass type; fields that agree stay as they are. Differing
@@ -81,6 +83,9 @@ def stack(objects: list[Any]) -> Any:
         A field differs and cannot hold one value per run.
     """
     first = objects[0]
+    if not dataclasses.is_dataclass(first) or isinstance(first, type):
+        raise SpecError(f"{type(first).__name__} is no dataclass: its runs cannot share a batch")
+    # a class that holds arrays of one value per run names them; the fields are read by name
     per_run_arrays = getattr(first, "PER_RUN_ARRAYS", ())
     kwargs = {}
     for f in dataclasses.fields(first):
@@ -103,9 +108,9 @@ def stack(objects: list[Any]) -> Any:
     return type(first)(**kwargs)
 
 
-def _same(a: Any, b: Any) -> bool:
+def _same(a: object, b: object) -> bool:
     if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        return bool(np.array_equal(a, b))
+        return bool(np.array_equal(np.asarray(a), np.asarray(b)))
     return bool(a == b)
 
 

@@ -52,13 +52,18 @@ class Reported(BaseModel):
 
     @model_validator(mode="after")
     def _how_obtained(self) -> Reported:
-        ways = [k for k in ("reason", "calibrated", "by_construction") if getattr(self, k)]
+        given = {
+            "reason": self.reason,
+            "calibrated": self.calibrated,
+            "by_construction": self.by_construction,
+        }
+        ways = [k for k, v in given.items() if v]
         if len(ways) > 1:
             raise ValueError(f"give one of reason, calibrated, by_construction (got {ways})")
         if self.reason and self.expected is None:
             raise ValueError("a reason needs expected = [lo, hi], the band of what it explains")
-        for key in ("reason", "note"):
-            placeholders(getattr(self, key) or "")  # ValueError: malformed brace or format spec
+        for text in (self.reason, self.note):
+            placeholders(text or "")  # ValueError: malformed brace or format spec
         for name, (lo, hi) in [("expected", self.expected or (0.0, 0.0)), *self.evidence.items()]:
             if not lo <= hi:
                 raise ValueError(f"band {name} = [{lo}, {hi}] is empty (lo > hi)")

@@ -104,7 +104,7 @@ class RunSpec(SpecModel):
 
     @field_validator("controller", mode="before")
     @classmethod
-    def _controller(cls, value: Any) -> KindOptions:
+    def _controller(cls, value: object) -> KindOptions:
         return _registered(registry.controller_kind, value)
 
 
@@ -164,7 +164,7 @@ class ExperimentSpec(SpecModel):
 
     @field_validator("analyses", mode="before")
     @classmethod
-    def _analyses(cls, value: Any) -> Any:
+    def _analyses(cls, value: object) -> object:
         if not isinstance(value, list):
             return value
         return [_registered(registry.analysis_kind, item, f"{i}.") for i, item in enumerate(value)]
@@ -258,7 +258,7 @@ class ExperimentSpec(SpecModel):
             if not value >= 0:
                 raise ValueError(f"metrics.{key} = {value}: must be >= 0")
 
-    def metric_settings(self, controller_kind: str) -> dict[str, Any]:
+    def metric_settings(self, controller_kind: str) -> dict[str, float | None]:
         """Return the metric settings a controller kind reads: its defaults, then ``[metrics]``."""
         defaults = self._settings.get(controller_kind)
         if defaults is None:  # a kind none of the spec's runs has (an analysis may ask)

@@ -21,6 +21,7 @@ import pandas as pd
 
 from servo_cli.errors import SolverError, SpecError
 from servo_cli.kinds.context import AnalysisContext, Output
+from servo_cli.papers.gorczyca.kinds.controllers import SwitchingCurveOptions
 from servo_cli.papers.gorczyca.kinds.time_optimal import (
     ModelError,
     SuboptimalBand,
@@ -116,7 +117,9 @@ def suboptimal_band(a: SuboptimalBand, ctx: AnalysisContext) -> Output:
         A run is not a time-suboptimal regulator, or the runs' M differ.
     """
     runs = [ctx.spec.run(name) for name in a.runs]
-    bounds = [getattr(r.controller, "M", None) for r in runs]
+    bounds = [
+        r.controller.M if isinstance(r.controller, SwitchingCurveOptions) else None for r in runs
+    ]
     M = bounds[0]
     if M is None or any(m != M for m in bounds):
         raise SpecError(f"suboptimal_band: runs {a.runs} must be switching_curve runs with one M "

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from servo_cli.errors import SpecError
 from servo_cli.kinds.context import AnalysisContext, Output
 from servo_cli.papers.mirsalim.analyses.tracking import command_table
 from servo_cli.papers.mirsalim.kinds.analyses import PairedClaimsOptions
@@ -85,6 +86,8 @@ def per_seed_table(options: PairedClaimsOptions, ctx: AnalysisContext) -> pd.Dat
     settings = ctx.spec.metric_settings("self_tuner")
     t_from = settings["t_from"] if settings["t_from"] is not None else ctx.params["pulse_period"]
     band, rise_fraction = settings["band"], settings["rise_fraction"]
+    if band is None or rise_fraction is None:
+        raise SpecError("paired_claims: metrics.band and metrics.rise_fraction need values")
     rows = []
     for law in LAWS:
         for pulse, suffix in (("nominal", ""), ("fast", "_fast")):

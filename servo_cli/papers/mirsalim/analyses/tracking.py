@@ -99,7 +99,8 @@ def self_tuner(options: SelfTunerOptions, ctx: RunContext) -> SelfTuner:
         common.parameters(ctx.spec)
     else:
         p["Delta"] = ctx.spec.ts
-    p |= {k: v for k in ("omega_c", "omega_m") if (v := getattr(options, k)) is not None}
+    poles = {"omega_c": options.omega_c, "omega_m": options.omega_m}
+    p |= {k: v for k, v in poles.items() if v is not None}
     estimated = np.array([float(name in options.estimate) for name in NAMES])
     return common.self_tuner(options.law, p, reference(options, p), prior(options, p),
                              ctx.rig.u_bound, estimated)  # fmt: skip
