@@ -7,7 +7,7 @@ import pytest
 from pydantic import ValidationError
 
 from servo_cli.errors import SpecError
-from servo_cli.papers.gorczyca.metrics import first_time_from_which, run_metrics
+from servo_cli.papers.gorczyca.metrics import first_time_from_which, rest_to_rest_metrics
 from servo_cli.record.comparison import COMPARISON_COLUMNS, compare
 from servo_cli.spec.placeholders import fill
 from servo_cli.spec.reported import Reported
@@ -24,7 +24,7 @@ def _traj():
 
 def test_run_metrics_follow_their_definitions():
     t, y, u, x1f = _traj()
-    m = run_metrics(t, y, u, x1f, 0.0, u_off=0.01, band_x1=0.05, band_x2=0.05, T=2.4)
+    m = rest_to_rest_metrics(t, y, u, x1f, 0.0, u_off=0.01, band_x1=0.05, band_x2=0.05, T=2.4)
     assert m["steady_err"] == pytest.approx(1.0)
     assert m["settled"] == 1.0
     assert m["control_time"] == pytest.approx(2.5)  # |u| <= 0.01 from 2.5 s on
@@ -41,7 +41,7 @@ def test_run_metrics_at_the_edges_of_their_bands():
     x1 = np.array([0.0, 0.5, 1.0, 1.5, 1.75, 2.5, 2.5, 2.5, 2.5, 2.5, 2.25])
     u = np.array([1.0, 1.0, 1.0, 1.0, -1.0, -1.0, 0.25, -0.25, 0.25, 0.0, 0.0])
     kick = np.array([0.0, 1.0, 1.0, 1.0, 0.625, 0.0, 0.0, 0.0, 1.0, 0.25, 0.0])
-    m = run_metrics(t, np.column_stack((x1, kick)), u, 2.0, 0.5, u_off=0.25, band_x1=0.25,
+    m = rest_to_rest_metrics(t, np.column_stack((x1, kick)), u, 2.0, 0.5, u_off=0.25, band_x1=0.25,
                     band_x2=0.125, T=2.0)  # fmt: skip
     assert m["arrival_time"] == 7.0  # |x1 - 2| = 0.25 and |x2 - 0.5| = 0.125 at t = 7 s
     assert m["control_time"] == 8.0
@@ -51,7 +51,7 @@ def test_run_metrics_at_the_edges_of_their_bands():
     assert (m["x1_T"], m["x2_T"], m["rel_err_T"]) == (1.75, 0.625, -12.5)
     # the tail settled on the band's edge, a kick just before it (t = 9 s)
     edge = np.array([0.0, 1.0, 1.0, 1.0, 0.625, 0.0, 0.0, 0.0, 0.25, 0.125, -0.125])
-    m = run_metrics(t, np.column_stack((x1, edge)), u, 2.0, 0.5, u_off=0.25, band_x1=0.25,
+    m = rest_to_rest_metrics(t, np.column_stack((x1, edge)), u, 2.0, 0.5, u_off=0.25, band_x1=0.25,
                     band_x2=0.125)  # fmt: skip
     assert m["settled"] == 1.0 and "x1_T" not in m
 
@@ -283,11 +283,11 @@ def test_run_metrics_say_when_a_run_leaves_the_band_and_from_when_it_stays():
     # leaves at 2.33 s, stays from 2.88 s)
     t = np.arange(5.0)
     y = np.column_stack((np.array([0.5, 1.05, 1.2, 0.95, 1.0]), np.zeros(5)))
-    m = run_metrics(t, y, np.zeros(5), 1.0, 0.0, u_off=0.01, band_x1=0.1, band_x2=0.05)
+    m = rest_to_rest_metrics(t, y, np.zeros(5), 1.0, 0.0, u_off=0.01, band_x1=0.1, band_x2=0.05)
     assert (m["arrival_time"], m["leave_time"], m["stay_time"]) == (1.0, 2.0, 3.0)
     y[2, 0] = 1.0  # never leaves once in: no leave time, stays from the first entry
-    m = run_metrics(t, y, np.zeros(5), 1.0, 0.0, u_off=0.01, band_x1=0.1, band_x2=0.05)
+    m = rest_to_rest_metrics(t, y, np.zeros(5), 1.0, 0.0, u_off=0.01, band_x1=0.1, band_x2=0.05)
     assert math.isnan(m["leave_time"]) and m["stay_time"] == m["arrival_time"] == 1.0
     y[4, 0] = 2.0  # ends outside: no stay time
-    m = run_metrics(t, y, np.zeros(5), 1.0, 0.0, u_off=0.01, band_x1=0.1, band_x2=0.05)
+    m = rest_to_rest_metrics(t, y, np.zeros(5), 1.0, 0.0, u_off=0.01, band_x1=0.1, band_x2=0.05)
     assert m["leave_time"] == 4.0 and math.isnan(m["stay_time"])

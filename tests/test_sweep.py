@@ -11,7 +11,7 @@ from servo_cli.cli.main import app
 from servo_cli.errors import SolverError, SpecError
 from servo_cli.record import runner
 from servo_cli.record.sweeps import MAX_POINTS, Vary, iter_batches, make_plan, run_batch, summarise
-from servo_cli.sim.resolve import generators, run_metrics, seed_sequences
+from servo_cli.sim.resolve import generators, resolve_run, seed_sequences
 from servo_cli.spec.loading import read, spec_path
 
 EXP4 = spec_path("exp4")
@@ -125,7 +125,7 @@ def test_each_batched_point_equals_the_single_run_simulator():
     spec = plan.spec_of((0.02,))
     for run in spec.runs:
         tr = runner.simulate_run(spec, run, generators(seed_sequences(spec, run, 1)))
-        expected = run_metrics(spec, run, tr)
+        expected = resolve_run(spec, run).measure(tr)
         got = rows[(rows["rig.dead_zone"] == 0.02) & (rows.seed == 1) & (rows.run == run.name)]
         assert len(got) == 1
         for key, value in expected.items():
@@ -162,7 +162,7 @@ def test_every_sweepable_field_gives_each_point_its_single_run(vary):
             if run.name not in only:
                 continue
             tr = runner.simulate_run(spec, run, generators(seed_sequences(spec, run, seed_index)))
-            expected = run_metrics(spec, run, tr)
+            expected = resolve_run(spec, run).measure(tr)
             key = plan.varies[0].path
             got = rows[
                 (rows[key] == values[0]) & (rows.seed == seed_index) & (rows.run == run.name)
@@ -183,8 +183,8 @@ def test_a_list_of_plants_sweeps_each_as_its_single_run(plants):
     for plant in plants:
         spec = plan.spec_of((plant,))
         run = spec.runs[0]
-        expected = run_metrics(
-            spec, run, runner.simulate_run(spec, run, generators(seed_sequences(spec, run, 0)))
+        expected = resolve_run(spec, run).measure(
+            runner.simulate_run(spec, run, generators(seed_sequences(spec, run, 0)))
         )
         got = rows[rows["runs.optimal.plant"] == plant].iloc[0]
         assert got["x1_final"] == pytest.approx(expected["x1_final"], rel=1e-12)
@@ -289,7 +289,7 @@ def test_a_self_tuner_sweep_is_batched_and_each_point_is_its_single_run():
         spec = plan.spec_of(values)
         run = spec.runs[0]
         tr = runner.simulate_run(spec, run, generators(seed_sequences(spec, run, seed_index)))
-        expected = run_metrics(spec, run, tr)
+        expected = resolve_run(spec, run).measure(tr)
         got = rows[(rows["rig.dead_zone"] == values[0]) & (rows.seed == seed_index)].iloc[0]
         for name, value in expected.items():
             np.testing.assert_allclose(got[name], value, rtol=1e-12, atol=1e-12, err_msg=name)

@@ -61,11 +61,6 @@ def build_controller(spec: ExperimentSpec, run: RunSpec) -> Controller:
     return kind.build(run.controller, context(spec, run))
 
 
-def run_metrics(spec: ExperimentSpec, run: RunSpec, tr: Trajectory) -> dict[str, float]:
-    """Return the per-run metrics of a run's trajectory (``ResolvedRun.measure``)."""
-    return resolve_run(spec, run).measure(tr)
-
-
 @dataclass(frozen=True)
 class ResolvedRun:
     """One run of a spec with every name turned into its object, once.

@@ -40,7 +40,7 @@ def first_time_from_which(t: Array, ok: NDArray[np.bool_]) -> float:
     return float(t[0] if bad.size == 0 else t[bad[-1] + 1])
 
 
-def run_metrics(
+def rest_to_rest_metrics(
     t: Array,
     y: Array,
     u: Array,

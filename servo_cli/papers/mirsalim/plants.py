@@ -222,13 +222,3 @@ class MotorArm2(CompiledPlant):
         """Return (A, B) of Eq. (12) linearised about the arm at rest hanging down."""
         A = np.array([[0.0, 1.0], [self.gamma * self.mgl, self.alpha]])
         return A, np.array([[0.0], [self.beta]])
-
-
-def third_order_plant(p: Mapping[str, float]) -> MotorArm3:
-    """Plant kind ``third_order``: Eq. (3) with the arm (``MotorArm3``)."""
-    return MotorArm3.from_params(p)
-
-
-def design_plant(p: Mapping[str, float]) -> MotorArm2:
-    """Plant kind ``design``: Eqs. (12)-(13), the reduced model (``MotorArm2``)."""
-    return MotorArm2.from_params(p)

@@ -39,7 +39,8 @@ BANG_BANG_METRICS = ("x1_T", "x2_T", "rel_err_T", "rel_err_rest")
 
 
 SETTINGS: dict[str, float | None] = {"u_off": 0.01, "band_x1": 0.01, "band_x2": 0.05}
-"""The ``[metrics]`` settings of a set-point run and their defaults (``metrics.run_metrics``)."""
+"""The ``[metrics]`` settings of a set-point run and their defaults
+(``metrics.rest_to_rest_metrics``)."""
 
 
 class BangBangOptions(KindOptions):
@@ -107,11 +108,11 @@ def switching_curve(options: SwitchingCurveOptions, ctx: RunContext) -> Switchin
 def set_point_metrics(
     options: BangBangOptions | SwitchingCurveOptions, ctx: RunContext, tr: Trajectory
 ) -> dict[str, float]:
-    """Per-run metrics of a rest-to-rest run to x1f (``metrics.run_metrics``)."""
-    from servo_cli.papers.gorczyca.metrics import run_metrics
+    """Per-run metrics of a rest-to-rest run to x1f (``metrics.rest_to_rest_metrics``)."""
+    from servo_cli.papers.gorczyca.metrics import rest_to_rest_metrics
 
     T = options.T if isinstance(options, BangBangOptions) else None
-    return run_metrics(
+    return rest_to_rest_metrics(
         tr.t,
         tr.y[0],
         tr.u[0],
