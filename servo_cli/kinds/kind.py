@@ -19,11 +19,15 @@ Examples
 >>> class Hold(KindOptions):
 ...     kind: Literal["hold"]
 ...     u0: float = 0.5
+>>> from servo_cli.kinds.context import Output
+>>> def analyse(options: Hold, ctx: object) -> Output:
+...     return Output(metrics={"hold.u0": options.u0})
 >>> def names(options: Hold) -> tuple[str, ...]:
-...     return ("u_mean",)
->>> HOLD = AnalysisKind(options=Hold, analyse=lambda options, ctx: None, metric_names=names)
->>> HOLD.options.model_validate({"kind": "hold"}).u0
-0.5
+...     return ("hold.u0",)
+>>> HOLD = AnalysisKind(options=Hold, analyse=analyse, metric_names=names)
+>>> options = HOLD.options.model_validate({"kind": "hold"})  # what a spec's table becomes
+>>> HOLD.analyse(options, None).metrics
+{'hold.u0': 0.5}
 """
 
 from __future__ import annotations
