@@ -340,3 +340,17 @@ def sin(x: float) -> float:
 def arctan(x: float) -> float:
     """arctan(x), elementwise, the same bits on every CPU (``arctan_scalar``)."""
     return arctan_scalar(x)
+
+
+def geomspace(start: float, stop: float, num: int) -> np.ndarray:
+    """``num`` numbers from ``start`` to ``stop`` (both > 0) evenly spaced on a log scale.
+
+    The same bits on every CPU, unlike ``numpy.geomspace``, which takes 10 to the power of a
+    linspace of ``log10``s, and numpy's ``power`` and ``log10`` are among the functions it
+    evaluates with SVML's loops on AVX-512: 1 ulp apart from the other CPUs' values. Here
+    start exp(k / (num - 1) log(stop / start)), k = 0 .. num - 1, by this module's ``exp`` and
+    ``log``; the ends are ``start`` and ``stop`` exactly, as numpy makes them.
+    """
+    out = start * exp(np.linspace(0.0, 1.0, num) * log(stop / start))
+    out[0], out[-1] = start, stop
+    return out

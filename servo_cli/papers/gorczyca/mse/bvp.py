@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from servo_cli import portable
 from servo_cli.errors import SolverError
 from servo_cli.numerics.collocation import ArcRhs, JunctionCondition, solve_multiarc
 from servo_cli.papers.gorczyca.mse.canonical_kernel import canonical, constants
@@ -97,6 +98,19 @@ def hamiltonian(arc: Arc, am: AffineModel, index: QuadraticIndex, y: Array) -> A
     )
 
 
+def hamiltonian_scale(arc: Arc, am: AffineModel, index: QuadraticIndex, y: Array) -> Array:
+    """|psi1 x2| + |psi2| (|gain u| + |drag(x2)|) + L: the sum of the magnitudes of H's terms,
+    to which the rounding of a computed H is relative (H itself is 0 on the infinite horizon,
+    its terms are not: about 800 at exp5's first junction)."""
+    u, _ = _control(arc, am, index, y[3])
+    drag = am.drag(y[1], arc.branch)[0]
+    return (
+        np.abs(y[2] * y[1])
+        + np.abs(y[3]) * (np.abs(am.gain * u) + np.abs(drag))
+        + index.L(y[0], y[1], u)
+    )
+
+
 @dataclass(frozen=True)
 class FixedSolution:
     """Solution of the canonical BVP of one structure.
@@ -117,6 +131,9 @@ class FixedSolution:
     jumps : numpy.ndarray
         H(t_j+) - H(t_j-) at each junction: the exact gradient dS/dt_j of S with respect to the
         junction time (with the interior arcs re-optimised, i.e. the BVP re-solved).
+    jump_scales : numpy.ndarray
+        ``hamiltonian_scale`` at each junction, the larger of its two sides: the magnitude the
+        rounding of each jump is relative to.
     """
 
     arcs: tuple[Arc, ...]
@@ -126,6 +143,7 @@ class FixedSolution:
     t_mesh: Array
     rms_residual: float
     jumps: Array
+    jump_scales: Array
 
 
 def solve_structure(
@@ -199,13 +217,16 @@ def solve_structure(
                 u[sel] = _control(arcs[j], am, index, y[3, sel])[0]
         return y, u, k
 
-    jumps = []
+    jumps, jump_scales = [], []
     for j in range(m - 1):
         yj = sol.splines[j](np.array([1.0]))
         jumps.append(
             float(
                 hamiltonian(arcs[j + 1], am, index, yj)[0] - hamiltonian(arcs[j], am, index, yj)[0]
             )
+        )
+        jump_scales.append(
+            max(float(hamiltonian_scale(arc, am, index, yj)[0]) for arc in arcs[j : j + 2])
         )
     t_mesh = np.unique(
         np.concatenate([tau[k] + (tau[k + 1] - tau[k]) * s for k, s in enumerate(sol.meshes)])
@@ -218,6 +239,7 @@ def solve_structure(
         t_mesh=t_mesh,
         rms_residual=sol.max_residual,
         jumps=np.asarray(jumps),
+        jump_scales=np.asarray(jump_scales),
     )
 
 
@@ -230,7 +252,7 @@ def _initial_meshes(tau: Array, step: float) -> list[Array]:
     T = tau[-1]
     t_nodes = np.concatenate(
         (np.linspace(0.0, min(T, 10.0), round(min(T, 10.0) / step) + 1),
-         np.geomspace(min(T, 10.0), T, 200))
+         portable.geomspace(min(T, 10.0), T, 200))
     )  # fmt: skip
     meshes = []
     for k in range(len(tau) - 1):

@@ -30,7 +30,9 @@ from typing import cast
 import numpy as np
 from numpy.typing import NDArray
 
+from servo_cli import portable
 from servo_cli.errors import SolverError
+from servo_cli.numerics.collocation_mesh import ROUNDING
 from servo_cli.numerics.dop853 import integrate
 from servo_cli.papers.gorczyca.mse.bvp import (
     T_CONTINUATION,
@@ -107,7 +109,16 @@ def solve_quadratic(
     largest relative collocation residual; ``hamiltonian`` max |H(t) - H(0)| (H is constant on an
     optimal solution of this autonomous problem, and 0 for the infinite horizon); ``H_0`` = H(0);
     ``junction_jump`` max |H(t_j+) - H(t_j-)|; ``branch`` max over arcs of -(branch) x2 (> 0 if x2
-    has the wrong sign).
+    has the wrong sign). Three of them are zero by construction, up to rounding: u = sat((gain /
+    R) psi2) holds exactly inside the arcs and to rounding at a junction (where the junction
+    condition fixes (gain / R) psi2 = u_b), the jumps are zero by the junction conditions, and x2
+    is 0 where an arc changes branch (the condition x2(t_j) = 0). Their rounding (about 1e-16,
+    6e-14 and 1e-31 on exp5) moves with the last bit of any input, so each is written exactly 0
+    at or below its noise floor, ``ROUNDING`` (16 ulps) times the magnitude it is computed from:
+    1 for max_condition (|u| <= 1), the sum of the magnitudes of H's terms at the junction for a
+    jump (``bvp.hamiltonian_scale``), max |x2| for branch. A velocity sample |x2| at or below
+    ``ROUNDING`` max |x2| is stored as 0 for the same reason (the sample at the junction where x2
+    changes sign: 1e-31 rad/s there, against a neighbour at 9e-8).
 
     Raises
     ------
@@ -195,13 +206,23 @@ def _extend_guess(
         t = np.atleast_1d(np.asarray(t, dtype=float))
         y = guess(np.minimum(t, T_prev)).copy()
         late = t > T_prev
-        z = np.real(V @ (c0[:, None] * np.exp(np.outer(w, t[late] - T_prev))))
+        z = np.real(V @ (c0[:, None] * _exp(np.outer(w, t[late] - T_prev))))
         y[0, late], y[1, late] = z[0] + xf[0], z[1]
         y[2:4, late] = -(P @ z)
         y[4, late] = y_end[4]
         return y
 
     return extended
+
+
+def _exp(a: NDArray[np.float64] | NDArray[np.complex128]) -> Array | NDArray[np.complex128]:
+    """exp of a real or complex array by ``servo_cli.portable``: the same bits on every CPU
+    (numpy's own exp takes SVML's loop on AVX-512). cos b is sin(b + pi/2), within an ulp of
+    b + pi/2 of it: enough for the Newton guess this serves."""
+    if not np.iscomplexobj(a):
+        return portable.exp(a)
+    b = a.imag
+    return portable.exp(a.real) * (portable.sin(b + np.pi / 2) + 1j * portable.sin(b))
 
 
 def _lq_start(
@@ -262,14 +283,18 @@ def _result(
         H[sel] = hamiltonian(arc, am, index, y[:, sel])
     T = float(sol.junctions[-1])
     z = np.array([y[0, -1] - index.x1f, y[1, -1]])
+    x2_scale = float(np.max(np.abs(y[1])))
+    jumps = [_floored(abs(v), s) for v, s in zip(sol.jumps, sol.jump_scales, strict=True)]
     residuals = {
-        "max_condition": float(np.max(np.abs(u - u_mp))),
+        "max_condition": _floored(float(np.max(np.abs(u - u_mp))), 1.0),
         "collocation": sol.rms_residual,
         "hamiltonian": float(np.max(np.abs(H - H[0]))),
         "H_0": float(H[0]),
-        "junction_jump": float(np.max(np.abs(sol.jumps), initial=0.0)),
-        "branch": float(max(np.max(wrong_sign), 0.0)),
+        "junction_jump": max(jumps, default=0.0),
+        "branch": _floored(max(float(np.max(wrong_sign)), 0.0), x2_scale),
     }
+    x = y[:2].T.copy()
+    x[np.abs(x[:, 1]) <= ROUNDING * x2_scale, 1] = 0.0
     branch = sol.arcs[-1].branch
     integrals = _integrals(sol, index) + tail_integrals(am, index, z, branch)
     return OptimalControl(
@@ -279,7 +304,7 @@ def _result(
         T=T,
         S=sol.S,
         t=t,
-        x=y[:2].T.copy(),
+        x=x,
         u=u,
         psi=y[2:4].T.copy(),
         residuals=residuals,
@@ -290,6 +315,12 @@ def _result(
         integrals=(float(integrals[0]), float(integrals[1]), float(integrals[2])),
         _u_of_t=lambda tt: sol.evaluate(tt)[1],
     )
+
+
+def _floored(value: float, scale: float) -> float:
+    """``value``, or exactly 0.0 at or below its noise floor ``ROUNDING`` x ``scale``: a value
+    computed from quantities of magnitude ``scale`` that is zero up to their rounding."""
+    return 0.0 if abs(value) <= ROUNDING * scale else float(value)
 
 
 def _integrals(sol: FixedSolution, index: QuadraticIndex) -> Array:
