@@ -348,9 +348,12 @@ def geomspace(start: float, stop: float, num: int) -> np.ndarray:
     The same bits on every CPU, unlike ``numpy.geomspace``, which takes 10 to the power of a
     linspace of ``log10``s, and numpy's ``power`` and ``log10`` are among the functions it
     evaluates with SVML's loops on AVX-512: 1 ulp apart from the other CPUs' values. Here
-    start exp(k / (num - 1) log(stop / start)), k = 0 .. num - 1, by this module's ``exp`` and
-    ``log``; the ends are ``start`` and ``stop`` exactly, as numpy makes them.
+    exp(log(start) + k / (num - 1) (log(stop) - log(start))), k = 0 .. num - 1, by this module's
+    ``exp`` and ``log``; the ends are ``start`` and ``stop`` exactly, as numpy makes them. As
+    numpy's, the error grows with |log| of the values: under 16 ulp from 1e-3 to 1e3
+    (``tests/test_portable.py``).
     """
-    out = start * exp(np.linspace(0.0, 1.0, num) * log(stop / start))
+    lo = log(start)
+    out = exp(lo + np.linspace(0.0, 1.0, num) * (log(stop) - lo))
     out[0], out[-1] = start, stop
     return out

@@ -7,6 +7,8 @@ paper A with a
 stated tolerance.
 """
 
+import math
+
 import numpy as np
 import pytest
 from scipy.linalg import solve_continuous_are
@@ -31,6 +33,7 @@ from servo_cli.papers.gorczyca.mse import (
     time_optimal_sensitivities,
 )
 from servo_cli.papers.gorczyca.mse.direct import X2_BOUND
+from servo_cli.papers.gorczyca.mse.quadratic import _floored
 from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS, PAPER_A, linear_coefficients
 from servo_cli.papers.gorczyca.phase_plane import linear_time_optimal, nonlinear_time_optimal
 from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo, g_static
@@ -285,6 +288,31 @@ def test_quadratic_nonlinear_structure_and_residuals(quad_nl):
     assert r["junction_jump"] < 1e-9
     assert r["branch"] < 1e-20  # x2 has each arc's sign
     assert quad_nl.S_total == pytest.approx(INDEX.S_of(quad_nl.integrals), rel=1e-9)
+
+
+def test_values_zero_by_construction_are_written_exactly_zero(quad_nl):
+    # u = sat((c / R) psi2) inside the arcs, the continuity of H and x2(t_j) = 0 at a branch
+    # change are conditions the solver imposes (quadratic.solve_quadratic): their rounding, 2.2e-16,
+    # 5.7e-14 and 1e-31 on this problem, moved with the CPU; at or below 16 ulps of each one's
+    # scale they are written +0.0, the same on every machine
+    r = quad_nl.residuals
+    for key in ("max_condition", "junction_jump", "branch"):
+        assert r[key] == 0.0 and math.copysign(1.0, r[key]) == 1.0, key
+    at = np.flatnonzero(quad_nl.t == quad_nl.switching_times[1])  # interior x2>0 | x2<0
+    assert at.size == 1 and quad_nl.x[at[0], 1] == 0.0
+    # the floor is rounding, not a band: the samples either side keep their 1e-7 rad/s
+    assert min(abs(quad_nl.x[at[0] - 1, 1]), abs(quad_nl.x[at[0] + 1, 1])) > 1e-8
+
+
+@pytest.mark.parametrize(
+    ("value", "scale", "written"),
+    [(1e-31, 1.0, 0.0), (-2.6e-31, 1.7, 0.0), (3.5e-15, 1.0, 0.0), (-0.0, 1.0, 0.0),
+     (3.6e-15, 1.0, 3.6e-15), (5.7e-14, 1.0, 5.7e-14), (5.7e-14, 815.0, 0.0)],
+)  # fmt: skip
+def test_noise_floor_is_16_ulps_of_the_scale(value, scale, written):
+    # ROUNDING = 16 eps = 3.55e-15 (collocation_mesh): at or below it times the scale, +0.0
+    out = _floored(value, scale)
+    assert out == written and math.copysign(1.0, out) == math.copysign(1.0, written)
 
 
 def _guess_from(res):

@@ -106,6 +106,8 @@ for name in ("sin", "exp", "log1p", "arctan"):
     f = getattr(np, name) if sys.argv[1] == "numpy" else getattr(portable, name)
     arg = np.abs(x) if name == "log1p" else x
     print(name, hashlib.sha256(np.ascontiguousarray(f(arg)).tobytes()).hexdigest()[:16])
+geomspace = np.geomspace if sys.argv[1] == "numpy" else portable.geomspace
+print("geomspace", hashlib.sha256(geomspace(10.0, 1500.0, 200).tobytes()).hexdigest()[:16])
 """
 
 
@@ -172,3 +174,17 @@ def test_the_branch_free_sin_has_the_bits_of_msuns_branches():
     got = portable.sin(xs)
     expected = np.array([_msun_sin(float(x)) for x in xs])
     assert np.array_equal(got.view(np.int64), expected.view(np.int64))
+
+
+@pytest.mark.parametrize(("start", "stop", "num", "bound"),
+                         [(10.0, 1500.0, 200, 8.0), (10.0, 30.0, 200, 4.0), (1e-3, 1e3, 57, 16.0),
+                          (2.0, 1.5, 11, 1.0)])  # fmt: skip
+def test_geomspace_against_the_exact_powers(start, stop, num, bound):
+    # start (stop / start)^(k / (num - 1)) at 120 bits; the ends exact, as numpy's; the error
+    # grows with |log| of the values as numpy's own does (10 ulp on the first case)
+    got = portable.geomspace(start, stop, num)
+    assert got[0] == start and got[-1] == stop and got.size == num
+    ratio = mpmath.mpf(stop) / mpmath.mpf(start)
+    for k, v in enumerate(got):
+        exact = mpmath.mpf(start) * ratio ** (mpmath.mpf(k) / (num - 1))
+        assert float(abs(mpmath.mpf(float(v)) - exact)) <= bound * math.ulp(float(exact))
