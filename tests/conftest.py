@@ -7,6 +7,14 @@ independent runs (determinism) calls ``fresh_run``, on a short variant.
 """
 
 import os
+
+# One OpenBLAS thread, set before numpy loads it (a value of the user's own is kept): the tests'
+# matrices are small (the largest, SLSQP's in the direct method, some 360 x 360), and OpenBLAS's
+# threads on them only contend for the 2 cores. Measured on a busy 2-core machine: the 60-interval
+# direct method took 28.7 s with the default threads and 1.8 s with one; the 120-interval test
+# 413 s of a fresh make test's 706. exp5's files are byte for byte the same either way.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 from collections.abc import Iterator
 from datetime import UTC, datetime
 from pathlib import Path
