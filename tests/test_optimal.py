@@ -33,7 +33,7 @@ from servo_cli.papers.gorczyca.mse import (
     time_optimal_sensitivities,
 )
 from servo_cli.papers.gorczyca.mse.direct import X2_BOUND
-from servo_cli.papers.gorczyca.mse.quadratic import _floored
+from servo_cli.papers.gorczyca.mse.quadratic import _exp, _floored
 from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS, PAPER_A, linear_coefficients
 from servo_cli.papers.gorczyca.phase_plane import linear_time_optimal, nonlinear_time_optimal
 from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo, g_static
@@ -313,6 +313,13 @@ def test_noise_floor_is_16_ulps_of_the_scale(value, scale, written):
     # ROUNDING = 16 eps = 3.55e-15 (collocation_mesh): at or below it times the scale, +0.0
     out = _floored(value, scale)
     assert out == written and math.copysign(1.0, out) == math.copysign(1.0, written)
+
+
+def test_the_tail_guess_exp_is_numpys_to_rounding_for_real_and_complex_eigenvalues():
+    # _extend_guess's exp(w t) by servo_cli.portable; an underdamped tail has complex w
+    a = np.array([-0.0105 * 7.0, -132.3 * 0.01, 0.0, -2.5 + 3.75j, -0.5 - 40.0j, 1e-3j])
+    assert np.allclose(_exp(a), np.exp(a), rtol=1e-14, atol=0.0)
+    assert not np.iscomplexobj(_exp(a[:3].real))
 
 
 def _guess_from(res):
