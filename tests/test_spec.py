@@ -213,3 +213,18 @@ def test_spec_values_name_every_metric_setting_defaults_included(tmp_path):
     assert (
         spec_values(load(bare, ["metrics.rise_fraction=0.5"]))["spec.metrics.rise_fraction"] == 0.5
     )
+
+
+def test_a_spec_crosses_to_a_worker_process_and_keeps_its_tables():
+    # servo run --workers and the sweeps' Dask workers pickle specs: the tables a spec keeps
+    # from its validation (its paper's parameters, its controllers' [metrics] defaults) must
+    # pickle too (a mappingproxy did not: --workers 2 ended in a TypeError)
+    import pickle
+
+    from servo_cli.spec.loading import load, spec_path
+
+    spec = load(spec_path("exp8"))
+    back = pickle.loads(pickle.dumps(spec))
+    assert back == spec
+    assert back.param_values() == spec.param_values()
+    assert back.metric_settings("self_tuner") == spec.metric_settings("self_tuner")

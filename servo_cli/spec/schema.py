@@ -173,7 +173,7 @@ class ExperimentSpec(SpecModel):
     def _consistent(self) -> ExperimentSpec:
         if self.ts > self.t_final:
             raise ValueError(f"ts = {self.ts} s exceeds t_final = {self.t_final} s")
-        self._table = registry.paper(self.paper).params  # looked up once, when validated
+        self._table = dict(registry.paper(self.paper).params)  # looked up once, when validated
         table = self.parameter_table()
         unknown = sorted(set(self.params) - set(table))
         if unknown:
@@ -241,7 +241,7 @@ class ExperimentSpec(SpecModel):
 
     def _check_metric_settings(self) -> None:
         self._settings = {
-            r.controller.kind: registry.controller_kind(r.controller.kind)[1].settings
+            r.controller.kind: dict(registry.controller_kind(r.controller.kind)[1].settings)
             for r in self.runs
         }  # looked up once, when validated
         known: dict[str, Any] = {}
