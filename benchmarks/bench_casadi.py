@@ -440,8 +440,10 @@ def print_table(title: str, error_names: tuple[str, ...], rows: list[Row | str])
     """Print the rows, the first the structural solver's; times as CPU/wall seconds."""
     print(title)
     errors = "".join(f"{name:>14}" for name in error_names)
-    print(f"  {'method':<34}{'build [s]':>12}{'solve [s]':>14}{'iter':>6}{errors}"
-          f"{'structural/solve':>19}")  # fmt: skip
+    print(
+        f"  {'method':<34}{'build [s]':>12}{'solve [s]':>14}{'iter':>6}{errors}"
+        f"{'structural/solve':>19}"
+    )
     base = rows[0][2]
     for row in rows:
         if isinstance(row, str):
@@ -450,12 +452,16 @@ def print_table(title: str, error_names: tuple[str, ...], rows: list[Row | str])
         label, t_build, t_solve, iterations, errs = row
         build = "-" if t_build is None else f"{t_build[0]:.2f}/{t_build[1]:.2f}"
         ratio = base / t_solve
-        print(f"  {label:<34}{build:>12}{t_solve[0]:>8.3f}/{t_solve[1]:.3f}"
-              f"{'-' if iterations is None else iterations:>6}"
-              + "".join(f"{e:>14.2e}" for e in errs)
-              + f"{ratio[0]:>13.3f}/{ratio[1]:.3f}")  # fmt: skip
-    print("  (times CPU/wall; build once (the structural solver's: its first call), solve the "
-          f"median of {REPEATS} calls; ratio = structural solve / solve)")  # fmt: skip
+        print(
+            f"  {label:<34}{build:>12}{t_solve[0]:>8.3f}/{t_solve[1]:.3f}"
+            f"{'-' if iterations is None else iterations:>6}"
+            + "".join(f"{e:>14.2e}" for e in errs)
+            + f"{ratio[0]:>13.3f}/{ratio[1]:.3f}"
+        )
+    print(
+        "  (times CPU/wall; build once (the structural solver's: its first call), solve the "
+        f"median of {REPEATS} calls; ratio = structural solve / solve)"
+    )
 
 
 def ratio_line(name: str, rows: list[Row | str], label: str, target: float) -> str:
@@ -464,8 +470,10 @@ def ratio_line(name: str, rows: list[Row | str], label: str, target: float) -> s
     if row is None:
         return f"{name}: {label} failed, no ratio"
     ratio = rows[0][2] / row[2]
-    return (f"{name}: structural / {label} solve = {ratio[0]:.3f} CPU, {ratio[1]:.3f} wall "
-            f"(target <= {target})")  # fmt: skip
+    return (
+        f"{name}: structural / {label} solve = {ratio[0]:.3f} CPU, {ratio[1]:.3f} wall "
+        f"(target <= {target})"
+    )
 
 
 def main() -> None:
@@ -476,8 +484,10 @@ def main() -> None:
         return
     model = NonlinearServo(c=P["c"], alpha=P["alpha"], a_minus=A_MINUS, a_plus=A_PLUS)
     ca.load_nlpsol("ipopt")  # the plugin's loading is no formulation's build
-    print(f"CasADi {ca.__version__}; its model against the project's, max |dx2/dt difference| = "
-          f"{model_deviation(ca, model):.1e} rad/s^2")  # fmt: skip
+    print(
+        f"CasADi {ca.__version__}; its model against the project's, max |dx2/dt difference| = "
+        f"{model_deviation(ca, model):.1e} rad/s^2"
+    )
 
     def accel(x2: float, u: float) -> float:
         return float(model.rhs(np.array([[0.0, x2]]), np.array([u]))[0, 1])
@@ -486,12 +496,19 @@ def main() -> None:
     _, first = timed(solve_time_optimal, model, X1F)
     s, t_s = timed(solve_time_optimal, model, X1F, repeats=REPEATS)
     exp2: list[Row | str] = [
-        ("structural (solve_time_optimal)", first, t_s, None,
-         (abs(s.T - ref.T), abs(s.t1 - ref.t1)))
-    ]  # fmt: skip
-    for label, build in (("plain collocation, N = 400", exp2_plain),
-                         ("structured collocation, N = 400", exp2_structured),
-                         ("Opti, RK4 shooting, N = 400", exp2_opti)):  # fmt: skip
+        (
+            "structural (solve_time_optimal)",
+            first,
+            t_s,
+            None,
+            (abs(s.T - ref.T), abs(s.t1 - ref.t1)),
+        )
+    ]
+    for label, build in (
+        ("plain collocation, N = 400", exp2_plain),
+        ("structured collocation, N = 400", exp2_structured),
+        ("Opti, RK4 shooting, N = 400", exp2_opti),
+    ):
         exp2.append(casadi_row(label, build, (ca, model, 400), (ref.T, ref.t1)))
     print_table(
         f"\nexp2, nonlinear time-optimal (reference: quadrature, T = {ref.T:.10f} s, "
@@ -508,9 +525,11 @@ def main() -> None:
     exp5: list[Row | str] = [
         ("structural (solve_quadratic, 30 s)", first, t_q, None, (abs(q.S_total - S_ref),))
     ]
-    for label, build in (("plain collocation, N = 800", exp5_plain),
-                         ("structured collocation, N = 800", exp5_structured),
-                         ("Opti, trapezoid, N = 800", exp5_opti)):  # fmt: skip
+    for label, build in (
+        ("plain collocation, N = 800", exp5_plain),
+        ("structured collocation, N = 800", exp5_structured),
+        ("Opti, trapezoid, N = 800", exp5_opti),
+    ):
         exp5.append(casadi_row(label, build, (ca, model, index, grid), (S_ref,)))
     print_table(
         f"\nexp5, quadratic index, nonlinear model (reference: split at 60 s, S = {S_ref:.8f})",

@@ -31,8 +31,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 BASELINE = "4e73f9e"
 REPEATS = 3
-RUNS = [f"{law}_{cond}{fast}" for law in ("mv", "pp") for cond in ("noise", "load")
-        for fast in ("", "_fast")]  # fmt: skip
+RUNS = [
+    f"{law}_{cond}{fast}"
+    for law in ("mv", "pp")
+    for cond in ("noise", "load")
+    for fast in ("", "_fast")
+]
 
 _TIMED = """
 import json, sys, time
@@ -50,17 +54,24 @@ def timed(tree: Path, n: int) -> float:
     """Wall time [s] of exp9 with ``n`` replicates per disturbed run, code of ``tree``."""
     proc = subprocess.run(
         [sys.executable, "-c", _TIMED, str(n), ",".join(RUNS)],
-        cwd=tree, env={**os.environ, "PYTHONPATH": str(tree)},
-        capture_output=True, text=True, check=True,
-    )  # fmt: skip
+        cwd=tree,
+        env={**os.environ, "PYTHONPATH": str(tree)},
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     return float(json.loads(proc.stdout.strip().splitlines()[-1])["wall"])
 
 
 def baseline_tree(tmp: Path) -> Path | None:
     """Check ``BASELINE`` out into ``tmp`` (a detached worktree); None if that is impossible."""
     tree = tmp / "baseline"
-    proc = subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree),
-                           BASELINE], capture_output=True, text=True, check=False)  # fmt: skip
+    proc = subprocess.run(
+        ["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree), BASELINE],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     return tree if proc.returncode == 0 else None
 
 
@@ -78,8 +89,11 @@ def main() -> None:
             rows = [(code, n, min(w[i] for w in walls)) for i, (code, _, n) in enumerate(cases)]
         finally:
             if before is not None:
-                subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
-                                str(before)], capture_output=True, check=False)  # fmt: skip
+                subprocess.run(
+                    ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(before)],
+                    capture_output=True,
+                    check=False,
+                )
     print(f"{'code':8s} {'replicates':>10s} {'wall [s]':>9s} {'paired replicates/s':>20s}")
     for code, n, wall in rows:
         print(f"{code:8s} {n:10d} {wall:9.2f} {n / wall:20.2f}")
@@ -87,10 +101,14 @@ def main() -> None:
     print(f"after, 200 against 20 replicates: {after[200] / after[20]:.2f} x the wall time")
     if rows[0][0] == "before":
         wall20 = rows[0][2]
-        print(f"200 replicates after / 20 before: {after[200] / wall20:.2f} x the wall time "
-              "(target <= 1)")  # fmt: skip
-        print(f"throughput after (200) / before (20): {(200 / after[200]) / (20 / wall20):.1f} "
-              "(target >= 10)")  # fmt: skip
+        print(
+            f"200 replicates after / 20 before: {after[200] / wall20:.2f} x the wall time "
+            "(target <= 1)"
+        )
+        print(
+            f"throughput after (200) / before (20): {(200 / after[200]) / (20 / wall20):.1f} "
+            "(target >= 10)"
+        )
 
 
 if __name__ == "__main__":

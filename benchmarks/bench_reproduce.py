@@ -32,12 +32,17 @@ def main() -> None:
         experiments = sorted(p.stem for p in Path("experiments").glob("*.toml"))
         start = time.perf_counter()
         for exp in experiments:
-            subprocess.run([*SERVO, "run", exp, "--force", "--out", str(Path(tmp) / exp)],
-                           check=True, capture_output=True)  # fmt: skip
+            subprocess.run(
+                [*SERVO, "run", exp, "--force", "--out", str(Path(tmp) / exp)],
+                check=True,
+                capture_output=True,
+            )
         total = time.perf_counter() - start
     print(f"servo run --all --workers 2: {both:6.1f} s (target < 25 s)")
-    print(f"all {len(experiments)} experiments, one process each in turn: {total:6.1f} s "
-          "(target < 60 s)")  # fmt: skip
+    print(
+        f"all {len(experiments)} experiments, one process each in turn: {total:6.1f} s "
+        "(target < 60 s)"
+    )
     print(f"baseline, exp1 alone:  {base:6.1f} s")
     print(
         f"ratio --all --workers 2 / exp1: {both / base:.1f}x; in turn / exp1: {total / base:.1f}x"

@@ -58,8 +58,14 @@ def loop(model: NonlinearServo, t1s: np.ndarray) -> tuple[float, np.ndarray]:
             if k == K_MID:
                 kept.append(x)
             u = np.array([_u(k * TS + 1e-9, t1)])
-            sol = solve_ivp(lambda _, z, u=u: model.rhs(z[None, :], u)[0], (0, TS), x,
-                            method="LSODA", rtol=1e-11, atol=1e-13)  # fmt: skip
+            sol = solve_ivp(
+                lambda _, z, u=u: model.rhs(z[None, :], u)[0],
+                (0, TS),
+                x,
+                method="LSODA",
+                rtol=1e-11,
+                atol=1e-13,
+            )
             x = sol.y[:, -1]
         finals.append([*kept, x])
     return time.perf_counter() - start, np.array(finals)
@@ -71,8 +77,13 @@ def python_control(model: NonlinearServo, t1s: np.ndarray) -> tuple[float, np.nd
         import control as ct
     except ImportError:
         return None
-    plant = ct.nlsys(lambda t, x, u, params: model.rhs(x[None, :], np.atleast_1d(u))[0],
-                     None, inputs=1, states=2, name="servo")  # fmt: skip
+    plant = ct.nlsys(
+        lambda t, x, u, params: model.rhs(x[None, :], np.atleast_1d(u))[0],
+        None,
+        inputs=1,
+        states=2,
+        name="servo",
+    )
     start = time.perf_counter()
     finals = []
     for t1 in t1s:
@@ -96,28 +107,36 @@ def main() -> None:
     t_loop, x_loop = loop(model, t1s[pick])
     rate_batch = N_BATCH * samples / t_batch
     rate_loop = N_LOOP * samples / t_loop
-    print(f"batched RK4 ({N_BATCH} runs x {samples} samples): {rate_batch:,.0f} plant-samples/s"
-          f"  (target >= 1,000,000)")  # fmt: skip
+    print(
+        f"batched RK4 ({N_BATCH} runs x {samples} samples): {rate_batch:,.0f} plant-samples/s"
+        f"  (target >= 1,000,000)"
+    )
     print(f"LSODA reference per run ({N_LOOP} runs): {rate_loop:,.0f} plant-samples/s")
     print(f"ratio batched / LSODA loop: {rate_batch / rate_loop:.1f}x")
     for n in (500, 8000):  # numpy's per-call overhead is amortised over the batch
         t_n, _ = batch(model, np.linspace(1.55, 1.70, n))
         print(f"  batched RK4, {n} runs: {n * samples / t_n:,.0f} plant-samples/s")
     diff = np.abs(x_batch[pick] - x_loop).max(axis=(0, 2))
-    print(f"batched RK4 against LSODA, largest state difference: {diff[0]:.2e} at t = 2.0 s "
-          f"(target <= 4e-7), {diff[1]:.2e} at t = 3.0 s (RK4's 1 ms steps on the steep "
-          "low-speed friction of the braked motor)")  # fmt: skip
+    print(
+        f"batched RK4 against LSODA, largest state difference: {diff[0]:.2e} at t = 2.0 s "
+        f"(target <= 4e-7), {diff[1]:.2e} at t = 3.0 s (RK4's 1 ms steps on the steep "
+        "low-speed friction of the braked motor)"
+    )
     peer = python_control(model, t1s[pick])
     if peer is None:
         print("python-control: not installed (pip install -e '.[bench]'): peer skipped")
         return
     t_peer, x_peer = peer
     rate_peer = N_LOOP * samples / t_peer
-    print(f"python-control input_output_response per run ({N_LOOP} runs): "
-          f"{rate_peer:,.0f} plant-samples/s")  # fmt: skip
+    print(
+        f"python-control input_output_response per run ({N_LOOP} runs): "
+        f"{rate_peer:,.0f} plant-samples/s"
+    )
     print(f"ratio batched / python-control: {rate_batch / rate_peer:.1f}x")
-    print(f"python-control against LSODA, largest state difference: "
-          f"{np.abs(x_peer - x_loop[:, -1]).max():.2e} at t = 3.0 s")  # fmt: skip
+    print(
+        f"python-control against LSODA, largest state difference: "
+        f"{np.abs(x_peer - x_loop[:, -1]).max():.2e} at t = 3.0 s"
+    )
 
 
 if __name__ == "__main__":

@@ -27,8 +27,10 @@ def main() -> None:
     n_runs = len(plan.points) * len(plan.spec_of((0.0,)).runs)
     t_local = timed(plan)
     t_cluster = timed(plan, workers=2)
-    print(f"sweep: {len(plan.points)} points x 6 runs = {n_runs} simulations, "
-          f"{plan.n_batches} batches of {BATCH} points")  # fmt: skip
+    print(
+        f"sweep: {len(plan.points)} points x 6 runs = {n_runs} simulations, "
+        f"{plan.n_batches} batches of {BATCH} points"
+    )
     print(f"in-process:            {t_local:6.2f} s  ({n_runs / t_local:7.1f} runs/s)")
     print(f"LocalCluster, 2 procs: {t_cluster:6.2f} s  ({n_runs / t_cluster:7.1f} runs/s)")
     print(f"ratio cluster / in-process throughput: {t_local / t_cluster:.2f}x (2 cores)")

@@ -36,8 +36,11 @@ def main() -> int:
     skipped = [k for k, v in codes.items() if v == 34]
     timed_out = sorted(k for k, v in codes.items() if v in _TIMEOUT and k not in equivalent)
     ended = sorted(k for k, v in codes.items() if v is not None and v < 0 and v not in _TIMEOUT)
-    counted = {k: v for k, v in codes.items()
-               if v not in (None, 34) and k not in equivalent and k not in ended}  # fmt: skip
+    counted = {
+        k: v
+        for k, v in codes.items()
+        if v not in (None, 34) and k not in equivalent and k not in ended
+    }
     survivors = sorted(k for k, v in counted.items() if v in (0, 33))
     killed = len(counted) - len(survivors)
     rate = killed / len(counted) if counted else 0.0
@@ -49,12 +52,15 @@ def main() -> int:
         tally[1] += 1
     for module, (k, n) in sorted(modules.items()):
         print(f"{module:45s} {k:5d} of {n:5d} killed ({100 * k / n:5.1f} %)")
-    print(f"{len(codes)} mutants: {killed} killed, {len(survivors)} survived, "
-          f"{len([k for k in codes if k in equivalent])} equivalent (named in {path.name}), "
-          f"{len(skipped)} skipped, {len(ended)} ended by a signal, "
-          f"{len(pending)} not run yet")  # fmt: skip
-    print(f"kill rate of the non-equivalent mutants: {100 * rate:.1f} % "
-          f"(target {100 * TARGET:g} %)")  # fmt: skip
+    print(
+        f"{len(codes)} mutants: {killed} killed, {len(survivors)} survived, "
+        f"{len([k for k in codes if k in equivalent])} equivalent (named in {path.name}), "
+        f"{len(skipped)} skipped, {len(ended)} ended by a signal, "
+        f"{len(pending)} not run yet"
+    )
+    print(
+        f"kill rate of the non-equivalent mutants: {100 * rate:.1f} % (target {100 * TARGET:g} %)"
+    )
     for name in survivors:
         print(f"  survived: {name}   (mutmut show {name})")
     for name in timed_out:

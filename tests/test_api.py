@@ -48,8 +48,21 @@ def test_a_sweep_from_python_gives_the_rows_and_summary_of_servo_sweep(tmp_path)
     args = ("exp4", ["rig.dead_zone=0:0.04:3"])
     rows, summary = servo_cli.sweep(*args, seeds=2, runs=["suboptimal"])
     out = tmp_path / "sw"
-    result = CliRunner().invoke(app, ["sweep", args[0], "--vary", args[1][0], "--seeds", "2",
-                                      "--run", "suboptimal", "--out", str(out)])  # fmt: skip
+    result = CliRunner().invoke(
+        app,
+        [
+            "sweep",
+            args[0],
+            "--vary",
+            args[1][0],
+            "--seeds",
+            "2",
+            "--run",
+            "suboptimal",
+            "--out",
+            str(out),
+        ],
+    )
     assert result.exit_code == 0, result.output
     written = pd.read_csv(out / "runs.csv")
     assert list(written.columns) == list(rows.columns) and len(written) == len(rows) == 6

@@ -183,8 +183,11 @@ def test_the_cycle_search_finds_a_cycle():
 
 
 def test_no_file_is_over_400_lines():
-    long = {str(p.relative_to(PACKAGE)): n for p in PACKAGE.rglob("*.py")
-            if (n := len(p.read_text().splitlines())) > 400}  # fmt: skip
+    long = {
+        str(p.relative_to(PACKAGE)): n
+        for p in PACKAGE.rglob("*.py")
+        if (n := len(p.read_text().splitlines())) > 400
+    }
     assert not long, long
 
 
@@ -211,8 +214,13 @@ def test_a_third_paper_is_a_package_and_a_spec(toy_paper, tmp_path):
 
     table = pd.read_csv(tmp_path / "toy" / "trajectories.csv")
     assert list(table.columns)[2:8] == [
-        "z [s]", "x1 [rad]", "x2 [rad/s]", "y1 [rad]", "y2 [rad/s]", "y3 [s]"
-    ]  # fmt: skip
+        "z [s]",
+        "x1 [rad]",
+        "x2 [rad/s]",
+        "y1 [rad]",
+        "y2 [rad/s]",
+        "y3 [s]",
+    ]
     assert (table["y1 [rad]"] == table["x1 [rad]"]).all()
     assert (table["y3 [s]"] == table["z [s]"]).all()  # the third sensor, no core edit
     assert table["z [s]"].iloc[-1] == pytest.approx(2.0)
@@ -334,8 +342,11 @@ def test_code_named_in_specs_and_readme_exists():
     import re
 
     root = Path(__file__).resolve().parents[1]
-    texts = [root / "README.md", *sorted((root / "experiments").rglob("*.toml")),
-             *sorted(PACKAGE.rglob("*.py"))]  # fmt: skip
+    texts = [
+        root / "README.md",
+        *sorted((root / "experiments").rglob("*.toml")),
+        *sorted(PACKAGE.rglob("*.py")),
+    ]
     missing = []
     for path in texts:
         text = path.read_text()

@@ -18,9 +18,17 @@ def _per_seed(mv: list[float], pp: list[float]) -> pd.DataFrame:
         for cond in CONDITIONS:
             for pulse in ("nominal", "fast"):
                 for seed, v in enumerate(values):
-                    rows.append({"controller": law, "condition": cond, "pulse": pulse,
-                                 "seed": seed, "unsettled": 0, "settling_mean": 1.0}
-                                | {c.measure: v for c in CLAIMS.values()})  # fmt: skip
+                    rows.append(
+                        {
+                            "controller": law,
+                            "condition": cond,
+                            "pulse": pulse,
+                            "seed": seed,
+                            "unsettled": 0,
+                            "settling_mean": 1.0,
+                        }
+                        | {c.measure: v for c in CLAIMS.values()}
+                    )
     return pd.DataFrame(rows)
 
 
@@ -34,8 +42,11 @@ def test_a_float_rounding_tie_is_a_tie_not_a_win():
     table = claims_table(_per_seed(mv, pp), PairedClaimsOptions(kind="paired_claims"), m)
     for name in CLAIMS:
         for cond in CONDITIONS:
-            assert (m[f"{name}.{cond}.wins"], m[f"{name}.{cond}.ties"],
-                    m[f"{name}.{cond}.losses"]) == (1.0, 2.0, 1.0)  # fmt: skip
+            assert (
+                m[f"{name}.{cond}.wins"],
+                m[f"{name}.{cond}.ties"],
+                m[f"{name}.{cond}.losses"],
+            ) == (1.0, 2.0, 1.0)
     assert set(table["tied in"]) == {"2/4"}
 
 
@@ -48,5 +59,8 @@ def test_exp9_counts_match_the_committed_per_seed_values():
     mv, pp = (load[load["controller"] == law].sort_values("seed") for law in ("mv", "pp"))
     equal = mv["rise_mean"].to_numpy() == pp["rise_mean"].to_numpy()
     assert list(mv["seed"][equal]) == [16, 55, 82, 105, 129, 151, 159, 162, 171]
-    assert (metrics["more_rapid.load.wins"], metrics["more_rapid.load.ties"],
-            metrics["more_rapid.load.losses"]) == (139, 9, 52)  # fmt: skip
+    assert (
+        metrics["more_rapid.load.wins"],
+        metrics["more_rapid.load.ties"],
+        metrics["more_rapid.load.losses"],
+    ) == (139, 9, 52)

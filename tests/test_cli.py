@@ -98,8 +98,15 @@ def test_run_writes_every_file(tmp_path):
     result = runner.invoke(app, ["run", "exp1", "--out", str(out)])
     assert result.exit_code == 0, result.output
     assert "reproduced" in result.output
-    for name in ("trajectories.csv", "metrics.csv", "comparison.csv", "manifest.json",
-                 "phase_plane.png", "regulator.png", "g_characteristic.png"):  # fmt: skip
+    for name in (
+        "trajectories.csv",
+        "metrics.csv",
+        "comparison.csv",
+        "manifest.json",
+        "phase_plane.png",
+        "regulator.png",
+        "g_characteristic.png",
+    ):
         assert (out / name).is_file(), name
     comparison = pd.read_csv(out / "comparison.csv")
     assert list(comparison.columns) == COMPARISON_COLUMNS
@@ -191,8 +198,9 @@ def test_a_variant_gets_its_own_folder_and_the_reference_is_untouched(tmp_path, 
     assert len(list((tmp_path / "results" / "variants" / "exp1").iterdir())) == 1
 
 
-@pytest.mark.parametrize("command", [[], ["list"], ["show"], ["run"], ["check"], ["tolerance"],
-                                     ["report"], ["sweep"]])  # fmt: skip
+@pytest.mark.parametrize(
+    "command", [[], ["list"], ["show"], ["run"], ["check"], ["tolerance"], ["report"], ["sweep"]]
+)
 def test_every_command_has_help(command):
     result = runner.invoke(app, [*command, "--help"])
     assert result.exit_code == 0, result.output
@@ -317,8 +325,13 @@ def test_usage_errors_of_the_installed_command_are_one_line(args):
     import subprocess
     import sys
 
-    done = subprocess.run([sys.executable, "-m", "servo_cli", *args], capture_output=True,
-                          text=True, timeout=60, check=False)  # fmt: skip
+    done = subprocess.run(
+        [sys.executable, "-m", "servo_cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
     assert done.returncode == 2
     assert done.stdout == "" and len(done.stderr.strip().splitlines()) == 1, done.stderr
     assert done.stderr.startswith("error: ")
@@ -327,8 +340,18 @@ def test_usage_errors_of_the_installed_command_are_one_line(args):
 def test_an_unreachable_scheduler_is_one_line_within_the_connect_timeout(tmp_path):
     import time
 
-    args = ["sweep", "exp3", "--vary", "params.c=2.9:3.1:2", "--scheduler",
-            "tcp://127.0.0.1:1", "--connect-timeout", "2", "--out", str(tmp_path)]  # fmt: skip
+    args = [
+        "sweep",
+        "exp3",
+        "--vary",
+        "params.c=2.9:3.1:2",
+        "--scheduler",
+        "tcp://127.0.0.1:1",
+        "--connect-timeout",
+        "2",
+        "--out",
+        str(tmp_path),
+    ]
     t0 = time.perf_counter()
     result = runner.invoke(app, args)
     assert time.perf_counter() - t0 < 15
@@ -433,8 +456,9 @@ def test_the_user_guides_spec_example_runs(tmp_path):
     block = text.split("## Writing a spec", 1)[1].split("```toml\n", 1)[1].split("```", 1)[0]
     path = tmp_path / "mine.toml"
     path.write_text(block)
-    result = runner.invoke(app, ["run", str(path), "--out", str(tmp_path / "out"), "--format",
-                                 "json"])  # fmt: skip
+    result = runner.invoke(
+        app, ["run", str(path), "--out", str(tmp_path / "out"), "--format", "json"]
+    )
     assert result.exit_code == 0, result.output
     rows = json.loads(result.stdout)  # the rows; the progress line is on stderr
     assert [(r["quantity"], r["status"]) for r in rows] == [("err", "deviation")]
@@ -443,15 +467,33 @@ def test_the_user_guides_spec_example_runs(tmp_path):
 def test_a_sweep_with_no_reported_run_metric_plots_the_first_and_names_the_others(tmp_path):
     # exp8's reported numbers are its analysis' claims, exp3's its readings: no run metric is
     # reported, so the first of the runs' metrics is drawn (the README's exp3 example drew none)
-    args = ["sweep", "exp8", "--vary", "rig.dead_zone=0:0.05:2", "--run", "mv",
-            "--set", "t_final=1", "--out", str(tmp_path / "exp8")]  # fmt: skip
+    args = [
+        "sweep",
+        "exp8",
+        "--vary",
+        "rig.dead_zone=0:0.05:2",
+        "--run",
+        "mv",
+        "--set",
+        "t_final=1",
+        "--out",
+        str(tmp_path / "exp8"),
+    ]
     result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output
     assert "plotting settling_mean, the first" in result.output
     assert "--metric: B_at_1_final, first." in result.output
     assert [p.name for p in (tmp_path / "exp8").glob("*.png")] == ["settling_mean.png"]
-    args = ["sweep", "exp3", "--vary", "params.c=2.9:3.1:2", "--run", "nl_t162",
-            "--out", str(tmp_path / "exp3")]  # fmt: skip
+    args = [
+        "sweep",
+        "exp3",
+        "--vary",
+        "params.c=2.9:3.1:2",
+        "--run",
+        "nl_t162",
+        "--out",
+        str(tmp_path / "exp3"),
+    ]
     result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output
     assert [p.name for p in (tmp_path / "exp3").glob("*.png")] == ["x1_final.png"]
@@ -469,8 +511,18 @@ def test_a_built_in_sweep_plots_under_its_own_title_with_its_fields(tmp_path, mo
         return write(*args, **kwargs)
 
     monkeypatch.setattr(sweep_files, "write_sweep", spy)
-    args = ["sweep", "exp4_M", "--vary", "runs.suboptimal.controller.M=0.01:0.1:2:log",
-            "--seeds", "1", "--metric", "settled", "--out", str(tmp_path)]  # fmt: skip
+    args = [
+        "sweep",
+        "exp4_M",
+        "--vary",
+        "runs.suboptimal.controller.M=0.01:0.1:2:log",
+        "--seeds",
+        "1",
+        "--metric",
+        "settled",
+        "--out",
+        str(tmp_path),
+    ]
     result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output
     assert seen["title"] == "exp4: time-suboptimal regulator against M"
@@ -522,8 +574,13 @@ for address in ("not a url", "tcp://127.0.0.1:1"):
         "--scheduler", address, "--connect-timeout", "1", "--out", OUT + address[:3]])
     print(result.exit_code)
 """
-    done = subprocess.run([sys.executable, "-c", f"OUT = {str(tmp_path / 'o')!r}\n" + script],
-                          capture_output=True, text=True, timeout=90, check=False)  # fmt: skip
+    done = subprocess.run(
+        [sys.executable, "-c", f"OUT = {str(tmp_path / 'o')!r}\n" + script],
+        capture_output=True,
+        text=True,
+        timeout=90,
+        check=False,
+    )
     assert done.stdout.split() == ["2", "2"], done.stderr[-2000:]
 
 

@@ -121,14 +121,24 @@ def test_one_interior_arc_agrees_with_solve_bvp():
     t0 = np.linspace(0.0, 10.0, 101)
     y0 = np.vstack((INDEX.x1f * (1 - np.exp(-t0)), np.exp(-t0), 0 * t0, 0 * t0, 0 * t0))
     mine = solve_multiarc(
-        [f], (eye[[0, 1, 4]], np.zeros(3)), (eye[[2, 3]], np.zeros(2)), [], [], 10.0,
-        lambda t: np.vstack([np.interp(t, t0, r) for r in y0]), [t0 / 10.0], tol=1e-8,
-    )  # fmt: skip
+        [f],
+        (eye[[0, 1, 4]], np.zeros(3)),
+        (eye[[2, 3]], np.zeros(2)),
+        [],
+        [],
+        10.0,
+        lambda t: np.vstack([np.interp(t, t0, r) for r in y0]),
+        [t0 / 10.0],
+        tol=1e-8,
+    )
     ref = solve_bvp(
         lambda t, y: f(y)[0],
         lambda ya, yb: np.array([ya[0], ya[1], ya[4], yb[2], yb[3]]),
-        t0, y0, tol=1e-8, max_nodes=100_000,
-    )  # fmt: skip
+        t0,
+        y0,
+        tol=1e-8,
+        max_nodes=100_000,
+    )
     assert mine.status == 0 and ref.status == 0
     t = np.linspace(0.0, 10.0, 7)
     np.testing.assert_allclose(mine.evaluate(t)[0], ref.sol(t), rtol=1e-6, atol=1e-8)
@@ -141,10 +151,15 @@ def test_diverging_newton_is_a_status_not_an_exception():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         sol = solve_multiarc(
-            problem.rhs, (problem.A0, problem.b0), (problem.A1, problem.b1),
-            problem.junctions, [0.5, 3.8], 10.0,
-            lambda t: np.vstack((t, 1e3 + t, t, t, t)), [np.linspace(0, 1, 5)] * 3,
-        )  # fmt: skip
+            problem.rhs,
+            (problem.A0, problem.b0),
+            (problem.A1, problem.b1),
+            problem.junctions,
+            [0.5, 3.8],
+            10.0,
+            lambda t: np.vstack((t, 1e3 + t, t, t, t)),
+            [np.linspace(0, 1, 5)] * 3,
+        )
     assert sol.status == 4
     assert "diverged" in sol.message
 
@@ -154,9 +169,14 @@ def test_an_arc_that_would_need_a_negative_length_is_reported_collapsed():
     # last -0.1 s, which Newton reached as a 'solution' before durations were kept positive
     sol = solve_multiarc(
         [_double_integrator(1.0), _double_integrator(-1.0)],
-        (np.eye(2), np.zeros(2)), (np.zeros((0, 2)), np.zeros(0)),
-        [JunctionCondition(np.array([1.0, 0.0]), 0.5)], [0.4], 0.9,
-        lambda t: np.vstack((0.5 * t, 0.5 + 0 * t)), [np.linspace(0.0, 1.0, 5)] * 2, tol=1e-10,
-    )  # fmt: skip
+        (np.eye(2), np.zeros(2)),
+        (np.zeros((0, 2)), np.zeros(0)),
+        [JunctionCondition(np.array([1.0, 0.0]), 0.5)],
+        [0.4],
+        0.9,
+        lambda t: np.vstack((0.5 * t, 0.5 + 0 * t)),
+        [np.linspace(0.0, 1.0, 5)] * 2,
+        tol=1e-10,
+    )
     assert sol.status == 5 and sol.collapsed == 1
     assert "arc 1 shrank to zero length" in sol.message

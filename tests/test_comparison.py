@@ -41,8 +41,9 @@ def test_run_metrics_at_the_edges_of_their_bands():
     x1 = np.array([0.0, 0.5, 1.0, 1.5, 1.75, 2.5, 2.5, 2.5, 2.5, 2.5, 2.25])
     u = np.array([1.0, 1.0, 1.0, 1.0, -1.0, -1.0, 0.25, -0.25, 0.25, 0.0, 0.0])
     kick = np.array([0.0, 1.0, 1.0, 1.0, 0.625, 0.0, 0.0, 0.0, 1.0, 0.25, 0.0])
-    m = run_metrics(t, np.column_stack((x1, kick)), u, 2.0, 0.5, u_off=0.25, band_x1=0.25,
-                    band_x2=0.125, T=2.0)  # fmt: skip
+    m = run_metrics(
+        t, np.column_stack((x1, kick)), u, 2.0, 0.5, u_off=0.25, band_x1=0.25, band_x2=0.125, T=2.0
+    )
     assert m["arrival_time"] == 7.0  # |x1 - 2| = 0.25 and |x2 - 0.5| = 0.125 at t = 7 s
     assert m["control_time"] == 8.0
     assert m["settled"] == 0.0  # |x2| = 0.25 at t = 9.5 s, in the tail
@@ -51,8 +52,9 @@ def test_run_metrics_at_the_edges_of_their_bands():
     assert (m["x1_T"], m["x2_T"], m["rel_err_T"]) == (1.75, 0.625, -12.5)
     # the tail settled on the band's edge, a kick just before it (t = 9 s)
     edge = np.array([0.0, 1.0, 1.0, 1.0, 0.625, 0.0, 0.0, 0.0, 0.25, 0.125, -0.125])
-    m = run_metrics(t, np.column_stack((x1, edge)), u, 2.0, 0.5, u_off=0.25, band_x1=0.25,
-                    band_x2=0.125)  # fmt: skip
+    m = run_metrics(
+        t, np.column_stack((x1, edge)), u, 2.0, 0.5, u_off=0.25, band_x1=0.25, band_x2=0.125
+    )
     assert m["settled"] == 1.0 and "x1_T" not in m
 
 
@@ -187,8 +189,17 @@ def test_no_shipped_claim_states_its_verdict_in_words_of_its_own():
     from servo_cli.spec.placeholders import PLACEHOLDER, VERDICTS
 
     words = re.compile(
-        "|".join([*map(re.escape, VERDICTS.values()), "the opposite", "not by a margin",
-                  "no advantage", "does not hold"]), re.IGNORECASE)  # fmt: skip
+        "|".join(
+            [
+                *map(re.escape, VERDICTS.values()),
+                "the opposite",
+                "not by a margin",
+                "no advantage",
+                "does not hold",
+            ]
+        ),
+        re.IGNORECASE,
+    )
     checked = 0
     for path in spec_files():
         spec = load(path)
@@ -198,8 +209,11 @@ def test_no_shipped_claim_states_its_verdict_in_words_of_its_own():
             text = f"{rep.reason or ''} {rep.note or ''}"
             assert not words.search(PLACEHOLDER.sub("", text)), f"{spec.id}.{name}"
             if rep.metric.endswith(".holds") and rep.metric.split(".")[0] in (
-                "less_sensitive_dev", "less_sensitive_steady", "more_rapid", "high_frequency"
-            ):  # fmt: skip
+                "less_sensitive_dev",
+                "less_sensitive_steady",
+                "more_rapid",
+                "high_frequency",
+            ):
                 assert f"{rep.metric[: -len('holds')]}verdict:verdict" in text, name
                 checked += 1
     assert checked == 8

@@ -15,8 +15,12 @@ from servo_cli.sim.simulate import Plant
 from servo_cli.spec.schema import ExperimentSpec, RunSpec
 
 ROOT = Path(__file__).resolve().parents[1]
-CLASSES = {"plant": PlantKind, "controller": ControllerKind, "analysis": AnalysisKind,
-           "plot": FigureKind}  # fmt: skip
+CLASSES = {
+    "plant": PlantKind,
+    "controller": ControllerKind,
+    "analysis": AnalysisKind,
+    "plot": FigureKind,
+}
 
 
 def violations(paper):
@@ -44,11 +48,15 @@ def test_every_listed_kind_loads_as_an_object_of_its_class(key):
 def test_a_misspelled_reference_or_an_object_of_another_class_is_found():
     paper = registry.paper("A")
     broken = registry.Paper(
-        key="broken", title="", params={},
-        controllers={"t1": "servo_cli.papers.gorczyca.kinds.controllers:BANG_BANGG",
-                     "t2": "servo_cli.papers.gorczyca.kinds.plants:RIG"},
+        key="broken",
+        title="",
+        params={},
+        controllers={
+            "t1": "servo_cli.papers.gorczyca.kinds.controllers:BANG_BANGG",
+            "t2": "servo_cli.papers.gorczyca.kinds.plants:RIG",
+        },
         figures={"f": "servo_cli.papers.gorczyca.kinds.nowhere:STATES"},
-    )  # fmt: skip
+    )
     found = violations(broken)
     assert [line.split(":")[0] for line in found] == ["controller.t1", "controller.t2", "plot.f"]
     assert "is a PlantKind, not a ControllerKind" in found[1]

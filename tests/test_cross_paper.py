@@ -29,8 +29,11 @@ def test_the_prior_is_the_zoh_model_of_paper_as_linear_servo():
 
 def test_the_spec_names_kinds_of_both_papers():
     data = tomllib.loads(spec_path("exp10").read_text())
-    assert data["paper"] == "A" and {r["plant"] for r in data["runs"]} == {"linear", "nonlinear",
-                                                                           "rig"}  # fmt: skip
+    assert data["paper"] == "A" and {r["plant"] for r in data["runs"]} == {
+        "linear",
+        "nonlinear",
+        "rig",
+    }
     assert {r["controller"]["kind"] for r in data["runs"]} == {"self_tuner"}  # paper B's
 
 
@@ -75,8 +78,9 @@ def test_the_final_design_taken_apart():
     m = r.metrics
     # C(q) = (q - exp(-omega_c Delta))^2 of Eq. (34) at q = 1
     omega_c = r.spec.runs[0].controller.omega_c
-    assert m["final.C_at_1"] == pytest.approx((1.0 - math.exp(-omega_c * r.spec.ts)) ** 2,
-                                              rel=1e-12)  # fmt: skip
+    assert m["final.C_at_1"] == pytest.approx(
+        (1.0 - math.exp(-omega_c * r.spec.ts)) ** 2, rel=1e-12
+    )
     # with B(1) = 0 and c1 = c2 = 0 the rest angle is the level whatever b1, b2 (Eq. 38 at q = 1)
     assert abs(m["final.true_a_c.rest_offset"]) < 1e-12
     # true_b keeps the estimated a's and c's and takes the prior's b's

@@ -50,8 +50,15 @@ def test_the_step_sequence_is_scipys_at_a_loose_tolerance() -> None:
     compiled one take the same steps: the same count, step ends within 1e-8 s, and their
     interpolants agree to 1e-10 between the steps."""
     y0, p = np.array([0.2, 0.1]), np.array([4.0, 0.3])
-    sol = solve_ivp(lambda t, y: [y[1], 1.0 - 4.0 * y[0] - 0.3 * y[1] * abs(y[1])], (0.0, 20.0),
-                    y0, method="DOP853", rtol=1e-3, atol=1e-6, dense_output=True)  # fmt: skip
+    sol = solve_ivp(
+        lambda t, y: [y[1], 1.0 - 4.0 * y[0] - 0.3 * y[1] * abs(y[1])],
+        (0.0, 20.0),
+        y0,
+        method="DOP853",
+        rtol=1e-3,
+        atol=1e-6,
+        dense_output=True,
+    )
     arc = integrate(_damped, p, 1.0, y0, 0.0, 20.0, 1e-3, 1e-6)
     assert arc.ts.size == sol.t.size
     np.testing.assert_allclose(arc.ts, sol.t, rtol=0, atol=1e-8)
@@ -61,8 +68,9 @@ def test_the_step_sequence_is_scipys_at_a_loose_tolerance() -> None:
 
 def test_the_interpolant_ends_each_step_at_its_solution() -> None:
     """The dense output at a step's end is that step's solution (to rounding)."""
-    arc = integrate(_damped, np.array([4.0, 0.3]), 1.0, np.array([0.2, 0.1]), 0.0, 5.0, 1e-10,
-                    1e-12)  # fmt: skip
+    arc = integrate(
+        _damped, np.array([4.0, 0.3]), 1.0, np.array([0.2, 0.1]), 0.0, 5.0, 1e-10, 1e-12
+    )
     np.testing.assert_allclose(arc.at(arc.ts), arc.ys, rtol=0, atol=1e-15)
 
 
@@ -80,8 +88,9 @@ def test_nonlinear_arc_is_the_affine_model(x2: float) -> None:
     out = np.empty(6)
     f(np.array([0.0, x2, 1.0, 2.0, 3.0, 4.0]), -1.0, p, out)
     drag, slope, _ = AffineModel.of(model).drag(x2, -1 if x2 < 0.0 else 1)
-    np.testing.assert_allclose(out, [x2, -model.c - drag, 3.0, 4.0, -3.0 * slope, -4.0 * slope],
-                               rtol=1e-14, atol=1e-14)  # fmt: skip
+    np.testing.assert_allclose(
+        out, [x2, -model.c - drag, 3.0, 4.0, -3.0 * slope, -4.0 * slope], rtol=1e-14, atol=1e-14
+    )
 
 
 def test_linear_arc_reads_the_plants_constants() -> None:

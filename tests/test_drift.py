@@ -192,38 +192,84 @@ def test_the_drift_table_says_what_moved_from_what_to_what_and_what_was_allowed(
     limit_reg = allowed(old.loc["T_regulator", "reproduced"], 2.5)
     rows = drift("exp1", committed, fresh).to_dict("records")
     assert rows == [
-        {"experiment": "exp1", "what": "linear.T", "committed": T, "now": T * (1 + 1e-6),
-         "allowed": f"{limit_T:.2g}"},
-        {"experiment": "exp1", "what": "reg_a.arrival_time", "committed": gone, "now": "absent",
-         "allowed": ""},
-        {"experiment": "exp1", "what": "zz.new", "committed": "absent", "now": 1.5,
-         "allowed": ""},
-        {"experiment": "exp1", "what": "reported.T.note", "committed": "(committed text)",
-         "now": "(changed text)", "allowed": "equal"},
-        {"experiment": "exp1", "what": "reported.T_regulator",
-         "committed": old.loc["T_regulator", "reproduced"], "now": 2.5,
-         "allowed": f"{limit_reg:.2g}"},
-        {"experiment": "exp1", "what": "reported.t1", "committed": "present", "now": "absent",
-         "allowed": ""},
-        {"experiment": "exp1", "what": "reported.t1b", "committed": "absent", "now": "present",
-         "allowed": ""},
-    ]  # fmt: skip
+        {
+            "experiment": "exp1",
+            "what": "linear.T",
+            "committed": T,
+            "now": T * (1 + 1e-6),
+            "allowed": f"{limit_T:.2g}",
+        },
+        {
+            "experiment": "exp1",
+            "what": "reg_a.arrival_time",
+            "committed": gone,
+            "now": "absent",
+            "allowed": "",
+        },
+        {"experiment": "exp1", "what": "zz.new", "committed": "absent", "now": 1.5, "allowed": ""},
+        {
+            "experiment": "exp1",
+            "what": "reported.T.note",
+            "committed": "(committed text)",
+            "now": "(changed text)",
+            "allowed": "equal",
+        },
+        {
+            "experiment": "exp1",
+            "what": "reported.T_regulator",
+            "committed": old.loc["T_regulator", "reproduced"],
+            "now": 2.5,
+            "allowed": f"{limit_reg:.2g}",
+        },
+        {
+            "experiment": "exp1",
+            "what": "reported.t1",
+            "committed": "present",
+            "now": "absent",
+            "allowed": "",
+        },
+        {
+            "experiment": "exp1",
+            "what": "reported.t1b",
+            "committed": "absent",
+            "now": "present",
+            "allowed": "",
+        },
+    ]
     # across machines a reworded note is held to its words, and a missing file is named
     measured = Tolerances("exp1", "", "", 4.0)
-    notes = [r for r in drift("exp1", committed, fresh, measured).to_dict("records")
-             if r["what"] == "reported.T.note"]  # fmt: skip
+    notes = [
+        r
+        for r in drift("exp1", committed, fresh, measured).to_dict("records")
+        if r["what"] == "reported.T.note"
+    ]
     assert notes[0]["allowed"] == "equal words"
     (fresh / "comparison.csv").unlink()
     (fresh / "manifest.json").unlink()
     assert drift("exp1", fresh, committed).to_dict("records")[:2] == [
-        {"experiment": "exp1", "what": "manifest.json", "committed": "incomplete or missing",
-         "now": "", "allowed": "a finished run"},
-        {"experiment": "exp1", "what": "comparison.csv", "committed": "missing",
-         "now": "present", "allowed": ""},
-    ]  # fmt: skip
+        {
+            "experiment": "exp1",
+            "what": "manifest.json",
+            "committed": "incomplete or missing",
+            "now": "",
+            "allowed": "a finished run",
+        },
+        {
+            "experiment": "exp1",
+            "what": "comparison.csv",
+            "committed": "missing",
+            "now": "present",
+            "allowed": "",
+        },
+    ]
     rows = drift("exp1", committed, fresh).to_dict("records")
-    assert {"experiment": "exp1", "what": "comparison.csv", "committed": "present",
-            "now": "missing", "allowed": ""} in rows  # fmt: skip
+    assert {
+        "experiment": "exp1",
+        "what": "comparison.csv",
+        "committed": "present",
+        "now": "missing",
+        "allowed": "",
+    } in rows
 
 
 def test_the_level_line_names_each_level_its_experiments_and_who_wrote_them(monkeypatch):
@@ -238,8 +284,14 @@ def test_the_level_line_names_each_level_its_experiments_and_who_wrote_them(monk
     assert level_line({"exp1": (SAME, "here"), "exp2": (SAME, "here")}) == (
         f"{head}all: written on this machine, {same}"
     )
-    line = level_line({"exp1": (SAME, "here"), "exp2": (OTHER, "m2"), "exp3": (OTHER, "m1"),
-                       "exp4": (UNMEASURED, "m2")})  # fmt: skip
+    line = level_line(
+        {
+            "exp1": (SAME, "here"),
+            "exp2": (OTHER, "m2"),
+            "exp3": (OTHER, "m1"),
+            "exp4": (UNMEASURED, "m2"),
+        }
+    )
     assert line == (
         f"{head}exp1: written on this machine, {same}; exp2, exp3: written on another machine "
         f"(m1, m2), numbers held to the tolerances measured in results/tolerance/ ({FACTOR:g} x "
@@ -280,24 +332,41 @@ def test_a_non_finite_committed_number_allows_no_drift_and_a_measured_bound_is_i
 ):
     # _limit: nothing is allowed around a committed NaN or infinity (a finite value now has
     # moved, whatever the tolerances); _moved: "by more than limit", so exactly limit holds
-    rows = [{"quantity": "q", "reproduced": 1.0, "status": "reproduced"},
-            {"quantity": "s", "reproduced": 1.0, "status": "reproduced"}]  # fmt: skip
+    rows = [
+        {"quantity": "q", "reproduced": 1.0, "status": "reproduced"},
+        {"quantity": "s", "reproduced": 1.0, "status": "reproduced"},
+    ]
     committed = _folder(tmp_path / "c", {"gone": math.nan, "inf": math.inf, "m": 1.0}, rows)
     rows = [{**rows[0], "reproduced": 1.5}, {**rows[1], "status": "fail"}]
     fresh = _folder(tmp_path / "f", {"gone": 1.0, "inf": 5.0, "m": 1.5}, rows)
     measured = Tolerances("x", "", "", 4.0, allowed={"m": 0.5, "reported.q": 0.5, "inf": 1.0})
     assert drift("x", committed, fresh, measured).map(str).to_dict("records") == [
-        {"experiment": "x", "what": "manifest.json", "committed": "incomplete or missing",
-         "now": "", "allowed": "a finished run"},
+        {
+            "experiment": "x",
+            "what": "manifest.json",
+            "committed": "incomplete or missing",
+            "now": "",
+            "allowed": "a finished run",
+        },
         {"experiment": "x", "what": "gone", "committed": "nan", "now": "1.0", "allowed": "0"},
         {"experiment": "x", "what": "inf", "committed": "inf", "now": "5.0", "allowed": "1"},
-        {"experiment": "x", "what": "reported.s.status", "committed": "reproduced",
-         "now": "fail", "allowed": "equal"},
-    ]  # fmt: skip
+        {
+            "experiment": "x",
+            "what": "reported.s.status",
+            "committed": "reproduced",
+            "now": "fail",
+            "allowed": "equal",
+        },
+    ]
     # on the machine that wrote them: 1e-9, so m and reported.q have moved
     assert set(drift("x", committed, fresh).what) == {
-        "manifest.json", "gone", "inf", "m", "reported.q", "reported.s.status"
-    }  # fmt: skip
+        "manifest.json",
+        "gone",
+        "inf",
+        "m",
+        "reported.q",
+        "reported.s.status",
+    }
 
 
 def test_comparison_tables_without_a_note_column_have_no_note_that_changed(tmp_path):
@@ -313,31 +382,70 @@ def test_a_sweep_cell_that_moved_is_named_with_what_it_was_allowed(tmp_path):
     from servo_cli.verify.drift import sweep_drift
     from servo_cli.verify.tolerance import allowed
 
-    runs = {"point": [0, 1, 2], "run": ["a", "b", "c"], "value": [1.0, 2.0, 3.0],
-            "x": [math.nan, math.inf, 1.0], "kind": [1, 2, 3]}  # fmt: skip
+    runs = {
+        "point": [0, 1, 2],
+        "run": ["a", "b", "c"],
+        "value": [1.0, 2.0, 3.0],
+        "x": [math.nan, math.inf, 1.0],
+        "kind": [1, 2, 3],
+    }
     committed, fresh = tmp_path / "c", tmp_path / "f"
     committed.mkdir()
     fresh.mkdir()
     pd.DataFrame(runs).to_csv(committed / "runs.csv", index=False)
     pd.DataFrame({"a": [1.0, 2.0], "n": [2, 2]}).to_csv(committed / "summary.csv", index=False)
-    moved = runs | {"run": ["a", "b", "d"], "value": [1.0, 2.0 * (1 + 1e-6), 3.0 * (1 + 5e-10)],
-                    "x": [1.0, 5.0, 1.0], "kind": ["one", 2, 3]}  # fmt: skip
+    moved = runs | {
+        "run": ["a", "b", "d"],
+        "value": [1.0, 2.0 * (1 + 1e-6), 3.0 * (1 + 5e-10)],
+        "x": [1.0, 5.0, 1.0],
+        "kind": ["one", 2, 3],
+    }
     pd.DataFrame(moved).to_csv(fresh / "runs.csv", index=False)
     rows = sweep_drift("s", committed, fresh).map(str).to_dict("records")
     assert rows == [
-        {"experiment": "s", "what": "summary.csv", "committed": "2 x 2", "now": "missing",
-         "allowed": "the same table"},
-        {"experiment": "s", "what": "runs.csv[2].run", "committed": "c", "now": "d",
-         "allowed": "equal"},
-        {"experiment": "s", "what": "runs.csv[1].value", "committed": "2.0",
-         "now": str(2.0 * (1 + 1e-6)), "allowed": f"{allowed(2.0, 2.0 * (1 + 1e-6)):.2g}"},
-        {"experiment": "s", "what": "runs.csv[0].x", "committed": "nan", "now": "1.0",
-         "allowed": "0"},
-        {"experiment": "s", "what": "runs.csv[1].x", "committed": "inf", "now": "5.0",
-         "allowed": "0"},
-        {"experiment": "s", "what": "runs.csv[0].kind", "committed": "1", "now": "one",
-         "allowed": "equal"},
-    ]  # fmt: skip
+        {
+            "experiment": "s",
+            "what": "summary.csv",
+            "committed": "2 x 2",
+            "now": "missing",
+            "allowed": "the same table",
+        },
+        {
+            "experiment": "s",
+            "what": "runs.csv[2].run",
+            "committed": "c",
+            "now": "d",
+            "allowed": "equal",
+        },
+        {
+            "experiment": "s",
+            "what": "runs.csv[1].value",
+            "committed": "2.0",
+            "now": str(2.0 * (1 + 1e-6)),
+            "allowed": f"{allowed(2.0, 2.0 * (1 + 1e-6)):.2g}",
+        },
+        {
+            "experiment": "s",
+            "what": "runs.csv[0].x",
+            "committed": "nan",
+            "now": "1.0",
+            "allowed": "0",
+        },
+        {
+            "experiment": "s",
+            "what": "runs.csv[1].x",
+            "committed": "inf",
+            "now": "5.0",
+            "allowed": "0",
+        },
+        {
+            "experiment": "s",
+            "what": "runs.csv[0].kind",
+            "committed": "1",
+            "now": "one",
+            "allowed": "equal",
+        },
+    ]
     # one row more, the same columns: the table is named, not its cells
     pd.DataFrame({k: [*v, v[-1]] for k, v in runs.items()}).to_csv(fresh / "runs.csv", index=False)
     assert sweep_drift("s", committed, fresh).what.tolist() == ["summary.csv", "runs.csv"]

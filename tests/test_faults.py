@@ -32,8 +32,11 @@ def test_a_killed_run_leaves_the_complete_old_result(tmp_path):
     reference = _csvs(out)
     rng = random.Random(12)
     for trial in range(20):
-        proc = subprocess.Popen([*SERVO, "run", "exp1", "--out", str(out), "--force"],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+        proc = subprocess.Popen(
+            [*SERVO, "run", "exp1", "--out", str(out), "--force"],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         time.sleep(rng.uniform(0.2, 2.5))
         proc.send_signal(signal.SIGKILL)
         proc.wait()
@@ -41,8 +44,9 @@ def test_a_killed_run_leaves_the_complete_old_result(tmp_path):
         assert _csvs(out) == reference, f"trial {trial}: files of two runs mixed"
         assert not list(out.glob("*.tmp")) and not list(out.glob(".*"))
     # the next finished run removes what killed runs left beside the folder
-    subprocess.run([*SERVO, "run", "exp1", "--out", str(out), "--force"], check=True,
-                   capture_output=True)  # fmt: skip
+    subprocess.run(
+        [*SERVO, "run", "exp1", "--out", str(out), "--force"], check=True, capture_output=True
+    )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["exp1"]
 
 
@@ -51,8 +55,12 @@ def test_ctrl_c_is_one_line_exit_130_and_leaves_the_old_result(tmp_path):
     out = tmp_path / "exp3"
     subprocess.run([*SERVO, "run", "exp1", "--out", str(out)], check=True, capture_output=True)
     before = _csvs(out)
-    proc = subprocess.Popen([*SERVO, "run", "exp3", "--out", str(out), "--force"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    proc = subprocess.Popen(
+        [*SERVO, "run", "exp3", "--out", str(out), "--force"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     time.sleep(4.0)  # inside the simulation of exp3
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
@@ -145,12 +153,14 @@ def test_a_worker_killed_mid_sweep_loses_nothing():
     path = spec_path("exp4")
     plan = make_plan(read(path), str(path), ["t_final=3.0"], ["rig.dead_zone=0:0.04:8"], 2, 2)
     alone = dict(iter_batches(plan, list(range(plan.n_batches))))
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                       dashboard_address="127.0.0.1:0")  # fmt: skip
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0"
+    )
     try:
         got, killed = {}, False
-        for b, rows in iter_batches(plan, list(range(plan.n_batches)),
-                                    scheduler=cluster.scheduler_address):  # fmt: skip
+        for b, rows in iter_batches(
+            plan, list(range(plan.n_batches)), scheduler=cluster.scheduler_address
+        ):
             got[b] = rows
             if not killed:
                 nanny = next(iter(cluster.workers.values()))

@@ -79,9 +79,14 @@ def test_the_kappa_panel_of_exp10_has_no_legend_over_its_curves():
 
 @pytest.mark.parametrize(
     ("effect", "words"),
-    [(-0.241, "MV worse by 24.1%"), (0.441, "MV better by 44.1%"), (0.0004, "MV = PP to 0.1%"),
-     (-0.0004, "MV = PP to 0.1%"), (0.0005, "MV better by 0.1%")],
-)  # fmt: skip
+    [
+        (-0.241, "MV worse by 24.1%"),
+        (0.441, "MV better by 44.1%"),
+        (0.0004, "MV = PP to 0.1%"),
+        (-0.0004, "MV = PP to 0.1%"),
+        (0.0005, "MV better by 0.1%"),
+    ],
+)
 def test_a_claims_effect_is_said_in_words_that_follow_its_sign(effect, words):
     # exp9's panel titles said "MV better by -24.1%": MV is worse
     assert effect_words(effect) == words

@@ -19,8 +19,16 @@ from servo_cli.papers.mirsalim.kinds.analyses import FinalDesignOptions
 DELTA, G, LEVEL = 0.01, 9.80665, 0.5
 C = double_pole(3.0, DELTA)  # exp10's noise polynomial
 # Eq. (25) for paper A's linear servo (exp10's prior): a1 + a2 = 1, the integrator; no gravity
-TRUE = np.array([1.9923372023911488, -0.9923372023911486, 0.00014731433661419047,
-                 0.00014693709156576862, 0.0, 0.0])  # fmt: skip
+TRUE = np.array(
+    [
+        1.9923372023911488,
+        -0.9923372023911486,
+        0.00014731433661419047,
+        0.00014693709156576862,
+        0.0,
+        0.0,
+    ]
+)
 
 
 def _traded(B1: float, gravity: float) -> np.ndarray:
@@ -56,8 +64,9 @@ def test_the_frozen_loop_on_an_exact_plant_comes_to_rest_at_the_rest_angle(B1, g
     # closed around Eq. (25) with the true parameters (paper A's linear servo, exactly sampled),
     # simulated sample by sample for 200 s
     q = _traded(B1, gravity)
-    ctrl = MinimumVarianceSelfTuner(reference=PulseReference(LEVEL, 1e6), q0=q, P0=0.0,
-                                    V_max=1.0, g=G, C=C)  # fmt: skip
+    ctrl = MinimumVarianceSelfTuner(
+        reference=PulseReference(LEVEL, 1e6), q0=q, P0=0.0, V_max=1.0, g=G, C=C
+    )
     ctrl.reset(1)
     a1, a2, b1, b2 = TRUE[:4]
     y, V = [0.0, 0.0], [0.0]

@@ -38,11 +38,13 @@ main()
 
 
 def _servo(args, code=None):
-    command = [sys.executable, "-c", code, *args] if code else [sys.executable, "-m", "servo_cli",
-                                                               *args]  # fmt: skip
+    command = (
+        [sys.executable, "-c", code, *args] if code else [sys.executable, "-m", "servo_cli", *args]
+    )
     env = {**os.environ, **OTHER, "COLUMNS": "200"}
-    return subprocess.run(command, cwd=ROOT, env=env, capture_output=True, text=True,
-                          timeout=900, check=False)  # fmt: skip
+    return subprocess.run(
+        command, cwd=ROOT, env=env, capture_output=True, text=True, timeout=900, check=False
+    )
 
 
 @pytest.mark.skipif(sys.platform != "linux" or os.uname().machine != "x86_64", reason="x86 Linux")

@@ -307,8 +307,15 @@ def _tail_P(model, branch):
 def test_quadratic_horizon_does_not_matter(quad_nl):
     # splitting the infinite integral at T = 30 s or 60 s changes S + tail by < 1e-8 of S
     nl = _nonlinear()
-    sol = solve_structure(nl, INDEX, quad_nl.arcs, quad_nl.switching_times, _guess_from(quad_nl),
-                          60.0, P_T=_tail_P(nl, -1))  # fmt: skip
+    sol = solve_structure(
+        nl,
+        INDEX,
+        quad_nl.arcs,
+        quad_nl.switching_times,
+        _guess_from(quad_nl),
+        60.0,
+        P_T=_tail_P(nl, -1),
+    )
     z = sol.evaluate(np.array([60.0]))[0][:2, 0] - [X1F, 0.0]
     total = sol.S + 0.5 * z @ _tail_P(nl, -1) @ z
     assert total == pytest.approx(quad_nl.S_total, rel=1e-8)

@@ -63,16 +63,23 @@ def test_exp5_variant_c305_is_the_spec_run_with_that_gain_and_gives_the_numbers_
     c = variant.params["c"]
     overrides = [f"params.c={c}", "analyses.0.rig=false", "reported={}", "plots=[]"]
     run = cached_run(load(spec_path("exp5"), overrides)).metrics
-    for key in ("lq.S", "opt.S", "ratio", "volts_no_half.S_lq", "volts_no_half.S_opt",
-                "volts_no_half.ratio"):  # fmt: skip
+    for key in (
+        "lq.S",
+        "opt.S",
+        "ratio",
+        "volts_no_half.S_lq",
+        "volts_no_half.S_opt",
+        "volts_no_half.ratio",
+    ):
         assert m[f"c305.{key}"] == run[key], key
     # the values issue 19 lists for this reading (14512 / 13539 / 1.0718)
     assert m["c305.volts_no_half.S_lq"] == pytest.approx(14512, abs=0.5)
     assert m["c305.volts_no_half.S_opt"] == pytest.approx(13539, abs=0.5)
     assert m["c305.volts_no_half.ratio"] == pytest.approx(1.0718, abs=5e-5)
     # against the paper's 13341.2 and 12465.24 (Sec. 3.5): 8.8 % and 8.6 % above, the ratio 0.15 %
-    assert m["c305.volts_no_half.S_lq_vs_paper"] == pytest.approx(100 * (14511.966 / 13341.2 - 1),
-                                                                  abs=1e-4)  # fmt: skip
+    assert m["c305.volts_no_half.S_lq_vs_paper"] == pytest.approx(
+        100 * (14511.966 / 13341.2 - 1), abs=1e-4
+    )
     assert m["c305.volts_no_half.S_opt_vs_paper"] == pytest.approx(
         100 * (m["c305.volts_no_half.S_opt"] / 12465.24 - 1), rel=1e-12
     )
@@ -100,8 +107,9 @@ def test_exp5_rig_costs_count_the_applied_control_and_the_saturated_command_on_0
         h = np.diff(tr.t)
         state = 0.5 * (50.0 * (x1 - index.x1f) ** 2 + x2**2)
         for key, v in (("S", u), ("S_cmd", command)):
-            S[f"{name}.{key}"] = float(np.sum(h * (state[1:] + state[:-1]) / 2)
-                                       + np.sum(h * 120.0 * v[:-1] ** 2))  # fmt: skip
+            S[f"{name}.{key}"] = float(
+                np.sum(h * (state[1:] + state[:-1]) / 2) + np.sum(h * 120.0 * v[:-1] ** 2)
+            )
             assert m[f"{name}.{key}"] == pytest.approx(S[f"{name}.{key}"], rel=1e-12)
         assert m[f"{name}.z1_end"] == x1[-1] - index.x1f
     assert m["rig_opt.z1_end"] == pytest.approx(-0.082, abs=5e-4)

@@ -61,7 +61,14 @@ def test_diophantine_has_no_solution_for_a_common_root():
 
 def test_pulse_reference():
     r = PulseReference(amplitude=np.pi / 2, period=4.0)
-    assert [r(t) for t in (0.0, 1.99, 2.0, 3.99, 4.0, 6.0)] == [np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, np.pi / 2, -np.pi / 2]  # fmt: skip  # noqa: E501
+    assert [r(t) for t in (0.0, 1.99, 2.0, 3.99, 4.0, 6.0)] == [
+        np.pi / 2,
+        np.pi / 2,
+        -np.pi / 2,
+        -np.pi / 2,
+        np.pi / 2,
+        -np.pi / 2,
+    ]
 
 
 def _known_loop(ctrl_cls, amplitude, x0, t_final, **design):
@@ -228,8 +235,17 @@ def test_pulse_metrics_read_integer_and_float32_arrays_as_their_float64_values()
         raw = (theta * 1000).astype(kind) if kind is np.int64 else theta.astype(kind)
         u_ref = u_c * 1000 if kind is np.int64 else u_c.astype(kind)
         got = pulse_metrics(t, raw, u_ref, np.zeros(400), 6.0, 0.5, 0.05, 0, 0.9)
-        want = pulse_metrics(t, raw.astype(np.float64), u_ref.astype(np.float64), np.zeros(400),
-                             6.0, 0.5, 0.05, 0.0, 0.9)  # fmt: skip
+        want = pulse_metrics(
+            t,
+            raw.astype(np.float64),
+            u_ref.astype(np.float64),
+            np.zeros(400),
+            6.0,
+            0.5,
+            0.05,
+            0.0,
+            0.9,
+        )
         assert got.keys() == want.keys() and want["steps"] == 3.0
         for key, value in want.items():
             _same(got[key], value)
@@ -279,8 +295,9 @@ def test_the_self_tuner_recursion_sees_the_saturated_voltage():
     # (kappa = 0), the angle held at 0: Var_0 = t0 a, Var_1 = -r0 Var_0 + (t0 + t1) a
     q = parameters_of(P | {"m": 0.0})
     a, V_max = 0.35, 1.0
-    ctrl = MinimumVarianceSelfTuner(reference=PulseReference(a, 100.0), q0=q, P0=0.0,
-                                    V_max=V_max, g=P["g"], C=C)  # fmt: skip
+    ctrl = MinimumVarianceSelfTuner(
+        reference=PulseReference(a, 100.0), q0=q, P0=0.0, V_max=V_max, g=P["g"], C=C
+    )
     ctrl.reset(1)
     d = mv_design(q, C)
     t0, t1 = d.t[0, 0], d.t[0, 1]

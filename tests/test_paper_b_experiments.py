@@ -79,14 +79,24 @@ def test_sampling_period_and_substeps_are_checked_before_simulating():
 @pytest.mark.reproduction
 def test_comparison_statuses():
     expected = {
-        "exp6": {"eq22_more_accurate", "eq26_as_printed", "switching_degrades",
-                 "datasheet_consistent"},
+        "exp6": {
+            "eq22_more_accurate",
+            "eq26_as_printed",
+            "switching_degrades",
+            "datasheet_consistent",
+        },
         "exp7": {"converge_ideal", "converge_rig", "gravity_coefficient_rig"},
         "exp8": {"transient_is_uncompensated_gravity"},
-        "exp9": {"less_sensitive_noise_response", "less_sensitive_load_steady",
-                 "less_sensitive_load_response", "more_rapid_noise", "more_rapid_load",
-                 "high_frequency_noise", "high_frequency_load"},
-    }  # fmt: skip
+        "exp9": {
+            "less_sensitive_noise_response",
+            "less_sensitive_load_steady",
+            "less_sensitive_load_response",
+            "more_rapid_noise",
+            "more_rapid_load",
+            "high_frequency_noise",
+            "high_frequency_load",
+        },
+    }
     for exp_id, deviations in expected.items():
         c = experiment(exp_id).comparison
         assert "fail" not in set(c.status), exp_id
@@ -182,8 +192,9 @@ def test_the_rise_fraction_of_the_spec_reaches_every_rise_time():
     run = next(r for r in spec.runs if r.name == "mv")
     tr = result.trajectories["mv"]
     half = tracking_metrics(run.controller, context(spec, run), tr)
-    again = pulse_metrics(tr.t, tr.x[0, :, 0], tr.signals["u_c"][0], tr.u_cmd[0], 6.0, 4.0,
-                          rise_fraction=0.5)  # fmt: skip
+    again = pulse_metrics(
+        tr.t, tr.x[0, :, 0], tr.signals["u_c"][0], tr.u_cmd[0], 6.0, 4.0, rise_fraction=0.5
+    )
     assert half["rise_mean"] == again["rise_mean"] < result.metrics["mv.rise_mean"]
     nine = experiment("exp9")
     spec = load(spec_path("exp9"), ["metrics.rise_fraction=0.5"])

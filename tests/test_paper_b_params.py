@@ -203,16 +203,18 @@ def test_third_order_integrator_compiles_to_simd_code_without_fused_multiply_add
 
 
 def test_rig_draws_each_runs_load_from_its_own_generator():
-    rig = Rig(u_bound=6.0, load_torque=np.array([0.003, 0.0, 0.003]), load_interval=0.5,
-              load_offset=0.005)  # fmt: skip
+    rig = Rig(
+        u_bound=6.0, load_torque=np.array([0.003, 0.0, 0.003]), load_interval=0.5, load_offset=0.005
+    )
     rngs = [np.random.default_rng(s) for s in (1, 2, 1)]
     load = rig.load_schedule(rngs, 2.0)
     assert np.allclose(load.t_switch, [0.505, 1.005, 1.505])
     assert np.array_equal(load.levels[0], load.levels[2]) and np.all(load.levels[1] == 0.0)
     assert np.all(np.abs(load.levels[0]) <= 0.003) and len(set(load.levels[0])) == 4
     alone = Rig(u_bound=6.0, load_torque=0.003, load_interval=0.5, load_offset=0.005)
-    assert np.array_equal(alone.load_schedule([np.random.default_rng(1)], 2.0).levels[0],
-                          load.levels[0])  # fmt: skip
+    assert np.array_equal(
+        alone.load_schedule([np.random.default_rng(1)], 2.0).levels[0], load.levels[0]
+    )
 
 
 def test_angle_noise_rig():
@@ -249,8 +251,16 @@ def test_the_simulator_hands_the_rigs_load_schedule_to_the_integrator():
 
     m2 = MotorArm2.from_params(P)
     rig = Rig(load_torque=0.02, load_interval=0.25, tach_noise_std=0.01)  # noise drawn first
-    tr = simulate(m2, _Hold(), rig, np.zeros(2), 0.01, 1.0,
-                  [np.random.default_rng(s) for s in (1, 2)], substeps=4)  # fmt: skip
+    tr = simulate(
+        m2,
+        _Hold(),
+        rig,
+        np.zeros(2),
+        0.01,
+        1.0,
+        [np.random.default_rng(s) for s in (1, 2)],
+        substeps=4,
+    )
     rngs = [np.random.default_rng(s) for s in (1, 2)]
     rig.noise_draws(rngs, 101)
     load = rig.load_schedule(rngs, 1.0)
@@ -259,8 +269,16 @@ def test_the_simulator_hands_the_rigs_load_schedule_to_the_integrator():
     for k in range(100):
         x = integrate(p, x, u, load.levels, load.t_switch, 0.01 * k, 0.0025, 4)
     assert np.array_equal(tr.x[:, -1], x)
-    quiet = simulate(m2, _Hold(), Rig(), np.zeros(2), 0.01, 1.0,
-                     [np.random.default_rng(s) for s in (1, 2)], substeps=4)  # fmt: skip
+    quiet = simulate(
+        m2,
+        _Hold(),
+        Rig(),
+        np.zeros(2),
+        0.01,
+        1.0,
+        [np.random.default_rng(s) for s in (1, 2)],
+        substeps=4,
+    )
     assert not np.allclose(quiet.x[:, -1], x, rtol=1e-6)
 
 
@@ -273,8 +291,9 @@ def test_the_simulator_refuses_a_load_on_a_plant_without_one_and_steps_rk4_canno
     with pytest.raises(
         SpecError, match=r"^LinearServo takes no load torque \(rig\.load_torque > 0\)$"
     ):
-        simulate(LinearServo(a=-1.0, b=1.0), _Hold(), Rig(load_torque=0.1), np.zeros(2), 0.01,
-                 0.1, rngs)  # fmt: skip
+        simulate(
+            LinearServo(a=-1.0, b=1.0), _Hold(), Rig(load_torque=0.1), np.zeros(2), 0.01, 0.1, rngs
+        )
     # an electrical time constant whose bound (1.3237 ms) and 3-substep step (1.7649 ms) each
     # have a third digit that a 0.1 % error in the message's scaling would round the other way
     m3 = dataclasses.replace(MotorArm3.from_params(P), mu=0.00066185)

@@ -130,8 +130,9 @@ def test_the_recorded_command_is_the_reference_of_each_sample_and_fixed_entries_
     ref = PulseReference(amplitude=0.5, period=0.04)
     C = double_pole(P["omega_c"], P["Delta"])
     fixed = np.array([1.0, 1.0, 0.0, 0.0, 1.0, 1.0])
-    tuner = MinimumVarianceSelfTuner(reference=ref, q0=Q, P0=1000.0, V_max=6.0, g=P["g"], C=C,
-                                     estimated=fixed)  # fmt: skip
+    tuner = MinimumVarianceSelfTuner(
+        reference=ref, q0=Q, P0=1000.0, V_max=6.0, g=P["g"], C=C, estimated=fixed
+    )
     tuner.reset(1)
     times = [k * 0.01 for k in range(len(THETAS))]
     for t, theta in zip(times, THETAS, strict=True):

@@ -25,13 +25,15 @@ RNG = np.random.default_rng(20261217)
 
 U = RNG.uniform
 CASES = {
-    "sin": (mpmath.sin, [U(-4, 4, 400), U(-1e4, 1e4, 200), np.arange(1, 60) * np.pi / 2,
-                         U(-1e-5, 1e-5, 50)]),
+    "sin": (
+        mpmath.sin,
+        [U(-4, 4, 400), U(-1e4, 1e4, 200), np.arange(1, 60) * np.pi / 2, U(-1e-5, 1e-5, 50)],
+    ),
     "exp": (mpmath.exp, [U(-5, 5, 400), U(-700, 700, 200), U(-1e-9, 1e-9, 50)]),
     "log": (mpmath.log, [U(1e-3, 5, 400), 10 ** U(-300, 300, 200), 1 + U(-1e-6, 1e-6, 50)]),
     "log1p": (mpmath.log1p, [U(-0.999, 5, 400), 10 ** U(-20, 300, 200), U(-1e-9, 1e-9, 50)]),
     "arctan": (mpmath.atan, [U(-5, 5, 400), 10 ** U(-20, 30, 100), -(10 ** U(-20, 30, 100))]),
-}  # fmt: skip
+}
 CASES = {k: (f, np.concatenate(parts)) for k, (f, parts) in CASES.items()}
 
 
@@ -54,15 +56,26 @@ def test_within_one_ulp_of_the_exact_value(name):
 @pytest.mark.parametrize(
     ("name", "x", "expected"),
     [
-        ("exp", 0.0, 1.0), ("exp", -math.inf, 0.0), ("exp", math.inf, math.inf),
-        ("exp", 710.0, math.inf), ("exp", -746.0, 0.0), ("log", 1.0, 0.0),
-        ("log", 0.0, -math.inf), ("log", -1.0, math.nan), ("log", math.inf, math.inf),
-        ("log1p", 0.0, 0.0), ("log1p", -1.0, -math.inf), ("log1p", -2.0, math.nan),
-        ("sin", 0.0, 0.0), ("sin", math.inf, math.nan), ("sin", 2e6, math.nan),
-        ("arctan", math.inf, math.pi / 2), ("arctan", -math.inf, -math.pi / 2),
+        ("exp", 0.0, 1.0),
+        ("exp", -math.inf, 0.0),
+        ("exp", math.inf, math.inf),
+        ("exp", 710.0, math.inf),
+        ("exp", -746.0, 0.0),
+        ("log", 1.0, 0.0),
+        ("log", 0.0, -math.inf),
+        ("log", -1.0, math.nan),
+        ("log", math.inf, math.inf),
+        ("log1p", 0.0, 0.0),
+        ("log1p", -1.0, -math.inf),
+        ("log1p", -2.0, math.nan),
+        ("sin", 0.0, 0.0),
+        ("sin", math.inf, math.nan),
+        ("sin", 2e6, math.nan),
+        ("arctan", math.inf, math.pi / 2),
+        ("arctan", -math.inf, -math.pi / 2),
         ("arctan", 0.0, 0.0),
     ],
-)  # fmt: skip
+)
 def test_special_values(name, x, expected):
     value = float(getattr(portable, name)(x))
     assert value == expected or (math.isnan(value) and math.isnan(expected))
@@ -111,15 +124,24 @@ for name in ("sin", "exp", "log1p", "arctan"):
 
 
 def _hashes(which, env):
-    proc = subprocess.run([sys.executable, "-c", _HASHES, which], env={**os.environ, **env},
-                          capture_output=True, text=True, check=True, timeout=300)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-c", _HASHES, which],
+        env={**os.environ, **env},
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+    )
     return proc.stdout
 
 
 @pytest.mark.skipif(sys.platform != "linux", reason="glibc's tunables")
 def test_the_same_bits_under_other_arithmetic_where_numpy_and_libm_change():
-    other = {"NPY_DISABLE_CPU_FEATURES": "X86_V3", "NUMBA_CPU_NAME": "generic",
-             "GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-AVX"}  # fmt: skip
+    other = {
+        "NPY_DISABLE_CPU_FEATURES": "X86_V3",
+        "NUMBA_CPU_NAME": "generic",
+        "GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-AVX",
+    }
     assert _hashes("portable", other) == _hashes("portable", {})
     # the control: numpy's own functions (here: glibc's, without its FMA variants) do change
     assert _hashes("numpy", other) != _hashes("numpy", {})
@@ -166,10 +188,27 @@ def test_the_branch_free_sin_has_the_bits_of_msuns_branches():
     # over runs compiles to SIMD code; every branch is taken here: both sides of pi/4 and of
     # 2^-26, all four quadrants, the second and third reduction rounds near multiples of pi/2
     near = np.arange(-400, 401) * (np.pi / 2)
-    xs = np.concatenate([RNG.uniform(-4, 4, 4000), RNG.uniform(-1e5, 1e5, 2000),
-                         U(-1e-7, 1e-7, 200), near, np.nextafter(near, np.inf),
-                         np.nextafter(near, -np.inf), [-0.0, 0.0, math.pi / 4, -math.pi / 4,
-                         2.0**-26, 1647099.0, 1647100.0, math.inf, -math.inf]])  # fmt: skip
+    xs = np.concatenate(
+        [
+            RNG.uniform(-4, 4, 4000),
+            RNG.uniform(-1e5, 1e5, 2000),
+            U(-1e-7, 1e-7, 200),
+            near,
+            np.nextafter(near, np.inf),
+            np.nextafter(near, -np.inf),
+            [
+                -0.0,
+                0.0,
+                math.pi / 4,
+                -math.pi / 4,
+                2.0**-26,
+                1647099.0,
+                1647100.0,
+                math.inf,
+                -math.inf,
+            ],
+        ]
+    )
     got = portable.sin(xs)
     expected = np.array([_msun_sin(float(x)) for x in xs])
     assert np.array_equal(got.view(np.int64), expected.view(np.int64))

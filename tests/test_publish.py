@@ -236,9 +236,10 @@ def test_atomic_write_writes_beside_the_file_and_says_which_file_a_failure_was_a
     (tmp,) = seen
     assert tmp.parent == target.parent and tmp.name.startswith(".a.csv.")
     assert tmp.name.endswith(".tmp") and target.read_text() == "1"
-    for raised, strerror in ((OSError(errno.ENOSPC, "No space left on device"),
-                              "No space left on device"),
-                             (OSError("the disk is full"), "the disk is full")):  # fmt: skip
+    for raised, strerror in (
+        (OSError(errno.ENOSPC, "No space left on device"), "No space left on device"),
+        (OSError("the disk is full"), "the disk is full"),
+    ):
 
         def full(tmp, raised=raised):
             tmp.unlink()  # a writer that removed its file before it failed
@@ -247,8 +248,10 @@ def test_atomic_write_writes_beside_the_file_and_says_which_file_a_failure_was_a
         with pytest.raises(OSError) as exc:
             files.atomic_write(target, full)
         assert (exc.value.errno, exc.value.strerror, exc.value.filename) == (
-            raised.errno, strerror, str(target)
-        )  # fmt: skip
+            raised.errno,
+            strerror,
+            str(target),
+        )
 
     def interrupted(tmp):
         tmp.unlink()

@@ -75,9 +75,11 @@ def test_exp3_reports_both_readings_each_calibrated_then_predicted():
     table = result.tables["readings"]
     true = table[table["encoder [counts/rev]"] == 0]
     assert sorted(zip(true.reading, true.role, strict=True)) == [
-        ("at_T", "calibrated"), ("at_T", "predicted"),
-        ("at_rest", "calibrated"), ("at_rest", "predicted"),
-    ]  # fmt: skip
+        ("at_T", "calibrated"),
+        ("at_T", "predicted"),
+        ("at_rest", "calibrated"),
+        ("at_rest", "predicted"),
+    ]
     m = result.metrics
     # on the true angle each reading's own calibration hits -1.31 % (the root to 1e-9)
     for reading in ("at_T", "at_rest"):
@@ -127,8 +129,9 @@ def _levels_exact(counts, value):
     returns the nearest level and its distance from ``value`` (a decimal string)."""
     p = Fraction(value)
     k = round((p + 100) * counts / 180)
-    nearest = min((Fraction(180 * j, counts) - 100 for j in (k - 1, k, k + 1)),
-                  key=lambda lv: abs(lv - p))  # fmt: skip
+    nearest = min(
+        (Fraction(180 * j, counts) - 100 for j in (k - 1, k, k + 1)), key=lambda lv: abs(lv - p)
+    )
     return nearest, abs(nearest - p)
 
 
@@ -232,8 +235,14 @@ def test_exp3_braking_bound_is_eq16_with_friction_opposing_the_backward_motion()
     nl = nonlinear_model(p)
 
     def drop_from(v0):
-        sol = solve_ivp(lambda t, z: nl.rhs(z[None, :], -1.0)[0], (0.0, tau), [0.0, v0],
-                        method="LSODA", rtol=1e-11, atol=1e-13)  # fmt: skip
+        sol = solve_ivp(
+            lambda t, z: nl.rhs(z[None, :], -1.0)[0],
+            (0.0, tau),
+            [0.0, v0],
+            method="LSODA",
+            rtol=1e-11,
+            atol=1e-13,
+        )
         return -sol.y[0, -1]
 
     # the simulated bound is Eq. (16) from rest (an independent integrator) ...
@@ -269,10 +278,16 @@ def test_the_calibration_analysis_recomputes_the_spec_constant_in_either_reading
     data = read(spec_path("exp3"))
     data["reported"], data["plots"] = {}, []
     data["analyses"] = [
-        {"kind": "calibration", "param": "dead_zone", "run": "nl_t162", "target": -1.31,
-         "bracket": [0.0, 0.1], "reading": reading}
+        {
+            "kind": "calibration",
+            "param": "dead_zone",
+            "run": "nl_t162",
+            "target": -1.31,
+            "bracket": [0.0, 0.1],
+            "reading": reading,
+        }
         for reading in ("at_T", "at_rest")
-    ]  # fmt: skip
+    ]
     spec = validate(data, "exp3 with calibrations")
     result = Output()
     runner.analyse(spec, result)
@@ -339,8 +354,14 @@ def test_the_band_refuses_runs_without_one_suboptimal_bound(runs):
 
     data = read(spec_path("exp4"))
     data["reported"], data["plots"] = {}, []
-    data["runs"].append({"name": "sub_wide", "label": "M = 0.2 rad", "plant": "rig",
-                         "controller": {"kind": "switching_curve", "M": 0.2}})  # fmt: skip
+    data["runs"].append(
+        {
+            "name": "sub_wide",
+            "label": "M = 0.2 rad",
+            "plant": "rig",
+            "controller": {"kind": "switching_curve", "M": 0.2},
+        }
+    )
     data["analyses"] = [{"kind": "suboptimal_band", "runs": runs}]
     with pytest.raises(SpecError, match=r"must be switching_curve runs with one M"):
         runner.analyse(validate(data, "exp4 with a band of other runs"), Output())

@@ -48,20 +48,34 @@ def test_nonlinear_model_agrees_with_solve_ivp_sample_by_sample(nonlinear):
     # rest (the steep arctan of Eq. 16 at x2 = 0 is the hardest part): within 1e-6, a three
     # thousandth of an encoder increment (measured: 3.7e-7)
     ts, t1, T = 0.01, 1.62, 2.27
-    tr = simulate(nonlinear, OpenLoopBangBang(t1, T), Rig(), np.zeros(2), ts, 4.0,
-                  [np.random.default_rng(0)])  # fmt: skip
+    tr = simulate(
+        nonlinear, OpenLoopBangBang(t1, T), Rig(), np.zeros(2), ts, 4.0, [np.random.default_rng(0)]
+    )
     x = np.zeros(2)
     for k in range(400):
         u = tr.u[0, k : k + 1]
-        sol = solve_ivp(lambda t, z, u=u: nonlinear.rhs(z[None, :], u)[0],
-                        (0, ts), x, method="LSODA", rtol=1e-11, atol=1e-12)  # fmt: skip
+        sol = solve_ivp(
+            lambda t, z, u=u: nonlinear.rhs(z[None, :], u)[0],
+            (0, ts),
+            x,
+            method="LSODA",
+            rtol=1e-11,
+            atol=1e-12,
+        )
         x = sol.y[:, -1]
         np.testing.assert_allclose(tr.x[0, k + 1], x, rtol=0, atol=1e-6)
 
 
 def test_schedule_switches_on_the_sampling_grid(nonlinear):
-    tr = simulate(nonlinear, OpenLoopBangBang(1.62, 2.27), Rig(), np.zeros(2), 0.01, 3.0,
-                  [np.random.default_rng(0)])  # fmt: skip
+    tr = simulate(
+        nonlinear,
+        OpenLoopBangBang(1.62, 2.27),
+        Rig(),
+        np.zeros(2),
+        0.01,
+        3.0,
+        [np.random.default_rng(0)],
+    )
     assert tr.u[0, 161] == 1.0 and tr.u[0, 162] == -1.0
     assert tr.u[0, 226] == -1.0 and tr.u[0, 227] == 0.0
 
@@ -74,8 +88,7 @@ def test_a_batch_equals_its_runs_one_by_one(linear):
     def ctrl():
         return SwitchingCurveRegulator(a=linear.a, b=linear.b, x1f=3.0, M=0.1)
 
-    batch = simulate(linear, ctrl(), rig, x0s, 0.01, 3.0,
-                     [np.random.default_rng(s) for s in seeds])  # fmt: skip
+    batch = simulate(linear, ctrl(), rig, x0s, 0.01, 3.0, [np.random.default_rng(s) for s in seeds])
     for i in range(3):
         one = simulate(linear, ctrl(), rig, x0s[i], 0.01, 3.0, [np.random.default_rng(seeds[i])])
         np.testing.assert_array_equal(batch.x[i], one.x[0])
@@ -84,8 +97,15 @@ def test_a_batch_equals_its_runs_one_by_one(linear):
 
 def test_measurements_carry_the_rig_effects(nonlinear):
     rig = Rig(encoder_step=0.01, tach_noise_std=0.05)
-    tr = simulate(nonlinear, OpenLoopBangBang(1.0, 1.5), rig, np.zeros(2), 0.01, 2.0,
-                  [np.random.default_rng(5)])  # fmt: skip
+    tr = simulate(
+        nonlinear,
+        OpenLoopBangBang(1.0, 1.5),
+        rig,
+        np.zeros(2),
+        0.01,
+        2.0,
+        [np.random.default_rng(5)],
+    )
     y1, x1 = tr.y[0, :, 0], tr.x[0, :, 0]
     assert np.all((x1 - y1 >= -1e-12) & (x1 - y1 < 0.01))
     np.testing.assert_allclose(y1 / 0.01, np.round(y1 / 0.01), atol=1e-9)
@@ -102,8 +122,12 @@ def test_state_feedback_and_schedule_controllers():
     sched = OpenLoopSchedule(t=np.array([0.0, 1.0, 2.0]), u=np.array([1.0, -1.0, 0.0]))
     sched.reset(1)
     assert [sched(t, np.zeros((1, 2)))[0] for t in (0.0, 0.99, 1.0, 1.5, 5.0)] == [
-        1.0, 1.0, -1.0, -1.0, 0.0
-    ]  # fmt: skip
+        1.0,
+        1.0,
+        -1.0,
+        -1.0,
+        0.0,
+    ]
 
 
 def test_the_suboptimal_regulator_shrinks_its_bound_as_its_decay_reads():
@@ -124,17 +148,42 @@ def test_a_trajectory_without_labels_names_its_columns_x_i_and_y_i():
     n = np.zeros((1, 2, 3))
     bare = Trajectory(t=np.array([0.0, 0.1]), x=n, y=n[:, :, :2], u_cmd=n[:, :, 0], u=n[:, :, 0])
     assert list(bare.to_frame(["r"]).columns) == [
-        "run", "t [s]", "x1", "x2", "x3", "y1", "y2", "u_cmd [-]", "u [-]"
-    ]  # fmt: skip
-    named = Trajectory(t=bare.t, x=n, y=bare.y, u_cmd=bare.u_cmd, u=bare.u,
-                       state_labels=("a [m]", "b [m]", "c [m]"),
-                       output_labels=("y1 [m]", "y2 [m]"))  # fmt: skip
-    three = Trajectory(t=bare.t, x=np.arange(18.0).reshape(3, 2, 3), y=np.zeros((3, 2, 2)),
-                       u_cmd=np.zeros((3, 2)), u=np.zeros((3, 2)))  # fmt: skip
+        "run",
+        "t [s]",
+        "x1",
+        "x2",
+        "x3",
+        "y1",
+        "y2",
+        "u_cmd [-]",
+        "u [-]",
+    ]
+    named = Trajectory(
+        t=bare.t,
+        x=n,
+        y=bare.y,
+        u_cmd=bare.u_cmd,
+        u=bare.u,
+        state_labels=("a [m]", "b [m]", "c [m]"),
+        output_labels=("y1 [m]", "y2 [m]"),
+    )
+    three = Trajectory(
+        t=bare.t,
+        x=np.arange(18.0).reshape(3, 2, 3),
+        y=np.zeros((3, 2, 2)),
+        u_cmd=np.zeros((3, 2)),
+        u=np.zeros((3, 2)),
+    )
     assert three.lane(1).n_runs == 1 and np.array_equal(three.lane(1).x, three.x[1:2])
     assert list(named.to_frame(["r"], "V").columns)[2:] == [
-        "a [m]", "b [m]", "c [m]", "y1 [m]", "y2 [m]", "u_cmd [V]", "u [V]"
-    ]  # fmt: skip
+        "a [m]",
+        "b [m]",
+        "c [m]",
+        "y1 [m]",
+        "y2 [m]",
+        "u_cmd [V]",
+        "u [V]",
+    ]
 
 
 def test_the_bang_bang_schedule_is_plus_one_then_minus_one_then_off():
@@ -181,8 +230,11 @@ def test_compiled_rk4_equals_the_plain_expressions_to_the_bit(linear, nonlinear)
     def plain(x, a, branch):
         e = portable.exp
         if branch > 0:
-            return (a[0] * x + (((x * a[4] + a[3]) * x + a[2]) * x + a[1]) * e(a[5] * x)
-                    + (((x * a[9] + a[8]) * x + a[7]) * x + a[6]) * e(a[10] * x))  # fmt: skip
+            return (
+                a[0] * x
+                + (((x * a[4] + a[3]) * x + a[2]) * x + a[1]) * e(a[5] * x)
+                + (((x * a[9] + a[8]) * x + a[7]) * x + a[6]) * e(a[10] * x)
+            )
         p = ((((x * a[5] + a[4]) * x + a[3]) * x + a[2]) * x + a[1]) * e(a[6] * x)
         return a[0] * x + p + (((x * a[10] + a[9]) * x + a[8]) * x + a[7]) * e(a[11] * x)
 
@@ -202,7 +254,9 @@ def test_compiled_rk4_equals_the_plain_expressions_to_the_bit(linear, nonlinear)
         rhs, p = plant.kernel()
         assert np.array_equal(advance(rhs, p, x, u, *NO_INPUT, 0.0, h, 1), step)
         # the plant's own integrator (its right-hand side inlined) gives the same bits
-        assert np.array_equal(plant.integrator()(p, x, u, *NO_INPUT, 0.0, h, 7),
-                              advance(rhs, p, x, u, *NO_INPUT, 0.0, h, 7))  # fmt: skip
+        assert np.array_equal(
+            plant.integrator()(p, x, u, *NO_INPUT, 0.0, h, 7),
+            advance(rhs, p, x, u, *NO_INPUT, 0.0, h, 7),
+        )
     assert np.array_equal(nonlinear.rhs(x, u)[:, 1], (u - smoothed) * nonlinear.c)
     assert np.array_equal(linear.rhs(x, u)[:, 1], linear.a * x2 + linear.b * u)

@@ -47,12 +47,15 @@ def test_misspelled_key_names_file_and_key(tmp_path):
         ("seed = 3", 'seed = "three"', r"seed: Input should be a valid integer"),
         ("dead_zone = 0.0229", "dead_zone = 1.5", r"rig\.dead_zone: Input should be less than 1"),
         ("t1 = 1.62, T = 2.27", "t1 = 2.5, T = 2.27", r"T must exceed t1"),
-        ('kind = "bang_bang", t1 = 1.60, T = 2.34', 'kind = "bang", t1 = 1.6, T = 2.34',
-         r"runs\.lin_t160\.controller\.kind: unknown controller kind 'bang' "
-         r"\(nearest: bang_bang\)"),
+        (
+            'kind = "bang_bang", t1 = 1.60, T = 2.34',
+            'kind = "bang", t1 = 1.6, T = 2.34',
+            r"runs\.lin_t160\.controller\.kind: unknown controller kind 'bang' "
+            r"\(nearest: bang_bang\)",
+        ),
         ('calibrate = "nl_t162"\ntarget', 'calibrate = "nosuch"\ntarget', r"unknown run 'nosuch'"),
     ],
-)  # fmt: skip
+)
 def test_impossible_values_are_rejected(tmp_path, old, new, match):
     with pytest.raises(SpecError, match=match):
         load(_exp3_with(tmp_path, old, new))
@@ -150,10 +153,13 @@ def test_a_misspelled_analysis_metric_is_refused_when_the_spec_loads(tmp_path):
     text = (EXPERIMENTS_DIR / "exp3.toml").read_text()
     assert 'metric = "readings.at_rest.nl_t162"' in text
     bad = tmp_path / "bad.toml"
-    bad.write_text(text.replace('metric = "readings.at_rest.nl_t162"',
-                                'metric = "readngs.at_rest.nl_t162"'))  # fmt: skip
-    expected = (r"no run, analysis or parameter gives metric 'readngs\.at_rest\.nl_t162' "
-                r"\(nearest: readings\.at_rest\.nl_t162")  # fmt: skip
+    bad.write_text(
+        text.replace('metric = "readings.at_rest.nl_t162"', 'metric = "readngs.at_rest.nl_t162"')
+    )
+    expected = (
+        r"no run, analysis or parameter gives metric 'readngs\.at_rest\.nl_t162' "
+        r"\(nearest: readings\.at_rest\.nl_t162"
+    )
     with pytest.raises(SpecError, match=expected):
         load(bad)
     with pytest.raises(SpecError, match=r"paper A's table has no parameter 'cc'"):
@@ -172,12 +178,17 @@ def test_every_metric_an_analysis_returns_is_one_it_declares(exp_id):
 
     result = experiment(exp_id)
     spec = result.spec
-    declared = [registry.resolve(registry.kind("analyses", a.kind)[1].metric_names)(a)
-                for a in spec.analyses]  # fmt: skip
+    declared = [
+        registry.resolve(registry.kind("analyses", a.kind)[1].metric_names)(a)
+        for a in spec.analyses
+    ]
     patterns = [p for names in declared for p in names]
     runs = {r.name for r in spec.runs}
-    undeclared = [m for m in result.metrics if m.split(".")[0] not in runs
-                  and not any(fnmatch.fnmatchcase(m, p) for p in patterns)]  # fmt: skip
+    undeclared = [
+        m
+        for m in result.metrics
+        if m.split(".")[0] not in runs and not any(fnmatch.fnmatchcase(m, p) for p in patterns)
+    ]
     assert not undeclared, undeclared
 
 

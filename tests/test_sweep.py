@@ -49,9 +49,15 @@ def test_vary_parses_a_linear_range_and_rejects_nonsense():
 
 @pytest.mark.parametrize(
     "item",
-    ["rig.dead_zone", "=0:0.04:3", "rig.dead_zone=", "rig.dead_zone=0:0.04:0",
-     "rig.dead_zone=0:inf:3", "rig.dead_zone=nan:0.04:3"],
-)  # fmt: skip
+    [
+        "rig.dead_zone",
+        "=0:0.04:3",
+        "rig.dead_zone=",
+        "rig.dead_zone=0:0.04:0",
+        "rig.dead_zone=0:inf:3",
+        "rig.dead_zone=nan:0.04:3",
+    ],
+)
 def test_vary_names_the_form_it_expects_for_a_malformed_item(item):
     # no '=', no key, no range, no values, an end that is not finite: one line quoting the item
     with pytest.raises(SpecError) as exc:
@@ -98,8 +104,9 @@ def test_make_plan_refuses_each_impossible_sweep_in_one_line():
 
 
 def test_every_point_carries_the_fixed_overrides_and_takes_one_value_per_field():
-    plan = make_plan(read(EXP4), str(EXP4), ["rig.encoder_counts=500"], ["rig.dead_zone=0:0.02:2"],
-                     1, 1)  # fmt: skip
+    plan = make_plan(
+        read(EXP4), str(EXP4), ["rig.encoder_counts=500"], ["rig.dead_zone=0:0.02:2"], 1, 1
+    )
     assert plan.spec_of((0.02,)).rig.encoder_counts == 500
     assert plan.spec_of((0.02,)).rig.dead_zone == 0.02
     with pytest.raises(ValueError, match="zip"):
@@ -108,8 +115,15 @@ def test_every_point_carries_the_fixed_overrides_and_takes_one_value_per_field()
 
 def test_points_are_numbered_across_batches_and_rows_come_in_order_with_a_fresh_index():
     # two runs per point: rows are made run by run and sorted by point, then renumbered
-    plan = make_plan(read(EXP4), str(EXP4), ["t_final=2.5"], ["rig.dead_zone=0:0.02:2"], 2, 2,
-                     ["optimal", "suboptimal"])  # fmt: skip
+    plan = make_plan(
+        read(EXP4),
+        str(EXP4),
+        ["t_final=2.5"],
+        ["rig.dead_zone=0:0.02:2"],
+        2,
+        2,
+        ["optimal", "suboptimal"],
+    )
     for batch in (0, 1):
         rows = run_batch(plan, batch)
         assert rows["point"].tolist() == [2 * batch] * 2 + [2 * batch + 1] * 2
@@ -129,8 +143,9 @@ def test_each_batched_point_equals_the_single_run_simulator():
         got = rows[(rows["rig.dead_zone"] == 0.02) & (rows.seed == 1) & (rows.run == run.name)]
         assert len(got) == 1
         for key, value in expected.items():
-            np.testing.assert_allclose(got.iloc[0][key], value, rtol=1e-12, atol=1e-12,
-                                       err_msg=f"{run.name}.{key}")  # fmt: skip
+            np.testing.assert_allclose(
+                got.iloc[0][key], value, rtol=1e-12, atol=1e-12, err_msg=f"{run.name}.{key}"
+            )
 
 
 @pytest.mark.parametrize(
@@ -169,16 +184,28 @@ def test_every_sweepable_field_gives_each_point_its_single_run(vary):
             ]
             assert len(got) == 1
             for name, value in expected.items():
-                np.testing.assert_allclose(got.iloc[0][name], value, rtol=1e-12, atol=1e-12,
-                                           err_msg=f"{vary}: {run.name}.{name}")  # fmt: skip
+                np.testing.assert_allclose(
+                    got.iloc[0][name],
+                    value,
+                    rtol=1e-12,
+                    atol=1e-12,
+                    err_msg=f"{vary}: {run.name}.{name}",
+                )
 
 
 @pytest.mark.parametrize("plants", [("rig", "nonlinear"), ("linear", "nonlinear")])
 def test_a_list_of_plants_sweeps_each_as_its_single_run(plants):
     # a categorical field: the rig and the nominal model in one sweep, each equal to its run;
     # the linear and the nonlinear model are different classes (one simulation each)
-    plan = make_plan(read(EXP4), str(EXP4), ["t_final=2.5"],
-                     [f"runs.optimal.plant={','.join(plants)}"], 1, 2, ["optimal"])  # fmt: skip
+    plan = make_plan(
+        read(EXP4),
+        str(EXP4),
+        ["t_final=2.5"],
+        [f"runs.optimal.plant={','.join(plants)}"],
+        1,
+        2,
+        ["optimal"],
+    )
     rows = run_batch(plan, 0)
     for plant in plants:
         spec = plan.spec_of((plant,))
@@ -225,9 +252,22 @@ def test_local_cluster_gives_the_in_process_results():
 
 
 def test_cli_sweep_writes_tables_and_plot_and_resumes(tmp_path):
-    args = ["sweep", "exp3", "--vary", "rig.dead_zone=0.01:0.03:3", "--seeds", "2",
-            "--out", str(tmp_path), "--batch-size", "2", "--set", "t_final=2.5",
-            "--metric", "rel_err_T"]  # fmt: skip
+    args = [
+        "sweep",
+        "exp3",
+        "--vary",
+        "rig.dead_zone=0.01:0.03:3",
+        "--seeds",
+        "2",
+        "--out",
+        str(tmp_path),
+        "--batch-size",
+        "2",
+        "--set",
+        "t_final=2.5",
+        "--metric",
+        "rel_err_T",
+    ]
     cli = CliRunner()
     result = cli.invoke(app, args)
     assert result.exit_code == 0, result.output
@@ -279,9 +319,15 @@ def test_a_self_tuner_sweep_is_batched_and_each_point_is_its_single_run():
     # paper B's closed loops are runs now: exp8's self-tuner over the rig's dead zone and two
     # seeds in one batch (one simulation per run), each point equal to its own single run
     exp8 = spec_path("exp8")
-    plan = make_plan(read(exp8), str(exp8), ["t_final=3.0", "metrics.t_from=2.0"],
-                     ["rig.dead_zone=0:0.05:2"], 2, 4,
-                     ["mv"])  # fmt: skip
+    plan = make_plan(
+        read(exp8),
+        str(exp8),
+        ["t_final=3.0", "metrics.t_from=2.0"],
+        ["rig.dead_zone=0:0.05:2"],
+        2,
+        4,
+        ["mv"],
+    )
     assert plan.n_batches == 1
     rows = run_batch(plan, 0)
     assert len(rows) == 4
@@ -302,11 +348,16 @@ def test_a_two_field_sweep_is_drawn_as_small_multiples():
     from servo_cli.record.sweep_plots import plot_sweep
 
     rows = pd.DataFrame(
-        [{"a": a, "b": b, "run": "r", "seed": s, "point": 0, "m": a * b + 0.01 * s}
-         for a in (1.0, 2.0, 3.0) for b in (10, 20, 30, 40, 50) for s in range(2)]
-    )  # fmt: skip
-    fig = plot_sweep(summarise(rows, (Vary("a", (1.0, 2.0, 3.0)), Vary("b", (10, 20)))), "a",
-                     "m", "t")  # fmt: skip
+        [
+            {"a": a, "b": b, "run": "r", "seed": s, "point": 0, "m": a * b + 0.01 * s}
+            for a in (1.0, 2.0, 3.0)
+            for b in (10, 20, 30, 40, 50)
+            for s in range(2)
+        ]
+    )
+    fig = plot_sweep(
+        summarise(rows, (Vary("a", (1.0, 2.0, 3.0)), Vary("b", (10, 20)))), "a", "m", "t"
+    )
     shown = [ax for ax in fig.axes if ax.get_visible()]
     assert len(shown) == 5 and shown[0].get_title() == "b = 10"
     assert all(len(ax.get_lines()) == 1 for ax in shown)
@@ -324,8 +375,18 @@ def test_a_sweep_plot_marks_where_the_experiment_stands():
     assert value_at(resolved(exp4), "runs.suboptimal.controller.M") == 0.1
     assert value_at(resolved(load(spec_path("exp2"))), "params.c") == 2.99
     assert value_at(resolved(exp4), "runs.nothing.controller.M") is None
-    rows = pd.DataFrame([{"runs.suboptimal.controller.M": M, "run": "suboptimal", "seed": 0,
-                          "point": 0, "steady_err": M} for M in (0.05, 0.1, 0.2)])  # fmt: skip
+    rows = pd.DataFrame(
+        [
+            {
+                "runs.suboptimal.controller.M": M,
+                "run": "suboptimal",
+                "seed": 0,
+                "point": 0,
+                "steady_err": M,
+            }
+            for M in (0.05, 0.1, 0.2)
+        ]
+    )
     summary = summarise(rows, (Vary("runs.suboptimal.controller.M", (0.05, 0.1, 0.2)),))
     fig = plot_sweep(summary, "runs.suboptimal.controller.M", "steady_err", "t", exp4)
     marks = [ln for ln in fig.axes[0].get_lines() if str(ln.get_label()).startswith("exp4 as")]
@@ -339,8 +400,13 @@ def test_a_run_whose_own_field_is_swept_says_so_the_others_keep_their_labels():
 
     exp3 = load(spec_path("exp3"))
     x = "runs.nl_t162.controller.t1"
-    rows = pd.DataFrame([{x: t1, "run": run, "seed": 0, "point": 0, "rel_err_T": t1}
-                         for t1 in (1.6, 1.62) for run in ("nl_t162", "sim_nl_t162")])  # fmt: skip
+    rows = pd.DataFrame(
+        [
+            {x: t1, "run": run, "seed": 0, "point": 0, "rel_err_T": t1}
+            for t1 in (1.6, 1.62)
+            for run in ("nl_t162", "sim_nl_t162")
+        ]
+    )
     fig = plot_sweep(summarise(rows, (Vary(x, (1.6, 1.62)),)), x, "rel_err_T", "t", exp3)
     names = {str(ln.get_label()).split(" (all")[0] for ln in fig.axes[0].get_lines()}
     assert f"{exp3.run('nl_t162').label} as committed, its t1 swept" in names
@@ -356,10 +422,20 @@ def test_a_dense_two_field_grid_also_gets_a_heat_map(tmp_path):
     from servo_cli.record.sweep_heatmap import plot_heatmap
 
     rows = pd.DataFrame(
-        [{"a": a, "b": b, "run": r, "seed": 0, "point": 0,
-          "m": np.nan if (a, b, r) == (2.0, 20, "p") else a * b}
-         for a in (1.0, 2.0, 3.0) for b in (10, 20, 30, 40) for r in ("p", "q")]
-    )  # fmt: skip
+        [
+            {
+                "a": a,
+                "b": b,
+                "run": r,
+                "seed": 0,
+                "point": 0,
+                "m": np.nan if (a, b, r) == (2.0, 20, "p") else a * b,
+            }
+            for a in (1.0, 2.0, 3.0)
+            for b in (10, 20, 30, 40)
+            for r in ("p", "q")
+        ]
+    )
     summary = summarise(rows, (Vary("a", (1.0, 2.0, 3.0)), Vary("b", (10, 20, 30, 40))))
     fig = plot_heatmap(summary, "a", "b", "m", "t")
     panels = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
@@ -378,8 +454,15 @@ def test_a_dense_two_field_grid_also_gets_a_heat_map(tmp_path):
 
 def test_summary_quantiles_interpolate_linearly_between_order_statistics():
     # Hyndman & Fan's type 7 (numpy's and pandas' default): q_p of 0, 1, 2, 3 is 3 p
-    rows = pd.DataFrame({"point": [0] * 4, "rig.dead_zone": [0.0] * 4, "seed": range(4),
-                         "run": ["r"] * 4, "m": [3.0, 0.0, 2.0, 1.0]})  # fmt: skip
+    rows = pd.DataFrame(
+        {
+            "point": [0] * 4,
+            "rig.dead_zone": [0.0] * 4,
+            "seed": range(4),
+            "run": ["r"] * 4,
+            "m": [3.0, 0.0, 2.0, 1.0],
+        }
+    )
     summary = summarise(rows, (Vary.parse("rig.dead_zone=0:0.1:2"),)).iloc[0]
     assert summary["m.q05"] == pytest.approx(0.15, abs=1e-15)
     assert summary["m.q50"] == pytest.approx(1.5, abs=1e-15)
@@ -400,9 +483,10 @@ def test_a_changed_committed_sweep_summary_fails_the_check(tmp_path):
     assert cli.invoke(app, args).exit_code == 0
     summary = pd.read_csv(mine / "sweeps" / "exp4_M" / "summary.csv")
     column = next(
-        c for c in summary.columns
+        c
+        for c in summary.columns
         if c.endswith(".q95") and np.isfinite(summary.loc[3, c]) and summary.loc[3, c] != 0.0
-    )  # fmt: skip
+    )
     summary.loc[3, column] *= 1 + 1e-6
     summary.to_csv(mine / "sweeps" / "exp4_M" / "summary.csv", index=False, float_format="%.10g")
     result = cli.invoke(app, args)
@@ -479,8 +563,12 @@ def test_iter_batches_runs_in_process_starts_the_cluster_asked_for_or_reaches_th
         (1, [1], [id(plan)]),
         (2, [2], [id(plan)]),
     ]
-    assert fake_dask.cluster == {"n_workers": 2, "threads_per_worker": 1, "processes": True,
-                                 "dashboard_address": "127.0.0.1:0"}  # fmt: skip
+    assert fake_dask.cluster == {
+        "n_workers": 2,
+        "threads_per_worker": 1,
+        "processes": True,
+        "dashboard_address": "127.0.0.1:0",
+    }
     assert fake_dask.client is not None and fake_dask.client[1] == 10.0
     assert fake_dask.closed == ["client", "cluster"]
     fake_dask.cluster = None
@@ -493,8 +581,9 @@ def test_a_whole_spec_sweep_seeds_each_replicate_from_its_own_spawn_key():
     # spec with the seed SeedSequence(seed, spawn_key=(s,)).generate_state(1)[0], so the two
     # replicates differ and each equals its single run (exp6, which draws nothing, cannot tell)
     exp7 = spec_path("exp7")
-    plan = make_plan(read(exp7), str(exp7), ["t_final=1.0"], ["rig.angle_noise=0.002:0.002:1"],
-                     2, 2)  # fmt: skip
+    plan = make_plan(
+        read(exp7), str(exp7), ["t_final=1.0"], ["rig.angle_noise=0.002:0.002:1"], 2, 2
+    )
     rows = run_batch(plan, 0)
     assert rows["point"].tolist() == [0, 1]
     rows = rows.set_index("seed")
@@ -509,9 +598,12 @@ def test_a_whole_spec_sweep_seeds_each_replicate_from_its_own_spawn_key():
 
 @pytest.mark.parametrize(
     ("error", "said"),
-    [(OSError("timed out after 10 s\nTraceback ..."), "timed out after 10 s"),
-     (TimeoutError(""), "TimeoutError"), (ValueError("  \n"), "ValueError")],
-)  # fmt: skip
+    [
+        (OSError("timed out after 10 s\nTraceback ..."), "timed out after 10 s"),
+        (TimeoutError(""), "TimeoutError"),
+        (ValueError("  \n"), "ValueError"),
+    ],
+)
 def test_an_unreachable_scheduler_is_one_line_naming_the_first_line_of_why(
     fake_dask: _FakeDask, monkeypatch: pytest.MonkeyPatch, error: Exception, said: str
 ) -> None:

@@ -43,9 +43,12 @@ def test_the_time_estimate_is_its_closed_form():
 def test_the_key_names_the_sweep_and_nothing_else():
     a = _plan("rig.dead_zone=0:0.04:3")
     assert a.key() == _plan("rig.dead_zone=0:0.04:3").key()  # the same sweep, the same key
-    others = [_plan("rig.dead_zone=0:0.04:4"), _plan("rig.dead_zone=0:0.04:3", seeds=3),
-              _plan("rig.dead_zone=0:0.04:3", batch_size=5),
-              _plan("rig.dead_zone=0:0.04:3", overrides=("t_final=4.0",))]  # fmt: skip
+    others = [
+        _plan("rig.dead_zone=0:0.04:4"),
+        _plan("rig.dead_zone=0:0.04:3", seeds=3),
+        _plan("rig.dead_zone=0:0.04:3", batch_size=5),
+        _plan("rig.dead_zone=0:0.04:3", overrides=("t_final=4.0",)),
+    ]
     assert len({a.key(), *(p.key() for p in others)}) == 5
     # the spec data in another key order is the same sweep (sorted keys)
     data = read(EXP4)
@@ -55,12 +58,23 @@ def test_the_key_names_the_sweep_and_nothing_else():
 
 
 def test_the_summary_is_in_the_order_of_the_grid_whatever_the_order_of_the_rows():
-    rows = pd.DataFrame([{"a": a, "run": r, "seed": s, "point": 0, "m": a + s}
-                         for a in (3.0, 1.0, 2.0) for r in ("q", "p") for s in (1, 0)])  # fmt: skip
+    rows = pd.DataFrame(
+        [
+            {"a": a, "run": r, "seed": s, "point": 0, "m": a + s}
+            for a in (3.0, 1.0, 2.0)
+            for r in ("q", "p")
+            for s in (1, 0)
+        ]
+    )
     summary = summarise(rows, (Vary("a", (1.0, 2.0, 3.0)),))
     assert list(zip(summary["a"], summary["run"], strict=True)) == [
-        (1.0, "p"), (1.0, "q"), (2.0, "p"), (2.0, "q"), (3.0, "p"), (3.0, "q")
-    ]  # fmt: skip
+        (1.0, "p"),
+        (1.0, "q"),
+        (2.0, "p"),
+        (2.0, "q"),
+        (3.0, "p"),
+        (3.0, "q"),
+    ]
     assert list(summary["m.mean"]) == [1.5, 1.5, 2.5, 2.5, 3.5, 3.5]
 
 

@@ -15,15 +15,25 @@ from servo_cli.record.sweeps import Vary, summarise
 from servo_cli.spec.loading import load, spec_path
 
 
-def _summary(varies: tuple[Vary, ...], runs: tuple[str, ...], seeds: int,
-             metric: Callable[..., float]) -> pd.DataFrame:  # fmt: skip
+def _summary(
+    varies: tuple[Vary, ...], runs: tuple[str, ...], seeds: int, metric: Callable[..., float]
+) -> pd.DataFrame:
     """The summary of a sweep whose metric ``m`` is ``metric(*values, run, seed)``."""
     grid = pd.MultiIndex.from_product([v.values for v in varies]).tolist()
     rows = pd.DataFrame(
-        [{**{v.path: x for v, x in zip(varies, point, strict=True)}, "run": run, "seed": s,
-          "point": 0, "m": metric(*point, run, s)}
-         for point in grid for run in runs for s in range(seeds)]
-    )  # fmt: skip
+        [
+            {
+                **{v.path: x for v, x in zip(varies, point, strict=True)},
+                "run": run,
+                "seed": s,
+                "point": 0,
+                "m": metric(*point, run, s),
+            }
+            for point in grid
+            for run in runs
+            for s in range(seeds)
+        ]
+    )
     return summarise(rows, varies)
 
 
@@ -64,14 +74,17 @@ def test_every_mark_of_every_panel_is_named_in_the_one_legend():
     # exp4's M x dead zone: the "not finite" triangles of the first panel were in no legend
     M = Vary.parse("runs.suboptimal.controller.M=0.05,0.1,0.2")
     dz = Vary.parse("rig.dead_zone=0,0.02")
-    summary = _summary((M, dz), ("suboptimal",), 1,
-                       lambda m, d, r, s: np.inf if (m, d) == (0.05, 0) else m)  # fmt: skip
+    summary = _summary(
+        (M, dz), ("suboptimal",), 1, lambda m, d, r, s: np.inf if (m, d) == (0.05, 0) else m
+    )
     fig = plot_sweep(summary, M.path, "m", "t", load(spec_path("exp4")), (M, dz))
     names = _legend(fig)
     labelled = {
-        str(a.get_label()) for ax in fig.axes for a in [*ax.get_lines(), *ax.collections]
+        str(a.get_label())
+        for ax in fig.axes
+        for a in [*ax.get_lines(), *ax.collections]
         if not str(a.get_label()).startswith("_")
-    }  # fmt: skip
+    }
     assert labelled == set(names) and len(names) == len(set(names))
     assert sum("not finite" in n for n in names) == 1
     plt.close(fig)
@@ -115,8 +128,10 @@ def test_the_encoder_of_zero_counts_is_named_the_ideal_encoder():
     summary = _summary((dz, counts), ("nl_t162",), 1, lambda d, n, r, s: d)
     fig = plot_sweep(summary, dz.path, "m", "t", exp3, (dz, counts))
     titles = [ax.get_title() for ax in fig.axes if ax.get_visible()]
-    assert titles == ["rig.encoder_counts = 0: ideal encoder (the true angle)",
-                      "rig.encoder_counts = 2000 counts/rev"]  # fmt: skip
+    assert titles == [
+        "rig.encoder_counts = 0: ideal encoder (the true angle)",
+        "rig.encoder_counts = 2000 counts/rev",
+    ]
     plt.close(fig)
 
 

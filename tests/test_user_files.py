@@ -36,8 +36,11 @@ def test_a_sweep_into_a_folder_of_photos_touches_none_of_them(tmp_path):
     (photos / "holiday.png").write_bytes(os.urandom(2000))
     (photos / "runs.csv").write_text("data\n")
     before = _bytes(photos)
-    _refused(CLI.invoke(app, ["sweep", "exp4_M", "--out", str(photos)]), "holiday.png",
-             "not a servo sweep")  # fmt: skip
+    _refused(
+        CLI.invoke(app, ["sweep", "exp4_M", "--out", str(photos)]),
+        "holiday.png",
+        "not a servo sweep",
+    )
     assert _bytes(photos) == before
 
 
@@ -68,8 +71,11 @@ def test_a_notebook_added_to_a_result_survives_a_forced_rerun(tmp_path):
     # an edited table is the user's too
     (r / "my_analysis.ipynb").unlink()
     (r / "metrics.csv").write_text("metric,value\nmine,1\n")
-    _refused(CLI.invoke(app, ["run", "exp1", "--out", str(r), "--force"]), "metrics.csv",
-             "changed since servo wrote it")  # fmt: skip
+    _refused(
+        CLI.invoke(app, ["run", "exp1", "--out", str(r), "--force"]),
+        "metrics.csv",
+        "changed since servo wrote it",
+    )
     assert (r / "metrics.csv").read_text() == "metric,value\nmine,1\n"
 
 
@@ -88,8 +94,9 @@ def test_a_spec_may_not_take_the_name_of_a_folder_servo_keeps(tmp_path, name):
     spec = tmp_path / f"{name}.toml"
     source = (CLI.invoke(app, ["show", "exp1"]).output).replace('id = "exp1"', f'id = "{name}"')
     spec.write_text(source)
-    _refused(CLI.invoke(app, ["run", str(spec), "--results", str(tmp_path / "r")]),
-             "choose another id")  # fmt: skip
+    _refused(
+        CLI.invoke(app, ["run", str(spec), "--results", str(tmp_path / "r")]), "choose another id"
+    )
     assert not (tmp_path / "r").exists()
 
 
@@ -100,8 +107,9 @@ def test_a_results_folder_that_is_a_link_is_refused_before_anything_runs(tmp_pat
     link = tmp_path / "results" / "exp1"
     link.parent.mkdir()
     link.symlink_to(target)
-    _refused(CLI.invoke(app, ["run", "exp1", "--results", str(tmp_path / "results")]),
-             "symbolic link")  # fmt: skip
+    _refused(
+        CLI.invoke(app, ["run", "exp1", "--results", str(tmp_path / "results")]), "symbolic link"
+    )
     assert _bytes(target) == {"keep.txt": b"mine\n"}
     assert sorted(p.name for p in link.parent.iterdir()) == ["exp1"]  # no staging left
 

@@ -214,18 +214,29 @@ class RunResult:
         runs = {r.name: r for r in self.spec.runs}
         if run not in runs:
             known = f"[[runs]]: {', '.join(runs)}" if runs else "it has no [[runs]]"
-            raise SpecError(f"{self.spec.id}: no run {run!r} among the spec's [[runs]] (an "
-                            f"analysis's runs build their plants themselves; {known})")  # fmt: skip
+            raise SpecError(
+                f"{self.spec.id}: no run {run!r} among the spec's [[runs]] (an "
+                f"analysis's runs build their plants themselves; {known})"
+            )
         plant, _ = build_plant(self.spec, runs[run])
         linear = plant.linearised()
         if linear is None:
-            raise SpecError(f"{self.spec.id}: run {run!r}: {type(plant).__name__} has no "
-                            "linearisation about rest")  # fmt: skip
+            raise SpecError(
+                f"{self.spec.id}: run {run!r}: {type(plant).__name__} has no "
+                "linearisation about rest"
+            )
         A, B = linear
         states = list(plant.state_labels)
-        return control.ss(A, B, np.eye(len(states)), np.zeros((len(states), 1)),
-                          states=states, outputs=states,
-                          inputs=[f"u [{self.trajectories[run].u_unit}]"], name=run)  # fmt: skip
+        return control.ss(
+            A,
+            B,
+            np.eye(len(states)),
+            np.zeros((len(states), 1)),
+            states=states,
+            outputs=states,
+            inputs=[f"u [{self.trajectories[run].u_unit}]"],
+            name=run,
+        )
 
     def write(self, folder: str | Path) -> list[Path]:
         """Write the files of ``servo run --out FOLDER`` and return their paths."""

@@ -139,9 +139,13 @@ def rig_spec(spec: ExperimentSpec, run: RunSpec | None = None) -> RigSpec:
 def context(spec: ExperimentSpec, run: RunSpec) -> RunContext:
     """Return the context of a run's controller kind."""
     paper, _ = registry.controller_kind(run.controller.kind)
-    return RunContext(spec=spec, run=run, params=spec.params_of(paper.key),
-                      rig=rig_spec(spec, run),
-                      settings=spec.metric_settings(run.controller.kind))  # fmt: skip
+    return RunContext(
+        spec=spec,
+        run=run,
+        params=spec.params_of(paper.key),
+        rig=rig_spec(spec, run),
+        settings=spec.metric_settings(run.controller.kind),
+    )
 
 
 @dataclass

@@ -175,8 +175,9 @@ def solve_multiarc(
             status = 1
             break
         if added:
-            finer = [refined(a, i1, i2) for a, i1, i2 in zip(mesh.arcs, insert_1, insert_2,
-                                                               strict=True)]  # fmt: skip
+            finer = [
+                refined(a, i1, i2) for a, i1, i2 in zip(mesh.arcs, insert_1, insert_2, strict=True)
+            ]
             mesh = Mesh(problem, [s for s, _ in finer])
             Z = np.concatenate([z.T.ravel() for _, z in finer])
         elif np.max(np.abs(cond)) <= tol:

@@ -217,9 +217,20 @@ class Mesh:
         for k, arc in enumerate(self.arcs):
             F, J = self.p.rhs[k](arc.z[:n])
             F_mid, J_mid = self.p.rhs[k](arc.z_mid[:n])
-            _collocation_blocks(flat, self.row(k), int(self.offsets[k]), self.ld,
-                                self.kl + self.ku, F, J, np.ascontiguousarray(arc.z[n]), F_mid,
-                                J_mid, np.ascontiguousarray(arc.z_mid[n]), arc.ds)  # fmt: skip
+            _collocation_blocks(
+                flat,
+                self.row(k),
+                int(self.offsets[k]),
+                self.ld,
+                self.kl + self.ku,
+                F,
+                J,
+                np.ascontiguousarray(arc.z[n]),
+                F_mid,
+                J_mid,
+                np.ascontiguousarray(arc.z_mid[n]),
+                arc.ds,
+            )
         return self._ab
 
     def converged(self, cond: Array, tol: float) -> bool:
@@ -269,9 +280,20 @@ def _dG(out: Array, F: Array, J: Array, h: Array, i: int) -> None:
 
 
 @njit(cache=True)
-def _collocation_blocks(flat: Array, row: int, col: int, ld: int, diagonal: int, F: Array,
-                        J: Array, h: Array, F_mid: Array, J_mid: Array, h_mid: Array,
-                        ds: Array) -> None:  # fmt: skip
+def _collocation_blocks(
+    flat: Array,
+    row: int,
+    col: int,
+    ld: int,
+    diagonal: int,
+    F: Array,
+    J: Array,
+    h: Array,
+    F_mid: Array,
+    J_mid: Array,
+    h_mid: Array,
+    ds: Array,
+) -> None:
     """Write each interval's two blocks of the Newton matrix into the band array.
 
     The derivative of interval i's residual z_{i+1} - z_i - (ds/6)(G_i + 4 G_mid + G_{i+1}),
@@ -320,8 +342,9 @@ def _collocation_blocks(flat: Array, row: int, col: int, ld: int, diagonal: int,
                 flat[cc * ld + diagonal + rr - cc] = one - d / 6.0 * right
 
 
-def hermite(z: Array, G: Array, ds: Array, theta: float,
-            at: IntArray | slice = slice(None)) -> tuple[Array, Array]:  # fmt: skip
+def hermite(
+    z: Array, G: Array, ds: Array, theta: float, at: IntArray | slice = slice(None)
+) -> tuple[Array, Array]:
     """The cubic Hermite interpolant and its derivative at fraction ``theta`` of the intervals
     ``at`` (all by default): node values z (n, N), slopes G, interval lengths ds (N - 1,)."""
     t2, t3 = theta**2, theta**3
@@ -347,8 +370,11 @@ def refined(arc: Arc, once: IntArray, twice: IntArray) -> tuple[Array, Array]:
     """
     s, ds = arc.s, arc.ds
     points = [s, s[once] + 0.5 * ds[once], s[twice] + ds[twice] / 3, s[twice] + 2 * ds[twice] / 3]
-    values = [arc.z, hermite(arc.z, arc.G, ds, 0.5, once)[0],
-              hermite(arc.z, arc.G, ds, 1 / 3, twice)[0],
-              hermite(arc.z, arc.G, ds, 2 / 3, twice)[0]]  # fmt: skip
+    values = [
+        arc.z,
+        hermite(arc.z, arc.G, ds, 0.5, once)[0],
+        hermite(arc.z, arc.G, ds, 1 / 3, twice)[0],
+        hermite(arc.z, arc.G, ds, 2 / 3, twice)[0],
+    ]
     order = np.argsort(np.concatenate(points), kind="stable")
     return np.concatenate(points)[order], np.concatenate(values, axis=1)[:, order]

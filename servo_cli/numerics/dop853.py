@@ -93,8 +93,12 @@ def _grow(a, capacity):  # type: ignore[no-untyped-def]
     return out
 
 
-@njit(_RESULT(ODE, _VEC, types.float64, _VEC, types.float64, types.float64, types.float64,
-              types.float64), cache=True)  # fmt: skip
+@njit(
+    _RESULT(
+        ODE, _VEC, types.float64, _VEC, types.float64, types.float64, types.float64, types.float64
+    ),
+    cache=True,
+)
 def dop853(rhs, p, u, y0, t0, t1, rtol, atol):  # type: ignore[no-untyped-def]
     """Integrate dy/dt = rhs(y, u, p) from (t0, y0) to t1 > t0.
 
@@ -186,8 +190,9 @@ def dop853(rhs, p, u, y0, t0, t1, rtol, atol):  # type: ignore[no-untyped-def]
     return ts[: m + 1].copy(), ys[: m + 1].copy(), F[:m].copy(), 0
 
 
-@njit(types.float64[:, ::1](_VEC, types.float64[:, ::1], types.float64[:, :, ::1], _VEC),
-      cache=True)  # fmt: skip
+@njit(
+    types.float64[:, ::1](_VEC, types.float64[:, ::1], types.float64[:, :, ::1], _VEC), cache=True
+)
 def dense(ts, ys, F, t):  # type: ignore[no-untyped-def]
     """Evaluate the interpolant at the times t (scipy's ``OdeSolution``): (len(t), n).
 
@@ -223,8 +228,9 @@ class Trajectory:
         return dense(self.ts, self.ys, self.F, np.ascontiguousarray(t, dtype=np.float64))
 
 
-def integrate(rhs: OdeFunction, p: Array, u: float, y0: Array, t0: float, t1: float,
-              rtol: float, atol: float) -> Trajectory:  # fmt: skip
+def integrate(
+    rhs: OdeFunction, p: Array, u: float, y0: Array, t0: float, t1: float, rtol: float, atol: float
+) -> Trajectory:
     """Integrate dy/dt = rhs(y, u, p) from (t0, y0) to t1 > t0 with ``dop853``.
 
     Raises
@@ -232,8 +238,16 @@ def integrate(rhs: OdeFunction, p: Array, u: float, y0: Array, t0: float, t1: fl
     ArithmeticError
         If the step size fell below 10 ulp of t or the step count reached ``MAX_STEPS``.
     """
-    ts, ys, F, status = dop853(rhs, p, float(u), np.ascontiguousarray(y0, dtype=np.float64),
-                               float(t0), float(t1), rtol, atol)  # fmt: skip
+    ts, ys, F, status = dop853(
+        rhs,
+        p,
+        float(u),
+        np.ascontiguousarray(y0, dtype=np.float64),
+        float(t0),
+        float(t1),
+        rtol,
+        atol,
+    )
     if status != 0:
         why = "the step fell below 10 ulp of t" if status == -1 else f"{MAX_STEPS} steps"
         raise ArithmeticError(f"DOP853 stopped at t = {ts[-1]:.6g} of {t1:.6g}: {why}")

@@ -62,9 +62,16 @@ def level_index(t_switch: Array, t: float, start: int) -> int:
 
 @njit(inline="always")
 def rk4_lanes(
-    rhs: RhsFunction, p: Array, X: Array, U: Array, levels: Array, t_switch: Array,
-    t0: float, h: float, substeps: int,
-) -> Array:  # fmt: skip
+    rhs: RhsFunction,
+    p: Array,
+    X: Array,
+    U: Array,
+    levels: Array,
+    t_switch: Array,
+    t0: float,
+    h: float,
+    substeps: int,
+) -> Array:
     """Return the states after ``substeps`` RK4 steps of length ``h`` from ``t0``, controls held.
 
     Parameters
@@ -131,9 +138,16 @@ def rk4_lanes(
 
 @njit(_MAT(RHS, *INTEGRATOR_SIGNATURE.args), cache=True, nogil=True)
 def advance(
-    rhs: RhsFunction, p: Array, X: Array, U: Array, levels: Array, t_switch: Array,
-    t0: float, h: float, substeps: int,
-) -> Array:  # fmt: skip
+    rhs: RhsFunction,
+    p: Array,
+    X: Array,
+    U: Array,
+    levels: Array,
+    t_switch: Array,
+    t0: float,
+    h: float,
+    substeps: int,
+) -> Array:
     """``rk4_lanes`` for any plant: its right-hand side called through a function pointer."""
     return rk4_lanes(rhs, p, X, U, levels, t_switch, t0, h, substeps)
 
@@ -190,12 +204,27 @@ def on_cores(integrate: Integrator, n_runs: int) -> Iterator[Integrator]:
     edges = np.linspace(0, n_runs, workers + 1).astype(int)
     with ThreadPoolExecutor(workers, thread_name_prefix="servo-rk4") as pool:
 
-        def spread(p: Array, X: Array, U: Array, levels: Array, t_switch: Array,
-                   t0: float, h: float, substeps: int) -> Array:  # fmt: skip
+        def spread(
+            p: Array,
+            X: Array,
+            U: Array,
+            levels: Array,
+            t_switch: Array,
+            t0: float,
+            h: float,
+            substeps: int,
+        ) -> Array:
             def block(a: int, b: int) -> Array:
-                return integrate(p[a:b] if p.shape[0] > 1 else p, X[a:b], U[a:b],
-                                 levels[a:b] if levels.shape[0] > 1 else levels, t_switch,
-                                 t0, h, substeps)  # fmt: skip
+                return integrate(
+                    p[a:b] if p.shape[0] > 1 else p,
+                    X[a:b],
+                    U[a:b],
+                    levels[a:b] if levels.shape[0] > 1 else levels,
+                    t_switch,
+                    t0,
+                    h,
+                    substeps,
+                )
 
             parts = [pool.submit(block, int(a), int(b)) for a, b in itertools.pairwise(edges)]
             return np.concatenate([part.result() for part in parts])
@@ -242,8 +271,16 @@ class CompiledPlant:
         """Return the compiled integrator of this plant (``Integrator``)."""
         rhs, _ = self.kernel()
 
-        def generic(p: Array, X: Array, U: Array, levels: Array, t_switch: Array,
-                    t0: float, h: float, substeps: int) -> Array:  # fmt: skip
+        def generic(
+            p: Array,
+            X: Array,
+            U: Array,
+            levels: Array,
+            t_switch: Array,
+            t0: float,
+            h: float,
+            substeps: int,
+        ) -> Array:
             return advance(rhs, p, X, U, levels, t_switch, t0, h, substeps)
 
         return generic

@@ -73,8 +73,12 @@ def _openblas_cores() -> dict[str, str]:
     cores = {}
     for path in sorted(set(re.findall(r"(/\S*openblas\S*\.so\S*)", maps))):
         lib = ctypes.CDLL(path)
-        for symbol in ("scipy_openblas_get_corename64_", "scipy_openblas_get_corename",
-                       "openblas_get_corename64_", "openblas_get_corename"):  # fmt: skip
+        for symbol in (
+            "scipy_openblas_get_corename64_",
+            "scipy_openblas_get_corename",
+            "openblas_get_corename64_",
+            "openblas_get_corename",
+        ):
             getter = getattr(lib, symbol, None)
             if getter is not None:
                 getter.restype = ctypes.c_char_p

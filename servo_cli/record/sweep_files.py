@@ -104,9 +104,16 @@ def collect_batches(out: Path, n_batches: int) -> pd.DataFrame:
     return pd.concat([pd.read_csv(batch_path(out, b)) for b in range(n_batches)], ignore_index=True)
 
 
-def write_sweep(out: Path, rows: pd.DataFrame, summary: pd.DataFrame, x: str,
-                metrics: list[str], title: str, spec: ExperimentSpec | None = None,
-                varies: Sequence[Vary] = ()) -> list[Path]:  # fmt: skip
+def write_sweep(
+    out: Path,
+    rows: pd.DataFrame,
+    summary: pd.DataFrame,
+    x: str,
+    metrics: list[str],
+    title: str,
+    spec: ExperimentSpec | None = None,
+    varies: Sequence[Vary] = (),
+) -> list[Path]:
     """Write a sweep's run table, summary and plots into ``out``; return the paths.
 
     ``varies`` (the sweep's fields) tell the plots the order of list values and the log ranges.
@@ -118,10 +125,11 @@ def write_sweep(out: Path, rows: pd.DataFrame, summary: pd.DataFrame, x: str,
     fields = list(summary.columns[: summary.columns.get_loc("n")])
     fields.remove("run")
     grid = len(fields) == 2 and all(  # two numeric fields of three or more values each
-        summary[f].nunique() >= 3 and pd.api.types.is_numeric_dtype(summary[f])
+        summary[f].nunique() >= 3
+        and pd.api.types.is_numeric_dtype(summary[f])
         and not pd.api.types.is_bool_dtype(summary[f])
         for f in fields
-    )  # fmt: skip
+    )
     wanted = {f"{metric}{kind}.png" for metric in metrics for kind in ("", ".heatmap")[: 1 + grid]}
     record = _marker(out) or {}
     for name in record.get("files", []):

@@ -26,24 +26,39 @@ if TYPE_CHECKING:
     from matplotlib.typing import RcKeyType
 
 SWEEP_STYLE: dict[RcKeyType, int] = {
-    "figure.dpi": 130, "font.size": 10, "legend.fontsize": 9, "axes.titlesize": 10,
-    "figure.titlesize": 11, "xtick.labelsize": 9, "ytick.labelsize": 9,
-}  # fmt: skip
+    "figure.dpi": 130,
+    "font.size": 10,
+    "legend.fontsize": 9,
+    "axes.titlesize": 10,
+    "figure.titlesize": 11,
+    "xtick.labelsize": 9,
+    "ytick.labelsize": 9,
+}
 """Beside ``outputs.STYLE``: sweep plots about 1100-1250 px wide, no text under 9 pt (16 px)."""
 
 FIELD_UNITS = {
-    "ts": "s", "t_final": "s", "substeps": "-", "rig.dead_zone": "-", "rig.u_bound": "-",
-    "rig.encoder_counts": "counts/rev", "rig.tach_noise": "of full scale",
-    "rig.tach_full_scale": "rad/s", "rig.angle_noise": "rad", "controller.t1": "s",
-    "controller.T": "s", "controller.M": "rad",
-}  # fmt: skip
+    "ts": "s",
+    "t_final": "s",
+    "substeps": "-",
+    "rig.dead_zone": "-",
+    "rig.u_bound": "-",
+    "rig.encoder_counts": "counts/rev",
+    "rig.tach_noise": "of full scale",
+    "rig.tach_full_scale": "rad/s",
+    "rig.angle_noise": "rad",
+    "controller.t1": "s",
+    "controller.T": "s",
+    "controller.M": "rad",
+}
 """Units of the spec fields a sweep varies (``params.NAME`` take the parameter table's)."""
 
 SWITCHED_OFF = {
-    "rig.encoder_counts": "ideal encoder (the true angle)", "rig.dead_zone": "no dead zone",
-    "rig.tach_noise": "no tachogenerator noise", "rig.angle_noise": "no angle noise",
+    "rig.encoder_counts": "ideal encoder (the true angle)",
+    "rig.dead_zone": "no dead zone",
+    "rig.tach_noise": "no tachogenerator noise",
+    "rig.angle_noise": "no angle noise",
     "rig.load_torque": "no load torque",
-}  # fmt: skip
+}
 """What 0 means for a rig effect (``RigSpec``: each is switched off by 0)."""
 
 Key = tuple[object, ...]

@@ -72,8 +72,9 @@ def run_metrics(spec: ExperimentSpec, run: RunSpec, tr: Trajectory) -> dict[str,
     out = {}
     for key in lanes[0]:
         values = np.array([lane[key] for lane in lanes], dtype=float)
-        out[key] = float(np.mean(values[np.isfinite(values)])) if np.isfinite(values).any() \
-            else math.nan  # fmt: skip
+        out[key] = (
+            float(np.mean(values[np.isfinite(values)])) if np.isfinite(values).any() else math.nan
+        )
     return out
 
 

@@ -164,10 +164,16 @@ class Trajectory:
     def lanes(self, start: int, n: int) -> Trajectory:
         """Return runs ``start`` to ``start + n`` of the batch (signals included)."""
         sl = slice(start, start + n)
-        return Trajectory(t=self.t, x=self.x[sl], y=self.y[sl], u_cmd=self.u_cmd[sl], u=self.u[sl],
-                          signals={k: v[sl] for k, v in self.signals.items()},
-                          state_labels=self.state_labels,
-                          output_labels=self.output_labels)  # fmt: skip
+        return Trajectory(
+            t=self.t,
+            x=self.x[sl],
+            y=self.y[sl],
+            u_cmd=self.u_cmd[sl],
+            u=self.u[sl],
+            signals={k: v[sl] for k, v in self.signals.items()},
+            state_labels=self.state_labels,
+            output_labels=self.output_labels,
+        )
 
     def lane(self, i: int) -> Trajectory:
         """Return run ``i`` of the batch as a one-run trajectory (signals included)."""
@@ -182,8 +188,10 @@ class Trajectory:
         n_runs, n_t = self.u.shape
         states = self.state_labels or tuple(f"x{i + 1}" for i in range(self.x.shape[2]))
         outputs = self.output_labels or tuple(f"y{i + 1}" for i in range(self.y.shape[2]))
-        columns: dict[str, object] = {"run": np.repeat(run_names, n_t),
-                                      "t [s]": np.tile(self.t, n_runs)}  # fmt: skip
+        columns: dict[str, object] = {
+            "run": np.repeat(run_names, n_t),
+            "t [s]": np.tile(self.t, n_runs),
+        }
         columns |= {label: self.x[:, :, i].ravel() for i, label in enumerate(states)}
         columns |= {label: self.y[:, :, i].ravel() for i, label in enumerate(outputs)}
         columns |= {f"u_cmd [{u_unit}]": self.u_cmd.ravel(), f"u [{u_unit}]": self.u.ravel()}
@@ -267,5 +275,13 @@ def simulate(
     signals = controller.signals()
     units = [label.partition("[")[2].rstrip("]") for label in plant.state_labels]
     outputs = tuple(f"y{i + 1} [{units[j]}]" for i, j in enumerate(read))
-    return Trajectory(t=t, x=xs, y=ys, u_cmd=u_cmds, u=us, signals=signals,
-                      state_labels=tuple(plant.state_labels), output_labels=outputs)  # fmt: skip
+    return Trajectory(
+        t=t,
+        x=xs,
+        y=ys,
+        u_cmd=u_cmds,
+        u=us,
+        signals=signals,
+        state_labels=tuple(plant.state_labels),
+        output_labels=outputs,
+    )

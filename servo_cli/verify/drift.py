@@ -70,8 +70,9 @@ def drift(
     rows: list[dict[str, object]] = []
 
     def add(what: str, old: object, new: object, limit: object = "") -> None:
-        rows.append({"experiment": exp_id, "what": what, "committed": old, "now": new,
-                     "allowed": limit})  # fmt: skip
+        rows.append(
+            {"experiment": exp_id, "what": what, "committed": old, "now": new, "allowed": limit}
+        )
 
     if not is_complete(committed):
         add("manifest.json", "incomplete or missing", "", "a finished run")
@@ -79,8 +80,11 @@ def drift(
     for name in ("metrics", "comparison"):
         old, new = _read(committed / f"{name}.csv"), _read(fresh / f"{name}.csv")
         if old is None or new is None:
-            add(f"{name}.csv", "missing" if old is None else "present",
-                "missing" if new is None else "present")  # fmt: skip
+            add(
+                f"{name}.csv",
+                "missing" if old is None else "present",
+                "missing" if new is None else "present",
+            )
         else:
             frames[name] = (old, new)
     if "metrics" in frames:
@@ -96,8 +100,11 @@ def drift(
         old, new = (f.set_index("quantity") for f in frames["comparison"])
         for q in sorted(set(old.index) | set(new.index)):
             if q not in new.index or q not in old.index:
-                add(f"reported.{q}", "present" if q in old.index else "absent",
-                    "present" if q in new.index else "absent")  # fmt: skip
+                add(
+                    f"reported.{q}",
+                    "present" if q in old.index else "absent",
+                    "present" if q in new.index else "absent",
+                )
                 continue
             a, b = old.loc[q], new.loc[q]
             va, vb = float(a["reproduced"]), float(b["reproduced"])
@@ -208,8 +215,15 @@ def sweep_drift(name: str, committed: Path, fresh: Path) -> pd.DataFrame:
             or list(old.columns) != list(new.columns)
             or len(old) != len(new)
         ):
-            rows.append({"experiment": name, "what": f"{table}.csv", "committed": _shape(old),
-                         "now": _shape(new), "allowed": "the same table"})  # fmt: skip
+            rows.append(
+                {
+                    "experiment": name,
+                    "what": f"{table}.csv",
+                    "committed": _shape(old),
+                    "now": _shape(new),
+                    "allowed": "the same table",
+                }
+            )
             continue
         for column in old.columns:
             a, b = old[column], new[column]
@@ -222,7 +236,13 @@ def sweep_drift(name: str, committed: Path, fresh: Path) -> pd.DataFrame:
                         continue
                 elif str(a.iloc[i]) == str(b.iloc[i]):
                     continue
-                rows.append({"experiment": name, "what": f"{table}.csv[{i}].{column}",
-                             "committed": a.iloc[i], "now": b.iloc[i],
-                             "allowed": "equal" if not numeric else f"{limit:.2g}"})  # fmt: skip
+                rows.append(
+                    {
+                        "experiment": name,
+                        "what": f"{table}.csv[{i}].{column}",
+                        "committed": a.iloc[i],
+                        "now": b.iloc[i],
+                        "allowed": "equal" if not numeric else f"{limit:.2g}",
+                    }
+                )
     return pd.DataFrame(rows, columns=DRIFT_COLUMNS)

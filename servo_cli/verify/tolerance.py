@@ -303,23 +303,36 @@ def measure(
             variant = spec.model_copy(update={"params": {**spec.params, **moved}})
             out = Path(tmp) / f"trial{trial}"
             outputs.write(runner.run(variant), out, datetime.now(UTC), figures=False)
-            runs.append((f"one ulp: {len(moved)} parameters (SeedSequence({trial}))",
-                         _metrics(out), _reported(out)))  # fmt: skip
+            runs.append(
+                (
+                    f"one ulp: {len(moved)} parameters (SeedSequence({trial}))",
+                    _metrics(out),
+                    _reported(out),
+                )
+            )
         for i, env in enumerate(envs):
             what = " ".join(f"{k}={v!r}" for k, v in env.items())
             step(f"{exp_id}: {what}")
             out = Path(tmp) / f"env{i}"
             proc = subprocess.run(
                 [sys.executable, "-c", _SUBPROCESS, exp_id, str(out)],
-                env={**os.environ, **env}, capture_output=True, text=True, check=False,
-            )  # fmt: skip
+                env={**os.environ, **env},
+                capture_output=True,
+                text=True,
+                check=False,
+            )
             if proc.returncode != 0:
                 last = (proc.stderr.strip().splitlines() or ["?"])[-1]
                 runs.append((f"{what}: could not run ({last})", m0, r0))
                 continue
             same = _csv_bytes(out) == _csv_bytes(nominal)
-            runs.append((f"{what}: {'byte-identical' if same else 'differs'}",
-                         _metrics(out), _reported(out)))  # fmt: skip
+            runs.append(
+                (
+                    f"{what}: {'byte-identical' if same else 'differs'}",
+                    _metrics(out),
+                    _reported(out),
+                )
+            )
     spread = {name: 0.0 for name in m0.index}
     spread |= {f"reported.{q}": 0.0 for q in r0.index}
     seen: dict[str, set[str]] = {q: {str(r0.loc[q, "status"])} for q in r0.index}

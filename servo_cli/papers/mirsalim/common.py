@@ -29,10 +29,21 @@ EQUATIONS = {"eq18": "Eq. (18)", "eq22": "Eq. (22)", "eq23": "Eq. (23)", "eq24":
 """The four discrete models of Sec. 3 and their equation numbers."""
 
 UNITS = {
-    "a1": "-", "a2": "-", "b1": "rad/V", "b2": "rad/V", "c1": "rad s^2/m", "c2": "rad s^2/m",
-    "a1+a2": "-", "a1+2a2": "-", "b1+b2": "rad/V", "c1+c2": "rad s^2/m",
-    "kappa": "V s^2/m", "alpha": "1/s", "beta": "rad/(V s^2)", "gamma_ml": "1/m",
-}  # fmt: skip
+    "a1": "-",
+    "a2": "-",
+    "b1": "rad/V",
+    "b2": "rad/V",
+    "c1": "rad s^2/m",
+    "c2": "rad s^2/m",
+    "a1+a2": "-",
+    "a1+2a2": "-",
+    "b1+b2": "rad/V",
+    "c1+c2": "rad s^2/m",
+    "kappa": "V s^2/m",
+    "alpha": "1/s",
+    "beta": "rad/(V s^2)",
+    "gamma_ml": "1/m",
+}
 """Units of the regression parameters (Eq. 28b), their sums and what they hold."""
 
 

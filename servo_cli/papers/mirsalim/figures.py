@@ -26,8 +26,13 @@ from servo_cli.papers.mirsalim.kinds.analyses import RLSOptions
 from servo_cli.papers.mirsalim.params import design_coefficients
 from servo_cli.spec.schema import PlotSpec
 
-VERDICT_SHORT = {1.0: "holds", 0.5: "MV better, below the margin", 0.0: "no difference",
-                 -0.5: "PP better, below the margin", -1.0: "the opposite"}  # fmt: skip
+VERDICT_SHORT = {
+    1.0: "holds",
+    0.5: "MV better, below the margin",
+    0.0: "no difference",
+    -0.5: "PP better, below the margin",
+    -1.0: "the opposite",
+}
 """A verdict code (``servo_cli.spec.placeholders.verdict``) in the few words a panel title holds."""
 
 
@@ -38,10 +43,10 @@ def discrete_errors(result: Result, plot: PlotSpec) -> plt.Figure:
     for equation, grp in table.groupby("equation", sort=False):
         style = "-o" if grp["exact"].all() else "--s"
         label = f"{equation}{' (exact)' if grp['exact'].all() else ''}"
-        axes[0].loglog(grp["Delta [s]"], grp["one-step relative error [-]"], style, ms=3,
-                       label=label)  # fmt: skip
-        axes[1].loglog(grp["Delta [s]"], grp["max coefficient error [-]"], style, ms=3,
-                       label=label)  # fmt: skip
+        axes[0].loglog(
+            grp["Delta [s]"], grp["one-step relative error [-]"], style, ms=3, label=label
+        )
+        axes[1].loglog(grp["Delta [s]"], grp["max coefficient error [-]"], style, ms=3, label=label)
     axes[0].set_ylabel("one-step RMS error / RMS second difference [-]")
     axes[1].set_ylabel("max relative coefficient error [-]")
     for ax in axes:
@@ -116,8 +121,7 @@ def rls_errors(result: Result, plot: PlotSpec) -> plt.Figure:
     axes[0, 0].set_ylim(1e-5, 1e2)
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), frameon=False)
-    fig.suptitle(f"{plot.title}\nE = exp(alpha Delta), the mechanical pole of Eq. (24)",
-                 fontsize=9)  # fmt: skip
+    fig.suptitle(f"{plot.title}\nE = exp(alpha Delta), the mechanical pole of Eq. (24)", fontsize=9)
     return fig
 
 
@@ -171,8 +175,14 @@ def _angle_and_voltage(
         axes[0].plot(tr.t, np.degrees(tr.x[0, :, 0]), label=label, **style)
         axes[1].step(tr.t, tr.u[0], where="post", label=label, **style)
     first = table[table["run"] == table["run"].iloc[0]]
-    axes[0].step(first["t [s]"], np.degrees(first["u_c [rad]"]), "k:", where="post", lw=1.0,
-                 label="reference u_c")  # fmt: skip
+    axes[0].step(
+        first["t [s]"],
+        np.degrees(first["u_c [rad]"]),
+        "k:",
+        where="post",
+        lw=1.0,
+        label="reference u_c",
+    )
     bound = result.spec.rig.u_bound
     for v in (bound, -bound):
         axes[1].axhline(v, color="k", ls="--", lw=0.7)
@@ -228,8 +238,9 @@ def tracking(result: Result, plot: PlotSpec) -> plt.Figure:
 def disturbed(result: Result, plot: PlotSpec) -> plt.Figure:
     """MV and PP under sensor noise and under load torque (first seed): angle and voltage."""
     table = result.tables["disturbed"]
-    fig, axes = plt.subplots(2, len(CONDITIONS), sharex=True, figsize=(10.0, 6.0),
-                             layout="constrained")  # fmt: skip
+    fig, axes = plt.subplots(
+        2, len(CONDITIONS), sharex=True, figsize=(10.0, 6.0), layout="constrained"
+    )
     for j, cond in enumerate(CONDITIONS):
         runs = table[table["run"].str.endswith(f"_{cond}")]
         _angle_and_voltage(axes[:, j], result, runs, short=True)

@@ -112,8 +112,15 @@ def pulse_metrics(
 
 
 @njit(cache=True)
-def _steps(t: Array, theta: Array, u_c: Array, bounds: IntArray, u_c_before: float, band: float,
-           rise_fraction: float) -> tuple[Array, Array, Array, BoolArray]:  # fmt: skip
+def _steps(
+    t: Array,
+    theta: Array,
+    u_c: Array,
+    bounds: IntArray,
+    u_c_before: float,
+    band: float,
+    rise_fraction: float,
+) -> tuple[Array, Array, Array, BoolArray]:
     """Settling time, rise time and overshoot of each step [bounds[k], bounds[k + 1]), and the
     samples of the steps' second halves (``steady_rms``), as the module docstring defines them.
 

@@ -37,9 +37,16 @@ Array = NDArray[np.float64]
 
 @njit(inline="always")
 def _eq3(
-    omega: float, current: float, T_d: float, u_Ra: float, Kb_Ra: float, Ka: float, B: float,
-    J: float, mu: float,
-) -> tuple[float, float]:  # fmt: skip
+    omega: float,
+    current: float,
+    T_d: float,
+    u_Ra: float,
+    Kb_Ra: float,
+    Ka: float,
+    B: float,
+    J: float,
+    mu: float,
+) -> tuple[float, float]:
     """Eq. (3)'s domega and dI, given T_d, Va / Ra and Kb / Ra."""
     return (-B * omega + Ka * current - T_d) / J, (-current - Kb_Ra * omega + u_Ra) / mu
 
@@ -163,8 +170,13 @@ class MotorArm3(CompiledPlant):
     def linearised(self) -> tuple[Array, Array]:
         """Return (A, B) of Eq. (3) linearised about the arm at rest hanging down (sin theta ~
         theta), input Va [V]."""
-        A = np.array([[0.0, 1.0, 0.0], [-self.mgl / self.J, -self.B / self.J, self.Ka / self.J],
-                      [0.0, -self.Kb / (self.Ra * self.mu), -1.0 / self.mu]])  # fmt: skip
+        A = np.array(
+            [
+                [0.0, 1.0, 0.0],
+                [-self.mgl / self.J, -self.B / self.J, self.Ka / self.J],
+                [0.0, -self.Kb / (self.Ra * self.mu), -1.0 / self.mu],
+            ]
+        )
         return A, np.array([[0.0], [0.0], [1.0 / (self.Ra * self.mu)]])
 
 

@@ -102,9 +102,11 @@ def quadratic_optimal(options: QuadraticOptions, ctx: AnalysisContext) -> Output
     if not options.name:
         return out
     name = options.name
-    return Output(metrics={f"{name}.{k}": v for k, v in out.metrics.items()},
-                  tables={f"{name}_readings": out.tables["readings"]},
-                  trajectories={f"{name}_{k}": v for k, v in out.trajectories.items()})  # fmt: skip
+    return Output(
+        metrics={f"{name}.{k}": v for k, v in out.metrics.items()},
+        tables={f"{name}_readings": out.tables["readings"]},
+        trajectories={f"{name}_{k}": v for k, v in out.trajectories.items()},
+    )
 
 
 def _quadratic(options: QuadraticOptions, spec: ExperimentSpec, p: dict[str, float]) -> Output:
@@ -127,22 +129,33 @@ def _quadratic(options: QuadraticOptions, spec: ExperimentSpec, p: dict[str, flo
         "ratio": S_lq / S_opt,
     } | {f"opt.{k}": v for k, v in _solver_metrics("s", opt).items() if "residual" in k}
     assert opt.integrals is not None  # solve_quadratic records them
-    rows = readings_table(index, lq.integrals, opt.integrals,
-                          standard_readings(p["vmax"], p["n"]), options.paper)  # fmt: skip
+    rows = readings_table(
+        index, lq.integrals, opt.integrals, standard_readings(p["vmax"], p["n"]), options.paper
+    )
     out.tables["readings"] = pd.DataFrame(rows)
     out.metrics["max_ratio"] = float(rows[0]["max_ratio"])
     for row in rows:
         if row["reading"] == "u in volts (v = 8 u), no factor 1/2":
-            out.metrics |= {f"volts_no_half.{k}": float(v) for k, v in row.items()
-                            if k.startswith(("S_", "ratio"))}  # fmt: skip
+            out.metrics |= {
+                f"volts_no_half.{k}": float(v)
+                for k, v in row.items()
+                if k.startswith(("S_", "ratio"))
+            }
     out.tables["nominal"] = pd.concat(
         [
-            pd.DataFrame({"solution": "lq", "t [s]": lq.t, "x1 [rad]": lq.x[:, 0],
-                          "x2 [rad/s]": lq.x[:, 1], "u [-]": lq.u}),
+            pd.DataFrame(
+                {
+                    "solution": "lq",
+                    "t [s]": lq.t,
+                    "x1 [rad]": lq.x[:, 0],
+                    "x2 [rad/s]": lq.x[:, 1],
+                    "u [-]": lq.u,
+                }
+            ),
             opt.to_frame("opt", adjoint=False),
         ],
         ignore_index=True,
-    )  # fmt: skip
+    )
     if not options.rig:
         return out
     rig = build_rig(spec)
@@ -156,16 +169,25 @@ def _quadratic(options: QuadraticOptions, spec: ExperimentSpec, p: dict[str, flo
         "rig_opt": OpenLoopSchedule(t=t_k, u=opt.control(t_k)),
     }
     # both rig runs in one batch (each its own generator): one pass of the integrator
-    tr = simulate(nl, Stacked(list(controllers.values()), [1, 1]), rig, np.zeros(2), spec.ts,
-                  spec.t_final, [np.random.default_rng(c) for c in children],
-                  spec.substeps)  # fmt: skip
+    tr = simulate(
+        nl,
+        Stacked(list(controllers.values()), [1, 1]),
+        rig,
+        np.zeros(2),
+        spec.ts,
+        spec.t_final,
+        [np.random.default_rng(c) for c in children],
+        spec.substeps,
+    )
     for i, name in enumerate(controllers):
         out.trajectories[name] = tr.lane(i)
         out.metrics[f"{name}.S"] = cost(tr.t, tr.x[i], tr.u[i], index)
-        out.metrics[f"{name}.S_cmd"] = cost(tr.t, tr.x[i], saturate(tr.u_cmd[i], rig.u_bound),
-                                            index)  # fmt: skip
+        out.metrics[f"{name}.S_cmd"] = cost(
+            tr.t, tr.x[i], saturate(tr.u_cmd[i], rig.u_bound), index
+        )
         out.metrics[f"{name}.z1_end"] = float(tr.x[i, -1, 0] - x1f)
     for suffix in ("", "_cmd"):
-        out.metrics[f"rig_ratio{suffix}"] = (out.metrics[f"rig_lq.S{suffix}"]
-                                             / out.metrics[f"rig_opt.S{suffix}"])  # fmt: skip
+        out.metrics[f"rig_ratio{suffix}"] = (
+            out.metrics[f"rig_lq.S{suffix}"] / out.metrics[f"rig_opt.S{suffix}"]
+        )
     return out

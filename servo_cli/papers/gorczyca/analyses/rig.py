@@ -44,8 +44,16 @@ def rel_err(
     plant, rig = build_plant(spec, run)
     T = bang_bang_of(run).T
     rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(spec.seed).spawn(len(t1s))]
-    tr = simulate(plant, OpenLoopBangBang(t1=np.asarray(t1s), T=T), rig, initial_state(run, plant),
-                  spec.ts, run.t_final or spec.t_final, rngs, spec.substeps)  # fmt: skip
+    tr = simulate(
+        plant,
+        OpenLoopBangBang(t1=np.asarray(t1s), T=T),
+        rig,
+        initial_state(run, plant),
+        spec.ts,
+        run.t_final or spec.t_final,
+        rngs,
+        spec.substeps,
+    )
     k = round(T / spec.ts) if reading == "at_T" else -1
     x1f = spec.param("x1f")
     return 100.0 * (tr.y[:, k, 0] - x1f) / x1f
@@ -68,13 +76,25 @@ def rel_errors(
         built = [build_plant(variants[i][0], variants[i][1]) for i in members]
         spec0 = variants[members[0]][0]
         runs = [variants[i][1] for i in members]
-        schedule = OpenLoopBangBang(t1=np.array([bang_bang_of(r).t1 for r in runs]),
-                                    T=np.array([bang_bang_of(r).T for r in runs]))  # fmt: skip
-        rngs = [np.random.default_rng(np.random.SeedSequence(variants[i][0].seed).spawn(1)[0])
-                for i in members]  # fmt: skip
+        schedule = OpenLoopBangBang(
+            t1=np.array([bang_bang_of(r).t1 for r in runs]),
+            T=np.array([bang_bang_of(r).T for r in runs]),
+        )
+        rngs = [
+            np.random.default_rng(np.random.SeedSequence(variants[i][0].seed).spawn(1)[0])
+            for i in members
+        ]
         x0 = np.stack([initial_state(r, b[0]) for r, b in zip(runs, built, strict=True)])
-        tr = simulate(stack([b[0] for b in built]), schedule, stack([b[1] for b in built]), x0,
-                      spec0.ts, t_final, rngs, spec0.substeps)  # fmt: skip
+        tr = simulate(
+            stack([b[0] for b in built]),
+            schedule,
+            stack([b[1] for b in built]),
+            x0,
+            spec0.ts,
+            t_final,
+            rngs,
+            spec0.substeps,
+        )
         for lane, i in enumerate(members):
             spec, run, reading = variants[i]
             k = round(bang_bang_of(run).T / spec.ts) if reading == "at_T" else -1
@@ -159,12 +179,19 @@ def calibrate_all(spec: ExperimentSpec, run: RunSpec, calibs: list[Calibration])
         changes: dict[str, Any] = {calibs[0].param: values}
         rigs = dataclasses.replace(rig, **changes)
         rngs = [np.random.default_rng(0) for _ in values]  # no noise: only the shape is used
-        tr = simulate(plant, OpenLoopBangBang(t1=c.t1, T=c.T), rigs, initial_state(run, plant),
-                      spec.ts, run.t_final or spec.t_final, rngs, spec.substeps)  # fmt: skip
+        tr = simulate(
+            plant,
+            OpenLoopBangBang(t1=c.t1, T=c.T),
+            rigs,
+            initial_state(run, plant),
+            spec.ts,
+            run.t_final or spec.t_final,
+            rngs,
+            spec.substeps,
+        )
         edges = np.cumsum([0, *(len(g) for g in grids)])
         spans = zip(calibs, ks, edges[:-1], edges[1:], strict=True)
-        return [100.0 * (tr.x[lane[lo:hi], k, 0] - x1f) / x1f - a.target
-                for a, k, lo, hi in spans]  # fmt: skip
+        return [100.0 * (tr.x[lane[lo:hi], k, 0] - x1f) / x1f - a.target for a, k, lo, hi in spans]
 
     what = f"calibration of rig.{calibs[0].param} on run {run.name!r}"
     return batched_roots(miss, [a.bracket for a in calibs], what)
@@ -246,8 +273,16 @@ def braking_bound(a: BrakingBound, ctx: AnalysisContext) -> Output:
     nl = nonlinear_model(p)
     g_0m = float(g_static(-np.finfo(float).tiny, nl.a_minus, nl.a_plus))
     decel = nl.c * (1.0 + g_0m)
-    rest = simulate(nl, OpenLoopBangBang(t1=0.0, T=tau), Rig(u_bound=1.0), np.zeros(nl.nx),
-                    spec.ts, tau, [np.random.default_rng(0)], spec.substeps)  # fmt: skip
+    rest = simulate(
+        nl,
+        OpenLoopBangBang(t1=0.0, T=tau),
+        Rig(u_bound=1.0),
+        np.zeros(nl.nx),
+        spec.ts,
+        tau,
+        [np.random.default_rng(0)],
+        spec.substeps,
+    )
     drop = float(-rest.x[0, -1, 0])
     x1f = p["x1f"]
     tr_early, tr_late = ctx.trajectories[a.earlier], ctx.trajectories[a.later]

@@ -74,8 +74,9 @@ def time_optimal(a: TimeOptimalAnalysis, ctx: AnalysisContext) -> Output:
     else:
         sol = solve_time_optimal_phase_plane({**ctx.params, **a.params}, a.model)
     name = a.name or a.model
-    return Output(metrics={f"{name}.t1": sol.t1, f"{name}.T": sol.T,
-                           f"{name}.x2_peak": sol.x2_peak})  # fmt: skip
+    return Output(
+        metrics={f"{name}.t1": sol.t1, f"{name}.T": sol.T, f"{name}.x2_peak": sol.x2_peak}
+    )
 
 
 def time_optimal_inverse(a: TimeOptimalInverse, ctx: AnalysisContext) -> Output:
@@ -93,12 +94,18 @@ def time_optimal_inverse(a: TimeOptimalInverse, ctx: AnalysisContext) -> Output:
     lin = linear_model(ctx.params)
     name = a.name or "inverse"
     try:
-        coef_a, coef_b, miss = linear_time_optimal_inverse(a.t1, a.T, ctx.params["x1f"],
-                                                           lin.a, lin.b)  # fmt: skip
+        coef_a, coef_b, miss = linear_time_optimal_inverse(
+            a.t1, a.T, ctx.params["x1f"], lin.a, lin.b
+        )
     except ValueError as exc:
         raise SolverError(f"analysis {name!r}: {exc}") from None
-    values = {"a": coef_a, "b": coef_b, "Ts": -1.0 / coef_a, "v_inf": -coef_b / coef_a,
-              "residual": miss}  # fmt: skip
+    values = {
+        "a": coef_a,
+        "b": coef_b,
+        "Ts": -1.0 / coef_a,
+        "v_inf": -coef_b / coef_a,
+        "residual": miss,
+    }
     return Output(metrics={f"{name}.{k}": v for k, v in values.items()})
 
 
@@ -119,8 +126,10 @@ def suboptimal_band(a: SuboptimalBand, ctx: AnalysisContext) -> Output:
     bounds = [getattr(r.controller, "M", None) for r in runs]
     M = bounds[0]
     if M is None or any(m != M for m in bounds):
-        raise SpecError(f"suboptimal_band: runs {a.runs} must be switching_curve runs with one M "
-                        f"(got M = {bounds})")  # fmt: skip
+        raise SpecError(
+            f"suboptimal_band: runs {a.runs} must be switching_curve runs with one M "
+            f"(got M = {bounds})"
+        )
     x1f = ctx.params["x1f"]
     lin, nl = linear_model(ctx.params), nonlinear_model(ctx.params)
     x2_curve = switching_curve_entry(M, lin.a, lin.b)
@@ -128,8 +137,11 @@ def suboptimal_band(a: SuboptimalBand, ctx: AnalysisContext) -> Output:
     def decel(x2: float) -> float:
         return float(-nl.rhs(np.array([[0.0, x2]]), np.array([0.0]))[0, 1])
 
-    metrics = {"band.M_rel": 100.0 * M / x1f, "band.x2_curve": x2_curve,
-               "band.coast": coasting_angle(decel, x2_curve)}  # fmt: skip
+    metrics = {
+        "band.M_rel": 100.0 * M / x1f,
+        "band.x2_curve": x2_curve,
+        "band.coast": coasting_angle(decel, x2_curve),
+    }
     for r in runs:
         tr = ctx.trajectories[r.name]
         inside = np.flatnonzero(np.abs(tr.y[0, :, 0] - x1f) < M)

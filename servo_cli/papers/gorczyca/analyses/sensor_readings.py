@@ -83,25 +83,45 @@ def readings(a: Readings, ctx: AnalysisContext) -> Output:
     targets = [(0.5 * (cells[n][0] + cells[n][1]), cells[n][0], cells[n][1]) for n, _ in cases]
     # one calibration per distinct (reading, target): encoders share levels, the true angle's
     # three targets are one
-    distinct = list(dict.fromkeys((reading, t) for (_, reading), three in zip(cases, targets,
-                                                                              strict=True)
-                                  for t in three))  # fmt: skip
-    calibs = [Calibration(kind="calibration", param=a.param, run=a.calibrate, target=target,
-                          bracket=a.bracket, reading=reading)
-              for reading, target in distinct]  # fmt: skip
+    distinct = list(
+        dict.fromkeys(
+            (reading, t) for (_, reading), three in zip(cases, targets, strict=True) for t in three
+        )
+    )
+    calibs = [
+        Calibration(
+            kind="calibration",
+            param=a.param,
+            run=a.calibrate,
+            target=target,
+            bracket=a.bracket,
+            reading=reading,
+        )
+        for reading, target in distinct
+    ]
     fitted = dict(zip(distinct, calibrate_all(spec, spec.run(a.calibrate), calibs), strict=True))
-    constants = {case: [fitted[(case[1], t)] for t in three]
-                 for case, three in zip(cases, targets, strict=True)}  # fmt: skip
+    constants = {
+        case: [fitted[(case[1], t)] for t in three]
+        for case, three in zip(cases, targets, strict=True)
+    }
     variants = []
     for n, reading in cases:
         centre, *edges = constants[(n, reading)]
         on = [with_rig(spec, **{a.param: v, "encoder_counts": n}) for v in (centre, *edges)]
-        variants += [(on[0], spec.run(a.calibrate), reading),
-                     *((s, spec.run(a.predict), reading) for s in on)]  # fmt: skip
+        variants += [
+            (on[0], spec.run(a.calibrate), reading),
+            *((s, spec.run(a.predict), reading) for s in on),
+        ]
     # on the true angle also the calibrated run's other reading, on each reading's rig
     other: dict[Reading, Reading] = {"at_T": "at_rest", "at_rest": "at_T"}
-    variants += [(with_rig(spec, **{a.param: constants[(0, r)][0], "encoder_counts": 0}),
-                  spec.run(a.calibrate), other[r]) for r in READINGS]  # fmt: skip
+    variants += [
+        (
+            with_rig(spec, **{a.param: constants[(0, r)][0], "encoder_counts": 0}),
+            spec.run(a.calibrate),
+            other[r],
+        )
+        for r in READINGS
+    ]
     errors = rel_errors(variants)
     metrics: dict[str, float] = {
         f"readings.{r}.{a.calibrate}.{other[r]}": value
@@ -114,20 +134,36 @@ def readings(a: Readings, ctx: AnalysisContext) -> Output:
         calibrated, predicted, *ends = errors[4 * i : 4 * i + 4]
         step = 100.0 * steps[n] / x1f
         levels = {run: reading_cell(x1f, steps[n], p)[0] for run, p in papers.items()}
-        readable = {run: float(prints_as(levels[run], p, a.resolution))
-                    for run, p in papers.items()}  # fmt: skip
-        spread = {a.calibrate: (calibrated, calibrated),
-                  a.predict: (min(predicted, *ends), max(predicted, *ends))}  # fmt: skip
-        for run, value, role in ((a.calibrate, calibrated, "calibrated"),
-                                 (a.predict, predicted, "predicted")):  # fmt: skip
-            rows.append({
-                "encoder [counts/rev]": n, "step [%]": step, "reading": reading, "run": run,
-                "role": role, "paper [%]": papers[run], "nearest level [%]": levels[run],
-                "readable": readable[run], f"rig.{a.param}": centre,
-                f"rig.{a.param} lo": min(edges), f"rig.{a.param} hi": max(edges),
-                "simulated [%]": value, "simulated lo [%]": spread[run][0],
-                "simulated hi [%]": spread[run][1], "deviation [%]": value - papers[run],
-            })  # fmt: skip
+        readable = {
+            run: float(prints_as(levels[run], p, a.resolution)) for run, p in papers.items()
+        }
+        spread = {
+            a.calibrate: (calibrated, calibrated),
+            a.predict: (min(predicted, *ends), max(predicted, *ends)),
+        }
+        for run, value, role in (
+            (a.calibrate, calibrated, "calibrated"),
+            (a.predict, predicted, "predicted"),
+        ):
+            rows.append(
+                {
+                    "encoder [counts/rev]": n,
+                    "step [%]": step,
+                    "reading": reading,
+                    "run": run,
+                    "role": role,
+                    "paper [%]": papers[run],
+                    "nearest level [%]": levels[run],
+                    "readable": readable[run],
+                    f"rig.{a.param}": centre,
+                    f"rig.{a.param} lo": min(edges),
+                    f"rig.{a.param} hi": max(edges),
+                    "simulated [%]": value,
+                    "simulated lo [%]": spread[run][0],
+                    "simulated hi [%]": spread[run][1],
+                    "deviation [%]": value - papers[run],
+                }
+            )
         if n == 0:
             metrics[f"readings.{reading}.{a.param}"] = centre
             metrics[f"readings.{reading}.{a.calibrate}"] = calibrated
@@ -149,8 +185,11 @@ def readings(a: Readings, ctx: AnalysisContext) -> Output:
             f"{head}.{reading}.{a.predict}.hi": spread[a.predict][1],
         }
     if a.encoder_counts:
-        both = [n for n in a.encoder_counts
-                if all(metrics[f"encoder.{n}.readable.{run}"] for run in papers)]  # fmt: skip
+        both = [
+            n
+            for n in a.encoder_counts
+            if all(metrics[f"encoder.{n}.readable.{run}"] for run in papers)
+        ]
         metrics["encoder.both_readable"] = float(len(both))
         metrics["encoder.coarsest_both"] = float(min(both)) if both else math.nan
         for reading in READINGS:

@@ -55,8 +55,14 @@ def time_optimal_states(result: Result, plot: PlotSpec) -> plt.Figure:
         if rep is not None:
             for ax in axes:
                 ax.axvline(rep.paper, color=colour, ls=":", lw=1.2)
-            axes[0].plot([], [], color=colour, ls=":", lw=1.2,
-                         label=f"paper: {key} = {rep.paper:g} {rep.unit}")  # fmt: skip
+            axes[0].plot(
+                [],
+                [],
+                color=colour,
+                ls=":",
+                lw=1.2,
+                label=f"paper: {key} = {rep.paper:g} {rep.unit}",
+            )
     axes[0].legend(loc="upper left")
     return fig
 
@@ -79,8 +85,10 @@ def quadratic_nominal(result: Result, plot: PlotSpec) -> plt.Figure:
     table = result.tables["nominal"]
     m = result.metrics
     frames = {}
-    for name, style, label in (("lq", "--", f"suboptimal LQ, S = {m['lq.S']:.2f}"),
-                               ("opt", "-", f"optimal (MSE), S = {m['opt.S']:.2f}")):  # fmt: skip
+    for name, style, label in (
+        ("lq", "--", f"suboptimal LQ, S = {m['lq.S']:.2f}"),
+        ("opt", "-", f"optimal (MSE), S = {m['opt.S']:.2f}"),
+    ):
         g = table[table.solution == name]
         frames[label] = (g["t [s]"], g["x1 [rad]"], g["x2 [rad/s]"], g["u [-]"], style)
     return _lq_opt(frames, plot.title)
@@ -94,10 +102,14 @@ def quadratic_rig(result: Result, plot: PlotSpec) -> plt.Figure:
     m = result.metrics
     t_final = result.spec.t_final
     frames = {}
-    for name, style, what in (("rig_lq", "--", "suboptimal LQ on the rig"),
-                              ("rig_opt", "-", "optimal, open loop on the rig")):  # fmt: skip
-        label = (f"{what}, S(0, {t_final:g} s) = {m[f'{name}.S']:.2f} (applied u), "
-                 f"{m[f'{name}.S_cmd']:.2f} (command)")  # fmt: skip
+    for name, style, what in (
+        ("rig_lq", "--", "suboptimal LQ on the rig"),
+        ("rig_opt", "-", "optimal, open loop on the rig"),
+    ):
+        label = (
+            f"{what}, S(0, {t_final:g} s) = {m[f'{name}.S']:.2f} (applied u), "
+            f"{m[f'{name}.S_cmd']:.2f} (command)"
+        )
         tr = result.trajectories[name]
         frames[label] = (tr.t, tr.y[0, :, 0], tr.y[0, :, 1], tr.u[0], style)
     return _lq_opt(frames, plot.title)

@@ -81,9 +81,14 @@ def plot_states(result: Result, plot: PlotSpec) -> plt.Figure:
                     label=f"paper: {mark.quantity} = {rep.paper:g} s" if i == 0 else None,
                 )
                 if np.isfinite(now) and abs(now - rep.paper) > 1e-3:  # the reproduced one too
-                    ax.axvline(now, color=colour, lw=0.9, ls="-", alpha=0.6,
-                               label=f"reproduced: {mark.quantity} = {now:.3g} s"
-                               if i == 0 else None)  # fmt: skip
+                    ax.axvline(
+                        now,
+                        color=colour,
+                        lw=0.9,
+                        ls="-",
+                        alpha=0.6,
+                        label=f"reproduced: {mark.quantity} = {now:.3g} s" if i == 0 else None,
+                    )
         elif mark.kind == "angle_error":
             assert mark.t is not None  # the spec refuses an angle_error mark without t
             label = f"paper: {mark.quantity} = {rep.paper:g} % at t = {mark.t:g} s"
@@ -99,8 +104,14 @@ def plot_states(result: Result, plot: PlotSpec) -> plt.Figure:
         angles = [p[1] for p in points]
         inset = axes[0].inset_axes([0.56, 0.15, 0.42, 0.5])  # its tick labels above the frame
         for line in axes[0].get_lines():
-            inset.plot(*line.get_data(), color=line.get_color(), ls=line.get_linestyle(),
-                       marker=line.get_marker(), ms=6, lw=line.get_linewidth())  # fmt: skip
+            inset.plot(
+                *line.get_data(),
+                color=line.get_color(),
+                ls=line.get_linestyle(),
+                marker=line.get_marker(),
+                ms=6,
+                lw=line.get_linewidth(),
+            )
         span = max(abs(x1f - a) for a in angles) + 0.01 * x1f
         steady = any(m.kind == "steady_error" for m in plot.marks)
         # the marks inside the inset's frame, not on its right edge (a steady error's is at the

@@ -24,8 +24,15 @@ class TimeOptimalOptions(KindOptions):
 
 def time_optimal_mse_metrics(a: TimeOptimalOptions) -> tuple[str, ...]:
     """The structural solver's metrics for both models, the quadrature, the sensitivities."""
-    return ("nonlinear.*", "linear.*", "quadrature.t1", "quadrature.T", "closed_form.t1",
-            "closed_form.T", *(f"sensitivity.{p}.*" for p in a.sensitivities))  # fmt: skip
+    return (
+        "nonlinear.*",
+        "linear.*",
+        "quadrature.t1",
+        "quadrature.T",
+        "closed_form.t1",
+        "closed_form.T",
+        *(f"sensitivity.{p}.*" for p in a.sensitivities),
+    )
 
 
 class QuadraticOptions(KindOptions):
@@ -60,9 +67,19 @@ def quadratic_metrics(a: QuadraticOptions) -> tuple[str, ...]:
     rig += ("rig_ratio", "rig_ratio_cmd")
     volts = ["S_lq", "S_opt", "ratio"]
     volts += [f"{k}_vs_paper" for k in volts] if a.paper else []
-    names = ("lq.K1", "lq.K2", "lq.S", "lq.remainder", "opt.S", "opt.remainder", "opt.s.residual.*",
-             "ratio", "max_ratio", *(f"volts_no_half.{k}" for k in volts),
-             *(rig if a.rig else ()))  # fmt: skip
+    names = (
+        "lq.K1",
+        "lq.K2",
+        "lq.S",
+        "lq.remainder",
+        "opt.S",
+        "opt.remainder",
+        "opt.s.residual.*",
+        "ratio",
+        "max_ratio",
+        *(f"volts_no_half.{k}" for k in volts),
+        *(rig if a.rig else ()),
+    )
     return tuple(f"{a.name}.{n}" for n in names) if a.name else names
 
 

@@ -116,16 +116,29 @@ def readings_metrics(a: Readings) -> tuple[str, ...]:
         f"encoder.{n}.{k}"
         for n in a.encoder_counts
         for k in (
-            "counts", "step",
+            "counts",
+            "step",
             *(f"{what}.{run}" for what in ("level", "readable") for run in a.runs_named()),
-            *(f"{r}.{name}" for r in READINGS
-              for name in (a.param, f"{a.param}.lo", f"{a.param}.hi", a.calibrate, a.predict,
-                           f"{a.predict}.lo", f"{a.predict}.hi")),
+            *(
+                f"{r}.{name}"
+                for r in READINGS
+                for name in (
+                    a.param,
+                    f"{a.param}.lo",
+                    f"{a.param}.hi",
+                    a.calibrate,
+                    a.predict,
+                    f"{a.predict}.lo",
+                    f"{a.predict}.hi",
+                )
+            ),
         )
-    )  # fmt: skip
-    summary = ("encoder.both_readable", "encoder.coarsest_both",
-               *(f"encoder.{r}.{a.predict}.{end}" for r in READINGS
-                 for end in ("lowest", "highest")))  # fmt: skip
+    )
+    summary = (
+        "encoder.both_readable",
+        "encoder.coarsest_both",
+        *(f"encoder.{r}.{a.predict}.{end}" for r in READINGS for end in ("lowest", "highest")),
+    )
     return true + per_encoder + (summary if a.encoder_counts else ())
 
 
@@ -153,8 +166,19 @@ class BrakingBound(KindOptions):
 def braking_metrics(a: BrakingBound) -> tuple[str, ...]:
     """``braking.{tau, g_0m, decel, drop, drop_closed_form, drop_pct, needed, needed_pct,
     t_stop}`` and ``braking.x2_true.{EARLIER, LATER}``."""
-    names = ("tau", "g_0m", "decel", "drop", "drop_closed_form", "drop_pct", "needed",
-             "needed_pct", "t_stop", f"x2_true.{a.earlier}", f"x2_true.{a.later}")  # fmt: skip
+    names = (
+        "tau",
+        "g_0m",
+        "decel",
+        "drop",
+        "drop_closed_form",
+        "drop_pct",
+        "needed",
+        "needed_pct",
+        "t_stop",
+        f"x2_true.{a.earlier}",
+        f"x2_true.{a.later}",
+    )
     return tuple(f"braking.{n}" for n in names)
 
 

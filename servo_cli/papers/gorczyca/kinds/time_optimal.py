@@ -69,8 +69,9 @@ class TimeOptimalInverse(KindOptions):
     @model_validator(mode="after")
     def _reachable(self) -> TimeOptimalInverse:
         if not self.t1 < self.T < 2.0 * self.t1:
-            raise ValueError(f"no linear model has t1 = {self.t1} s, T = {self.T} s: "
-                             "need t1 < T < 2 t1")  # fmt: skip
+            raise ValueError(
+                f"no linear model has t1 = {self.t1} s, T = {self.T} s: need t1 < T < 2 t1"
+            )
         return self
 
 

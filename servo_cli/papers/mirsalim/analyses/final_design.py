@@ -132,16 +132,26 @@ def final_design(options: FinalDesignOptions, ctx: AnalysisContext) -> Output:
     for name, params in options.substitute.items():
         held = np.array([n in params for n in NAMES])
         designs[name] = np.where(held, q_prior, q_end)
-    frozen = [run.controller.model_copy(update={"prior": tuple(map(float, q)), "estimate": ()})
-              for q in designs.values()]  # fmt: skip
+    frozen = [
+        run.controller.model_copy(update={"prior": tuple(map(float, q)), "estimate": ()})
+        for q in designs.values()
+    ]
     tuners = [self_tuner(f, rc) for f in frozen]
     first = tuners[0]
     if not isinstance(first, MinimumVarianceSelfTuner):
         raise SpecError(f"{spec.id}: final_design: run {options.run!r} is no MV run (law)")
     plant, rig = build_plant(spec, run)
     rngs = [generators(seed_sequences(spec, run))[0] for _ in designs]
-    tr = simulate(plant, stack(tuners), rig, initial_state(run, plant), spec.ts, rc.t_final,
-                  rngs, spec.substeps)  # fmt: skip
+    tr = simulate(
+        plant,
+        stack(tuners),
+        rig,
+        initial_state(run, plant),
+        spec.ts,
+        rc.t_final,
+        rngs,
+        spec.substeps,
+    )
     g, u_c = first.g, float(reference(run.controller, rc.params).amplitude)
     t_from, band = evaluation_window(run.controller, rc)
     out = Output(metrics={f"{options.name}.C_at_1": float(first.C[0] + first.C[1] + first.C[2])})
@@ -158,9 +168,16 @@ def final_design(options: FinalDesignOptions, ctx: AnalysisContext) -> Output:
             "rest_offset": u_c - y_rest,
         }
         static["static_slope"] = static["B_at_1"] - static["gravity"]
-        numbers = static | pulse_metrics(lane.t, lane.x[0, :, 0], lane.signals["u_c"][0],
-                                         lane.u_cmd[0], rc.rig.u_bound, t_from, band,
-                                         rise_fraction=rc.setting("rise_fraction"))  # fmt: skip
+        numbers = static | pulse_metrics(
+            lane.t,
+            lane.x[0, :, 0],
+            lane.signals["u_c"][0],
+            lane.u_cmd[0],
+            rc.rig.u_bound,
+            t_from,
+            band,
+            rise_fraction=rc.setting("rise_fraction"),
+        )
         out.metrics |= {f"{options.name}.{name}.{k}": v for k, v in numbers.items()}
         out.trajectories[f"{options.name}_{name}"] = lane
         rows.append({"design": name, **dict(zip(NAMES, map(float, q), strict=True)), **numbers})

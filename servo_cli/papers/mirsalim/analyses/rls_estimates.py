@@ -98,8 +98,9 @@ def rls_convergence(options: RLSOptions, ctx: AnalysisContext) -> Output:
     m = result.metrics
     for name, value in truth.items():
         m[f"rls.true.{metric_name(name)}"] = float(value)
-    rows = {name: {"quantity": name, "unit": UNITS[name], "true": float(v)}
-            for name, v in truth.items()}  # fmt: skip
+    rows = {
+        name: {"quantity": name, "unit": UNITS[name], "true": float(v)} for name, v in truth.items()
+    }
     frames = []
     for i, run in enumerate(runs):
         result.trajectories[run] = tr.lane(i)

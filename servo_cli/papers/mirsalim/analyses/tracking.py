@@ -64,8 +64,9 @@ def pulse_and_first_step(
     out = pulse_metrics(t, theta, u_c, u_cmd, V_max, t_from, band, rise_fraction=rise_fraction)
     first = np.flatnonzero(np.diff(u_c) != 0.0)
     end = first[0] + 1 if first.size else len(t)
-    head = pulse_metrics(t[:end], theta[:end], u_c[:end], u_cmd[:end], V_max, 0.0, band, theta0,
-                         rise_fraction)  # fmt: skip
+    head = pulse_metrics(
+        t[:end], theta[:end], u_c[:end], u_cmd[:end], V_max, 0.0, band, theta0, rise_fraction
+    )
     for key in ("settling", "rise", "overshoot"):
         out[f"first.{key}"] = head[f"{key}_max"]
     return out
@@ -82,8 +83,9 @@ def prior(options: SelfTunerOptions, p: Mapping[str, float]) -> Array:
 
 def reference(options: SelfTunerOptions, p: Mapping[str, float]) -> PulseReference:
     """Return the pulse reference of a run: its own period and amplitude, else the table's."""
-    return PulseReference(options.amplitude or p["pulse_amplitude"],
-                          options.period or p["pulse_period"])  # fmt: skip
+    return PulseReference(
+        options.amplitude or p["pulse_amplitude"], options.period or p["pulse_period"]
+    )
 
 
 def self_tuner(options: SelfTunerOptions, ctx: RunContext) -> SelfTuner:
@@ -102,8 +104,9 @@ def self_tuner(options: SelfTunerOptions, ctx: RunContext) -> SelfTuner:
         p["Delta"] = ctx.spec.ts
     p |= {k: v for k in ("omega_c", "omega_m") if (v := getattr(options, k)) is not None}
     estimated = np.array([float(name in options.estimate) for name in NAMES])
-    return common.self_tuner(options.law, p, reference(options, p), prior(options, p),
-                             ctx.rig.u_bound, estimated)  # fmt: skip
+    return common.self_tuner(
+        options.law, p, reference(options, p), prior(options, p), ctx.rig.u_bound, estimated
+    )
 
 
 def evaluation_window(options: SelfTunerOptions, ctx: RunContext) -> tuple[float, float]:
@@ -137,8 +140,9 @@ def tracking_metrics(
     rise_fraction = ctx.setting("rise_fraction")
     theta, u_c, u_cmd = tr.x[0, :, 0], tr.signals["u_c"][0], tr.u_cmd[0]
     V_max = ctx.rig.u_bound
-    out = pulse_and_first_step(tr.t, theta, u_c, u_cmd, V_max, t_from, band, float(theta[0]),
-                               rise_fraction)  # fmt: skip
+    out = pulse_and_first_step(
+        tr.t, theta, u_c, u_cmd, V_max, t_from, band, float(theta[0]), rise_fraction
+    )
     q_end, q0 = tr.signals["q"][0, -1], prior(options, p)
     out["gain_final"] = float(q_end[2] + q_end[3])  # b1 + b2: the static gain RLS ends with
     out["gain_ratio"] = out["gain_final"] / float(q0[2] + q0[3])
@@ -167,10 +171,16 @@ def command_table(
     frames = []
     for name in names:
         tr = trajectories[name]
-        frames.append(pd.DataFrame({
-            "run": name, "t [s]": tr.t, "u_c [rad]": tr.signals["u_c"][0],
-            f"kappa [{kappa_unit(u_unit)}]": kappa_of(tr.signals["q"][0]),
-        }))  # fmt: skip
+        frames.append(
+            pd.DataFrame(
+                {
+                    "run": name,
+                    "t [s]": tr.t,
+                    "u_c [rad]": tr.signals["u_c"][0],
+                    f"kappa [{kappa_unit(u_unit)}]": kappa_of(tr.signals["q"][0]),
+                }
+            )
+        )
     return pd.concat(frames, ignore_index=True)
 
 

@@ -197,8 +197,12 @@ class PairedClaimsOptions(KindOptions):
 
     def runs_named(self) -> list[str]:
         """Return the runs this analysis reads."""
-        return [f"{law}_{cond}{pulse}" for law in ("mv", "pp")
-                for cond in ("clean", "noise", "load") for pulse in ("", "_fast")]  # fmt: skip
+        return [
+            f"{law}_{cond}{pulse}"
+            for law in ("mv", "pp")
+            for cond in ("clean", "noise", "load")
+            for pulse in ("", "_fast")
+        ]
 
 
 # --- the metric names of the analyses (light: checked when a spec loads) -------------------------
@@ -228,8 +232,7 @@ def tracking_claims_metrics(a: TrackingClaimsOptions) -> tuple[str, ...]:
     """``NAME.follows``, ``NAME.initial_transient``, ``NAME.encoder_step`` (and
     ``NAME.transient_is_gravity``)."""
     gravity = (f"{a.name}.transient_is_gravity",) if a.gravity_known and a.linear_known else ()
-    return (f"{a.name}.follows", f"{a.name}.initial_transient", f"{a.name}.encoder_step",
-            *gravity)  # fmt: skip
+    return (f"{a.name}.follows", f"{a.name}.initial_transient", f"{a.name}.encoder_step", *gravity)
 
 
 def final_design_metrics(a: FinalDesignOptions) -> tuple[str, ...]:
@@ -240,8 +243,12 @@ def final_design_metrics(a: FinalDesignOptions) -> tuple[str, ...]:
 def paired_claims_metrics(a: PairedClaimsOptions) -> tuple[str, ...]:
     """``CLAIM.CONDITION.*``, ``maintains.noise.*``, ``clean.LAW.PULSE.*``."""
     claims = ("less_sensitive_dev", "less_sensitive_steady", "more_rapid", "high_frequency")
-    return (*(f"{c}.{cond}.*" for c in claims for cond in ("noise", "load")),
-            "maintains.noise.*", "clean.*", "claims.*")  # fmt: skip
+    return (
+        *(f"{c}.{cond}.*" for c in claims for cond in ("noise", "load")),
+        "maintains.noise.*",
+        "clean.*",
+        "claims.*",
+    )
 
 
 def _datasheet(options: DatasheetOptions, ctx: AnalysisContext) -> Output:

@@ -17,13 +17,28 @@ if TYPE_CHECKING:
     from servo_cli.sim.simulate import Trajectory
 
 TRACKING_UNITS = {
-    "settling_mean": "s", "settling_max": "s", "rise_mean": "s", "rise_max": "s",
-    "overshoot_mean": "%", "overshoot_max": "%", "unsettled": "-", "rms_error": "rad",
-    "steady_rms": "rad", "saturated": "-", "first.settling": "s", "first.rise": "s",
-    "first.overshoot": "%", "gain_final": "rad per control unit", "kappa_err": "-",
-    "kappa_err_first": "-", "kappa_err_late": "-", "steps": "-", "gain_ratio": "-",
-    "B_at_1_final": "-", "kappa_final": "control unit s^2/m",
-}  # fmt: skip
+    "settling_mean": "s",
+    "settling_max": "s",
+    "rise_mean": "s",
+    "rise_max": "s",
+    "overshoot_mean": "%",
+    "overshoot_max": "%",
+    "unsettled": "-",
+    "rms_error": "rad",
+    "steady_rms": "rad",
+    "saturated": "-",
+    "first.settling": "s",
+    "first.rise": "s",
+    "first.overshoot": "%",
+    "gain_final": "rad per control unit",
+    "kappa_err": "-",
+    "kappa_err_first": "-",
+    "kappa_err_late": "-",
+    "steps": "-",
+    "gain_ratio": "-",
+    "B_at_1_final": "-",
+    "kappa_final": "control unit s^2/m",
+}
 """Units of a self-tuner run's per-run metrics (``tracking.tracking_metrics``)."""
 
 SETTINGS: dict[str, float | None] = {"t_from": None, "band": 0.02, "rise_fraction": 0.9}
