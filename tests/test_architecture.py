@@ -191,6 +191,68 @@ def test_no_file_is_over_400_lines():
     assert not long, long
 
 
+def _code_lines(function: ast.FunctionDef | ast.AsyncFunctionDef, lines: list[str]) -> int:
+    """The lines of ``function`` that hold code: its docstring, blank and comment lines not."""
+    first = function.body[0]
+    is_doc = isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant)
+    doc = range(first.lineno, (first.end_lineno or 0) + 1) if is_doc else range(0)
+    numbers = range(function.lineno, (function.end_lineno or 0) + 1)
+    code = [lines[i - 1].strip() for i in numbers if i not in doc]
+    return sum(1 for line in code if line and not line.startswith("#"))
+
+
+def long_functions(root: Path, limit: int) -> dict[str, int]:
+    """Each function of the modules under ``root`` over ``limit`` lines of code: ``file:name``."""
+    long = {}
+    for path in sorted(root.rglob("*.py")):
+        text = path.read_text()
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                if (n := _code_lines(node, text.splitlines())) > limit:
+                    long[f"{path.relative_to(root).as_posix()}:{node.name}"] = n
+    return long
+
+
+# The functions still over 60 lines of code, each to be split by idea (the list only shrinks).
+LONG_FUNCTIONS = {
+    "cli/sweep.py:sweep": "its typer options, the plan, the run and the display in one body",
+    "cli/check.py:check": "its typer options, the drift of experiments and sweeps, the display",
+    "cli/main.py:run": "its typer options, the workers, the runs and the display in one body",
+    "papers/gorczyca/mse/direct.py:direct_quadratic": "the shooting problem and its Newton loop",
+    "papers/gorczyca/mse/direct.py:direct_time_optimal": "the shooting problem and its solve",
+    "papers/gorczyca/mse/direct.py:_radau_intervals": "the Radau IIA step and its derivatives",
+    "papers/gorczyca/mse/bvp.py:solve_structure": "the multi-arc problem, its solve and check",
+    "papers/gorczyca/mse/minimum_time.py:solve_time_optimal": "the structure's evolution loop",
+    "papers/gorczyca/mse/quadratic_level.py:solve_level": "one level's solve and its switching",
+    "papers/gorczyca/mse/adjoint_sweep.py:state_adjoint_sweep": "the state and adjoint passes",
+    "papers/mirsalim/analyses/claims.py:claims_table": "the paired statistics and the verdicts",
+    "papers/gorczyca/analyses/sensor_readings.py:readings": "MINE",
+    "verify/tolerance.py:measure": "MINE",
+    "papers/gorczyca/analyses/optimal.py:_quadratic": "MINE",
+    "numerics/dop853.py:dop853": "MINE",
+    "papers/gorczyca/figures/runs.py:plot_states": "MINE",
+    "papers/mirsalim/analyses/rls_estimates.py:rls_convergence": "MINE",
+    "papers/mirsalim/analyses/final_design.py:final_design": "MINE",
+    "sim/simulate.py:simulate": "MINE",
+}
+
+
+def test_no_function_is_over_60_lines_of_code():
+    long = long_functions(PACKAGE, 60)
+    print("\n".join(f"{n:4d} {name}" for name, n in sorted(long.items(), key=lambda kv: -kv[1])))
+    assert long.keys() <= LONG_FUNCTIONS.keys(), sorted(long.keys() - LONG_FUNCTIONS.keys())
+    assert LONG_FUNCTIONS.keys() <= long.keys(), ("now short", LONG_FUNCTIONS.keys() - long.keys())
+
+
+def test_the_function_count_finds_a_61_line_function(tmp_path):
+    # a docstring, blank lines and comments are not code: 'def' and 59 or 60 statements are
+    for statements in (59, 60):
+        body = "".join(f"    x{i} = {i}\n\n    # {i}\n" for i in range(statements))
+        path = tmp_path / f"m{statements}.py"
+        path.write_text(f'def f():\n    """Once.\n\n    Twice.\n    """\n{body}')
+    assert long_functions(tmp_path, 60) == {"m60.py:f": 61}
+
+
 @pytest.fixture
 def toy_paper(monkeypatch):
     monkeypatch.syspath_prepend(str(TESTS))
@@ -332,39 +394,3 @@ def test_validating_every_spec_imports_no_numerics_and_no_runner():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
-
-
-def test_code_named_in_specs_and_readme_exists():
-    # a module, file or function named in prose (spec descriptions, reasons, README) must still
-    # be there: three spec descriptions and the README named servo_cli/timeoptimal.py and
-    # servo_cli/optimal for a year after their code moved into servo_cli/papers/gorczyca
-    import importlib
-    import re
-
-    root = Path(__file__).resolve().parents[1]
-    texts = [
-        root / "README.md",
-        *sorted((root / "experiments").rglob("*.toml")),
-        *sorted(PACKAGE.rglob("*.py")),
-    ]
-    missing = []
-    for path in texts:
-        text = path.read_text()
-        for name in set(re.findall(r"servo_cli(?:/\w+)+(?:\.py)?", text)):
-            if name == "servo_cli/experiments":  # the wheel's copy of experiments/ (pyproject)
-                continue
-            if not (root / name).exists():
-                missing.append(f"{path.name}: {name}")
-        for dotted in set(re.findall(r"servo_cli(?:\.\w+)+", text)):
-            parts = dotted.split(".")
-            for cut in range(len(parts), 0, -1):  # the longest importable module, then attributes
-                try:
-                    obj = importlib.import_module(".".join(parts[:cut]))
-                except ImportError:
-                    continue
-                for attr in parts[cut:]:
-                    obj = getattr(obj, attr, None)
-                if obj is None:
-                    missing.append(f"{path.name}: {dotted}")
-                break
-    assert not missing, "named but not there:\n" + "\n".join(sorted(missing))

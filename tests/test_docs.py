@@ -84,7 +84,7 @@ def test_the_link_check_finds_a_broken_link_and_a_broken_anchor(tmp_path):
 def test_the_line_limit_stated_is_the_architecture_tests():
     architecture = (ROOT / "tests" / "test_architecture.py").read_text()
     (limit,) = re.findall(r"def test_no_file_is_over_(\d+)_lines", architecture)
-    assert f"> {limit}}}" in architecture  # the name says what the test counts
+    assert re.search(rf"> {limit}\b", architecture)  # the name says what the test counts
     stated = [(p.name, n) for p in TEXTS for n in re.findall(r"over (\d+) lines", p.read_text())]
     assert stated and all(n == limit for _, n in stated), stated
 
@@ -180,3 +180,35 @@ def test_the_code_named_in_the_guide_exists(path):
                 missing.append(dotted)
             break
     assert not missing, f"{path.name}: {sorted(missing)}"
+
+
+def test_code_named_in_specs_and_readme_exists():
+    # a module, file or function named in prose (spec descriptions, reasons, README) must still
+    # be there: three spec descriptions and the README named servo_cli/timeoptimal.py and
+    # servo_cli/optimal for a year after their code moved into servo_cli/papers/gorczyca
+    texts = [
+        ROOT / "README.md",
+        *sorted((ROOT / "experiments").rglob("*.toml")),
+        *sorted((ROOT / "servo_cli").rglob("*.py")),
+    ]
+    missing = []
+    for path in texts:
+        text = path.read_text()
+        for name in set(re.findall(r"servo_cli(?:/\w+)+(?:\.py)?", text)):
+            if name == "servo_cli/experiments":  # the wheel's copy of experiments/ (pyproject)
+                continue
+            if not (ROOT / name).exists():
+                missing.append(f"{path.name}: {name}")
+        for dotted in set(re.findall(r"servo_cli(?:\.\w+)+", text)):
+            parts = dotted.split(".")
+            for cut in range(len(parts), 0, -1):  # the longest importable module, then attributes
+                try:
+                    obj = importlib.import_module(".".join(parts[:cut]))
+                except ImportError:
+                    continue
+                for attr in parts[cut:]:
+                    obj = getattr(obj, attr, None)
+                if obj is None:
+                    missing.append(f"{path.name}: {dotted}")
+                break
+    assert not missing, "named but not there:\n" + "\n".join(sorted(missing))
