@@ -228,12 +228,6 @@ LONG_FUNCTIONS = {
     "papers/mirsalim/analyses/claims.py:claims_table": "the paired statistics and the verdicts",
     "papers/gorczyca/analyses/sensor_readings.py:readings": "MINE",
     "verify/tolerance.py:measure": "MINE",
-    "papers/gorczyca/analyses/optimal.py:_quadratic": "MINE",
-    "numerics/dop853.py:dop853": "MINE",
-    "papers/gorczyca/figures/runs.py:plot_states": "MINE",
-    "papers/mirsalim/analyses/rls_estimates.py:rls_convergence": "MINE",
-    "papers/mirsalim/analyses/final_design.py:final_design": "MINE",
-    "sim/simulate.py:simulate": "MINE",
 }
 
 

@@ -93,6 +93,37 @@ def _grow(a, capacity):  # type: ignore[no-untyped-def]
     return out
 
 
+@njit(inline="always")
+def _error(K, h, y, y_new, rtol, atol):  # type: ignore[no-untyped-def]
+    """The step's error norm, scipy's ``_estimate_error_norm`` (< 1: the step is accepted)."""
+    n = y.size
+    e5, e3 = 0.0, 0.0
+    for i in range(n):
+        scale = atol + max(abs(y[i]), abs(y_new[i])) * rtol
+        a5, a3 = 0.0, 0.0
+        for j in range(_N_STAGES + 1):
+            a5 += K[j, i] * _E5[j]
+            a3 += K[j, i] * _E3[j]
+        e5 += (a5 / scale) ** 2
+        e3 += (a3 / scale) ** 2
+    return 0.0 if e5 == 0.0 and e3 == 0.0 else h * e5 / np.sqrt((e5 + 0.01 * e3) * n)
+
+
+@njit(inline="always")
+def _interpolant(K, h, y, y_new, out):  # type: ignore[no-untyped-def]
+    """The step's interpolant coefficients into ``out`` (7, n), scipy's ``_dense_output_impl``."""
+    for i in range(y.size):
+        dy = y_new[i] - y[i]
+        out[0, i] = dy
+        out[1, i] = h * K[0, i] - dy
+        out[2, i] = 2.0 * dy - h * (K[_N_STAGES, i] + K[0, i])
+        for r in range(_POWER - 3):
+            acc = 0.0
+            for j in range(_N_EXTENDED):
+                acc += _D[r, j] * K[j, i]
+            out[3 + r, i] = h * acc
+
+
 @njit(
     _RESULT(
         ODE, _VEC, types.float64, _VEC, types.float64, types.float64, types.float64, types.float64
@@ -147,16 +178,7 @@ def dop853(rhs, p, u, y0, t0, t1, rtol, atol):  # type: ignore[no-untyped-def]
                 rhs(stage, u, p, K[s])
             _combine(K, _B, _N_STAGES, h, y, y_new)
             rhs(y_new, u, p, K[_N_STAGES])
-            e5, e3 = 0.0, 0.0
-            for i in range(n):
-                scale = atol + max(abs(y[i]), abs(y_new[i])) * rtol
-                a5, a3 = 0.0, 0.0
-                for j in range(_N_STAGES + 1):
-                    a5 += K[j, i] * _E5[j]
-                    a3 += K[j, i] * _E3[j]
-                e5 += (a5 / scale) ** 2
-                e3 += (a3 / scale) ** 2
-            error = 0.0 if e5 == 0.0 and e3 == 0.0 else h * e5 / np.sqrt((e5 + 0.01 * e3) * n)
+            error = _error(K, h, y, y_new, rtol, atol)
             if error < 1.0:
                 factor = MAX_FACTOR if error == 0.0 else min(MAX_FACTOR, SAFETY * error**_EXPONENT)
                 if rejected:
@@ -171,16 +193,7 @@ def dop853(rhs, p, u, y0, t0, t1, rtol, atol):  # type: ignore[no-untyped-def]
         if m + 1 == capacity:
             capacity *= 2
             ts, ys, F = _grow(ts, capacity), _grow(ys, capacity), _grow(F, capacity)
-        for i in range(n):
-            dy = y_new[i] - y[i]
-            F[m, 0, i] = dy
-            F[m, 1, i] = h * K[0, i] - dy
-            F[m, 2, i] = 2.0 * dy - h * (K[_N_STAGES, i] + K[0, i])
-            for r in range(_POWER - 3):
-                acc = 0.0
-                for j in range(_N_EXTENDED):
-                    acc += _D[r, j] * K[j, i]
-                F[m, 3 + r, i] = h * acc
+        _interpolant(K, h, y, y_new, F[m])
         m += 1
         t = t_new
         ts[m] = t

@@ -203,6 +203,20 @@ def sample_times(ts: float, t_final: float) -> Array:
     return np.arange(round(t_final / ts) + 1, dtype=np.float64) * ts
 
 
+def _rk4_step(plant: Plant, ts: float, substeps: int) -> float:
+    """The RK4 step ts / substeps, or a ``SpecError`` if it is above the plant's stable step."""
+    h = ts / substeps
+    max_step = plant.max_step
+    if max_step is not None and h > max_step:
+        need = math.ceil(ts / max_step * (1.0 - 1e-12))
+        raise SpecError(
+            f"substeps = {substeps} gives RK4 steps of {1e3 * h:.3g} ms, above the "
+            f"{1e3 * max_step:.3g} ms that keep RK4 stable on {type(plant).__name__}; "
+            f"it needs substeps >= {need}"
+        )
+    return h
+
+
 def simulate(
     plant: Plant,
     controller: Controller,
@@ -249,15 +263,7 @@ def simulate(
     load = rig.load_schedule(rngs, t_final)
     if load is not None and not plant.takes_load:
         raise SpecError(f"{type(plant).__name__} takes no load torque (rig.load_torque > 0)")
-    h = ts / substeps
-    max_step = plant.max_step
-    if max_step is not None and h > max_step:
-        need = math.ceil(ts / max_step * (1.0 - 1e-12))
-        raise SpecError(
-            f"substeps = {substeps} gives RK4 steps of {1e3 * h:.3g} ms, above the "
-            f"{1e3 * max_step:.3g} ms that keep RK4 stable on {type(plant).__name__}; "
-            f"it needs substeps >= {need}"
-        )
+    h = _rk4_step(plant, ts, substeps)
     _, p = plant.kernel()
     levels, t_switch = NO_INPUT if load is None else (load.levels, load.t_switch)
     levels = np.ascontiguousarray(levels, dtype=np.float64)

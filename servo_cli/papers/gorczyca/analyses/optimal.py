@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+from numpy.typing import NDArray
 
 from servo_cli.kinds.context import AnalysisContext, Output
 from servo_cli.papers.gorczyca.analyses.cost_readings import readings_table, standard_readings
@@ -23,11 +24,13 @@ from servo_cli.papers.gorczyca.mse.minimum_time import (
 )
 from servo_cli.papers.gorczyca.mse.quadratic import solve_quadratic
 from servo_cli.papers.gorczyca.mse.solution import OptimalControl
-from servo_cli.papers.gorczyca.plants import linear_model, nonlinear_model
+from servo_cli.papers.gorczyca.plants import NonlinearServo, linear_model, nonlinear_model
 from servo_cli.sim.effects import saturate
 from servo_cli.sim.resolve import Stacked, build_rig
 from servo_cli.sim.simulate import Controller, sample_times, simulate
 from servo_cli.spec.schema import ExperimentSpec
+
+Array = NDArray[np.float64]
 
 
 def _solver_metrics(prefix: str, sol: OptimalControl) -> dict[str, float]:
@@ -156,8 +159,21 @@ def _quadratic(options: QuadraticOptions, spec: ExperimentSpec, p: dict[str, flo
         ],
         ignore_index=True,
     )
-    if not options.rig:
-        return out
+    if options.rig:
+        _on_the_rig(out, spec, nl, K, opt, index)
+    return out
+
+
+def _on_the_rig(
+    out: Output,
+    spec: ExperimentSpec,
+    nl: NonlinearServo,
+    K: Array,
+    opt: OptimalControl,
+    index: QuadraticIndex,
+) -> None:
+    """The LQ feedback and the optimal control on the rig: trajectories and costs into ``out``."""
+    x1f = index.x1f
     rig = build_rig(spec)
     children = np.random.SeedSequence(spec.seed).spawn(2)
     t_k = sample_times(spec.ts, spec.t_final)
@@ -190,4 +206,3 @@ def _quadratic(options: QuadraticOptions, spec: ExperimentSpec, p: dict[str, flo
         out.metrics[f"rig_ratio{suffix}"] = (
             out.metrics[f"rig_lq.S{suffix}"] / out.metrics[f"rig_opt.S{suffix}"]
         )
-    return out

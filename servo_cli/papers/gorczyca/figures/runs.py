@@ -45,6 +45,32 @@ MARK_STYLES = (("k", "X"), ("C3", "P"), ("C2", "D"), ("C4", "s"))
 """Colour and marker of the paper's values on a figure, one per mark (distinct, in the legend)."""
 
 
+def _final_approach(
+    ax: plt.Axes, ts: list[float], angles: list[float], x1f: float, steady: bool
+) -> None:
+    """An inset of ``ax`` zoomed on the marks at (ts, angles) near the target x1f."""
+    inset = ax.inset_axes((0.56, 0.15, 0.42, 0.5))  # its tick labels above the frame
+    for line in ax.get_lines():
+        inset.plot(
+            *line.get_data(),
+            color=line.get_color(),
+            ls=line.get_linestyle(),
+            marker=line.get_marker(),
+            ms=6,
+            lw=line.get_linewidth(),
+        )
+    span = max(abs(x1f - a) for a in angles) + 0.01 * x1f
+    # the marks inside the inset's frame, not on its right edge (a steady error's is at the
+    # end of the run)
+    inset.set_xlim(min(ts) - (1.5 if steady else 0.3), max(ts) + 0.3)
+    inset.set_ylim(x1f - 1.3 * span, x1f + 0.6 * span)
+    inset.tick_params(labelsize=8)
+    for axis in (inset.xaxis, inset.yaxis):  # few ticks: the labels must not run together
+        axis.set_major_locator(MaxNLocator(4))
+    inset.set_title("final approach", fontsize=8)
+    ax.indicate_inset_zoom(inset, edgecolor="0.5")
+
+
 def plot_states(result: Result, plot: PlotSpec) -> plt.Figure:
     """Measured angle, velocity and applied control of the chosen runs (Figs. 4, 6 of paper A).
 
@@ -100,29 +126,8 @@ def plot_states(result: Result, plot: PlotSpec) -> plt.Figure:
     for t, angle, colour, marker, label in points:
         axes[0].plot([t], [angle], marker=marker, color=colour, ls="none", ms=8, label=label)
     if points:
-        ts = [p[0] for p in points]
-        angles = [p[1] for p in points]
-        inset = axes[0].inset_axes([0.56, 0.15, 0.42, 0.5])  # its tick labels above the frame
-        for line in axes[0].get_lines():
-            inset.plot(
-                *line.get_data(),
-                color=line.get_color(),
-                ls=line.get_linestyle(),
-                marker=line.get_marker(),
-                ms=6,
-                lw=line.get_linewidth(),
-            )
-        span = max(abs(x1f - a) for a in angles) + 0.01 * x1f
         steady = any(m.kind == "steady_error" for m in plot.marks)
-        # the marks inside the inset's frame, not on its right edge (a steady error's is at the
-        # end of the run)
-        inset.set_xlim(min(ts) - (1.5 if steady else 0.3), max(ts) + 0.3)
-        inset.set_ylim(x1f - 1.3 * span, x1f + 0.6 * span)
-        inset.tick_params(labelsize=8)
-        for axis in (inset.xaxis, inset.yaxis):  # few ticks: the labels must not run together
-            axis.set_major_locator(MaxNLocator(4))
-        inset.set_title("final approach", fontsize=8)
-        axes[0].indicate_inset_zoom(inset, edgecolor="0.5")
+        _final_approach(axes[0], [p[0] for p in points], [p[1] for p in points], x1f, steady)
     # marks at the end of a run sit inside the frame, not on its edge
     start = min(result.trajectories[n].t[0] for n in plot.runs)
     axes[0].set_xlim(start, max(ends) + 0.08 * (max(ends) - start))

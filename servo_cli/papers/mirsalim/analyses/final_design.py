@@ -98,6 +98,19 @@ def rest_angle(d: Design, kappa: float, g: float, u_c: float) -> float:
     return min(roots, key=lambda y: abs(y - u_c)) if roots else math.nan
 
 
+def _static_model(q: Array, g: float, kappa: float, rest_offset: float) -> dict[str, float]:
+    """The static model of the design ``q`` (Eq. 25 at rest) and its rest offset, by name."""
+    static = {
+        "B_at_1": float(1.0 - q[0] - q[1]),
+        "gain": float(q[2] + q[3]),
+        "gravity": float((q[4] + q[5]) * g),
+        "kappa": kappa,
+        "rest_offset": rest_offset,
+    }
+    static["static_slope"] = static["B_at_1"] - static["gravity"]
+    return static
+
+
 def final_design(options: FinalDesignOptions, ctx: AnalysisContext) -> Output:
     """The final estimate of a minimum-variance run (Eqs. 38-40), and variants of it, at rest
     and frozen in the loop.
@@ -160,15 +173,7 @@ def final_design(options: FinalDesignOptions, ctx: AnalysisContext) -> Output:
         kappa = float(kappa_of(q))
         y_rest = rest_angle(first.design(q[None, :]), kappa, g, u_c)
         lane = tr.lane(i)
-        static = {
-            "B_at_1": float(1.0 - q[0] - q[1]),
-            "gain": float(q[2] + q[3]),
-            "gravity": float((q[4] + q[5]) * g),
-            "kappa": kappa,
-            "rest_offset": u_c - y_rest,
-        }
-        static["static_slope"] = static["B_at_1"] - static["gravity"]
-        numbers = static | pulse_metrics(
+        numbers = _static_model(q, g, kappa, u_c - y_rest) | pulse_metrics(
             lane.t,
             lane.x[0, :, 0],
             lane.signals["u_c"][0],

@@ -23,11 +23,12 @@ from servo_cli.papers.mirsalim.controllers.rls import (
     regressor,
     samples_to_within,
 )
-from servo_cli.papers.mirsalim.controllers.selftuning import PulseReference
+from servo_cli.papers.mirsalim.controllers.selftuning import PulseReference, SelfTuner
 from servo_cli.papers.mirsalim.kinds.analyses import RLSOptions
 from servo_cli.papers.mirsalim.plants import MotorArm2, MotorArm3
 from servo_cli.sim.resolve import build_rig, generators
-from servo_cli.sim.simulate import simulate
+from servo_cli.sim.simulate import Trajectory, simulate
+from servo_cli.spec.schema import ExperimentSpec
 
 Array = NDArray[np.float64]
 
@@ -54,6 +55,27 @@ def combination_history(q: Array, Delta: float) -> dict[str, Array]:
     return out
 
 
+def _ideal_and_rig(
+    options: RLSOptions, spec: ExperimentSpec, p: Mapping[str, float]
+) -> tuple[Trajectory, SelfTuner]:
+    """The self-tuning loop from the motor-only prior: lane 0 ideal sensors, lane 1 the rig's."""
+    plant = (MotorArm3 if options.plant == "third_order" else MotorArm2).from_params(p)
+    rig = build_rig(spec)
+    rig = dataclasses.replace(
+        rig,
+        encoder_step=np.array([0.0, rig.encoder_step]),
+        angle_noise_std=np.array([0.0, rig.angle_noise_std]),
+        tach_noise_std=0.0,
+    )
+    reference = PulseReference(p["pulse_amplitude"], p["pulse_period"])
+    ctrl = self_tuner(options.controller, p, reference, prior_without_arm(p), spec.rig.u_bound)
+    rngs = generators(np.random.SeedSequence(spec.seed).spawn(2))
+    tr = simulate(
+        plant, ctrl, rig, np.zeros(plant.nx), p["Delta"], spec.t_final, rngs, spec.substeps
+    )
+    return tr, ctrl
+
+
 def rls_convergence(options: RLSOptions, ctx: AnalysisContext) -> Output:
     """Run the self-tuning loop with ideal and with the rig's sensors and study its RLS estimates.
 
@@ -76,21 +98,8 @@ def rls_convergence(options: RLSOptions, ctx: AnalysisContext) -> Output:
     """
     spec = ctx.spec
     p = parameters(spec)
-    plant = (MotorArm3 if options.plant == "third_order" else MotorArm2).from_params(p)
     result = Output()
-    rig = build_rig(spec)
-    rig = dataclasses.replace(
-        rig,
-        encoder_step=np.array([0.0, rig.encoder_step]),
-        angle_noise_std=np.array([0.0, rig.angle_noise_std]),
-        tach_noise_std=0.0,
-    )
-    reference = PulseReference(p["pulse_amplitude"], p["pulse_period"])
-    ctrl = self_tuner(options.controller, p, reference, prior_without_arm(p), spec.rig.u_bound)
-    rngs = generators(np.random.SeedSequence(spec.seed).spawn(2))
-    tr = simulate(
-        plant, ctrl, rig, np.zeros(plant.nx), p["Delta"], spec.t_final, rngs, spec.substeps
-    )
+    tr, ctrl = _ideal_and_rig(options, spec, p)
     q_true = parameters_of(p)
     truth = combination_history(q_true, p["Delta"])
     hist = ctrl.estimates
