@@ -226,8 +226,6 @@ LONG_FUNCTIONS = {
     "papers/gorczyca/mse/quadratic_level.py:solve_level": "one level's solve and its switching",
     "papers/gorczyca/mse/adjoint_sweep.py:state_adjoint_sweep": "the state and adjoint passes",
     "papers/mirsalim/analyses/claims.py:claims_table": "the paired statistics and the verdicts",
-    "papers/gorczyca/analyses/sensor_readings.py:readings": "MINE",
-    "verify/tolerance.py:measure": "MINE",
 }
 
 

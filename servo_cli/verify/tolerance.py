@@ -251,6 +251,44 @@ def _deviation(a: float, b: float) -> float:
     return abs(a - b)
 
 
+Trial = tuple[str, pd.Series, pd.DataFrame]
+"""What a trial was, its metrics and its comparison with the paper (``measure``)."""
+
+
+def _in_environment(exp_id: str, env: dict[str, str], what: str, out: Path, nominal: Path) -> Trial:
+    """The experiment run in a fresh interpreter under ``env`` (the nominal one if it fails)."""
+    proc = subprocess.run(
+        [sys.executable, "-c", _SUBPROCESS, exp_id, str(out)],
+        env={**os.environ, **env},
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if proc.returncode != 0:
+        last = (proc.stderr.strip().splitlines() or ["?"])[-1]
+        return (f"{what}: could not run ({last})", _metrics(nominal), _reported(nominal))
+    same = _csv_bytes(out) == _csv_bytes(nominal)
+    return (f"{what}: {'byte-identical' if same else 'differs'}", _metrics(out), _reported(out))
+
+
+def _spread(
+    m0: pd.Series, r0: pd.DataFrame, runs: list[Trial]
+) -> tuple[dict[str, float], dict[str, set[str]]]:
+    """The largest deviation of each value from the nominal run's, and each status seen."""
+    spread = {name: 0.0 for name in m0.index}
+    spread |= {f"reported.{q}": 0.0 for q in r0.index}
+    seen: dict[str, set[str]] = {q: {str(r0.loc[q, "status"])} for q in r0.index}
+    for _, m, r in runs:
+        for name in m0.index:
+            spread[name] = max(spread[name], _deviation(m0[name], m.get(name, math.nan)))
+        for q in r0.index:
+            key = f"reported.{q}"
+            now = float(r.loc[q, "reproduced"]) if q in r.index else math.nan
+            spread[key] = max(spread[key], _deviation(float(r0.loc[q, "reproduced"]), now))
+            seen[q].add(str(r.loc[q, "status"]) if q in r.index else "absent")
+    return spread, seen
+
+
 def measure(
     exp_id: str,
     committed: Path,
@@ -295,7 +333,7 @@ def measure(
                 f"`servo run {exp_id}` first, then measure its tolerances"
             )
         m0, r0 = _metrics(nominal), _reported(nominal)
-        runs: list[tuple[str, pd.Series, pd.DataFrame]] = []
+        runs: list[Trial] = []
         params = spec.param_values()
         for trial in range(trials):
             step(f"{exp_id}: one-ulp trial {trial + 1} of {trials}")
@@ -303,47 +341,13 @@ def measure(
             variant = spec.model_copy(update={"params": {**spec.params, **moved}})
             out = Path(tmp) / f"trial{trial}"
             outputs.write(runner.run(variant), out, datetime.now(UTC), figures=False)
-            runs.append(
-                (
-                    f"one ulp: {len(moved)} parameters (SeedSequence({trial}))",
-                    _metrics(out),
-                    _reported(out),
-                )
-            )
+            label = f"one ulp: {len(moved)} parameters (SeedSequence({trial}))"
+            runs.append((label, _metrics(out), _reported(out)))
         for i, env in enumerate(envs):
             what = " ".join(f"{k}={v!r}" for k, v in env.items())
             step(f"{exp_id}: {what}")
-            out = Path(tmp) / f"env{i}"
-            proc = subprocess.run(
-                [sys.executable, "-c", _SUBPROCESS, exp_id, str(out)],
-                env={**os.environ, **env},
-                capture_output=True,
-                text=True,
-                check=False,
-            )
-            if proc.returncode != 0:
-                last = (proc.stderr.strip().splitlines() or ["?"])[-1]
-                runs.append((f"{what}: could not run ({last})", m0, r0))
-                continue
-            same = _csv_bytes(out) == _csv_bytes(nominal)
-            runs.append(
-                (
-                    f"{what}: {'byte-identical' if same else 'differs'}",
-                    _metrics(out),
-                    _reported(out),
-                )
-            )
-    spread = {name: 0.0 for name in m0.index}
-    spread |= {f"reported.{q}": 0.0 for q in r0.index}
-    seen: dict[str, set[str]] = {q: {str(r0.loc[q, "status"])} for q in r0.index}
-    for _, m, r in runs:
-        for name in m0.index:
-            spread[name] = max(spread[name], _deviation(m0[name], m.get(name, math.nan)))
-        for q in r0.index:
-            key = f"reported.{q}"
-            now = float(r.loc[q, "reproduced"]) if q in r.index else math.nan
-            spread[key] = max(spread[key], _deviation(float(r0.loc[q, "reproduced"]), now))
-            seen[q].add(str(r.loc[q, "status"]) if q in r.index else "absent")
+            runs.append(_in_environment(exp_id, env, what, Path(tmp) / f"env{i}", nominal))
+    spread, seen = _spread(m0, r0, runs)
     nominal_values = {
         **m0.to_dict(),
         **{f"reported.{q}": r0.loc[q, "reproduced"] for q in r0.index},

@@ -8,6 +8,7 @@ whether the paper's printed values are readable levels of it.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import pandas as pd
 
@@ -16,6 +17,7 @@ from servo_cli.papers.gorczyca.analyses.rig import calibrate_all, rel_errors, wi
 from servo_cli.papers.gorczyca.kinds.rig import READINGS, Calibration, Reading, Readings
 from servo_cli.sim.resolve import build_rig
 from servo_cli.spec.placeholders import as_decimal, round_decimal
+from servo_cli.spec.schema import ExperimentSpec, RunSpec
 
 
 def reading_cell(x1f: float, step: float, value: float) -> tuple[float, float]:
@@ -77,12 +79,69 @@ def readings(a: Readings, ctx: AnalysisContext) -> Output:
     x1f = spec.param("x1f")
     sensors = [0, *a.encoder_counts]
     steps = {n: float(build_rig(with_rig(spec, encoder_counts=n)).encoder_step) for n in sensors}
-    cells = {n: reading_cell(x1f, steps[n], a.target) for n in sensors}
-    # per sensor and reading: the true error at the cell's centre, its lower and upper edge
     cases = [(n, reading) for n in sensors for reading in READINGS]
+    constants = _constants(
+        a, spec, cases, {n: reading_cell(x1f, steps[n], a.target) for n in sensors}
+    )
+    # on the true angle also the calibrated run's other reading, on each reading's rig
+    other: dict[Reading, Reading] = {"at_T": "at_rest", "at_rest": "at_T"}
+    errors = rel_errors(_variants(a, spec, cases, constants, other))
+    metrics: dict[str, float] = {
+        f"readings.{r}.{a.calibrate}.{other[r]}": value
+        for r, value in zip(READINGS, errors[4 * len(cases) :], strict=True)
+    }
+    rows = []
+    papers = {a.calibrate: a.target, a.predict: a.paper_prediction}
+    for i, (n, reading) in enumerate(cases):
+        centre, *edges = constants[(n, reading)]
+        calibrated, predicted, *ends = errors[4 * i : 4 * i + 4]
+        levels = {run: reading_cell(x1f, steps[n], p)[0] for run, p in papers.items()}
+        case = _CaseNumbers(
+            n=n,
+            reading=reading,
+            step=100.0 * steps[n] / x1f,
+            constant=(centre, min(edges), max(edges)),
+            calibrated=calibrated,
+            predicted=(predicted, min(predicted, *ends), max(predicted, *ends)),
+            levels=levels,
+            readable={
+                run: float(prints_as(levels[run], p, a.resolution)) for run, p in papers.items()
+            },
+        )
+        rows += _rows(a, case, papers)
+        metrics |= _case_metrics(a, case)
+    if a.encoder_counts:
+        metrics |= _over_the_encoders(a, metrics, papers)
+    return Output(metrics=metrics, tables={"readings": pd.DataFrame(rows)})
+
+
+Case = tuple[int, Reading]
+"""A sensor (its encoder counts, 0 the true angle) and a reading."""
+
+
+@dataclass(frozen=True)
+class _CaseNumbers:
+    """One sensor's reading, calibrated and predicted (``readings``): its numbers [%]."""
+
+    n: int
+    reading: Reading
+    step: float
+    constant: tuple[float, float, float]  # calibrated at the cell's centre, lowest, highest
+    calibrated: float
+    predicted: tuple[float, float, float]  # at the centre's constant, lowest, highest
+    levels: dict[str, float]
+    readable: dict[str, float]
+
+
+def _constants(
+    a: Readings, spec: ExperimentSpec, cases: list[Case], cells: dict[int, tuple[float, float]]
+) -> dict[Case, list[float]]:
+    """Per case the rig constant putting the true error at its cell's centre, lower, upper edge.
+
+    One calibration per distinct (reading, target): encoders share levels, the true angle's
+    three targets are one.
+    """
     targets = [(0.5 * (cells[n][0] + cells[n][1]), cells[n][0], cells[n][1]) for n, _ in cases]
-    # one calibration per distinct (reading, target): encoders share levels, the true angle's
-    # three targets are one
     distinct = list(
         dict.fromkeys(
             (reading, t) for (_, reading), three in zip(cases, targets, strict=True) for t in three
@@ -100,10 +159,24 @@ def readings(a: Readings, ctx: AnalysisContext) -> Output:
         for reading, target in distinct
     ]
     fitted = dict(zip(distinct, calibrate_all(spec, spec.run(a.calibrate), calibs), strict=True))
-    constants = {
+    return {
         case: [fitted[(case[1], t)] for t in three]
         for case, three in zip(cases, targets, strict=True)
     }
+
+
+def _variants(
+    a: Readings,
+    spec: ExperimentSpec,
+    cases: list[Case],
+    constants: dict[Case, list[float]],
+    other: dict[Reading, Reading],
+) -> list[tuple[ExperimentSpec, RunSpec, Reading]]:
+    """The runs on the full rig: four per case, then the calibrated run's ``other`` readings.
+
+    Per case the calibrated run at the centre's constant and the predicted run at the centre's
+    and both edges' constants; then, on the true angle, the calibrated run's other reading.
+    """
     variants = []
     for n, reading in cases:
         centre, *edges = constants[(n, reading)]
@@ -112,8 +185,6 @@ def readings(a: Readings, ctx: AnalysisContext) -> Output:
             (on[0], spec.run(a.calibrate), reading),
             *((s, spec.run(a.predict), reading) for s in on),
         ]
-    # on the true angle also the calibrated run's other reading, on each reading's rig
-    other: dict[Reading, Reading] = {"at_T": "at_rest", "at_rest": "at_T"}
     variants += [
         (
             with_rig(spec, **{a.param: constants[(0, r)][0], "encoder_counts": 0}),
@@ -122,82 +193,78 @@ def readings(a: Readings, ctx: AnalysisContext) -> Output:
         )
         for r in READINGS
     ]
-    errors = rel_errors(variants)
-    metrics: dict[str, float] = {
-        f"readings.{r}.{a.calibrate}.{other[r]}": value
-        for r, value in zip(READINGS, errors[4 * len(cases) :], strict=True)
-    }
-    rows = []
-    papers = {a.calibrate: a.target, a.predict: a.paper_prediction}
-    for i, (n, reading) in enumerate(cases):
-        centre, *edges = constants[(n, reading)]
-        calibrated, predicted, *ends = errors[4 * i : 4 * i + 4]
-        step = 100.0 * steps[n] / x1f
-        levels = {run: reading_cell(x1f, steps[n], p)[0] for run, p in papers.items()}
-        readable = {
-            run: float(prints_as(levels[run], p, a.resolution)) for run, p in papers.items()
-        }
-        spread = {
-            a.calibrate: (calibrated, calibrated),
-            a.predict: (min(predicted, *ends), max(predicted, *ends)),
+    return variants
+
+
+def _rows(a: Readings, c: _CaseNumbers, papers: dict[str, float]) -> list[dict[str, str | float]]:
+    """The table's two rows of a case: the calibrated run and the predicted one."""
+    spread = {a.calibrate: (c.calibrated, c.calibrated), a.predict: c.predicted[1:]}
+    return [
+        {
+            "encoder [counts/rev]": c.n,
+            "step [%]": c.step,
+            "reading": c.reading,
+            "run": run,
+            "role": role,
+            "paper [%]": papers[run],
+            "nearest level [%]": c.levels[run],
+            "readable": c.readable[run],
+            f"rig.{a.param}": c.constant[0],
+            f"rig.{a.param} lo": c.constant[1],
+            f"rig.{a.param} hi": c.constant[2],
+            "simulated [%]": value,
+            "simulated lo [%]": spread[run][0],
+            "simulated hi [%]": spread[run][1],
+            "deviation [%]": value - papers[run],
         }
         for run, value, role in (
-            (a.calibrate, calibrated, "calibrated"),
-            (a.predict, predicted, "predicted"),
-        ):
-            rows.append(
-                {
-                    "encoder [counts/rev]": n,
-                    "step [%]": step,
-                    "reading": reading,
-                    "run": run,
-                    "role": role,
-                    "paper [%]": papers[run],
-                    "nearest level [%]": levels[run],
-                    "readable": readable[run],
-                    f"rig.{a.param}": centre,
-                    f"rig.{a.param} lo": min(edges),
-                    f"rig.{a.param} hi": max(edges),
-                    "simulated [%]": value,
-                    "simulated lo [%]": spread[run][0],
-                    "simulated hi [%]": spread[run][1],
-                    "deviation [%]": value - papers[run],
-                }
-            )
-        if n == 0:
-            metrics[f"readings.{reading}.{a.param}"] = centre
-            metrics[f"readings.{reading}.{a.calibrate}"] = calibrated
-            metrics[f"readings.{reading}.{a.predict}"] = predicted
-            continue
-        head = f"encoder.{n}"
-        metrics[f"{head}.counts"] = float(n)
-        metrics[f"{head}.step"] = step
-        for run in papers:
-            metrics[f"{head}.level.{run}"] = levels[run]
-            metrics[f"{head}.readable.{run}"] = readable[run]
-        metrics |= {
-            f"{head}.{reading}.{a.param}": centre,
-            f"{head}.{reading}.{a.param}.lo": min(edges),
-            f"{head}.{reading}.{a.param}.hi": max(edges),
-            f"{head}.{reading}.{a.calibrate}": calibrated,
-            f"{head}.{reading}.{a.predict}": predicted,
-            f"{head}.{reading}.{a.predict}.lo": spread[a.predict][0],
-            f"{head}.{reading}.{a.predict}.hi": spread[a.predict][1],
+            (a.calibrate, c.calibrated, "calibrated"),
+            (a.predict, c.predicted[0], "predicted"),
+        )
+    ]
+
+
+def _case_metrics(a: Readings, c: _CaseNumbers) -> dict[str, float]:
+    """A case's metrics: ``readings.*`` on the true angle, ``encoder.N.*`` on an encoder."""
+    if c.n == 0:
+        return {
+            f"readings.{c.reading}.{a.param}": c.constant[0],
+            f"readings.{c.reading}.{a.calibrate}": c.calibrated,
+            f"readings.{c.reading}.{a.predict}": c.predicted[0],
         }
-    if a.encoder_counts:
-        both = [
-            n
-            for n in a.encoder_counts
-            if all(metrics[f"encoder.{n}.readable.{run}"] for run in papers)
-        ]
-        metrics["encoder.both_readable"] = float(len(both))
-        metrics["encoder.coarsest_both"] = float(min(both)) if both else math.nan
-        for reading in READINGS:
-            key = f"{reading}.{a.predict}"
-            metrics[f"encoder.{key}.lowest"] = min(
-                metrics[f"encoder.{n}.{key}.lo"] for n in a.encoder_counts
-            )
-            metrics[f"encoder.{key}.highest"] = max(
-                metrics[f"encoder.{n}.{key}.hi"] for n in a.encoder_counts
-            )
-    return Output(metrics=metrics, tables={"readings": pd.DataFrame(rows)})
+    head = f"encoder.{c.n}"
+    metrics = {f"{head}.counts": float(c.n), f"{head}.step": c.step}
+    for run in c.levels:
+        metrics[f"{head}.level.{run}"] = c.levels[run]
+        metrics[f"{head}.readable.{run}"] = c.readable[run]
+    return metrics | {
+        f"{head}.{c.reading}.{a.param}": c.constant[0],
+        f"{head}.{c.reading}.{a.param}.lo": c.constant[1],
+        f"{head}.{c.reading}.{a.param}.hi": c.constant[2],
+        f"{head}.{c.reading}.{a.calibrate}": c.calibrated,
+        f"{head}.{c.reading}.{a.predict}": c.predicted[0],
+        f"{head}.{c.reading}.{a.predict}.lo": c.predicted[1],
+        f"{head}.{c.reading}.{a.predict}.hi": c.predicted[2],
+    }
+
+
+def _over_the_encoders(
+    a: Readings, metrics: dict[str, float], papers: dict[str, float]
+) -> dict[str, float]:
+    """How many encoders read both paper values, the coarsest that does, the predictions' range."""
+    both = [
+        n for n in a.encoder_counts if all(metrics[f"encoder.{n}.readable.{run}"] for run in papers)
+    ]
+    out = {
+        "encoder.both_readable": float(len(both)),
+        "encoder.coarsest_both": float(min(both)) if both else math.nan,
+    }
+    for reading in READINGS:
+        key = f"{reading}.{a.predict}"
+        out[f"encoder.{key}.lowest"] = min(
+            metrics[f"encoder.{n}.{key}.lo"] for n in a.encoder_counts
+        )
+        out[f"encoder.{key}.highest"] = max(
+            metrics[f"encoder.{n}.{key}.hi"] for n in a.encoder_counts
+        )
+    return out
