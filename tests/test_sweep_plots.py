@@ -145,3 +145,112 @@ def test_a_spread_over_seeds_is_a_named_band():
     edges = band.get_paths()[0].vertices[:, 1]
     assert edges.min() == pytest.approx(1.02) and edges.max() == pytest.approx(3.38)  # q05, q95
     plt.close(fig)
+
+
+def test_a_two_field_sweep_is_drawn_as_small_multiples():
+    # one panel per value of the second field, sharing the y-axis; 12 lines in one axes before
+    from servo_cli.record.sweep_plots import plot_sweep
+
+    rows = pd.DataFrame(
+        [
+            {"a": a, "b": b, "run": "r", "seed": s, "point": 0, "m": a * b + 0.01 * s}
+            for a in (1.0, 2.0, 3.0)
+            for b in (10, 20, 30, 40, 50)
+            for s in range(2)
+        ]
+    )
+    fig = plot_sweep(
+        summarise(rows, (Vary("a", (1.0, 2.0, 3.0)), Vary("b", (10, 20)))), "a", "m", "t"
+    )
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(shown) == 5 and shown[0].get_title() == "b = 10"
+    assert all(len(ax.get_lines()) == 1 for ax in shown)
+    assert shown[0].get_shared_y_axes().joined(shown[0], shown[-1])
+
+
+def test_a_sweep_plot_marks_where_the_experiment_stands():
+    # the swept field's value in the committed spec is a vertical line, named: M = 0.1 rad in
+    # exp4 (a run's controller), c = 2.99 in the parameter table of exp2
+    from servo_cli.record.sweep_plots import plot_sweep
+    from servo_cli.spec.loading import load, spec_path, value_at
+    from servo_cli.spec.schema import resolved
+
+    exp4 = load(spec_path("exp4"))
+    assert value_at(resolved(exp4), "runs.suboptimal.controller.M") == 0.1
+    assert value_at(resolved(load(spec_path("exp2"))), "params.c") == 2.99
+    assert value_at(resolved(exp4), "runs.nothing.controller.M") is None
+    rows = pd.DataFrame(
+        [
+            {
+                "runs.suboptimal.controller.M": M,
+                "run": "suboptimal",
+                "seed": 0,
+                "point": 0,
+                "steady_err": M,
+            }
+            for M in (0.05, 0.1, 0.2)
+        ]
+    )
+    summary = summarise(rows, (Vary("runs.suboptimal.controller.M", (0.05, 0.1, 0.2)),))
+    fig = plot_sweep(summary, "runs.suboptimal.controller.M", "steady_err", "t", exp4)
+    marks = [ln for ln in fig.axes[0].get_lines() if str(ln.get_label()).startswith("exp4 as")]
+    assert len(marks) == 1 and list(marks[0].get_xdata()) == [0.1, 0.1]
+
+
+def test_a_run_whose_own_field_is_swept_says_so_the_others_keep_their_labels():
+    # exp3_t1: nl_t162's label states t1 = 1.62 s, which the sweep varies; sim_nl_t162's holds
+    from servo_cli.record.sweep_plots import plot_sweep
+    from servo_cli.spec.loading import load, spec_path
+
+    exp3 = load(spec_path("exp3"))
+    x = "runs.nl_t162.controller.t1"
+    rows = pd.DataFrame(
+        [
+            {x: t1, "run": run, "seed": 0, "point": 0, "rel_err_T": t1}
+            for t1 in (1.6, 1.62)
+            for run in ("nl_t162", "sim_nl_t162")
+        ]
+    )
+    fig = plot_sweep(summarise(rows, (Vary(x, (1.6, 1.62)),)), x, "rel_err_T", "t", exp3)
+    names = {str(ln.get_label()).split(" (all")[0] for ln in fig.axes[0].get_lines()}
+    assert f"{exp3.run('nl_t162').label} as committed, its t1 swept" in names
+    assert exp3.run("sim_nl_t162").label in names and exp3.run("nl_t162").label not in names
+
+
+def test_a_dense_two_field_grid_also_gets_a_heat_map(tmp_path):
+    # 3 x 4 numeric values: METRIC.heatmap.png beside the small multiples, one panel per run,
+    # a point that is not finite left out of the colours (masked), not drawn as a value
+    from matplotlib.collections import QuadMesh
+
+    from servo_cli.record.sweep_files import pending_batches, write_sweep
+    from servo_cli.record.sweep_heatmap import plot_heatmap
+
+    rows = pd.DataFrame(
+        [
+            {
+                "a": a,
+                "b": b,
+                "run": r,
+                "seed": 0,
+                "point": 0,
+                "m": np.nan if (a, b, r) == (2.0, 20, "p") else a * b,
+            }
+            for a in (1.0, 2.0, 3.0)
+            for b in (10, 20, 30, 40)
+            for r in ("p", "q")
+        ]
+    )
+    summary = summarise(rows, (Vary("a", (1.0, 2.0, 3.0)), Vary("b", (10, 20, 30, 40))))
+    fig = plot_heatmap(summary, "a", "b", "m", "t")
+    panels = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
+    meshes = [c for ax in panels for c in ax.collections if isinstance(c, QuadMesh)]
+    assert len(panels) == 2 and len(meshes) == 2  # one panel per run
+    cells = meshes[0].get_array()
+    assert cells.shape == (4, 3) and int(np.ma.count_masked(cells)) == 1
+    assert cells[1, 1] is np.ma.masked and cells[3, 2] == 120.0  # (b = 20, a = 2), (40, 3)
+    pending_batches(tmp_path, "a sweep", 1)  # the folder is a sweep's: it has its sweep.json
+    paths = write_sweep(tmp_path, rows, summary, "a", ["m"], "t")
+    assert {p.name for p in paths} >= {"m.png", "m.heatmap.png"}
+    two = summarise(rows[rows.b <= 20], (Vary("a", (1.0, 2.0, 3.0)), Vary("b", (10, 20))))
+    write_sweep(tmp_path, rows[rows.b <= 20], two, "a", ["m"], "t")  # 3 x 2: small multiples
+    assert not (tmp_path / "m.heatmap.png").exists()
