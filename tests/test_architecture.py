@@ -195,6 +195,7 @@ def _code_lines(function: ast.FunctionDef | ast.AsyncFunctionDef, lines: list[st
     """The lines of ``function`` that hold code: its docstring, blank and comment lines not."""
     first = function.body[0]
     is_doc = isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant)
+    is_doc = is_doc and isinstance(first.value.value, str)
     doc = range(first.lineno, (first.end_lineno or 0) + 1) if is_doc else range(0)
     numbers = range(function.lineno, (function.end_lineno or 0) + 1)
     code = [lines[i - 1].strip() for i in numbers if i not in doc]
@@ -213,7 +214,8 @@ def long_functions(root: Path, limit: int) -> dict[str, int]:
     return long
 
 
-# The functions still over 60 lines of code, each to be split by idea (the list only shrinks).
+# The functions still over 60 lines of code, each to be split by idea (the list only shrinks):
+# all in files other hands were editing (cli/, papers/gorczyca/mse/, mirsalim's claims.py).
 LONG_FUNCTIONS = {
     "cli/sweep.py:sweep": "its typer options, the plan, the run and the display in one body",
     "cli/check.py:check": "its typer options, the drift of experiments and sweeps, the display",
