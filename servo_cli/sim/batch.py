@@ -59,9 +59,10 @@ def _simulate_together(runs: list[ResolvedRun], kinds: list[type]) -> Trajectory
     parts = [[r for r in lanes if type(r.controller) is k] for k in kinds]
     controllers = [stack([r.controller for r in part]) for part in parts]
     controller = (
-        controllers[0] if len(controllers) == 1
+        controllers[0]
+        if len(controllers) == 1
         else Stacked(controllers, [len(part) for part in parts])
-    )  # fmt: skip
+    )
     x0 = np.stack([r.x0 for r in lanes])
     rngs = [g for r in runs for g in generators(r.seeds)]
     first = runs[0]

@@ -164,10 +164,16 @@ class Trajectory:
     def lanes(self, start: int, n: int) -> Trajectory:
         """Return runs ``start`` to ``start + n`` of the batch (signals included)."""
         sl = slice(start, start + n)
-        return Trajectory(t=self.t, x=self.x[sl], y=self.y[sl], u_cmd=self.u_cmd[sl], u=self.u[sl],
-                          signals={k: v[sl] for k, v in self.signals.items()},
-                          state_labels=self.state_labels,
-                          output_labels=self.output_labels)  # fmt: skip
+        return Trajectory(
+            t=self.t,
+            x=self.x[sl],
+            y=self.y[sl],
+            u_cmd=self.u_cmd[sl],
+            u=self.u[sl],
+            signals={k: v[sl] for k, v in self.signals.items()},
+            state_labels=self.state_labels,
+            output_labels=self.output_labels,
+        )
 
     def lane(self, i: int) -> Trajectory:
         """Return run ``i`` of the batch as a one-run trajectory (signals included)."""
@@ -182,8 +188,10 @@ class Trajectory:
         n_runs, n_t = self.u.shape
         states = self.state_labels or tuple(f"x{i + 1}" for i in range(self.x.shape[2]))
         outputs = self.output_labels or tuple(f"y{i + 1}" for i in range(self.y.shape[2]))
-        columns: dict[str, object] = {"run": np.repeat(run_names, n_t),
-                                      "t [s]": np.tile(self.t, n_runs)}  # fmt: skip
+        columns: dict[str, object] = {
+            "run": np.repeat(run_names, n_t),
+            "t [s]": np.tile(self.t, n_runs),
+        }
         columns |= {label: self.x[:, :, i].ravel() for i, label in enumerate(states)}
         columns |= {label: self.y[:, :, i].ravel() for i, label in enumerate(outputs)}
         columns |= {f"u_cmd [{u_unit}]": self.u_cmd.ravel(), f"u [{u_unit}]": self.u.ravel()}
@@ -193,6 +201,20 @@ class Trajectory:
 def sample_times(ts: float, t_final: float) -> Array:
     """The sampling instants k ts, k = 0 .. round(t_final / ts), of a run."""
     return np.arange(round(t_final / ts) + 1, dtype=np.float64) * ts
+
+
+def _rk4_step(plant: Plant, ts: float, substeps: int) -> float:
+    """The RK4 step ts / substeps, or a ``SpecError`` if it is above the plant's stable step."""
+    h = ts / substeps
+    max_step = plant.max_step
+    if max_step is not None and h > max_step:
+        need = math.ceil(ts / max_step * (1.0 - 1e-12))
+        raise SpecError(
+            f"substeps = {substeps} gives RK4 steps of {1e3 * h:.3g} ms, above the "
+            f"{1e3 * max_step:.3g} ms that keep RK4 stable on {type(plant).__name__}; "
+            f"it needs substeps >= {need}"
+        )
+    return h
 
 
 def simulate(
@@ -241,15 +263,7 @@ def simulate(
     load = rig.load_schedule(rngs, t_final)
     if load is not None and not plant.takes_load:
         raise SpecError(f"{type(plant).__name__} takes no load torque (rig.load_torque > 0)")
-    h = ts / substeps
-    max_step = plant.max_step
-    if max_step is not None and h > max_step:
-        need = math.ceil(ts / max_step * (1.0 - 1e-12))
-        raise SpecError(
-            f"substeps = {substeps} gives RK4 steps of {1e3 * h:.3g} ms, above the "
-            f"{1e3 * max_step:.3g} ms that keep RK4 stable on {type(plant).__name__}; "
-            f"it needs substeps >= {need}"
-        )
+    h = _rk4_step(plant, ts, substeps)
     _, p = plant.kernel()
     levels, t_switch = NO_INPUT if load is None else (load.levels, load.t_switch)
     levels = np.ascontiguousarray(levels, dtype=np.float64)
@@ -267,5 +281,13 @@ def simulate(
     signals = controller.signals()
     units = [label.partition("[")[2].rstrip("]") for label in plant.state_labels]
     outputs = tuple(f"y{i + 1} [{units[j]}]" for i, j in enumerate(read))
-    return Trajectory(t=t, x=xs, y=ys, u_cmd=u_cmds, u=us, signals=signals,
-                      state_labels=tuple(plant.state_labels), output_labels=outputs)  # fmt: skip
+    return Trajectory(
+        t=t,
+        x=xs,
+        y=ys,
+        u_cmd=u_cmds,
+        u=us,
+        signals=signals,
+        state_labels=tuple(plant.state_labels),
+        output_labels=outputs,
+    )
