@@ -14,9 +14,9 @@ EXP4 = spec_path("exp4")
 def test_vary_parses_a_linear_range_and_rejects_nonsense():
     assert Vary.parse("rig.dead_zone=0:0.04:3").values == (0.0, 0.02, 0.04)
     assert Vary.parse("rig.encoder_counts=0:2000:5").values == (0, 500, 1000, 1500, 2000)
-    assert Vary.parse("rig.tach_noise=0.0001:0.01:3:log").values == pytest.approx(
-        (1e-4, 1e-3, 1e-2)
-    )
+    log = Vary.parse("rig.tach_noise=0.0001:0.01:3:log").values
+    assert log == pytest.approx((1e-4, 1e-3, 1e-2), rel=1e-14)
+    assert log[0] == 1e-4 and log[-1] == 1e-2  # the ends exact, on every CPU (portable)
     assert Vary.parse("runs.optimal.plant=rig,nonlinear").values == ("rig", "nonlinear")
     assert Vary.parse("rig.encoder_counts=500,1000").values == (500, 1000)
     with pytest.raises(SpecError, match="a log range needs start and stop > 0"):

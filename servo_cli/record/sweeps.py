@@ -32,6 +32,7 @@ import pandas as pd
 
 from servo_cli.defaults import MAX_SAMPLES
 from servo_cli.errors import SolverError, SpecError
+from servo_cli.numerics import portable
 from servo_cli.record.runner import check_size
 from servo_cli.record.runner import run as run_experiment
 from servo_cli.sim.batch import simulate_batch
@@ -99,7 +100,7 @@ class Vary:
         if len(parts) == 4:
             if start <= 0 or stop <= 0:
                 raise SpecError(f"--vary {item!r}: a log range needs start and stop > 0")
-            grid = np.geomspace(start, stop, count)
+            grid = portable.geomspace(start, stop, count)  # the same grid on every CPU
         else:
             grid = np.linspace(start, stop, count)
         values = tuple(grid.tolist())
