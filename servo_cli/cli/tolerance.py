@@ -87,8 +87,9 @@ def tolerance(
             f"{exp_id}: {trials} one-ulp trials, {n_env} environments ({identical} "
             f"byte-identical); widest spreads: {', '.join(wide)}; statuses not the same in "
             f"every trial: {fragile}; {path}",
-            highlight=False, soft_wrap=True,
-        )  # fmt: skip
+            highlight=False,
+            soft_wrap=True,
+        )
 
 
 def _measured(path: Path, committed: Path) -> bool:

@@ -186,8 +186,15 @@ class _SensitivityArc:
 _Arc = Trajectory | _SensitivityArc
 
 
-def _integrate_arc(model: LinearServo | NonlinearServo, am: AffineModel, u: float, y: Array,
-                   ta: float, tb: float, params: Sequence[str]) -> _Arc:  # fmt: skip
+def _integrate_arc(
+    model: LinearServo | NonlinearServo,
+    am: AffineModel,
+    u: float,
+    y: Array,
+    ta: float,
+    tb: float,
+    params: Sequence[str],
+) -> _Arc:
     """One arc from (ta, y) to tb: compiled (``arc_rhs``) for the state and Phi; with parameter
     sensitivities, scipy's DOP853 on ``_sensitivity_rhs`` (a few calls per experiment)."""
     if not params:
@@ -197,8 +204,15 @@ def _integrate_arc(model: LinearServo | NonlinearServo, am: AffineModel, u: floa
         except ArithmeticError as exc:
             why = f"state integration failed on [{ta:.4g}, {tb:.4g}] s: {exc}"
             raise SolverError(why) from None
-    sol = solve_ivp(_sensitivity_rhs(am, u, params), (ta, tb), y, method="DOP853", rtol=RTOL,
-                    atol=ATOL, dense_output=True)  # fmt: skip
+    sol = solve_ivp(
+        _sensitivity_rhs(am, u, params),
+        (ta, tb),
+        y,
+        method="DOP853",
+        rtol=RTOL,
+        atol=ATOL,
+        dense_output=True,
+    )
     if sol.status != 0:
         raise SolverError(f"state integration failed on [{ta:.4g}, {tb:.4g}] s: {sol.message}")
     return _SensitivityArc(sol)

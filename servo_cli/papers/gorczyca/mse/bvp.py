@@ -47,8 +47,9 @@ class ArcCollapsedError(SolverError):
     """Newton drove an arc's length to zero: the structure has that arc too many."""
 
     def __init__(self, arcs: Sequence[Arc], arc: int) -> None:
-        super().__init__(f"canonical BVP of structure {structure_label(arcs)}: arc {arc} "
-                         "shrank to zero length")  # fmt: skip
+        super().__init__(
+            f"canonical BVP of structure {structure_label(arcs)}: arc {arc} shrank to zero length"
+        )
         self.arc = arc
 
 
@@ -62,9 +63,18 @@ def _control(arc: Arc, am: AffineModel, index: QuadraticIndex, psi2: Array) -> t
 def _arc_rhs(arc: Arc, am: AffineModel, index: QuadraticIndex) -> ArcRhs:
     """The canonical equations of one arc (``canonical_kernel``), as ``solve_multiarc`` takes
     them."""
-    c = constants(am.gain, index.x1f, index.q1, index.q2, index.R, arc.control == INTERIOR,
-                  arc.u_bang if arc.control != INTERIOR else 0.0, arc.branch,
-                  not am.has_branches, am.p)  # fmt: skip
+    c = constants(
+        am.gain,
+        index.x1f,
+        index.q1,
+        index.q2,
+        index.R,
+        arc.control == INTERIOR,
+        arc.u_bang if arc.control != INTERIOR else 0.0,
+        arc.branch,
+        not am.has_branches,
+        am.p,
+    )
     return lambda y, jacobian=True: canonical(y, c, jacobian)
 
 
@@ -251,9 +261,11 @@ def _initial_meshes(tau: Array, step: float) -> list[Array]:
     """
     T = tau[-1]
     t_nodes = np.concatenate(
-        (np.linspace(0.0, min(T, 10.0), round(min(T, 10.0) / step) + 1),
-         portable.geomspace(min(T, 10.0), T, 200))
-    )  # fmt: skip
+        (
+            np.linspace(0.0, min(T, 10.0), round(min(T, 10.0) / step) + 1),
+            portable.geomspace(min(T, 10.0), T, 200),
+        )
+    )
     meshes = []
     for k in range(len(tau) - 1):
         inside = t_nodes[(t_nodes > tau[k]) & (t_nodes < tau[k + 1])]

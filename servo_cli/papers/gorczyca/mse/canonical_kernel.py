@@ -27,15 +27,26 @@ N_CONSTANTS = 9
 """Entries of ``constants`` before the plant kernel's own constants."""
 
 
-def constants(gain: float, x1f: float, q1: float, q2: float, R: float, interior: bool,
-              u_bang: float, branch: int, linear: bool, kernel: Array) -> Array:  # fmt: skip
+def constants(
+    gain: float,
+    x1f: float,
+    q1: float,
+    q2: float,
+    R: float,
+    interior: bool,
+    u_bang: float,
+    branch: int,
+    linear: bool,
+    kernel: Array,
+) -> Array:
     """Pack what ``canonical`` reads: the index, the arc and the plant's kernel constants."""
     head = [gain, x1f, q1, q2, R, float(interior), u_bang, float(branch), float(linear)]
     return np.ascontiguousarray(np.concatenate((head, kernel)), dtype=np.float64)
 
 
-@njit("Tuple((float64[:, ::1], float64[:, :, ::1]))(float64[:, :], float64[::1], boolean)",
-      cache=True)  # fmt: skip
+@njit(
+    "Tuple((float64[:, ::1], float64[:, :, ::1]))(float64[:, :], float64[::1], boolean)", cache=True
+)
 def canonical(y: Array, c: Array, jacobian: bool) -> tuple[Array, Array]:
     """F (5, N) and dF/dy (5, 5, N) of the canonical equations at the columns of y (5, N); dF/dy
     of shape (5, 5, 0) without ``jacobian``."""

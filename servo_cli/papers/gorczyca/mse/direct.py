@@ -77,9 +77,15 @@ class DirectSolution:
     def to_frame(self, name: str = "") -> pd.DataFrame:
         """Return the solution as ``OptimalControl.to_frame`` does (no adjoint: a direct method
         has none); the control of interval k is given at its start, the last value repeated."""
-        return pd.DataFrame({"solution": name, "t [s]": self.t, "x1 [rad]": self.x[:, 0],
-                             "x2 [rad/s]": self.x[:, 1],
-                             "u [-]": np.append(self.u, self.u[-1])})  # fmt: skip
+        return pd.DataFrame(
+            {
+                "solution": name,
+                "t [s]": self.t,
+                "x1 [rad]": self.x[:, 0],
+                "x2 [rad/s]": self.x[:, 1],
+                "u [-]": np.append(self.u, self.u[-1]),
+            }
+        )
 
 
 def _radau_intervals(

@@ -159,8 +159,9 @@ class AffineModel:
         if isinstance(m, LinearServo):
             terms = np.stack((-m.a * x, np.full_like(x, -m.a), np.zeros_like(x)))
         else:
-            flat = drag_array(np.ascontiguousarray(x.ravel()), np.ascontiguousarray(s.ravel()),
-                              self.p)  # fmt: skip
+            flat = drag_array(
+                np.ascontiguousarray(x.ravel()), np.ascontiguousarray(s.ravel()), self.p
+            )
             terms = flat.reshape(3, *x.shape)
         if scalar:
             return float(terms[0]), float(terms[1]), float(terms[2])

@@ -21,8 +21,9 @@ N_CONSTANTS = 8
 """Entries of ``constants`` before the plant kernel's own constants."""
 
 
-def constants(gain: float, x1f: float, q1: float, q2: float, R: float, K: Array, linear: bool,
-              kernel: Array) -> Array:  # fmt: skip
+def constants(
+    gain: float, x1f: float, q1: float, q2: float, R: float, K: Array, linear: bool, kernel: Array
+) -> Array:
     """Pack what ``saturated_lq`` reads: the index, the gain K and the plant's constants."""
     head = [gain, x1f, q1, q2, R, float(K[0]), float(K[1]), float(linear)]
     return np.ascontiguousarray(np.concatenate((head, kernel)), dtype=np.float64)

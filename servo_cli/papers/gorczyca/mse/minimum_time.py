@@ -58,8 +58,9 @@ Sweep = Callable[[Sequence[float], Array], StateAdjointSweep]
 """A (cached) sweep with the adjoint of a structure at given durations."""
 
 
-def _newton(sweep: Sweep, xf: Array, controls: Sequence[float], tau: Array, tol: float,
-            max_iter: int = 60) -> Array:  # fmt: skip
+def _newton(
+    sweep: Sweep, xf: Array, controls: Sequence[float], tau: Array, tol: float, max_iter: int = 60
+) -> Array:
     """Solve x(T; tau) = xf for as many durations as terminal conditions (damped Newton).
 
     The trial point of the line search is swept with the adjoint: it is the next iterate
@@ -153,8 +154,9 @@ def _closest_approach(
             def distance(t: float, arc: Trajectory = arc) -> float:
                 return float(np.sum((arc.at(np.array([t]))[0] - xf) ** 2))
 
-            res = minimize_scalar(distance, bounds=(lo, hi), method="bounded",
-                                  options={"xatol": 1e-13})  # fmt: skip
+            res = minimize_scalar(
+                distance, bounds=(lo, hi), method="bounded", options={"xatol": 1e-13}
+            )
             return float(res.x) if res.fun <= miss[k] else float(grid[k])
         horizon *= 2.0
     raise SolverError("time-optimal phase 1: the one-arc trajectory never turns back toward xf")

@@ -149,8 +149,9 @@ def solve_quadratic(
             )
         problem = Level(level, T_level, tail, tol_bvp if tail else TOL_CONTINUATION, prefix)
         try:
-            last = solve_level(problem, am, index, arcs, junctions, start_guess, x0, tol_u,
-                               max_iter, log)  # fmt: skip
+            last = solve_level(
+                problem, am, index, arcs, junctions, start_guess, x0, tol_u, max_iter, log
+            )
         except SolverError as exc:
             step = _halved_step(levels, n_level, halvings)
             if step is None:

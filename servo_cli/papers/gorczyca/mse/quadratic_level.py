@@ -100,8 +100,9 @@ def solve_level(
             else None
         )
         try:
-            sol = solve_structure(level.model, index, arcs, junctions, guess, level.T, x0,
-                                  tol=level.tol, P_T=P_T)  # fmt: skip
+            sol = solve_structure(
+                level.model, index, arcs, junctions, guess, level.T, x0, tol=level.tol, P_T=P_T
+            )
         except ArcCollapsedError as exc:  # the structure has one arc too many: drop it
             if len(arcs) == 1:
                 raise

@@ -142,8 +142,13 @@ class OptimalControl:
         """
         import pandas as pd
 
-        columns = {"solution": name, "t [s]": self.t, "x1 [rad]": self.x[:, 0],
-                   "x2 [rad/s]": self.x[:, 1], "u [-]": self.u}  # fmt: skip
+        columns = {
+            "solution": name,
+            "t [s]": self.t,
+            "x1 [rad]": self.x[:, 0],
+            "x2 [rad/s]": self.x[:, 1],
+            "u [-]": self.u,
+        }
         if adjoint:
             columns |= {"psi1 [-]": self.psi[:, 0], "psi2 [-]": self.psi[:, 1]}
         return pd.DataFrame(columns)
