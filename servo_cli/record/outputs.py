@@ -47,7 +47,7 @@ STYLE: dict[RcKeyType, Any] = {
     # every figure lays itself out: a plain fig.savefig of result.plot() keeps it whole
     "figure.constrained_layout.use": True,
 }
-PACKAGES = ("numpy", "scipy", "pandas", "matplotlib", "pydantic", "typer", "rich")
+PACKAGES = ("numpy", "scipy", "pandas", "matplotlib", "numba", "pydantic", "typer", "rich")
 
 
 def trajectory_frame(result: Result) -> pd.DataFrame:

@@ -1,115 +1,257 @@
 """The reproduction report as one self-contained HTML page: ``results/REPORT.html``.
 
-``servo report --html`` (and ``make reproduce``) write it for a reviewer: per paper a verdict
-paragraph whose every number is counted here, then per experiment its rows (paper value,
-reproduced value, deviation, status, reason and the band the reason explains) beside its
-figures, then the built-in sweeps with their plots, the machine and packages of the committed
-numbers and the verdict of the last ``servo check`` (``results/check.json``). The figures are
-embedded as data URIs and the page needs no script and no network, so it opens offline and can
-be attached to a review. The page is a Jinja2 template (``templates/report.html.j2``); this
-module only reads the files and counts.
+``servo report --html`` (and ``make reproduce``) write it for a reviewer, as a replication
+article: a table of contents; per paper a conclusion whose every number is read from the rows
+(``servo_cli.report.verdicts``); per experiment what the paper claims (its sections, figures and
+equations), then its rows, each with a one-line verdict and its measured reasoning folded under
+it, the figures that support them right under them (``servo_cli.report.article``), full width,
+each a link to its PNG at full resolution; the machine and packages each experiment's manifest
+names; the built-in sweeps' plots; the verdict of the last ``servo check``
+(``results/check.json``: when, on which machine, at which commit). The figures are embedded as
+data URIs and the page needs no script and no network, so it opens offline and can be attached
+to a review. The page is a Jinja2 template (``templates/report.html.j2``); this module only
+reads the files and counts.
 """
 
 from __future__ import annotations
 
 import base64
 import json
+import os
+import re
+import struct
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from servo_cli.defaults import sweeps_dir
 from servo_cli.record.comparison import STATUSES
 from servo_cli.record.files import GENERATED, check_ours, write_text_if_changed
 from servo_cli.record.outputs import read_manifest
-from servo_cli.report.tally import Row, groups
+from servo_cli.report.article import sections
+from servo_cli.report.tally import Group, Row, groups
+from servo_cli.report.verdicts import anchor, conclusion, first_sentence, shown, verdict_line
 from servo_cli.spec.schema import ExperimentSpec
+
+if TYPE_CHECKING:
+    from markupsafe import Markup
 
 CHECK_FILE = "check.json"
 """The last ``servo check``'s verdict, in the results root (not committed: it is this machine's)."""
 
 
+_CODE = re.compile(r"`([^`]+)`|([A-Za-z]\w*(?:\.[A-Za-z_]\w*)+|[A-Za-z]\w*_\w*)")
+"""In a note: a span in backticks (an expression), or an identifier (``rel_err_lin``,
+``servo_cli.papers``, ``readings.csv``)."""
+
+
+def identifiers(text: str) -> Markup:
+    """Return a note as HTML with its identifiers in ``<code class="id">`` (kept on one line by
+    the page's style, never broken inside) and its backticked expressions in ``<code>``."""
+    from markupsafe import Markup, escape
+
+    out, at = [], 0
+    for m in _CODE.finditer(text):
+        expression, name = m.group(1), m.group(2)
+        dotted = name is not None and "_" not in name
+        if dotted and min(len(part) for part in name.split(".")) < 2:  # "e.g", "i.e"
+            continue
+        out.append(escape(text[at : m.start()]))
+        if expression is not None:
+            out.append(Markup("<code>{}</code>").format(expression))
+        else:
+            out.append(Markup('<code class="id">{}</code>').format(name))
+        at = m.end()
+    out.append(escape(text[at:]))
+    return Markup("").join(out)
+
+
+@dataclass(frozen=True)
+class Figure:
+    """A PNG of the page: embedded (``data``), linked at full size (``href``, relative to the
+    page) and its width in pixels as drawn (``width``)."""
+
+    name: str
+    title: str
+    data: str
+    href: str
+    width: int
+
+
+@dataclass(frozen=True)
+class RowView:
+    """A row with the words the page shows for it."""
+
+    row: Row
+    anchor: str
+    verdict: str
+
+
 @dataclass
-class _Experiment:
+class Part:
+    """Rows of an experiment and the figures right under them."""
+
+    rows: list[RowView] = field(default_factory=list)
+    figures: list[Figure] = field(default_factory=list)
+
+
+@dataclass
+class Experiment:
+    """One experiment of the page, as its spec and manifest say."""
+
     id: str
     title: str
     source: str
+    description: str
     seed: int
     hash: str
     machine: str
-    rows: list[Row] = field(default_factory=list)
-    figures: list[dict[str, str]] = field(default_factory=list)
+    machine_id: str
+    python: str
+    packages: str
+    parts: list[Part] = field(default_factory=list)
+
+    @property
+    def rows(self) -> list[RowView]:
+        """Every row of the experiment, in the page's order."""
+        return [v for part in self.parts for v in part.rows]
 
 
-def _png(path: Path) -> str:
-    return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode("ascii")
+def _figure(path: Path, page_dir: Path, title: str) -> Figure:
+    data = path.read_bytes()
+    (width,) = struct.unpack(">I", data[16:20])  # the PNG header's IHDR width
+    href = Path(os.path.relpath(path, page_dir)).as_posix()
+    uri = "data:image/png;base64," + base64.b64encode(data).decode("ascii")
+    return Figure(path.stem, title, uri, href, width)
 
 
-def _experiment(results: Path, spec: ExperimentSpec, rows: list[Row]) -> _Experiment:
+def _environment(m: dict[str, object]) -> tuple[str, str, str, str]:
+    """Return the machine (one line and its id), Python and packages a manifest names."""
     from servo_cli.record.machine import describe
 
+    machine = m.get("machine")
+    if not isinstance(machine, dict):
+        return "an unknown machine", "?", "?", "not recorded"
+    packages = m.get("packages")
+    named = dict(packages) if isinstance(packages, dict) else {}
+    listed = ", ".join(f"{k} {v}" for k, v in named.items())
+    if "numba" not in named:
+        listed += "; numba's version not recorded in this manifest"
+    return describe(machine), str(machine.get("id", "?")), str(m.get("python", "?")), listed
+
+
+def _experiment(results: Path, page_dir: Path, spec: ExperimentSpec, rows: list[Row]) -> Experiment:
     out = results / spec.id
     m = read_manifest(out) or {}
-    machine = m.get("machine")
-    where = describe(machine) if isinstance(machine, dict) else "an unknown machine"
-    e = _Experiment(spec.id, spec.title, spec.source, int(m.get("seed", spec.seed)),
-                    str(m.get("spec_hash", "?"))[:12], where)  # fmt: skip
-    e.rows = [r for r in rows if r.experiment == spec.id]
-    for plot in spec.plots:
-        png = out / f"{plot.name}.png"
-        if png.is_file():
-            e.figures.append({"name": plot.name, "title": plot.title, "data": _png(png)})
+    machine, machine_id, python, packages = _environment(m)
+    seed = m.get("seed", spec.seed)
+    e = Experiment(
+        spec.id,
+        spec.title,
+        spec.source,
+        " ".join(spec.description.split()),
+        int(seed) if isinstance(seed, int) else spec.seed,
+        str(m.get("spec_hash", "?"))[:12],
+        machine,
+        machine_id,
+        python,
+        packages,
+    )
+    drawn = [p for p in spec.plots if (out / f"{p.name}.png").is_file()]
+    mine = [r for r in rows if r.experiment == spec.id]
+    for section in sections(spec, mine, drawn):
+        e.parts.append(
+            Part(
+                [RowView(r, anchor(r), verdict_line(r)) for r in section.rows],
+                [_figure(out / f"{p.name}.png", page_dir, p.title) for p in section.plots],
+            )
+        )
     return e
 
 
-def _sweeps(results: Path) -> list[dict[str, Any]]:
-    out = []
+def _sweeps(results: Path, page_dir: Path) -> list[dict[str, object]]:
+    out: list[dict[str, object]] = []
     for path in sorted(sweeps_dir().glob("*.toml")):
-        folder = results / "sweeps" / path.stem
-        pngs = sorted(folder.glob("*.png"))
+        pngs = sorted((results / "sweeps" / path.stem).glob("*.png"))
         if not pngs:
             continue
         data = tomllib.loads(path.read_text())
-        out.append({
-            "name": path.stem, "title": data.get("title", ""),
-            "description": " ".join(str(data.get("description", "")).split()),
-            "figures": [{"name": p.name, "data": _png(p)} for p in pngs],
-        })  # fmt: skip
+        out.append(
+            {
+                "name": path.stem,
+                "title": data.get("title", ""),
+                "description": " ".join(str(data.get("description", "")).split()),
+                "figures": [_figure(p, page_dir, p.stem) for p in pngs],
+            }
+        )
     return out
 
 
-def report_html(results: Path, specs: list[ExperimentSpec]) -> str:
-    """Return the page (see the module docstring) for the results root ``results``."""
-    import jinja2
+def _paper(
+    g: Group, results: Path, page_dir: Path, by_id: dict[str, ExperimentSpec]
+) -> dict[str, object]:
+    parts, why = conclusion(g)
+    return {
+        "key": g.key,
+        "title": g.title,
+        "anchor": "paper-" + g.key.lower(),
+        "counts": g.counts,
+        "n_values": len(g.values),
+        "readings": g.readings,
+        "n_derived": len(g.derived),
+        "n_checks": len(g.checks),
+        "verdict": g.verdict(),
+        "parts": parts,
+        "why": why,
+        "experiments": [_experiment(results, page_dir, by_id[e], g.rows) for e in g.experiments],
+    }
 
-    from servo_cli.record.machine import describe
+
+def _machines(papers: list[dict[str, object]]) -> list[tuple[str, list[str]]]:
+    """Return each machine the experiments were written on, with the experiments it wrote."""
+    found: dict[str, list[str]] = {}
+    for p in papers:
+        experiments = p["experiments"]
+        assert isinstance(experiments, list)
+        for e in experiments:
+            found.setdefault(e.machine, []).append(e.id)
+    return list(found.items())
+
+
+def _check(results: Path) -> dict[str, object] | None:
+    try:
+        record = json.loads((results / CHECK_FILE).read_text())
+    except (OSError, ValueError):
+        return None
+    return record if isinstance(record, dict) else None
+
+
+def report_html(results: Path, specs: list[ExperimentSpec], page_dir: Path | None = None) -> str:
+    """Return the page (see the module docstring) for the results root ``results``; its links
+    to the PNGs are relative to ``page_dir`` (where the page goes: ``results`` by default)."""
+    import jinja2
 
     env = jinja2.Environment(
         loader=jinja2.PackageLoader("servo_cli.report.markdown", "templates"),
         autoescape=jinja2.select_autoescape(["html", "j2"]),
         undefined=jinja2.StrictUndefined,
     )
+    env.filters["identifiers"] = identifiers
+    here = page_dir if page_dir is not None else results
     by_id = {s.id: s for s in specs}
-    papers = [{"key": g.key, "title": g.title, "counts": g.counts, "n_values": len(g.values),
-               "readings": g.readings, "n_derived": len(g.derived), "n_checks": len(g.checks),
-               "verdict": g.verdict(),
-               "experiments": [_experiment(results, by_id[e], g.rows) for e in g.experiments]}
-              for g in groups(results, specs)]  # fmt: skip
-    try:
-        check = json.loads((results / CHECK_FILE).read_text())
-    except (OSError, ValueError):
-        check = None
-    manifests: list[dict[str, Any]] = [read_manifest(results / s.id) or {} for s in specs]
-    machine = next((m["machine"] for m in manifests if isinstance(m.get("machine"), dict)), None)
-    packages: dict[str, Any] = next((m["packages"] for m in manifests if m.get("packages")), {})
-    python = next((m["python"] for m in manifests if m.get("python")), "?")
+    papers = [_paper(g, results, here, by_id) for g in groups(results, specs)]
     return env.get_template("report.html.j2").render(
-        generated=GENERATED, results=str(results), papers=papers, statuses=STATUSES, check=check,
-        sweeps=_sweeps(results),
-        machine=describe(machine) if machine else "unknown", python=python,
-        packages=", ".join(f"{k} {v}" for k, v in packages.items()),
-    )  # fmt: skip
+        generated=GENERATED,
+        results=str(results),
+        papers=papers,
+        statuses=STATUSES,
+        check=_check(results),
+        sweeps=_sweeps(results, here),
+        machines=_machines(papers),
+        shown=shown,
+        first_sentence=first_sentence,
+    )
 
 
 def write_report_html(results: Path, specs: list[ExperimentSpec]) -> tuple[Path, bool]:

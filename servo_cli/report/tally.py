@@ -70,6 +70,27 @@ class Row:
     """The row whose paper value this one reads another way (not counted again), or None."""
     origin: str = "printed"
     """``Reported.origin``: ``printed`` (counted as the paper's), ``derived`` or ``check``."""
+    tolerance: str = ""
+    """The tolerance as shown, ``0.01 s`` or ``1 %`` (relative); blank for a claim."""
+    source: str = ""
+    """Where the paper reports it (``Reported.source``)."""
+
+
+def _band(lo: float, hi: float, unit: str) -> str:
+    """Return the band a reason explains as shown: ``[lo, hi]``; a claim's in words (a band of
+    ``[0, 0]`` is "does not hold", not a number)."""
+    if pd.isna(lo):
+        return ""
+    if unit == "claim":
+        words = sorted({CLAIM_WORDS.get(v, number(v)) for v in (lo, hi)})
+        return " or ".join(words)
+    return f"[{lo:g}, {hi:g}]"
+
+
+def _tolerance(value: float, relative: bool, unit: str) -> str:
+    if unit == "claim" or not math.isfinite(value):
+        return ""
+    return f"{100 * value:g} %" if relative else f"{value:g} {unit}".rstrip(" -")
 
 
 def rows_of(spec: ExperimentSpec, comparison: pd.DataFrame) -> list[Row]:
@@ -77,8 +98,8 @@ def rows_of(spec: ExperimentSpec, comparison: pd.DataFrame) -> list[Row]:
     placed under the value it reads."""
     out = []
     for r in comparison.itertuples(index=False):
-        paper, reproduced = float(r.paper), float(r.reproduced)
-        if r.unit == "claim":
+        paper, reproduced, unit = float(r.paper), float(r.reproduced), str(r.unit)
+        if unit == "claim":
             shown = [CLAIM_WORDS.get(v, number(v)) for v in (paper, reproduced)]
             deviation = ""
         else:
@@ -86,12 +107,24 @@ def rows_of(spec: ExperimentSpec, comparison: pd.DataFrame) -> list[Row]:
             deviation = "" if not math.isfinite(r.abs_dev) else f"{r.abs_dev:+.3g}"
             if math.isfinite(r.rel_dev):
                 deviation += f" ({100 * r.rel_dev:+.1f} %)"
-        band = "" if pd.isna(r.expected_lo) else f"[{r.expected_lo:g}, {r.expected_hi:g}]"
         rep = spec.reported.get(str(r.quantity))
-        out.append(Row(spec.id, str(r.quantity), str(r.unit), shown[0], shown[1], deviation,
-                       str(r.status), str(r.note), band,
-                       rep.reading_of if rep is not None else None,
-                       rep.origin if rep is not None else "printed"))  # fmt: skip
+        out.append(
+            Row(
+                spec.id,
+                str(r.quantity),
+                unit,
+                shown[0],
+                shown[1],
+                deviation,
+                str(r.status),
+                str(r.note),
+                _band(r.expected_lo, r.expected_hi, unit),
+                rep.reading_of if rep is not None else None,
+                rep.origin if rep is not None else "printed",
+                _tolerance(float(r.tolerance), bool(r.relative), unit),
+                rep.source if rep is not None else "",
+            )
+        )
     values = [r for r in out if r.reading_of is None]
     return [x for v in values for x in (v, *(r for r in out if r.reading_of == v.quantity))]
 
