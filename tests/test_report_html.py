@@ -67,7 +67,7 @@ def _smallest_font_px(png: bytes) -> float:
     return min(sizes) * dpi / 72
 
 
-def _open(tmp_path: Path, width: int):  # noqa: ANN202 (selenium's driver type)
+def _open(tmp_path: Path, width: int):
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
 
@@ -97,7 +97,7 @@ def _open(tmp_path: Path, width: int):  # noqa: ANN202 (selenium's driver type)
     return driver
 
 
-def _screenshots(driver, width: int, folder: Path) -> list[Path]:  # noqa: ANN001
+def _screenshots(driver, width: int, folder: Path) -> list[Path]:
     height = driver.execute_script("return document.documentElement.scrollHeight;")
     paths = []
     for n, top in enumerate(range(0, height, TILE)):

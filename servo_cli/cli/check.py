@@ -213,8 +213,9 @@ def check(
     _record(levels, line, passed, True, set_, seed)
 
 
-RECORD_KEYS = {"when", "passed", "verdict", "level", "experiments"}
-"""The keys of ``results/check.json`` (``_record``): a JSON object with exactly these is servo's."""
+RECORD_KEYS = {"when", "passed", "verdict", "level", "experiments", "commit", "machine"}
+"""The keys of ``results/check.json`` (``_record``): a JSON object with exactly these is servo's
+(or with all but ``commit`` and ``machine``: a record of a servo before it kept them)."""
 
 
 def _is_record(path: Path) -> bool:
@@ -224,7 +225,10 @@ def _is_record(path: Path) -> bool:
         record = json.loads(path.read_text())
     except (OSError, ValueError):
         return False
-    return isinstance(record, dict) and set(record) == RECORD_KEYS
+    return isinstance(record, dict) and set(record) in (
+        RECORD_KEYS,
+        RECORD_KEYS - {"commit", "machine"},
+    )
 
 
 def _check_targets(
@@ -262,14 +266,26 @@ def _record(
     import json
 
     from servo_cli.record.files import atomic_write
+    from servo_cli.record.machine import fingerprint
+    from servo_cli.record.outputs import git_state
     from servo_cli.report.html import CHECK_FILE
 
     if not levels or overrides or seed is not None:  # a variant or nothing compared: no record
         return
-    record = {"when": datetime.now(UTC).isoformat(timespec="seconds"), "passed": passed,
-              "verdict": verdict, "level": line, "experiments": sorted(levels)}  # fmt: skip
-    atomic_write(results_dir() / CHECK_FILE,
-                 lambda p: p.write_text(json.dumps(record, indent=2) + "\n"))  # fmt: skip
+    git = git_state()
+    commit = f"{git['commit']}{' (with uncommitted changes)' if git['dirty'] else ''}"
+    record = {
+        "when": datetime.now(UTC).isoformat(timespec="seconds"),
+        "passed": passed,
+        "verdict": verdict,
+        "level": line,
+        "experiments": sorted(levels),
+        "commit": commit if git["commit"] else "not in a git checkout",
+        "machine": str(fingerprint()["id"]),
+    }
+    atomic_write(
+        results_dir() / CHECK_FILE, lambda p: p.write_text(json.dumps(record, indent=2) + "\n")
+    )
 
 
 def _sweep_names(names: list[str]) -> list[str]:
