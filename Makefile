@@ -28,9 +28,6 @@ test-fast: $(STAMP)
 test-slow: $(STAMP)
 	SERVO_FUZZ_EXAMPLES=2000 $(BIN)/python -m pytest -q -m "fuzz or slow"
 
-# Every experiment, then the cross-machine tolerances of those whose numbers changed (a table
-# whose metrics.csv is unchanged is skipped: seconds; one that must be measured: about a minute
-# per experiment), then REPORT.md. A rerun that reproduces the results changes no file.
 # Mutation testing (mutmut, [tool.mutmut] in pyproject.toml): each mutant of the listed modules
 # against the tests that reach it, in mutants/ (kept: a rerun tests only what changed since),
 # then the kill rate and the survivors. Hours from scratch on 2 cores; CI runs it weekly.
@@ -41,10 +38,16 @@ test-mutation: $(STAMP)
 	  echo "mutmut run: exit status $$status (its whole output: mutants.log)"
 	$(BIN)/python scripts/mutation_report.py
 
+# `servo check` first: a fresh run of every experiment held to the committed results (its verdict,
+# commit and machine go to results/check.json, which the page shows). Then every experiment, the
+# cross-machine tolerances of those whose numbers changed (a table whose metrics.csv is unchanged
+# is skipped: seconds; one that must be measured: about a minute per experiment), REPORT.md and
+# REPORT.html; make exits with the check's status. A rerun that reproduces the results changes
+# no file.
 reproduce: $(STAMP)
-	$(BIN)/servo run --all --force --workers 2
-	$(BIN)/servo tolerance
-	$(BIN)/servo report --html
+	@status=0; $(BIN)/servo check || status=$$?; \
+	  $(BIN)/servo run --all --force --workers 2 && $(BIN)/servo tolerance && \
+	  $(BIN)/servo report --html && exit $$status
 
 tolerance: $(STAMP)
 	$(BIN)/servo tolerance --force

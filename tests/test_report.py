@@ -101,3 +101,7 @@ def test_a_rerun_that_reproduces_the_result_changes_no_file(tmp_path):
     record = json.loads((out / "manifest.json").read_text())
     assert not {"started", "ended", "git", "wall_time_s"} & set(record)
     assert record["machine"]["id"] == log["machine"]
+    # the compiled kernels' numba is named with the other packages (the page lists them)
+    from importlib import metadata
+
+    assert record["packages"]["numba"] == metadata.version("numba")

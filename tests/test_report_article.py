@@ -89,13 +89,26 @@ def test_identifiers_in_a_note_are_code_and_the_rest_is_escaped():
 
 def test_each_figure_is_under_the_rows_it_supports_and_appears_once():
     assert references("Sec. 3.2, Eqs. (25)-(26), Fig. 4") == {
-        ("Sec", "3.2"), ("Eq", "25"), ("Fig", "4")
-    }  # fmt: skip
+        ("Sec", "3.2"),
+        ("Eq", "25"),
+        ("Fig", "4"),
+    }
     for exp_id, expected in {
         # the regulator figure marks t1 and T_regulator; T cites its Eq. (14)
         "exp1": [
             (["t1", "T", "T_regulator"], ["regulator"]),
             ([], ["phase_plane", "g_characteristic"]),
+        ],
+        # one figure, cited by one row: the rows it does not support go with it too
+        "exp8": [
+            (
+                [
+                    "initial_transient",
+                    "follows_after_transient",
+                    "transient_is_uncompensated_gravity",
+                ],
+                ["tracking"],
+            ),
         ],
         # Sec. 7's claims are drawn in the figure of that name; Sec. 6's claim in neither
         "exp9": [

@@ -151,12 +151,14 @@ def test_the_report_reads_in_headless_chromium(page, width, tmp_path):
     assert not broken, broken
     if width != 1280:
         return
-    small = []
+    small, heights = [], []
     for alt, _, natural, rendered, src in seen["images"]:
         png = base64.b64decode(src.split(",", 1)[1])
         text_px = _smallest_font_px(png) * rendered / natural
+        heights.append(text_px)
         if text_px < MIN_TEXT_PX:
             small.append(f"{alt}: {text_px:.2f} px ({rendered:.0f} of {natural} px)")
+    print(f"smallest figure text at 1280 px: {min(heights):.2f} px over {len(heights)} figures")
     assert not small, f"figure text under {MIN_TEXT_PX} px at 1280 px: {small}"
 
 

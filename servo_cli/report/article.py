@@ -5,7 +5,8 @@ the row's metric is measured on (``RUN.NAME``), or shows the paper's figure, equ
 or table the row cites (its ``Reported.source`` names "Fig. 2", the figure's title "Fig. 2:
 ..."; "Sec. 3.2" is part of "Sec. 3"), tried in that order. Each value row goes with the first
 figure that supports it, its further readings with it; the rows no figure supports go with the
-figures no row took, so every figure of the experiment appears once, right under its rows.
+figures no row took (or, if every figure was taken, with the experiment's first figure), so every
+figure of the experiment appears once, right under its rows.
 """
 
 from __future__ import annotations
@@ -73,4 +74,6 @@ def sections(spec: ExperimentSpec, rows: list[Row], plots: list[PlotSpec]) -> li
     rest = [p for p in plots if p.name not in taken]
     if rest:
         by_name.setdefault(None, Section()).plots = rest
+    elif None in by_name and plots:  # every figure taken: the rest go with the first figure's
+        by_name[plots[0].name].rows += by_name.pop(None).rows
     return list(by_name.values())

@@ -77,6 +77,8 @@ class Figure:
     data: str
     href: str
     width: int
+    file: str
+    """The PNG's path in the results root, as the caption names it."""
 
 
 @dataclass(frozen=True)
@@ -118,12 +120,14 @@ class Experiment:
         return [v for part in self.parts for v in part.rows]
 
 
-def _figure(path: Path, page_dir: Path, title: str) -> Figure:
+def _figure(path: Path, where: tuple[Path, Path], title: str) -> Figure:
+    """Return a PNG of the page; ``where`` is the results root and the page's folder."""
     data = path.read_bytes()
     (width,) = struct.unpack(">I", data[16:20])  # the PNG header's IHDR width
+    results, page_dir = where
     href = Path(os.path.relpath(path, page_dir)).as_posix()
     uri = "data:image/png;base64," + base64.b64encode(data).decode("ascii")
-    return Figure(path.stem, title, uri, href, width)
+    return Figure(path.stem, title, uri, href, width, path.relative_to(results).as_posix())
 
 
 def _environment(m: dict[str, object]) -> tuple[str, str, str, str]:
@@ -164,7 +168,10 @@ def _experiment(results: Path, page_dir: Path, spec: ExperimentSpec, rows: list[
         e.parts.append(
             Part(
                 [RowView(r, anchor(r), verdict_line(r)) for r in section.rows],
-                [_figure(out / f"{p.name}.png", page_dir, p.title) for p in section.plots],
+                [
+                    _figure(out / f"{p.name}.png", (results, page_dir), p.title)
+                    for p in section.plots
+                ],
             )
         )
     return e
@@ -182,7 +189,7 @@ def _sweeps(results: Path, page_dir: Path) -> list[dict[str, object]]:
                 "name": path.stem,
                 "title": data.get("title", ""),
                 "description": " ".join(str(data.get("description", "")).split()),
-                "figures": [_figure(p, page_dir, p.stem) for p in pngs],
+                "figures": [_figure(p, (results, page_dir), p.stem) for p in pngs],
             }
         )
     return out
