@@ -146,3 +146,14 @@ def test_the_page_says_the_commit_and_machine_of_the_last_check(tmp_path, monkey
         f"at commit <code>{record['commit']}</code> on machine <code>{record['machine']}</code>"
         in page
     )
+
+
+def test_deviations_print_as_decimals():
+    """exp5's S_lq is 12905.5 below the paper's 13341 (its comparison.csv): a decimal, not
+    -1.29e+04; and the papers' other deviations likewise."""
+    specs = [load(p) for p in spec_files(ROOT / "experiments")]
+    rows = [r for g in groups(RESULTS, specs) for r in g.rows]
+    assert rows and not [r.deviation for r in rows if "e+" in r.deviation or "e-" in r.deviation]
+    frame = read_comparison(RESULTS / "exp5" / "comparison.csv").set_index("quantity")
+    s_lq = next(r for r in rows if (r.experiment, r.quantity) == ("exp5", "S_lq"))
+    assert s_lq.deviation.split()[0] == f"{frame.loc['S_lq', 'abs_dev']:+.0f}"

@@ -41,9 +41,9 @@ CHECK_FILE = "check.json"
 """The last ``servo check``'s verdict, in the results root (not committed: it is this machine's)."""
 
 
-_CODE = re.compile(r"`([^`]+)`|([A-Za-z]\w*(?:\.[A-Za-z_]\w*)+|[A-Za-z]\w*_\w*)")
+_CODE = re.compile(r"`([^`]+)`|([A-Za-z]\w*(?:[./][A-Za-z_]\w*)+|[A-Za-z]\w*_\w*)")
 """In a note: a span in backticks (an expression), or an identifier (``rel_err_lin``,
-``servo_cli.papers``, ``readings.csv``)."""
+``servo_cli.papers``, ``readings.csv``, ``servo_cli/papers/gorczyca/metrics.py``)."""
 
 
 def identifiers(text: str) -> Markup:
@@ -54,9 +54,9 @@ def identifiers(text: str) -> Markup:
     out, at = [], 0
     for m in _CODE.finditer(text):
         expression, name = m.group(1), m.group(2)
-        dotted = name is not None and "_" not in name
-        if dotted and min(len(part) for part in name.split(".")) < 2:  # "e.g", "i.e"
-            continue
+        if name is not None and "_" not in name:  # a dotted name or a path, not "e.g", "rad/s"
+            if "." not in name or min(len(part) for part in re.split("[./]", name)) < 2:
+                continue
         out.append(escape(text[at : m.start()]))
         if expression is not None:
             out.append(Markup("<code>{}</code>").format(expression))

@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from servo_cli.kinds import registry
@@ -49,6 +50,17 @@ def read_comparison(path: Path) -> pd.DataFrame:
 def number(value: float) -> str:
     """Return a value as the reports show it: five significant digits, blank if not finite."""
     return "" if not math.isfinite(value) else f"{value:.5g}"
+
+
+def signed(value: float) -> str:
+    """Return a difference with its sign, three significant digits, as a decimal (``-12876``,
+    not ``-1.29e+04``; ``+0.0059``)."""
+    if abs(value) >= 1000:
+        return f"{value:+.0f}"
+    shown = f"{value:+.3g}"
+    if "e" in shown:
+        return np.format_float_positional(value, precision=3, fractional=False, sign=True, trim="-")
+    return shown
 
 
 @dataclass(frozen=True)
@@ -104,7 +116,7 @@ def rows_of(spec: ExperimentSpec, comparison: pd.DataFrame) -> list[Row]:
             deviation = ""
         else:
             shown = [number(paper), number(reproduced)]
-            deviation = "" if not math.isfinite(r.abs_dev) else f"{r.abs_dev:+.3g}"
+            deviation = "" if not math.isfinite(r.abs_dev) else signed(r.abs_dev)
             if math.isfinite(r.rel_dev):
                 deviation += f" ({100 * r.rel_dev:+.1f} %)"
         rep = spec.reported.get(str(r.quantity))
