@@ -53,6 +53,13 @@ def test_each_verdict_says_the_rows_own_numbers():
         f"{frame.loc['T', 'reproduced']:.5g} s against the paper's 2.34 s, outside 0.01 s; "
         f"the measured reason explains [{lo:g}, {hi:g}] s."
     )
+    _, checks = _rows("exp6")  # a check of the printed datasheet is no claim of the rig
+    datasheet = next(r for r in checks if r.quantity == "datasheet_consistent")
+    assert datasheet.origin == "check" and datasheet.status == "deviation"
+    assert verdict_line(datasheet) == (
+        "Deviates: the check of the paper's printed data: it does not hold; the measured reason "
+        "expects that it does not hold."
+    )
     _, claims = _rows("exp10")
     rig = next(r for r in claims if r.quantity == "follows_rig")
     assert rig.status == "deviation" and verdict_line(rig) == (
@@ -157,3 +164,21 @@ def test_deviations_print_as_decimals():
     frame = read_comparison(RESULTS / "exp5" / "comparison.csv").set_index("quantity")
     s_lq = next(r for r in rows if (r.experiment, r.quantity) == ("exp5", "S_lq"))
     assert s_lq.deviation.split()[0] == f"{frame.loc['S_lq', 'abs_dev']:+.0f}"
+
+
+def test_the_page_names_each_experiments_machine_and_packages():
+    from servo_cli.record.machine import describe
+    from servo_cli.record.outputs import read_manifest
+
+    specs = [load(p) for p in spec_files(ROOT / "experiments")]
+    page = report_html(RESULTS, specs)
+    environment = page.split('<h2 id="environment">', 1)[1]
+    for spec in specs:
+        m = read_manifest(RESULTS / spec.id)
+        assert m is not None
+        line = f"Written on machine {describe(m['machine'])}; Python {m['python']}; "
+        line += ", ".join(f"{k} {v}" for k, v in m["packages"].items())
+        assert line in page, spec.id
+        assert f"{describe(m['machine'])}: " in environment  # each machine listed once at the end
+        if "numba" not in m["packages"]:
+            assert line + "; numba (its version not recorded in this manifest)" in page

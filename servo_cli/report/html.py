@@ -141,7 +141,7 @@ def _environment(m: dict[str, object]) -> tuple[str, str, str, str]:
     named = dict(packages) if isinstance(packages, dict) else {}
     listed = ", ".join(f"{k} {v}" for k, v in named.items())
     if "numba" not in named:
-        listed += "; numba's version not recorded in this manifest"
+        listed += "; numba (its version not recorded in this manifest)"
     return describe(machine), str(machine.get("id", "?")), str(m.get("python", "?")), listed
 
 

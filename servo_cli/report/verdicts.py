@@ -33,6 +33,12 @@ def verdict_line(row: Row) -> str:
     """Return a row's verdict in one line, from its status and its numbers."""
     paper, ours = _value(row.paper, row.unit), _value(row.reproduced, row.unit)
     claim = row.unit == "claim"
+    if claim and row.origin == "check":  # the paper's printed data tested, not a claim of it
+        said = f"the check of the paper's printed data: it {row.reproduced}"
+        if row.status == "reproduced":
+            return f"Reproduced: {said}."
+        if row.status == "deviation":
+            return f"Deviates: {said}; the measured reason expects that it {row.band}."
     if row.status == "reproduced":
         if claim:
             return (
