@@ -172,8 +172,7 @@ def test_every_metric_an_analysis_returns_is_one_it_declares(exp_id):
 
     result = experiment(exp_id)
     spec = result.spec
-    declared = [registry.resolve(registry.kind("analyses", a.kind)[1].metric_names)(a)
-                for a in spec.analyses]  # fmt: skip
+    declared = [registry.analysis_kind(a.kind)[1].metric_names(a) for a in spec.analyses]
     patterns = [p for names in declared for p in names]
     runs = {r.name for r in spec.runs}
     undeclared = [m for m in result.metrics if m.split(".")[0] not in runs

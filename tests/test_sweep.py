@@ -89,7 +89,7 @@ def test_make_plan_refuses_each_impossible_sweep_in_one_line():
     make_plan(data, source, [], one, MAX_POINTS, 1)  # grid x seeds at the limit: accepted
     with pytest.raises(SpecError, match=f"over {MAX_POINTS:,}$"):
         make_plan(data, source, [], one, MAX_POINTS + 1, 1)
-    with pytest.raises(SpecError, match="samples per trajectory"):
+    with pytest.raises(SpecError, match="one point of a swept run holds 601 samples"):
         make_plan(data, source, [], one, 1, 1, max_samples=100)
     with pytest.raises(SpecError, match=f"^{source}: no run named 'nope' to sweep$"):
         make_plan(data, source, [], one, 1, 1, ["nope"])

@@ -7,6 +7,7 @@ sweep command is in ``servo_cli.cli.sweep``, what the commands share in ``servo_
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import sys
@@ -178,13 +179,15 @@ def _run_one(
     max_samples: int = MAX_SAMPLES,
     results: Path | None = None,
     on_step: Callable[[str], None] | None = None,
+    on_note: Callable[[str], None] | None = None,
 ) -> tuple[ExperimentSpec, pd.DataFrame, Path, bool]:
     """Run one experiment unless its results are current; return spec, comparison, folder, ran.
 
     ``results`` replaces the results root (a worker process of ``servo run --workers``);
-    ``on_step`` is told each step (the progress line of an in-process run).
+    ``on_step`` is told each step (an in-process run's progress line), ``on_note`` a long run's
+    estimate (``budget.slow_note``).
     """
-    from servo_cli.record import outputs, runner  # heavy: imported by the commands that need them
+    from servo_cli.record import budget, outputs, runner  # heavy: imported where needed
 
     spec = load_spec(exp_id, set_, seed)
     folder = results_folder(spec, out, results)
@@ -194,6 +197,9 @@ def _run_one(
         return spec, read_comparison(folder / "comparison.csv"), folder, False
     started = datetime.now(UTC)
     step = on_step or (lambda _: None)
+    budget.check_size(spec, max_samples)
+    if on_note is not None and (note := budget.slow_note(spec)):
+        on_note(note)
     result = runner.run(spec, max_samples, step)
     step("writing the files and figures")
     outputs.write(result, folder, started, set_)
@@ -209,10 +215,11 @@ def _timed_run_one(
     max_samples: int,
     results: Path | None,
     on_step: Callable[[str], None] | None = None,
+    on_note: Callable[[str], None] | None = None,
 ) -> tuple[ExperimentSpec, pd.DataFrame, Path, bool, float]:
     """``_run_one`` with its wall time (the unit of work of ``servo run --workers``)."""
     t0 = time.perf_counter()
-    ran = _run_one(exp_id, set_, seed, out, force, max_samples, results, on_step)
+    ran = _run_one(exp_id, set_, seed, out, force, max_samples, results, on_step, on_note)
     return (*ran, time.perf_counter() - t0)
 
 
@@ -293,7 +300,8 @@ def run(
                 def step(what: str, exp_id: str = a[0]) -> None:
                     progress.update(task, description=f"{exp_id}: {what}")
 
-                finished(a[0], _timed_run_one(*a, on_step=step))
+                note = functools.partial(progress.console.print, highlight=False, soft_wrap=True)
+                finished(a[0], _timed_run_one(*a, on_step=step, on_note=note))
         else:
             import multiprocessing
             from concurrent.futures import ProcessPoolExecutor, as_completed

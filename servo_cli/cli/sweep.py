@@ -14,8 +14,15 @@ from typing import Annotated
 import typer
 from rich.markup import escape
 
-from servo_cli.cli.common import SetOption, console, fail, guarded, last_wall_time
-from servo_cli.defaults import experiments_dir, results_dir, spec_files, sweeps_dir
+from servo_cli.cli.common import (
+    MaxSamplesOption,
+    SetOption,
+    console,
+    fail,
+    guarded,
+    last_wall_time,
+)
+from servo_cli.defaults import MAX_SAMPLES, experiments_dir, results_dir, spec_files, sweeps_dir
 from servo_cli.errors import ServoError
 from servo_cli.spec.schema import ExperimentSpec
 
@@ -69,6 +76,7 @@ def sweep(
         float, typer.Option("--connect-timeout", min=0.1, help="Seconds to reach the scheduler.")
     ] = 10.0,
     set_: SetOption = None,
+    max_samples: MaxSamplesOption = MAX_SAMPLES,
 ) -> None:
     """Sweep spec fields over a grid and noise seeds; write runs, summary and plots.
 
@@ -110,8 +118,12 @@ def sweep(
             read(path), str(path), [*(builtin.set if builtin else []), *(set_ or [])],
             vary or (builtin.vary if builtin else []),
             seeds if seeds is not None else (builtin.seeds if builtin else 1), batch_size,
-            run or (builtin.runs if builtin else None),
+            run or (builtin.runs if builtin else None), max_samples,
         )  # fmt: skip
+        if plan.note:
+            console.print(
+                f"sweep {escape(name)}: {escape(plan.note)}", highlight=False, soft_wrap=True
+            )
         spec = plan.spec_of(tuple(v.values[0] for v in plan.varies))
         # each sweep its own folder: a built-in one by name, an ad-hoc one by its arguments
         adhoc = f"{spec.id}-{plan.key()[:12]}"

@@ -118,9 +118,13 @@ class FigureKind:
     ----------
     draw : callable
         ``draw(result, plot) -> Figure`` (``servo_cli.record.outputs`` saves it).
+    draws_runs : bool
+        The figure draws the runs a plot names (``[[plots]] runs``): a plot of this kind must
+        name at least one, or the spec is refused when it loads.
     """
 
     draw: Callable[[Result, PlotSpec], Figure]
+    draws_runs: bool = False
 
 
 def no_metrics(options: KindOptions) -> tuple[str, ...]:

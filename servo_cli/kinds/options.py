@@ -31,6 +31,15 @@ class KindOptions(BaseModel):
         """Return the parameters these options set for their own computation (``params``)."""
         return {}
 
+    def simulated_lanes(self, ts: float) -> int:
+        """Return how many trajectories an analysis simulates at once at sample period ``ts``.
+
+        Each has the length of the first run it names (``runs_named``); the runs' samples and
+        this grid count together against the sample limit (``servo_cli.record.budget``). 0: none
+        beyond a handful.
+        """
+        return 0
+
     def horizon(self) -> float | None:
         """Return a controller's horizon T [s], which must fit in its run; None without one."""
         return None

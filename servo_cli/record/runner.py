@@ -8,7 +8,7 @@ I/O (``servo_cli.record.outputs`` writes the files).
 
 from __future__ import annotations
 
-import math
+import functools
 from collections.abc import Callable
 from types import MappingProxyType
 
@@ -18,6 +18,7 @@ from servo_cli.defaults import MAX_SAMPLES
 from servo_cli.errors import SolverError, SpecError
 from servo_cli.kinds import registry
 from servo_cli.kinds.context import AnalysisContext, Output, Result
+from servo_cli.record.budget import check_size
 from servo_cli.record.comparison import compare
 from servo_cli.sim.resolve import (
     Stacked,
@@ -43,7 +44,9 @@ def simulate_run(
                     run.t_final or spec.t_final, rngs, spec.substeps)  # fmt: skip
 
 
-def simulate_runs(spec: ExperimentSpec) -> dict[str, Trajectory]:
+def simulate_runs(
+    spec: ExperimentSpec, on_step: Callable[[str], None] | None = None
+) -> dict[str, Trajectory]:
     """Simulate every run of the spec, batching the runs that can share one simulation.
 
     Runs with the same length and the same types of plant and rig advance together: their
@@ -51,7 +54,8 @@ def simulate_runs(spec: ExperimentSpec) -> dict[str, Trajectory]:
     arrays), their controllers too where they are of one type, and controllers of different
     types side by side (``servo_cli.sim.resolve.Stacked``). Each run keeps its own generators
     (``seed_sequences``), so its trajectory is the one it has alone. Runs that cannot be stacked
-    are simulated on their own.
+    are simulated on their own. ``on_step`` is told the share of the samples done
+    ("simulating 5 runs: 40 %"), a hundred times per simulation.
     """
     built = {}
     groups: dict[tuple[float, type, type], list[RunSpec]] = {}
@@ -62,6 +66,13 @@ def simulate_runs(spec: ExperimentSpec) -> dict[str, Trajectory]:
         key = (run.t_final or spec.t_final, type(plant), type(rig))
         groups.setdefault(key, []).append(run)
     out: dict[str, Trajectory] = {}
+    total, done = sum(round(k[0] / spec.ts) * len(m) for k, m in groups.items()), 0
+
+    def progress(k: int, n: int, width: int = 1) -> None:
+        if on_step is not None:
+            share = 100 * (done + k * width) / max(total, 1)
+            on_step(f"simulating {len(spec.runs)} runs: {share:.0f} %")
+
     for (t_final, *_), members in groups.items():
         # runs of one controller type next to each other: one stacked controller per type
         kinds = list(dict.fromkeys(type(built[r.name][2]) for r in members))
@@ -73,6 +84,7 @@ def simulate_runs(spec: ExperimentSpec) -> dict[str, Trajectory]:
             controllers = [stack([built[r.name][2] for r in part]) for part in parts]
         except SpecError:
             out |= {r.name: simulate_run(spec, r) for r in runs}
+            done += round(t_final / spec.ts) * len(runs)
             continue
         controller = (
             controllers[0] if len(controllers) == 1
@@ -80,7 +92,9 @@ def simulate_runs(spec: ExperimentSpec) -> dict[str, Trajectory]:
         )  # fmt: skip
         x0 = np.stack([initial_state(r, built[r.name][0]) for r in lanes])
         rngs = [g for r in runs for g in generators(seed_sequences(spec, r))]
-        tr = simulate(plant, controller, rig, x0, spec.ts, t_final, rngs, spec.substeps)
+        tr = simulate(plant, controller, rig, x0, spec.ts, t_final, rngs, spec.substeps,
+                      functools.partial(progress, width=len(runs)))  # fmt: skip
+        done += round(t_final / spec.ts) * len(runs)
         start = 0
         for r in runs:
             out[r.name] = tr.lanes(start, r.replicates)
@@ -90,28 +104,6 @@ def simulate_runs(spec: ExperimentSpec) -> dict[str, Trajectory]:
 
 def _quiet(step: str) -> None:
     """The default ``on_step``: tell nobody."""
-
-
-def check_size(spec: ExperimentSpec, max_samples: int = MAX_SAMPLES) -> None:
-    """Refuse, before anything is allocated, a spec whose trajectories would not fit.
-
-    Raises
-    ------
-    SpecError
-        Some run (or, for a spec without runs, ``t_final``) needs more than ``max_samples``
-        samples; the message gives the estimate in samples and bytes.
-    """
-    lengths = [r.t_final or spec.t_final for r in spec.runs] or [spec.t_final]
-    lanes = [r.replicates for r in spec.runs] or [1]
-    samples = [math.floor(t / spec.ts) + 1 for t in lengths]
-    if max(samples) > max_samples:
-        # x, y (2 each), u_cmd and u, float64, per sample and run; the CSV is about twice that
-        bytes_ = 6 * 8 * sum(s * n for s, n in zip(samples, lanes, strict=True))
-        raise SpecError(
-            f"{spec.id}: t_final / ts = {max(samples):.3g} samples per trajectory x "
-            f"{sum(lanes)} run(s), about {bytes_ / 2**30:.3g} GiB of arrays: over the limit of "
-            f"{max_samples:.3g} samples (--max-samples)"
-        )
 
 
 def analyse(spec: ExperimentSpec, output: Output, on_step: Callable[[str], None] = _quiet) -> None:
@@ -140,13 +132,25 @@ def run(
     Raises
     ------
     SolverError
-        A run diverged (its state is not finite), or an analysis' solver failed.
+        A run diverged (its state is not finite), an analysis' solver failed, or the arithmetic
+        overflowed (a setting far outside what the models hold: ``params.l = 1e308``).
     """
     check_size(spec, max_samples)
+    try:
+        return _execute(spec, on_step)
+    except (OverflowError, FloatingPointError) as exc:
+        raise SolverError(
+            f"{spec.id}: the arithmetic overflowed ({exc}): some setting is far outside the "
+            f"range the models hold"
+        ) from None
+
+
+def _execute(spec: ExperimentSpec, on_step: Callable[[str], None]) -> Result:
+    """``run`` once the size is checked."""
     output = Output()
     if spec.runs:
         on_step(f"simulating {len(spec.runs)} run{'s' if len(spec.runs) > 1 else ''}")
-    for run_spec, tr in zip(spec.runs, simulate_runs(spec).values(), strict=True):
+    for run_spec, tr in zip(spec.runs, simulate_runs(spec, on_step).values(), strict=True):
         bad = ~np.isfinite(tr.x).all(axis=(0, 2))
         if bad.any():  # a diverged simulation is never a result: no metric, no figure
             raise SolverError(

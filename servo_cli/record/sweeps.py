@@ -24,7 +24,7 @@ import itertools
 import json
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -32,7 +32,7 @@ import pandas as pd
 
 from servo_cli.defaults import MAX_SAMPLES
 from servo_cli.errors import SolverError, SpecError
-from servo_cli.record.runner import check_size
+from servo_cli.record.budget import check_size, samples_of
 from servo_cli.record.runner import run as run_experiment
 from servo_cli.sim.resolve import (
     build_controller,
@@ -142,6 +142,9 @@ class SweepPlan:
         Points per batch (the unit of work).
     runs : tuple of str
         The spec runs to simulate (all when empty).
+    note : str
+        One line for the user when the batches were made smaller than asked (to fit the
+        sample limit), else empty.
     """
 
     data: dict[str, Any]
@@ -151,6 +154,7 @@ class SweepPlan:
     n_seeds: int
     batch_size: int
     runs: tuple[str, ...] = ()
+    note: str = ""
 
     @property
     def points(self) -> list[tuple[tuple[float, ...], int]]:
@@ -219,13 +223,37 @@ def make_plan(
         raise SpecError(f"the sweep has {size:.3g} points (grid x seeds), over {MAX_POINTS:,}")
     plan = SweepPlan(data, source, tuple(overrides), parsed, n_seeds, batch_size,
                      tuple(runs or ()))  # fmt: skip
+    per_point = 0  # samples one point holds while a batch simulates one run (its replicates)
     for values in itertools.product(*(v.values for v in plan.varies)):
         spec = plan.spec_of(values)
-        check_size(spec, max_samples)
+        if not spec.runs:  # each point is the whole experiment
+            check_size(spec, max_samples)
+        swept = [r for r in spec.runs if not plan.runs or r.name in plan.runs]
+        per_point = max([per_point, *(r.replicates * samples_of(spec, r.t_final) for r in swept)])
     unknown = sorted(set(plan.runs) - {r.name for r in spec.runs})
     if unknown:
         raise SpecError(f"{source}: no run named {unknown[0]!r} to sweep")
-    return plan
+    if per_point > max_samples:
+        raise SpecError(
+            f"{source}: one point of a swept run holds {per_point:,} samples (replicates x "
+            f"samples), over the limit of {max_samples:,} samples (--max-samples)"
+        )
+    return fit_batches(plan, per_point, max_samples)
+
+
+def fit_batches(plan: SweepPlan, per_point: int, max_samples: int) -> SweepPlan:
+    """Return the plan with batches that hold at most ``max_samples`` samples each (a batch
+    simulates each run for all its points at once, ``per_point`` samples per point; a point's
+    rows do not depend on its batch), ``note`` saying so if they shrank."""
+    fit = max(max_samples // max(per_point, 1), 1)
+    if min(plan.batch_size, len(plan.points)) <= fit:  # a batch holds at most every point
+        return plan
+    note = (
+        f"--batch-size {plan.batch_size} would hold {plan.batch_size * per_point:,} samples at "
+        f"once ({per_point:,} per point); batches of {fit} points fit the limit of "
+        f"{max_samples:,} samples (--max-samples)"
+    )
+    return replace(plan, batch_size=fit, note=note)
 
 
 def run_batch(plan: SweepPlan, batch: int) -> pd.DataFrame:

@@ -44,9 +44,20 @@ def build_plant(spec: ExperimentSpec, run: RunSpec) -> tuple[Plant, Rig]:
     """Return the plant of a run and the effects it sees: the rig, or ideal I/O.
 
     A nominal model (a plant kind with ``rig = False``) sees only the saturation bound.
+
+    Raises
+    ------
+    SpecError
+        The plant's arithmetic overflows on the spec's parameters (``params.l = 1e308``).
     """
     paper, kind = registry.plant_kind(run.plant)
-    plant = kind.build(spec.params_of(paper.key))
+    try:
+        plant = kind.build(spec.params_of(paper.key))
+    except OverflowError as exc:  # a parameter like 1e308 whose square is no float
+        raise SpecError(
+            f"{spec.id}: run {run.name!r}: the {run.plant!r} plant overflows on these "
+            f"parameters ({exc}); some [params] value is far outside any physical range"
+        ) from None
     rig = build_rig(spec, run) if kind.rig else Rig(u_bound=rig_spec(spec, run).u_bound)
     return plant, rig
 

@@ -11,6 +11,7 @@ does not depend on its batch.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal, Protocol, runtime_checkable
 
@@ -204,6 +205,7 @@ def simulate(
     t_final: float,
     rngs: list[np.random.Generator],
     substeps: int = 10,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Trajectory:
     """Simulate ``len(rngs)`` runs of a sampled control loop.
 
@@ -225,6 +227,8 @@ def simulate(
         One generator per run (its sensor noise).
     substeps : int
         Runge-Kutta steps per sample period.
+    progress : callable, optional
+        Told ``(k, K)``, the sample reached of K, a hundred times per simulation.
     """
     n_runs = len(rngs)
     t = sample_times(ts, t_final)
@@ -255,6 +259,7 @@ def simulate(
     levels = np.ascontiguousarray(levels, dtype=np.float64)
     t_switch = np.ascontiguousarray(t_switch, dtype=np.float64)
     controller.reset(n_runs)
+    every = max(n_steps // 100, 1)
     with on_cores(plant.integrator(), n_runs) as integrate:
         for k in range(n_steps + 1):
             y = rig.measure(x[:, read], sensors, e[:, k])
@@ -264,6 +269,8 @@ def simulate(
             if k < n_steps:
                 u = np.ascontiguousarray(u, dtype=np.float64)
                 x = integrate(p, x, u, levels, t_switch, float(t[k]), h, substeps)
+            if progress is not None and k % every == 0:
+                progress(k, n_steps)
     signals = controller.signals()
     units = [label.partition("[")[2].rstrip("]") for label in plant.state_labels]
     outputs = tuple(f"y{i + 1} [{units[j]}]" for i, j in enumerate(read))

@@ -108,7 +108,8 @@ def fill(text: str, metrics: dict[str, float]) -> str:
 
     Lets a spec state the evidence of a claim in words with the numbers filled in at run time
     (``"MV {mv.rms:.3g} rad against PP {pp.rms:.3g} rad"``), so the words cannot go stale.
-    The result is one line (runs of white space, newlines included, become one space).
+    The result is one line (runs of white space, newlines included, become one space); a
+    NaN value, a quantity that has no value here, reads "undefined".
 
     Raises
     ------
@@ -120,6 +121,8 @@ def fill(text: str, metrics: dict[str, float]) -> str:
         value = metrics[m.group(1).strip()]
         if m.group(2) == "verdict":
             return VERDICTS.get(float(value), f"(no verdict {value!r})")
+        if value != value:  # NaN: a quantity without a value here (an effect over a zero mean)
+            return "undefined"
         return format(value, m.group(2) or ".4g")
 
     placeholders(text)  # refuses malformed braces and format specs

@@ -11,7 +11,6 @@ frozen; ``spec_forms.spec_hash`` identifies it; a reported value's schema is ``r
 from __future__ import annotations
 
 import difflib
-import fnmatch
 from collections.abc import Callable, Mapping
 from typing import Annotated, Any, Literal
 
@@ -22,6 +21,7 @@ from servo_cli.kinds import registry
 from servo_cli.kinds.kind import AnalysisKind, ControllerKind
 from servo_cli.kinds.options import KindOptions
 from servo_cli.kinds.registry import Paper, Param
+from servo_cli.spec.metric_names import AnalysisMetrics
 from servo_cli.spec.placeholders import placeholders
 from servo_cli.spec.reported import Reported
 from servo_cli.spec.validation_errors import SUBPATH, first_error, format_error
@@ -215,12 +215,15 @@ class ExperimentSpec(_Model):
             for ref in a.runs_named():
                 if ref not in names:
                     raise ValueError(f"analysis {a.kind!r} names unknown run {ref!r}")
+        given = AnalysisMetrics.of(self.analyses)
         for name, rep in self.reported.items():
             self._check_reading(name, rep)
             texts = f"{rep.reason or ''} {rep.note or ''}"
             for metric in [rep.metric, *rep.evidence, *(m for m, _ in placeholders(texts))]:
-                self._check_run_metric(f"reported.{name}", metric)
+                self._check_run_metric(f"reported.{name}", metric, given)
         for p in self.plots:
+            if not p.runs and registry.figure_kind(p.kind)[1].draws_runs:
+                raise ValueError(f"plot {p.name!r}: a {p.kind!r} plot draws the runs it names")
             for ref in p.runs:
                 if ref not in names:
                     raise ValueError(f"plot {p.name!r} names unknown run {ref!r}")
@@ -292,7 +295,7 @@ class ExperimentSpec(_Model):
             }
         return dict(sorted(out.items()))
 
-    def _check_run_metric(self, where: str, metric: str) -> None:
+    def _check_run_metric(self, where: str, metric: str, given: AnalysisMetrics) -> None:
         """Refuse a metric that no run, analysis or parameter of this spec gives.
 
         ``RUN.NAME`` must be a per-run metric of run RUN; ``params.NAME`` a parameter of the
@@ -313,7 +316,7 @@ class ExperimentSpec(_Model):
                 raise ValueError(f"{where}: paper {self.paper}'s table has no parameter {name!r}")
             return
         if run_name not in runs:
-            self._check_analysis_metric(where, metric)
+            self._check_analysis_metric(where, metric, given)
             return
         controller = runs[run_name].controller
         known = list(registry.controller_kind(controller.kind)[1].metric_names(controller))
@@ -322,13 +325,10 @@ class ExperimentSpec(_Model):
             hint = f" (nearest: {', '.join(f'{run_name}.{n}' for n in near)})" if near else ""
             raise ValueError(f"{where}: run {run_name!r} has no metric {name!r}{hint}")
 
-    def _check_analysis_metric(self, where: str, metric: str) -> None:
-        patterns: list[str] = []
-        for a in self.analyses:
-            patterns += registry.analysis_kind(a.kind)[1].metric_names(a)
-        if any(fnmatch.fnmatchcase(metric, p) for p in patterns):
+    def _check_analysis_metric(self, where: str, metric: str, given: AnalysisMetrics) -> None:
+        if given.gives(metric):
             return
-        known = [*patterns, *(f"{r.name}.*" for r in self.runs), "params.*"]
+        known = [*given.near(metric), *(f"{r.name}.*" for r in self.runs), "params.*"]
         near = difflib.get_close_matches(metric, known, n=3, cutoff=0.5)
         hint = f" (nearest: {', '.join(near)})" if near else ""
         raise ValueError(f"{where}: no run, analysis or parameter gives metric {metric!r}{hint}")

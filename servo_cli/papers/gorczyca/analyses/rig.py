@@ -20,6 +20,7 @@ from servo_cli.kinds.context import AnalysisContext, Output
 from servo_cli.papers.gorczyca.controllers import OpenLoopBangBang
 from servo_cli.papers.gorczyca.kinds.controllers import bang_bang_of
 from servo_cli.papers.gorczyca.kinds.rig import (
+    ROOT_POINTS,
     BrakingBound,
     Calibration,
     Reading,
@@ -181,7 +182,7 @@ def batched_roots(
     f: Callable[[list[np.ndarray]], list[np.ndarray]],
     brackets: list[tuple[float, float]],
     what: str,
-    points: int = 33,
+    points: int = ROOT_POINTS,
     rounds: int = 3,
 ) -> list[float]:
     """Return the first zero of each problem in its bracket, all problems in one call per round.

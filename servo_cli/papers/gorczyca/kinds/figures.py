@@ -62,7 +62,7 @@ def _quadratic_rig(result: Result, plot: PlotSpec) -> Figure:
 
 
 PHASE_PLANE = FigureKind(_plot_phase_plane)
-STATES = FigureKind(_plot_states)
+STATES = FigureKind(_plot_states, draws_runs=True)
 ERRORS = FigureKind(_plot_errors)
 G_CHARACTERISTIC = FigureKind(_plot_g)
 SWITCHING_FUNCTION = FigureKind(_switching_function)

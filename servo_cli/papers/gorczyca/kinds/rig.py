@@ -3,6 +3,7 @@ calibration of the dead zone, both readings of the angle errors, the braking bou
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Annotated, Literal
 
 from pydantic import Field, model_validator
@@ -13,6 +14,9 @@ from servo_cli.papers.gorczyca.kinds.fields import PositiveFloat
 
 if TYPE_CHECKING:
     from servo_cli.kinds.context import AnalysisContext, Output
+
+ROOT_POINTS = 33
+"""Grid values per round of a calibration's root search (``analyses.rig.batched_roots``)."""
 
 
 class _Bracketed(KindOptions):
@@ -37,6 +41,11 @@ class SwitchingTimeSearch(_Bracketed):
         """Return the runs this analysis reads."""
         return [self.run]
 
+    def simulated_lanes(self, ts: float) -> int:
+        """Every sample k ts in ``bracket`` is a switching time simulated (one batch)."""
+        lo, hi = (min(b / ts, 1e18) for b in self.bracket)  # 1e308 / ts: no count, too many
+        return max(math.floor(hi) - math.ceil(lo) + 1, 0)
+
 
 def search_metrics(a: SwitchingTimeSearch) -> tuple[str, ...]:
     """``search.RUN.{t1, t1_interpolated, rel_err_T}``."""
@@ -60,6 +69,10 @@ class Calibration(_Bracketed):
     def runs_named(self) -> list[str]:
         """Return the runs this analysis reads."""
         return [self.run]
+
+    def simulated_lanes(self, ts: float) -> int:
+        """One round of the root search (``ROOT_POINTS`` values) at a time."""
+        return ROOT_POINTS
 
 
 def calibration_metrics(a: Calibration) -> tuple[str, ...]:
@@ -90,6 +103,11 @@ class Readings(_Bracketed):
     paper_prediction: float
     resolution: PositiveFloat = 0.01
     encoder_counts: list[Annotated[int, Field(gt=0)]] = Field(default_factory=list)
+
+    def simulated_lanes(self, ts: float) -> int:
+        """At most: a round of ``ROOT_POINTS`` per calibration, two readings x three targets per
+        sensor (the true angle and each encoder; ``analyses.sensors.readings``)."""
+        return ROOT_POINTS * 2 * 3 * (1 + len(self.encoder_counts))
 
     @model_validator(mode="after")
     def _distinct(self) -> Readings:

@@ -139,9 +139,10 @@ def claims_table(
 
     For each claim and condition the paired differences d_s = MV_s - PP_s over the seeds give
     the mean, the standard error std(d) / sqrt(n), t = mean / SE and the effect -mean / mean(PP)
-    (how much better MV is), and the verdict code from t, the effect, z and min_effect
+        (how much better MV is; NaN, undefined, where mean(PP) = 0, as without noise), and the
+    verdict code from t, the effect, z and min_effect
     (``servo_cli.spec.placeholders.verdict``; ``holds`` is the code 1). Also adds ``claims.z``,
-    ``claims.min_effect``,
+        ``claims.min_effect``,
     ``maintains.noise.*`` (Sec. 6) and ``clean.{mv, pp}.{nominal, fast}.*``.
     """
     rows = []
@@ -156,13 +157,15 @@ def claims_table(
             mean = float(np.mean(diff))
             se = float(np.std(diff, ddof=1) / math.sqrt(len(diff)))
             t = mean / se if se > 0.0 else math.nan
+            pp_mean = float(np.mean(pp))
             stats = {
                 "mv": float(np.mean(mv)),
-                "pp": float(np.mean(pp)),
+                "pp": pp_mean,
                 "diff": mean,
                 "se": se,
                 "t": t,
-                "effect": -mean / float(np.mean(pp)),
+                # relative to a zero mean (no deviation at all) an effect is undefined: NaN
+                "effect": -mean / pp_mean if pp_mean != 0.0 else math.nan,
                 "wins": float(np.sum(diff < 0.0)),
             }
             stats["n"] = float(len(diff))
@@ -183,7 +186,12 @@ def claims_table(
                     "t": t,
                     "MV better by": stats["effect"],
                     "MV better in": f"{int(stats['wins'])}/{len(diff)}",
-                    "verdict": VERDICTS[stats["verdict"]],
+                    "verdict": VERDICTS[stats["verdict"]]
+                    + (
+                        ""
+                        if pp_mean != 0.0
+                        else f" (effect undefined: PP's mean {claim.measure} is 0)"
+                    ),
                 }
             )
     m["claims.z"], m["claims.min_effect"] = options.z, options.min_effect
