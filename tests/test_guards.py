@@ -152,9 +152,10 @@ def test_the_estimate_of_a_long_run_is_long():
     assert budget.estimate_seconds(load(EXP / "exp4.toml")) < budget.SLOW_S
 
 
-def test_the_runs_report_their_progress():
+@pytest.mark.parametrize("exp_id", ["exp1", "exp4"])  # exp4: runs that cannot be stacked
+def test_the_runs_report_their_progress(exp_id):
     told: list[str] = []
-    spec = load(EXP / "exp1.toml")
+    spec = load(EXP / f"{exp_id}.toml")
     runner.simulate_runs(spec, told.append)
     shares = [float(t.rsplit(": ", 1)[1].rstrip(" %")) for t in told]
     assert shares == sorted(shares) and shares[-1] == 100.0 and len(shares) >= 100

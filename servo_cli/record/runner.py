@@ -35,13 +35,17 @@ from servo_cli.spec.schema import ExperimentSpec, RunSpec, spec_values
 
 
 def simulate_run(
-    spec: ExperimentSpec, run: RunSpec, rngs: list[np.random.Generator] | None = None
+    spec: ExperimentSpec,
+    run: RunSpec,
+    rngs: list[np.random.Generator] | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Trajectory:
-    """Simulate one run of the spec (all its replicates in one batch)."""
+    """Simulate one run of the spec (all its replicates in one batch); ``progress`` is told
+    the samples done (``servo_cli.sim.simulate.simulate``)."""
     plant, rig = build_plant(spec, run)
     rngs = rngs if rngs is not None else generators(seed_sequences(spec, run))
     return simulate(plant, build_controller(spec, run), rig, initial_state(run, plant), spec.ts,
-                    run.t_final or spec.t_final, rngs, spec.substeps)  # fmt: skip
+                    run.t_final or spec.t_final, rngs, spec.substeps, progress)  # fmt: skip
 
 
 def simulate_runs(
@@ -83,8 +87,9 @@ def simulate_runs(
             parts = [[r for r in lanes if type(built[r.name][2]) is k] for k in kinds]
             controllers = [stack([built[r.name][2] for r in part]) for part in parts]
         except SpecError:
-            out |= {r.name: simulate_run(spec, r) for r in runs}
-            done += round(t_final / spec.ts) * len(runs)
+            for r in runs:
+                out[r.name] = simulate_run(spec, r, progress=progress)
+                done += round(t_final / spec.ts)
             continue
         controller = (
             controllers[0] if len(controllers) == 1
