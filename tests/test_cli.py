@@ -255,9 +255,13 @@ def test_check_warns_when_the_running_versions_differ_from_the_lock(tmp_path, mo
         (["run", "exp1", "--out", "{file}"], "exists and is not a folder"),
         (["report", "--results", "{file}", "--no-readme"], "File exists"),
         (["run", "exp1", "--out", "{tmp}/o", "--set", 'title="[/x] oops"'], None),
-        (["run", "exp4", "--set", "t_final=1e9", "--out", "{tmp}/o"], "1e+11 samples"),
+        # 5 runs of 1e9 / 0.01 + 1 samples each
+        (["run", "exp4", "--set", "t_final=1e9", "--out", "{tmp}/o"], "500,000,000,005 samples"),
         (["run", "exp4", "--set", "ts=1e-300", "--out", "{tmp}/o"], "--max-samples"),
-        (["sweep", "exp4", "--vary", "t_final=10:1e8:2", "--out", "{tmp}/s"], "1e+10 samples"),
+        (
+            ["sweep", "exp4", "--vary", "t_final=10:1e8:2", "--out", "{tmp}/s"],
+            "10,000,000,001 samples",
+        ),
         (
             [
                 "sweep",

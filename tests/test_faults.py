@@ -115,8 +115,8 @@ def test_a_diverged_simulation_is_one_line_and_writes_nothing(tmp_path, monkeypa
 
     real = runner.simulate_runs
 
-    def diverging(spec):
-        out = real(spec)
+    def diverging(spec, on_step=None):
+        out = real(spec, on_step)
         next(iter(out.values())).x[0, 50:] = np.inf  # the first run
         return out
 

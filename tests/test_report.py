@@ -79,9 +79,11 @@ def test_the_runner_names_each_step_as_it_starts():
     spec = load(spec_path("exp1"))
     steps: list[str] = []
     fresh_run(spec, on_step=steps.append)
-    assert steps == [f"simulating {len(spec.runs)} runs"] + [
+    named = [s for s in steps if not s.endswith("%")]  # the simulation's shares done between
+    assert named == [f"simulating {len(spec.runs)} runs"] + [
         f"analysis {a.kind}" for a in spec.analyses
     ]
+    assert steps[1] == f"simulating {len(spec.runs)} runs: 0 %" and steps.index(named[1]) > 100
     assert len(spec.runs) > 1 and spec.analyses
 
 
