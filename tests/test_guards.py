@@ -167,3 +167,12 @@ def test_a_parameter_whose_square_overflows_is_one_line(tmp_path):
     line = _one_line_exit_2(CliRunner().invoke(app, args))
     assert "'third_order' plant overflows" in line
     assert not (tmp_path / "o").exists()
+
+
+def test_an_experiment_the_estimate_cannot_model_is_estimated_by_its_last_run():
+    # exp2 and exp5 solve their optimal controls without simulating a grid: 0 s modelled, about
+    # 50 s each here; their last run's wall time (run.json) is the estimate then
+    spec = load(EXP / "exp2.toml")
+    assert budget.estimate_seconds(spec) == 0.0 and budget.slow_note(spec) == ""
+    assert budget.slow_note(spec, last_s=56.6) == "exp2: estimated 57 s (its last run here)"
+    assert budget.slow_note(spec, last_s=budget.SLOW_S) == ""  # a few seconds: nothing to say

@@ -198,7 +198,7 @@ def _run_one(
     started = datetime.now(UTC)
     step = on_step or (lambda _: None)
     budget.check_size(spec, max_samples)
-    if on_note is not None and (note := budget.slow_note(spec)):
+    if on_note is not None and (note := budget.slow_note(spec, last_wall_time(spec.id))):
         on_note(note)
     result = runner.run(spec, max_samples, step)
     step("writing the files and figures")

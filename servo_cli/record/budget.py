@@ -130,11 +130,18 @@ def estimate_seconds(spec: ExperimentSpec) -> float:
     )
 
 
-def slow_note(spec: ExperimentSpec) -> str:
-    """The line a run estimated to take more than ``SLOW_S`` prints before it starts, else ""."""
+def slow_note(spec: ExperimentSpec, last_s: float = 0.0) -> str:
+    """The line a run estimated to take more than ``SLOW_S`` prints before it starts, else "".
+
+    ``last_s`` is the wall time of the experiment's last run here (0 if unknown): the estimate
+    of what ``estimate_seconds`` does not model (analyses that solve without simulating, such
+    as exp2's and exp5's optimal controls) when it is the longer.
+    """
     seconds = estimate_seconds(spec)
-    if seconds <= SLOW_S:
+    if max(seconds, last_s) <= SLOW_S:
         return ""
+    if last_s > seconds:
+        return f"{spec.id}: estimated {last_s:.0f} s (its last run here)"
     return (
         f"{spec.id}: estimated {seconds:.0f} s of simulation on one core "
         f"({_count(held_samples(spec))} samples x {spec.substeps} substeps)"
