@@ -128,7 +128,7 @@ def test_validation_is_linear_in_the_length_of_a_list():
     short = "[" + ", ".join(str(n) for n in range(1, 2_001)) + "]"
     started = time.perf_counter()
     with pytest.raises(
-        SpecError, match=r"'encoder\.8000\.at_T\.lin_t162' \(nearest: encoder\.2000"
+        SpecError, match=r"'encoder\.10000\.at_T\.lin_t162' \(nearest: encoder\.2000"
     ):
         load(EXP / "exp3.toml", [f"analyses.0.encoder_counts={short}"])
     assert time.perf_counter() - started < 5.0  # the hint too: a bounded search
@@ -154,10 +154,12 @@ def test_the_estimate_of_a_long_run_is_long():
 
 @pytest.mark.parametrize("exp_id", ["exp1", "exp4"])  # exp4: runs that cannot be stacked
 def test_the_runs_report_their_progress(exp_id):
+    from conftest import fresh_run
+
     told: list[str] = []
     spec = load(EXP / f"{exp_id}.toml")
-    runner.simulate_runs(spec, told.append)
-    shares = [float(t.rsplit(": ", 1)[1].rstrip(" %")) for t in told]
+    fresh_run(spec, on_step=told.append)  # runner.run itself, not the session's cache
+    shares = [float(t.rsplit(": ", 1)[1].rstrip(" %")) for t in told if t.endswith("%")]
     assert shares == sorted(shares) and shares[-1] == 100.0 and len(shares) >= 100
 
 

@@ -112,8 +112,8 @@ def _count(n: int) -> str:
 def estimate_seconds(spec: ExperimentSpec) -> float:
     """Estimated time of the experiment's simulations on one core [s].
 
-    Runs of one length and plant advance as one simulation (``runner.simulate_runs``), each
-    analysis grid as another: ``PER_SAMPLE_S`` per sample and ``PER_SUBSTEP_S`` per RK4 step of
+    Runs of one length and plant advance as one simulation (``sim.batch.simulate_batch``),
+    each analysis grid as another: ``PER_SAMPLE_S`` per sample and ``PER_SUBSTEP_S`` per RK4 step of
     each, plus ``LANE_STEPS_PER_S`` per trajectory and RK4 step. Measured on a shared 2-core
     machine: a guide to within a factor of a few, not a promise. An analysis that solves
     without simulating counts nothing.

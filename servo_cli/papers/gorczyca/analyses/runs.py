@@ -21,6 +21,7 @@ import pandas as pd
 
 from servo_cli.errors import SolverError, SpecError
 from servo_cli.kinds.context import AnalysisContext, Output
+from servo_cli.papers.gorczyca.kinds.controllers import SwitchingCurveOptions
 from servo_cli.papers.gorczyca.kinds.time_optimal import (
     ModelError,
     SuboptimalBand,
@@ -107,7 +108,7 @@ def suboptimal_band(a: SuboptimalBand, ctx: AnalysisContext) -> Output:
 
     Metrics as in ``kinds.SuboptimalBand``: from M and the models, where the switching curve of
     the linear model enters the band, and how far the nominal nonlinear model (Eq. 16) coasts
-    from there with u = 0; per run, the measured velocity on entering the band and the command
+    from there with u = 0; per run, the true velocity on entering the band and the command
     and applied control at the end of the run.
 
     Raises
@@ -116,7 +117,9 @@ def suboptimal_band(a: SuboptimalBand, ctx: AnalysisContext) -> Output:
         A run is not a time-suboptimal regulator, or the runs' M differ.
     """
     runs = [ctx.spec.run(name) for name in a.runs]
-    bounds = [getattr(r.controller, "M", None) for r in runs]
+    bounds = [
+        r.controller.M if isinstance(r.controller, SwitchingCurveOptions) else None for r in runs
+    ]
     M = bounds[0]
     if M is None or any(m != M for m in bounds):
         raise SpecError(f"suboptimal_band: runs {a.runs} must be switching_curve runs with one M "
@@ -134,7 +137,7 @@ def suboptimal_band(a: SuboptimalBand, ctx: AnalysisContext) -> Output:
         tr = ctx.trajectories[r.name]
         inside = np.flatnonzero(np.abs(tr.y[0, :, 0] - x1f) < M)
         metrics |= {
-            f"band.{r.name}.x2_entry": float(tr.y[0, inside[0], 1]) if inside.size else math.nan,
+            f"band.{r.name}.x2_entry": float(tr.x[0, inside[0], 1]) if inside.size else math.nan,
             f"band.{r.name}.u_cmd_final": float(abs(tr.u_cmd[0, -1])),
             f"band.{r.name}.u_final": float(abs(tr.u[0, -1])),
         }

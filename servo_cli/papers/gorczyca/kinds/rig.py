@@ -9,8 +9,7 @@ from typing import TYPE_CHECKING, Annotated, Literal
 from pydantic import Field, model_validator
 
 from servo_cli.kinds.kind import AnalysisKind
-from servo_cli.kinds.options import KindOptions
-from servo_cli.papers.gorczyca.kinds.fields import PositiveFloat
+from servo_cli.kinds.options import KindOptions, PositiveFloat
 
 if TYPE_CHECKING:
     from servo_cli.kinds.context import AnalysisContext, Output
@@ -92,7 +91,7 @@ class Readings(_Bracketed):
     Calibration and prediction read the angle through one sensor: the true angle, and then each
     encoder of ``encoder_counts`` (counts per revolution) in turn. ``resolution`` is the last
     digit the paper prints [%]: an encoder can give the paper's value only if one of its levels
-    lies within half of it.
+    rounds to it at that digit, as a decimal (``sensor_readings.prints_as``).
     """
 
     kind: Literal["readings"]
@@ -152,12 +151,15 @@ class BrakingBound(KindOptions):
 
     Runs ``earlier`` and ``later`` share the schedule up to the earlier horizon; from there the
     later one brakes on to its own horizon. ``paper_later`` is the paper's angle error of the
-    later run [%], the value the bound is held against.
+    later run [%], the value the bound is held against; ``paper_earlier`` the earlier run's, on
+    which the rig is calibrated (its true angle at the earlier horizon is then
+    x1f (1 + paper_earlier / 100) by construction).
     """
 
     kind: Literal["braking_bound"]
     earlier: str
     later: str
+    paper_earlier: float
     paper_later: float
 
     def runs_named(self) -> list[str]:

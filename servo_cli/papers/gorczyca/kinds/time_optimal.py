@@ -8,8 +8,7 @@ from typing import TYPE_CHECKING, Annotated, Literal
 from pydantic import Field, model_validator
 
 from servo_cli.kinds.kind import AnalysisKind, no_metrics
-from servo_cli.kinds.options import KindOptions
-from servo_cli.papers.gorczyca.kinds.fields import Name, PositiveFloat
+from servo_cli.kinds.options import KindOptions, Name, PositiveFloat
 
 if TYPE_CHECKING:
     from servo_cli.kinds.context import AnalysisContext, Output
@@ -87,8 +86,9 @@ class SuboptimalBand(KindOptions):
     ``band.x2_curve`` [rad/s], the velocity at which the linear model's switching curve enters
     the band (``phase_plane.switching_curve_entry``); ``band.coast`` [rad], the angle the
     nominal nonlinear model (Eq. 16) covers from that velocity to rest with u = 0
-    (``phase_plane.coasting_angle``). Per run: ``band.RUN.x2_entry`` [rad/s], the measured
-    velocity at the first sample inside the band; ``band.RUN.u_cmd_final`` and
+    (``phase_plane.coasting_angle``). Per run: ``band.RUN.x2_entry`` [rad/s], the true
+    velocity (not the tachogenerator's reading) at the first sample whose measured angle, the
+    regulator's, is inside the band; ``band.RUN.u_cmd_final`` and
     ``band.RUN.u_final`` [-], |u_cmd| and the |u| applied after the dead zone at the end of the
     run.
     """
