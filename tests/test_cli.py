@@ -216,7 +216,8 @@ def test_solver_failure_is_one_line_and_exit_2(tmp_path):
     bad.write_text(text)
     result = runner.invoke(app, ["run", str(bad), "--out", str(tmp_path / "out")])
     assert result.exit_code == 2
-    lines = result.output.strip().splitlines()
+    # before it starts a run may say how long it will take (its last run here: results/exp3)
+    lines = [x for x in result.output.strip().splitlines() if not x.startswith("exp3: estimated")]
     assert len(lines) == 1 and "calibration of rig.dead_zone" in lines[0]
     assert "no sign change" in lines[0]
 
