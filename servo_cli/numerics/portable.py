@@ -257,10 +257,14 @@ def sin_scalar(x: float) -> float:
 
 
 # --- arctan: msun s_atan.c ------------------------------------------------------------------------
-_ATANHI = (4.63647609000806093515e-01, 7.85398163397448278999e-01,
-           9.82793723247329054082e-01, 1.57079632679489655800e00)  # fmt: skip
-_ATANLO = (2.26987774529616870924e-17, 3.06161699786838301793e-17,
-           1.39033110312309984516e-17, 6.12323399573676603587e-17)  # fmt: skip
+_ATANHI = (
+    4.63647609000806093515e-01, 7.85398163397448278999e-01,
+    9.82793723247329054082e-01, 1.57079632679489655800e00,
+)  # fmt: skip  # a table of numbers
+_ATANLO = (
+    2.26987774529616870924e-17, 3.06161699786838301793e-17,
+    1.39033110312309984516e-17, 6.12323399573676603587e-17,
+)  # fmt: skip  # a table of numbers
 _AT0 = 3.33333333333329318027e-01
 _AT1 = -1.99999999998764832476e-01
 _AT2 = 1.42857142725034663711e-01
@@ -340,3 +344,20 @@ def sin(x: float) -> float:
 def arctan(x: float) -> float:
     """arctan(x), elementwise, the same bits on every CPU (``arctan_scalar``)."""
     return arctan_scalar(x)
+
+
+def geomspace(start: float, stop: float, num: int) -> np.ndarray:
+    """``num`` numbers from ``start`` to ``stop`` (both > 0) evenly spaced on a log scale.
+
+    The same bits on every CPU, unlike ``numpy.geomspace``, which takes 10 to the power of a
+    linspace of ``log10``s, and numpy's ``power`` and ``log10`` are among the functions it
+    evaluates with SVML's loops on AVX-512: 1 ulp apart from the other CPUs' values. Here
+    exp(log(start) + k / (num - 1) (log(stop) - log(start))), k = 0 .. num - 1, by this module's
+    ``exp`` and ``log``; the ends are ``start`` and ``stop`` exactly, as numpy makes them. As
+    numpy's, the error grows with |log| of the values: under 16 ulp from 1e-3 to 1e3
+    (``tests/test_portable.py``).
+    """
+    lo = log(start)
+    out = exp(lo + np.linspace(0.0, 1.0, num) * (log(stop) - lo))
+    out[0], out[-1] = start, stop
+    return out

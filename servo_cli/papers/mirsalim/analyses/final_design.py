@@ -93,6 +93,19 @@ def rest_angle(d: Design, kappa: float, g: float, u_c: float) -> float:
     return min(roots, key=lambda y: abs(y - u_c)) if roots else math.nan
 
 
+def _static_model(q: Array, g: float, kappa: float, rest_offset: float) -> dict[str, float]:
+    """The static model of the design ``q`` (Eq. 25 at rest) and its rest offset, by name."""
+    static = {
+        "B_at_1": float(1.0 - q[0] - q[1]),
+        "gain": float(q[2] + q[3]),
+        "gravity": float((q[4] + q[5]) * g),
+        "kappa": kappa,
+        "rest_offset": rest_offset,
+    }
+    static["static_slope"] = static["B_at_1"] - static["gravity"]
+    return static
+
+
 def final_design(options: FinalDesignOptions, ctx: AnalysisContext) -> Output:
     """The final estimate of a minimum-variance run (Eqs. 38-40), and variants of it, at rest
     and frozen in the loop.
@@ -127,16 +140,26 @@ def final_design(options: FinalDesignOptions, ctx: AnalysisContext) -> Output:
     for name, params in options.substitute.items():
         held = np.array([n in params for n in NAMES])
         designs[name] = np.where(held, q_prior, q_end)
-    frozen = [run.controller.model_copy(update={"prior": tuple(map(float, q)), "estimate": ()})
-              for q in designs.values()]  # fmt: skip
+    frozen = [
+        run.controller.model_copy(update={"prior": tuple(map(float, q)), "estimate": ()})
+        for q in designs.values()
+    ]
     tuners = [self_tuner(f, rc) for f in frozen]
     first = tuners[0]
     if not isinstance(first, MinimumVarianceSelfTuner):
         raise SpecError(f"{spec.id}: final_design: run {options.run!r} is no MV run (law)")
     plant, rig = build_plant(spec, run)
     rngs = [generators(seed_sequences(spec, run))[0] for _ in designs]
-    tr = simulate(plant, stack(tuners), rig, initial_state(run, plant), spec.ts, rc.t_final,
-                  rngs, spec.substeps)  # fmt: skip
+    tr = simulate(
+        plant,
+        stack(tuners),
+        rig,
+        initial_state(run, plant),
+        spec.ts,
+        rc.t_final,
+        rngs,
+        spec.substeps,
+    )
     g, u_c = first.g, float(reference(run.controller, rc.params).amplitude)
     t_from, band = evaluation_window(run.controller, rc)
     out = Output(metrics={f"{options.name}.C_at_1": float(first.C[0] + first.C[1] + first.C[2])})
@@ -145,17 +168,16 @@ def final_design(options: FinalDesignOptions, ctx: AnalysisContext) -> Output:
         kappa = float(kappa_of(q))
         y_rest = rest_angle(first.design(q[None, :]), kappa, g, u_c)
         lane = tr.lane(i)
-        static = {
-            "B_at_1": float(1.0 - q[0] - q[1]),
-            "gain": float(q[2] + q[3]),
-            "gravity": float((q[4] + q[5]) * g),
-            "kappa": kappa,
-            "rest_offset": u_c - y_rest,
-        }
-        static["static_slope"] = static["B_at_1"] - static["gravity"]
-        numbers = static | pulse_metrics(lane.t, lane.x[0, :, 0], lane.signals["u_c"][0],
-                                         lane.u_cmd[0], rc.rig.u_bound, t_from, band,
-                                         rise_fraction=rc.setting("rise_fraction"))  # fmt: skip
+        numbers = _static_model(q, g, kappa, u_c - y_rest) | pulse_metrics(
+            lane.t,
+            lane.x[0, :, 0],
+            lane.signals["u_c"][0],
+            lane.u_cmd[0],
+            rc.rig.u_bound,
+            t_from,
+            band,
+            rise_fraction=rc.setting("rise_fraction"),
+        )
         out.metrics |= {f"{options.name}.{name}.{k}": v for k, v in numbers.items()}
         out.trajectories[f"{options.name}_{name}"] = lane
         rows.append({"design": name, **dict(zip(NAMES, map(float, q), strict=True)), **numbers})
