@@ -71,7 +71,8 @@ def test_solver_failure_is_one_line_and_exit_2(tmp_path):
     bad.write_text(text)
     result = runner.invoke(app, ["run", str(bad), "--out", str(tmp_path / "out")])
     assert result.exit_code == 2
-    lines = result.output.strip().splitlines()
+    # before it starts a run may say how long it will take (its last run here: results/exp3)
+    lines = [x for x in result.output.strip().splitlines() if not x.startswith("exp3: estimated")]
     assert len(lines) == 1 and "calibration of rig.dead_zone" in lines[0]
     assert "no sign change" in lines[0]
 
@@ -98,9 +99,13 @@ def test_an_unknown_placeholder_is_one_line_and_exit_2(tmp_path):
         (["run", "exp1", "--out", "{file}"], "exists and is not a folder"),
         (["report", "--results", "{file}", "--no-readme"], "File exists"),
         (["run", "exp1", "--out", "{tmp}/o", "--set", 'title="[/x] oops"'], None),
-        (["run", "exp4", "--set", "t_final=1e9", "--out", "{tmp}/o"], "1e+11 samples"),
+        # 5 runs of 1e9 / 0.01 + 1 samples each
+        (["run", "exp4", "--set", "t_final=1e9", "--out", "{tmp}/o"], "500,000,000,005 samples"),
         (["run", "exp4", "--set", "ts=1e-300", "--out", "{tmp}/o"], "--max-samples"),
-        (["sweep", "exp4", "--vary", "t_final=10:1e8:2", "--out", "{tmp}/s"], "1e+10 samples"),
+        (
+            ["sweep", "exp4", "--vary", "t_final=10:1e8:2", "--out", "{tmp}/s"],
+            "10,000,000,001 samples",
+        ),
         (
             [
                 "sweep",

@@ -123,8 +123,8 @@ def test_a_diverged_simulation_is_one_line_and_writes_nothing(tmp_path, monkeypa
 
     real = runner.simulate_batch
 
-    def diverging(runs):
-        out = real(runs)
+    def diverging(runs, progress=None):
+        out = real(runs, progress)
         out[0].x[0, 50:] = np.inf  # the first run
         return out
 

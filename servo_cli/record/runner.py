@@ -8,15 +8,15 @@ I/O (``servo_cli.record.outputs`` writes the files).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from types import MappingProxyType
 
 import numpy as np
 
 from servo_cli.defaults import MAX_SAMPLES
-from servo_cli.errors import SolverError, SpecError
+from servo_cli.errors import SolverError
 from servo_cli.kinds.context import AnalysisContext, Output, Result
+from servo_cli.record.budget import check_size
 from servo_cli.record.comparison import compare
 from servo_cli.sim.batch import simulate_batch
 from servo_cli.sim.resolve import ResolvedAnalysis, generators, resolve, resolve_run
@@ -25,7 +25,10 @@ from servo_cli.spec.schema import ExperimentSpec, RunSpec, spec_values
 
 
 def simulate_run(
-    spec: ExperimentSpec, run: RunSpec, rngs: list[np.random.Generator] | None = None
+    spec: ExperimentSpec,
+    run: RunSpec,
+    rngs: list[np.random.Generator] | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Trajectory:
     """Simulate one run of the spec (all its replicates in one batch); ``rngs`` replace its
     generators (an analysis' own draws)."""
@@ -36,28 +39,6 @@ def simulate_run(
 
 def _quiet(step: str) -> None:
     """The default ``on_step``: tell nobody."""
-
-
-def check_size(spec: ExperimentSpec, max_samples: int = MAX_SAMPLES) -> None:
-    """Refuse, before anything is allocated, a spec whose trajectories would not fit.
-
-    Raises
-    ------
-    SpecError
-        Some run (or, for a spec without runs, ``t_final``) needs more than ``max_samples``
-        samples; the message gives the estimate in samples and bytes.
-    """
-    lengths = [r.t_final or spec.t_final for r in spec.runs] or [spec.t_final]
-    lanes = [r.replicates for r in spec.runs] or [1]
-    samples = [math.floor(t / spec.ts) + 1 for t in lengths]
-    if max(samples) > max_samples:
-        # x, y (2 each), u_cmd and u, float64, per sample and run; the CSV is about twice that
-        bytes_ = 6 * 8 * sum(s * n for s, n in zip(samples, lanes, strict=True))
-        raise SpecError(
-            f"{spec.id}: t_final / ts = {max(samples):.3g} samples per trajectory x "
-            f"{sum(lanes)} run(s), about {bytes_ / 2**30:.3g} GiB of arrays: over the limit of "
-            f"{max_samples:.3g} samples (--max-samples)"
-        )
 
 
 def analyse(
@@ -92,14 +73,30 @@ def run(
     Raises
     ------
     SolverError
-        A run diverged (its state is not finite), or an analysis' solver failed.
+        A run diverged (its state is not finite), an analysis' solver failed, or the arithmetic
+        overflowed (a setting far outside what the models hold: ``params.l = 1e308``).
     """
     check_size(spec, max_samples)
+    try:
+        return _execute(spec, on_step)
+    except (OverflowError, FloatingPointError) as exc:
+        raise SolverError(
+            f"{spec.id}: the arithmetic overflowed ({exc}): some setting is far outside the "
+            f"range the models hold"
+        ) from None
+
+
+def _execute(spec: ExperimentSpec, on_step: Callable[[str], None]) -> Result:
+    """``run`` once the size is checked."""
     output = Output()
     if spec.runs:
         on_step(f"simulating {len(spec.runs)} run{'s' if len(spec.runs) > 1 else ''}")
     resolved = resolve(spec)
-    for run, tr in zip(resolved.runs, simulate_batch(resolved.runs), strict=True):
+
+    def shares(done: float) -> None:
+        on_step(f"simulating {len(spec.runs)} runs: {100 * done:.0f} %")
+
+    for run, tr in zip(resolved.runs, simulate_batch(resolved.runs, shares), strict=True):
         bad = ~np.isfinite(tr.x).all(axis=(0, 2))
         if bad.any():  # a diverged simulation is never a result: no metric, no figure
             raise SolverError(

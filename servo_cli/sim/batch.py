@@ -10,7 +10,8 @@ controllers too where they are of one type, and controllers of different types s
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+import functools
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TypeVar
 
@@ -23,27 +24,44 @@ from servo_cli.sim.simulate import Controller, Trajectory, simulate
 T = TypeVar("T")
 
 
-def simulate_batch(runs: Sequence[ResolvedRun]) -> list[Trajectory]:
+def simulate_batch(
+    runs: Sequence[ResolvedRun], progress: Callable[[float], None] | None = None
+) -> list[Trajectory]:
     """Simulate resolved runs, batching those that can share one simulation.
 
     Runs of one sampling grid (ts, t_final, substeps) and one type of plant and of rig advance
     together, the runs of each controller type next to each other; a group whose objects cannot
     be stacked (``stack`` refuses) is simulated run by run. Returns one trajectory per run (all
-    its replicates), in the order given.
+    its replicates), in the order given. ``progress`` is told the share of the runs' samples
+    done (0 to 1), a hundred times per simulation.
     """
     groups: dict[tuple[object, ...], list[int]] = {}
     for i, r in enumerate(runs):
         key = (r.ts, r.t_final, r.substeps, type(r.plant), type(r.rig))
         groups.setdefault(key, []).append(i)
     out: dict[int, Trajectory] = {}
+    samples = [round(r.t_final / r.ts) for r in runs]
+    total, done = max(sum(samples), 1), 0
+
+    def told(width: int, k: int, n: int) -> None:
+        if progress is not None:
+            progress((done + k * width) / total)
+
     for members in groups.values():
         kinds = list(dict.fromkeys(type(runs[i].controller) for i in members))
         ordered = [i for k in kinds for i in members if type(runs[i].controller) is k]
         try:
-            tr = _simulate_together([runs[i] for i in ordered], kinds)
+            tr = _simulate_together(
+                [runs[i] for i in ordered], kinds, functools.partial(told, len(ordered))
+            )
         except SpecError:
-            out |= {i: _simulate_together([runs[i]], [type(runs[i].controller)]) for i in ordered}
+            for i in ordered:
+                out[i] = _simulate_together(
+                    [runs[i]], [type(runs[i].controller)], functools.partial(told, 1)
+                )
+                done += samples[i]
             continue
+        done += sum(samples[i] for i in ordered)
         start = 0
         for i in ordered:
             out[i] = tr.lanes(start, runs[i].replicates)
@@ -51,7 +69,9 @@ def simulate_batch(runs: Sequence[ResolvedRun]) -> list[Trajectory]:
     return [out[i] for i in range(len(runs))]
 
 
-def _simulate_together(runs: list[ResolvedRun], kinds: list[type]) -> Trajectory:
+def _simulate_together(
+    runs: list[ResolvedRun], kinds: list[type], progress: Callable[[int, int], None]
+) -> Trajectory:
     """One simulation of ``runs`` (grouped by controller type, in ``kinds`` order)."""
     lanes = [r for r in runs for _ in range(r.replicates)]
     plant = stack([r.plant for r in lanes])
@@ -66,7 +86,9 @@ def _simulate_together(runs: list[ResolvedRun], kinds: list[type]) -> Trajectory
     x0 = np.stack([r.x0 for r in lanes])
     rngs = [g for r in runs for g in generators(r.seeds)]
     first = runs[0]
-    return simulate(plant, controller, rig, x0, first.ts, first.t_final, rngs, first.substeps)
+    return simulate(
+        plant, controller, rig, x0, first.ts, first.t_final, rngs, first.substeps, progress
+    )
 
 
 def stack(objects: Sequence[T]) -> T:
