@@ -112,8 +112,11 @@ def check(
     uncompared: list[str] = []  # shipped specs without committed results to compare with
     ids = [] if sweeps and not exp_ids else experiment_ids(exp_ids, False)
     if out is not None and len(ids) > 1:
-        fail(ServoError("--out takes one experiment (--results DIR keeps several); got "
-                         + ", ".join(ids)))  # fmt: skip
+        fail(
+            ServoError(
+                "--out takes one experiment (--results DIR keeps several); got " + ", ".join(ids)
+            )
+        )
     try:
         _check_targets(ids, out, results, set_, seed)
         for warning in lock_warnings():
@@ -138,8 +141,9 @@ def check(
                 seconds = (datetime.now(UTC) - started).total_seconds()
                 if machine:
                     records += comparison_records(spec.id, comparison)
-                    progress.console.print(f"{spec.id}: checked in {seconds:.1f} s",
-                                           highlight=False)  # fmt: skip
+                    progress.console.print(
+                        f"{spec.id}: checked in {seconds:.1f} s", highlight=False
+                    )
                 else:
                     progress.console.print(
                         f"{spec.id}: checked in {seconds:.1f} s; {experiment_status(comparison)}",
@@ -191,17 +195,21 @@ def check(
         say.print(escape(line), highlight=False, soft_wrap=True)
     if failed or moved:
         if moved:
-            err_console.print(f"[bold red]moved against results/:[/] {escape(', '.join(moved))}",
-                              soft_wrap=True)  # fmt: skip
+            err_console.print(
+                f"[bold red]moved against results/:[/] {escape(', '.join(moved))}", soft_wrap=True
+            )
         verdict = []
         if failed:
             verdict.append(f"{len(failed)} reported number(s) failed ({', '.join(failed)})")
         if moved:
             per_exp = sorted({m.split(":", 1)[0] for m in moved})
-            verdict.append(f"{len(moved)} number(s), status(es) or note(s) moved beyond what "
-                           f"their level allows ({', '.join(per_exp)})")  # fmt: skip
-        err_console.print(f"[bold red]check failed:[/] {escape('; '.join(verdict))}",
-                          soft_wrap=True)  # fmt: skip
+            verdict.append(
+                f"{len(moved)} number(s), status(es) or note(s) moved beyond what "
+                f"their level allows ({', '.join(per_exp)})"
+            )
+        err_console.print(
+            f"[bold red]check failed:[/] {escape('; '.join(verdict))}", soft_wrap=True
+        )
         _record(levels, line, f"check failed: {'; '.join(verdict)}", False, set_, seed)
         raise typer.Exit(code=1)
     against = f"no committed results for {', '.join(uncompared)}" if uncompared else "nothing moved"
@@ -259,9 +267,13 @@ def _check_targets(
 
 
 def _record(
-    levels: dict[str, tuple[str, str]], line: str, verdict: str, passed: bool,
-    overrides: list[str] | None, seed: int | None,
-) -> None:  # fmt: skip
+    levels: dict[str, tuple[str, str]],
+    line: str,
+    verdict: str,
+    passed: bool,
+    overrides: list[str] | None,
+    seed: int | None,
+) -> None:
     """Keep the verdict of a check of the committed results for the HTML report (check.json)."""
     import json
 

@@ -193,9 +193,14 @@ def progress_bar(to_stderr: bool = False) -> Progress:
 
     where = err_console if to_stderr else console
     return Progress(
-        SpinnerColumn(), TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
-        console=where, transient=True, disable=not where.is_terminal,
-    )  # fmt: skip
+        SpinnerColumn(),
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TimeElapsedColumn(),
+        console=where,
+        transient=True,
+        disable=not where.is_terminal,
+    )
 
 
 def comparison_records(spec_id: str, comparison: pd.DataFrame) -> list[dict[str, object]]:

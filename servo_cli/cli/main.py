@@ -22,6 +22,7 @@ import typer
 from rich.markup import escape
 
 from servo_cli.cli import check as cli_check
+from servo_cli.cli import report as cli_report
 from servo_cli.cli import sweep as cli_sweep
 from servo_cli.cli import tolerance as cli_tolerance
 from servo_cli.cli.common import (
@@ -49,7 +50,6 @@ from servo_cli.defaults import (
     MAX_SAMPLES,
     experiments_dir,
     paper_column,
-    results_dir,
     spec_files,
 )
 from servo_cli.errors import ServoError
@@ -123,9 +123,14 @@ def list_(fmt: FormatOption = OutputFormat.table) -> None:
     for path in spec_files():
         data = tomllib.loads(path.read_text())
         paper = paper_column(str(data.get("paper", "?")), data.get("cross_paper") is True)
-        records.append({"id": path.stem, "paper": paper,
-                        "source": data.get("source", ""),
-                        "title": data.get("title", "")})  # fmt: skip
+        records.append(
+            {
+                "id": path.stem,
+                "paper": paper,
+                "source": data.get("source", ""),
+                "title": data.get("title", ""),
+            }
+        )
     if fmt is not OutputFormat.table:
         write_records(records, fmt)
         return
@@ -320,58 +325,9 @@ def run(
         console.print(comparison_table(*done[exp_id], console.width, not console.is_terminal))
 
 
-@app.command("report", short_help="Write results/REPORT.md and the README table.")
-@guarded
-def report_(
-    results: Annotated[
-        Path | None, typer.Option("--results", help="Results folder to summarise.")
-    ] = None,
-    readme: Annotated[
-        bool, typer.Option("--readme/--no-readme", help="Also update README's experiment table.")
-    ] = True,
-    html: Annotated[
-        bool,
-        typer.Option("--html", help="Also write REPORT.html: one page, figures inside, offline."),
-    ] = False,
-) -> None:
-    """Write results/REPORT.md from the results folders (and the README's table).
-
-    The README is the one of the servo checkout the working directory is in, if it has the
-    tables' markers and the results are that checkout's. It reads the files only: run the
-    experiments first (servo run, make reproduce). A REPORT.md or REPORT.html that servo did not
-    write (its first line is servo's marker) stops the command before anything is written.
-
-    Examples:
-
-    \b
-      servo report                                  # after servo run --all
-      servo report --html                           # and results/REPORT.html
-      servo report --results /tmp/r --no-readme     # a results root of its own
-    """
-    from servo_cli.record.files import check_ours
-    from servo_cli.report.markdown import project_readme, update_readme, write_summary
-    from servo_cli.spec.loading import load
-
-    results = results or results_dir()
-    for name in ("REPORT.md", "REPORT.html") if html else ("REPORT.md",):
-        check_ours(results / name)  # every file first: refused before anything is written
-    specs = [load(p) for p in spec_files()]
-    path, wrote = write_summary(results, specs)
-    if html:
-        from servo_cli.report.html import write_report_html
-
-        page, changed = write_report_html(results, specs)
-        console.print(f"{'wrote' if changed else 'unchanged:'} {page}")
-    if readme:
-        readme_path, why = project_readme(results)
-        if readme_path is None:
-            console.print(f"README left alone: {why}", highlight=False)
-        else:
-            changed = update_readme(readme_path, results, specs)
-            console.print(f"{'updated' if changed else 'unchanged:'} {readme_path}")
-    console.print(f"{'wrote' if wrote else 'unchanged:'} {path}")
-
-
+app.command("report", short_help="Write results/REPORT.md and the README table.")(
+    cli_report.report_
+)
 app.command(short_help="Rerun; check against the paper and results/.")(cli_check.check)
 app.command(short_help="Measure cross-machine tolerances (results/tolerance/).")(
     cli_tolerance.tolerance

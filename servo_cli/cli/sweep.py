@@ -111,15 +111,21 @@ def sweep(
             sweeps = ", ".join(sorted(p.stem for p in sweeps_dir().glob("*.toml")))
             experiments = ", ".join(p.stem for p in spec_files())
             if not name.endswith(".toml"):
-                raise ServoError(f"unknown experiment or sweep {name!r} (experiments: "
-                                 f"{experiments}; built-in sweeps: {sweeps})")  # fmt: skip
+                raise ServoError(
+                    f"unknown experiment or sweep {name!r} (experiments: "
+                    f"{experiments}; built-in sweeps: {sweeps})"
+                )
         path = spec_path(exp_id)
         plan = sw.make_plan(
-            read(path), str(path), [*(builtin.set if builtin else []), *(set_ or [])],
+            read(path),
+            str(path),
+            [*(builtin.set if builtin else []), *(set_ or [])],
             vary or (builtin.vary if builtin else []),
-            seeds if seeds is not None else (builtin.seeds if builtin else 1), batch_size,
-            run or (builtin.runs if builtin else None), max_samples,
-        )  # fmt: skip
+            seeds if seeds is not None else (builtin.seeds if builtin else 1),
+            batch_size,
+            run or (builtin.runs if builtin else None),
+            max_samples,
+        )
         if plan.note:
             console.print(
                 f"sweep {escape(name)}: {escape(plan.note)}", highlight=False, soft_wrap=True
@@ -172,24 +178,33 @@ def sweep(
         console.print(
             f"sweep {escape(name)}: {len(plan.points)} points ({len(todo)} of "
             f"{plan.n_batches} batches to run), {samples} samples per point; about "
-            f"{seconds:.0f} s on one core", highlight=False
-        )  # fmt: skip
+            f"{seconds:.0f} s on one core",
+            highlight=False,
+        )
         with Progress(
-            SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
-            TextColumn("{task.completed}/{task.total} batches"), TimeElapsedColumn(),
-            console=console, transient=True, disable=not console.is_terminal,
-        ) as progress:  # fmt: skip
-            task = progress.add_task(f"sweep {name}", total=plan.n_batches,
-                                     completed=plan.n_batches - len(todo))  # fmt: skip
+            SpinnerColumn(),
+            TextColumn("{task.description}"),
+            BarColumn(),
+            TextColumn("{task.completed}/{task.total} batches"),
+            TimeElapsedColumn(),
+            console=console,
+            transient=True,
+            disable=not console.is_terminal,
+        ) as progress:
+            task = progress.add_task(
+                f"sweep {name}", total=plan.n_batches, completed=plan.n_batches - len(todo)
+            )
             started, done = time.perf_counter(), plan.n_batches - len(todo)
             for b, rows in sw.iter_batches(plan, todo, workers, scheduler, connect_timeout):
                 write_csv(rows, sweep_files.batch_path(folder, b))
                 progress.advance(task)
                 done += 1
                 if not console.is_terminal:  # a log has no bar: one line per finished batch
-                    console.print(f"sweep {escape(name)}: batch {b} done ({done}/"
-                                  f"{plan.n_batches}), {time.perf_counter() - started:.1f} s",
-                                  highlight=False)  # fmt: skip
+                    console.print(
+                        f"sweep {escape(name)}: batch {b} done ({done}/"
+                        f"{plan.n_batches}), {time.perf_counter() - started:.1f} s",
+                        highlight=False,
+                    )
         rows = sweep_files.collect_batches(folder, plan.n_batches)
         unknown = sorted(set(wanted) - set(rows.columns))
         if unknown:
@@ -211,8 +226,10 @@ def sweep(
         fail(exc)
     finally:
         lock.close()
-    console.print(f"{len(plan.points)} points x {len(simulated)} runs "
-                  f"({plan.n_batches - len(todo)} batches reused); wrote {folder}:")  # fmt: skip
+    console.print(
+        f"{len(plan.points)} points x {len(simulated)} runs "
+        f"({plan.n_batches - len(todo)} batches reused); wrote {folder}:"
+    )
     for p in paths:
         console.print(f"  {p.name}")
 

@@ -59,8 +59,11 @@ def _cells(row: _ComparisonRow) -> list[str]:
     """Return the paper, reproduced and deviation cells of a comparison row, claims as words."""
     if row.unit == "claim":
         words = {1.0: "holds", 0.0: "does not hold"}
-        return [words.get(row.paper, _fmt(row.paper)),
-                words.get(row.reproduced, _fmt(row.reproduced)), ""]  # fmt: skip
+        return [
+            words.get(row.paper, _fmt(row.paper)),
+            words.get(row.reproduced, _fmt(row.reproduced)),
+            "",
+        ]
     dev = "" if not math.isfinite(row.abs_dev) else f"{row.abs_dev:+.3g}{_pct(row.rel_dev)}"
     return [_fmt(row.paper), _fmt(row.reproduced), dev]
 
@@ -83,8 +86,10 @@ def comparison_table(
     table = Table(title=escape(f"{spec.id}: {spec.title}  (paper {spec.paper}, {spec.source})"))
     if folder is not None:
         table.caption = escape(f"full notes and reasons: {folder / 'comparison.csv'}")
-    rows = [[escape(r.quantity), escape(r.unit), *_cells(r), r.status, escape(r.note)]
-            for r in comparison.itertuples(index=False)]  # fmt: skip
+    rows = [
+        [escape(r.quantity), escape(r.unit), *_cells(r), r.status, escape(r.note)]
+        for r in comparison.itertuples(index=False)
+    ]
     names = ("quantity", "unit", "paper", "reproduced", "deviation", "status")
     used = 1
     for i, col in enumerate(names):  # these columns are never cut: the note takes what is left
@@ -94,8 +99,9 @@ def comparison_table(
     if whole_notes:
         table.add_column("note", overflow="fold", min_width=max(min(width - used - 4, 60), 20))
     else:
-        table.add_column("note", no_wrap=True, overflow="ellipsis",
-                         max_width=max(width - used - 4, 4))  # fmt: skip
+        table.add_column(
+            "note", no_wrap=True, overflow="ellipsis", max_width=max(width - used - 4, 4)
+        )
     for r in rows:
         style = STATUS_STYLE[r[5]]
         table.add_row(*r[:5], f"[{style}]{r[5]}[/{style}]", r[6])

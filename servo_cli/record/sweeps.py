@@ -169,11 +169,16 @@ class SweepPlan:
     def key(self) -> str:
         """Return a hash identifying the sweep (finished batches are reused only if it matches)."""
         text = json.dumps(
-            [self.data, list(self.overrides),
-             [{"path": v.path, "values": v.values} for v in self.varies],  # not v.log
-             self.n_seeds, self.batch_size, list(self.runs)],
+            [
+                self.data,
+                list(self.overrides),
+                [{"path": v.path, "values": v.values} for v in self.varies],  # not v.log
+                self.n_seeds,
+                self.batch_size,
+                list(self.runs),
+            ],
             sort_keys=True,
-        )  # fmt: skip
+        )
         return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -214,8 +219,7 @@ def make_plan(
     size = math.prod(len(v.values) for v in parsed) * n_seeds
     if size > MAX_POINTS:
         raise SpecError(f"the sweep has {size:.3g} points (grid x seeds), over {MAX_POINTS:,}")
-    plan = SweepPlan(data, source, tuple(overrides), parsed, n_seeds, batch_size,
-                     tuple(runs or ()))  # fmt: skip
+    plan = SweepPlan(data, source, tuple(overrides), parsed, n_seeds, batch_size, tuple(runs or ()))
     per_point = 0  # samples one point holds while a batch simulates one run (its replicates)
     for values in itertools.product(*(v.values for v in plan.varies)):
         spec = plan.spec_of(values)
@@ -325,8 +329,9 @@ def iter_batches(
     if scheduler is None:
         # dashboard_address=None does not disable the dashboard (dask/distributed#8136, open):
         # bind it to a free loopback port instead of 8787 on every interface
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address="127.0.0.1:0")  # fmt: skip
+        cluster = LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0"
+        )
     failure = ""
     try:
         client = Client(scheduler or cluster, timeout=connect_timeout)
@@ -370,5 +375,12 @@ def builtin_plan(name: str) -> SweepPlan:
 
     builtin = load_sweep(name)
     path = spec_path(builtin.experiment)
-    return make_plan(read(path), str(path), list(builtin.set), list(builtin.vary),
-                     builtin.seeds, 64, list(builtin.runs) or None)  # fmt: skip
+    return make_plan(
+        read(path),
+        str(path),
+        list(builtin.set),
+        list(builtin.vary),
+        builtin.seeds,
+        64,
+        list(builtin.runs) or None,
+    )

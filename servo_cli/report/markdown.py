@@ -73,12 +73,32 @@ def _values_table(rows: list[Row], with_experiment: bool) -> str:
     """Return report rows (``servo_cli.report.tally.rows_of``: readings under their value) as a
     Markdown table."""
     frame = pd.DataFrame(
-        [{"experiment": r.experiment, "quantity": _quantity(r), "unit": r.unit,
-          "paper": r.paper, "reproduced": r.reproduced, "deviation": r.deviation,
-          "status": r.status, "band": r.band, "note": r.note} for r in rows],
-        columns=["experiment", "quantity", "unit", "paper", "reproduced", "deviation", "status",
-                 "band", "note"],
-    )  # fmt: skip
+        [
+            {
+                "experiment": r.experiment,
+                "quantity": _quantity(r),
+                "unit": r.unit,
+                "paper": r.paper,
+                "reproduced": r.reproduced,
+                "deviation": r.deviation,
+                "status": r.status,
+                "band": r.band,
+                "note": r.note,
+            }
+            for r in rows
+        ],
+        columns=[
+            "experiment",
+            "quantity",
+            "unit",
+            "paper",
+            "reproduced",
+            "deviation",
+            "status",
+            "band",
+            "note",
+        ],
+    )
     if with_experiment:
         return _md_table(frame.drop(columns=["band", "note"]))
     return _md_table(frame.drop(columns=["experiment"]))
@@ -115,8 +135,14 @@ def summary_markdown(results_dir: Path, specs: list[ExperimentSpec]) -> str:
             f"{m.get('seed', spec.seed)}, spec hash `{str(m.get('spec_hash', '?'))[:12]}`; "
             f"versions and the machine in `{spec.id}/manifest.json`."
         )
-        lines += [f"## {spec.id}: {spec.title}", "", provenance, "",
-                  " ".join(spec.description.split()), ""]  # fmt: skip
+        lines += [
+            f"## {spec.id}: {spec.title}",
+            "",
+            provenance,
+            "",
+            " ".join(spec.description.split()),
+            "",
+        ]
         if spec.id not in by_id:
             lines += ["*Not run yet.*", ""]
             continue
@@ -150,11 +176,18 @@ TALLY_START, TALLY_END = "<!-- tally:start -->", "<!-- tally:end -->"
 def tally_table(results_dir: Path, specs: list[ExperimentSpec]) -> str:
     """Return the Markdown table of statuses per paper: each value the paper reports counted
     once (further readings of it apart), cross-paper experiments apart."""
-    rows = [{"": f"paper {g.key}" if not g.cross_paper else "cross-paper (this project's)",
-             **g.counts, "values": len(g.values), "further readings": g.readings,
-             "derived (not counted)": len(g.derived),
-             "checks of printed data (not counted)": len(g.checks)}
-            for g in groups(results_dir, specs) if g.rows]  # fmt: skip
+    rows = [
+        {
+            "": f"paper {g.key}" if not g.cross_paper else "cross-paper (this project's)",
+            **g.counts,
+            "values": len(g.values),
+            "further readings": g.readings,
+            "derived (not counted)": len(g.derived),
+            "checks of printed data (not counted)": len(g.checks),
+        }
+        for g in groups(results_dir, specs)
+        if g.rows
+    ]
     if not rows:
         return "*Nothing has been run yet.*"
     return _md_table(pd.DataFrame(rows))

@@ -196,8 +196,12 @@ class Group:
         noun = ("claim in words", "claims in words") if only_claims else ("value", "values")
         values, experiments = _n(len(self.values), *noun), _n(len(self.experiments), "experiment")
         verb = "makes" if only_claims else "reports"
-        readings = (f" ({self.read_again} of them also read another way, in"
-                    f" {_n(self.readings, 'further row')})" if self.readings else "")  # fmt: skip
+        readings = (
+            f" ({self.read_again} of them also read another way, in"
+            f" {_n(self.readings, 'further row')})"
+            if self.readings
+            else ""
+        )
         if self.cross_paper:
             head = f"{values} of {experiments} that neither paper has, not counted as theirs"
         else:
@@ -211,8 +215,10 @@ class Group:
         if only_claims:
             text += " A claim is reproduced when it holds on the simulated rig."
         elif claims:
-            text += (f" Of its {_n(len(claims), 'claim')} in words, "
-                     f"{_n(held, 'holds', 'hold')} on the simulated rig.")  # fmt: skip
+            text += (
+                f" Of its {_n(len(claims), 'claim')} in words, "
+                f"{_n(held, 'holds', 'hold')} on the simulated rig."
+            )
         for rows, one, many in (
             (self.derived, DERIVED_WORDS[0], DERIVED_WORDS[1]),
             (self.checks, CHECK_WORDS[0], CHECK_WORDS[1]),

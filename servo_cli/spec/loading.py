@@ -76,8 +76,10 @@ def _apply(data: dict[str, Any], path: list[str], value: Any, item: str) -> None
             matches = _entries(node, part, item)
             if not matches:
                 names = [str(r.get("name") or r.get("kind")) for r in node if isinstance(r, dict)]
-                raise SpecError(f"--set {item}: no entry named {part!r} in "
-                                f"{'.'.join(path[:i])} (entries: {', '.join(names)})")  # fmt: skip
+                raise SpecError(
+                    f"--set {item}: no entry named {part!r} in "
+                    f"{'.'.join(path[:i])} (entries: {', '.join(names)})"
+                )
             node = matches[0]
         else:
             node = node.setdefault(part, {})

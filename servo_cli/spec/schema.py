@@ -219,11 +219,15 @@ class ExperimentSpec(SpecModel):
             return
         first = self.reported.get(rep.reading_of)
         if first is None or rep.reading_of == name:
-            raise ValueError(f"reported.{name}: reading_of names no other row "
-                             f"{rep.reading_of!r}; rows: {', '.join(self.reported)}")  # fmt: skip
+            raise ValueError(
+                f"reported.{name}: reading_of names no other row "
+                f"{rep.reading_of!r}; rows: {', '.join(self.reported)}"
+            )
         if first.reading_of is not None:
-            raise ValueError(f"reported.{name}: reading_of {rep.reading_of!r}, which is itself a "
-                             f"reading of {first.reading_of!r}; name that row")  # fmt: skip
+            raise ValueError(
+                f"reported.{name}: reading_of {rep.reading_of!r}, which is itself a "
+                f"reading of {first.reading_of!r}; name that row"
+            )
         if (first.paper, first.unit) != (rep.paper, rep.unit):
             raise ValueError(
                 f"reported.{name}: a reading of {rep.reading_of!r} has its paper value "

@@ -49,14 +49,20 @@ class Claim:
 
 
 CLAIMS = {
-    "less_sensitive_dev": Claim("less sensitive to environmental noises", "dev_rms", "rad",
-                                "nominal"),
-    "less_sensitive_steady": Claim("less sensitive to environmental noises", "steady_rms", "rad",
-                                   "nominal"),
+    "less_sensitive_dev": Claim(
+        "less sensitive to environmental noises", "dev_rms", "rad", "nominal"
+    ),
+    "less_sensitive_steady": Claim(
+        "less sensitive to environmental noises", "steady_rms", "rad", "nominal"
+    ),
     "more_rapid": Claim("its response was more rapid", "rise_mean", "s", "nominal"),
-    "high_frequency": Claim("could be used in tracking problems with high frequency command "
-                            "signals", "rms_error", "rad", "fast"),
-}  # fmt: skip
+    "high_frequency": Claim(
+        "could be used in tracking problems with high frequency command signals",
+        "rms_error",
+        "rad",
+        "fast",
+    ),
+}
 """The claims of Sec. 7 and how each is measured.
 
 Sensitivity twice: ``dev_rms``, the RMS difference between the disturbed run and the same
@@ -96,13 +102,21 @@ def per_seed_table(options: PairedClaimsOptions, ctx: AnalysisContext) -> pd.Dat
             for cond in ("clean", *CONDITIONS):
                 tr = ctx.trajectories[f"{law}_{cond}{suffix}"]
                 for s in range(tr.n_runs):
-                    numbers = pulse_metrics(tr.t, tr.x[s, :, 0], tr.signals["u_c"][s], tr.u_cmd[s],
-                                            ctx.spec.rig.u_bound, t_from, band,
-                                            rise_fraction=rise_fraction)  # fmt: skip
+                    numbers = pulse_metrics(
+                        tr.t,
+                        tr.x[s, :, 0],
+                        tr.signals["u_c"][s],
+                        tr.u_cmd[s],
+                        ctx.spec.rig.u_bound,
+                        t_from,
+                        band,
+                        rise_fraction=rise_fraction,
+                    )
                     dev = tr.x[s, late, 0] - clean.x[0, late, 0]
                     numbers["dev_rms"] = float(np.sqrt(np.mean(dev**2)))
-                    rows.append({"controller": law, "condition": cond, "pulse": pulse, "seed": s}
-                                | numbers)  # fmt: skip
+                    rows.append(
+                        {"controller": law, "condition": cond, "pulse": pulse, "seed": s} | numbers
+                    )
     return pd.DataFrame(rows)
 
 
@@ -128,8 +142,9 @@ def paired_claims(options: PairedClaimsOptions, ctx: AnalysisContext) -> Output:
     claims = claims_table(per_seed, options, metrics)
     u_unit = ctx.u_unit
     tracking = command_table([f"{law}_clean" for law in LAWS], ctx.trajectories, u_unit)
-    disturbed = command_table([f"{law}_{cond}" for law in LAWS for cond in CONDITIONS],
-                              ctx.trajectories, u_unit)  # fmt: skip
+    disturbed = command_table(
+        [f"{law}_{cond}" for law in LAWS for cond in CONDITIONS], ctx.trajectories, u_unit
+    )
     return Output(
         metrics=metrics,
         tables={
@@ -218,7 +233,13 @@ def claims_table(
     m["maintains.noise.holds"] = float(m["maintains.noise.mv_unsettled"] == 0.0)
     clean = per_seed[per_seed["condition"] == "clean"]
     for row in clean.to_dict("records"):
-        for key in ("settling_mean", "rise_mean", "overshoot_max", "rms_error", "steady_rms",
-                    "saturated"):  # fmt: skip
+        for key in (
+            "settling_mean",
+            "rise_mean",
+            "overshoot_max",
+            "rms_error",
+            "steady_rms",
+            "saturated",
+        ):
             m[f"clean.{row['controller']}.{row['pulse']}.{key}"] = float(row[key])
     return pd.DataFrame(rows)
