@@ -8,6 +8,7 @@ import pytest
 from conftest import experiment, fresh_run
 
 from servo_cli.record import outputs
+from servo_cli.sim.resolve import resolve
 from servo_cli.spec.loading import load, spec_path
 
 pytestmark = pytest.mark.reproduction
@@ -290,7 +291,7 @@ def test_the_calibration_analysis_recomputes_the_spec_constant_in_either_reading
     ]
     spec = validate(data, "exp3 with calibrations")
     result = Output()
-    runner.analyse(spec, result)
+    runner.analyse(spec, resolve(spec), result)
     readings = experiment("exp3").metrics
     # the spec's 0.0229 is reading A's fit rounded to 3 digits; reading B needs more (0.0274)
     assert result.metrics["calibration.dead_zone"] == pytest.approx(spec.rig.dead_zone, abs=5e-5)
@@ -364,4 +365,5 @@ def test_the_band_refuses_runs_without_one_suboptimal_bound(runs):
     )
     data["analyses"] = [{"kind": "suboptimal_band", "runs": runs}]
     with pytest.raises(SpecError, match=r"must be switching_curve runs with one M"):
-        runner.analyse(validate(data, "exp4 with a band of other runs"), Output())
+        spec = validate(data, "exp4 with a band of other runs")
+        runner.analyse(spec, resolve(spec), Output())

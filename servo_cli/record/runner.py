@@ -19,7 +19,7 @@ from servo_cli.kinds.context import AnalysisContext, Output, Result
 from servo_cli.record.budget import check_size
 from servo_cli.record.comparison import compare
 from servo_cli.sim.batch import simulate_batch
-from servo_cli.sim.resolve import ResolvedAnalysis, generators, resolve, resolve_run
+from servo_cli.sim.resolve import Resolved, generators, resolve, resolve_run
 from servo_cli.sim.simulate import Trajectory, simulate
 from servo_cli.spec.schema import ExperimentSpec, RunSpec, spec_values
 
@@ -43,21 +43,20 @@ def _quiet(step: str) -> None:
 
 def analyse(
     spec: ExperimentSpec,
-    analyses: list[ResolvedAnalysis],
-    u_unit: str,
+    resolved: Resolved,
     output: Output,
     on_step: Callable[[str], None] = _quiet,
 ) -> None:
     """Run the spec's analyses in order, merging each one's output into ``output``; name each
     to ``on_step`` as it starts."""
-    for a in analyses:
+    for a in resolved.analyses:
         on_step(f"analysis {a.options.kind}")
         ctx = AnalysisContext(
             spec=spec,
             params=MappingProxyType(dict(a.params)),
             trajectories=MappingProxyType(dict(output.trajectories)),
             metrics=MappingProxyType(dict(output.metrics)),
-            u_unit=u_unit,
+            u_unit=resolved.u_unit,
         )
         output.merge(a.kind.analyse(a.options, ctx), f"{spec.id}: analysis {a.options.kind!r}")
 
@@ -107,7 +106,7 @@ def _execute(spec: ExperimentSpec, on_step: Callable[[str], None]) -> Result:
         output.merge(
             Output(metrics=metrics, trajectories={run.name: tr}), f"{spec.id}: run {run.name!r}"
         )
-    analyse(spec, resolved.analyses, resolved.u_unit, output, on_step)
+    analyse(spec, resolved, output, on_step)
     params = {f"params.{k}": v for k, v in spec.param_values().items()}
     result = Result(
         spec=spec,

@@ -308,8 +308,8 @@ def paired(result: Result, plot: PlotSpec) -> plt.Figure:
             head = f"{row}\n" if row else ""
             ax.set_title(
                 f"{head}{claim.measure}, {cond}: {VERDICT_SHORT[code]}\n"
-                f"t = {t:+.2f}, {effect_words(effect)}, MV better in {wins:.0f} of "
-                f"{n:.0f} seeds ({ties:.0f} tied)",
+                f"t = {t:+.2f}, {effect_words(effect)}\n"
+                f"MV better in {wins:.0f} of {n:.0f} seeds, {ties:.0f} tied",
                 fontsize=9,
             )
             ax.set_xlabel(f"PP {claim.measure} [{claim.unit}]")
