@@ -4,9 +4,8 @@
 import pandas as pd
 import pytest
 
+from servo_cli.record.budget import LANE_STEPS_PER_S, PER_SAMPLE_S, PER_SUBSTEP_S
 from servo_cli.record.sweeps import (
-    RK4_STEPS_PER_S,
-    SEPARATE_SIMULATION_S,
     Vary,
     estimate_seconds,
     make_plan,
@@ -29,15 +28,27 @@ def test_the_time_estimate_is_its_closed_form():
     assert len(shared.points) == len(alone.points) == 6
     samples, substeps = 300, 4
     steps = samples * substeps
+    one = samples * PER_SAMPLE_S + steps * PER_SUBSTEP_S  # one simulation, whatever its width
     for batches, points in ((1, 4), (2, 6), (5, 6)):  # at most the points there are
-        want = batches * steps * SEPARATE_SIMULATION_S + points * steps / RK4_STEPS_PER_S
+        want = batches * one + points * steps / LANE_STEPS_PER_S
         assert estimate_seconds(shared, samples, substeps, batches) == pytest.approx(want)
-        want = points * steps * SEPARATE_SIMULATION_S + points * steps / RK4_STEPS_PER_S
+        want = points * one + points * steps / LANE_STEPS_PER_S
         assert estimate_seconds(alone, samples, substeps, batches) == pytest.approx(want)
     plant = _plan("runs.optimal.plant=rig,nonlinear")
     assert estimate_seconds(plant, samples, substeps, 1) == pytest.approx(
-        4 * steps * SEPARATE_SIMULATION_S + 4 * steps / RK4_STEPS_PER_S
+        4 * one + 4 * steps / LANE_STEPS_PER_S
     )
+
+
+def test_the_estimate_of_exp8s_sweep_is_seconds_not_half_a_minute():
+    # issue 30: 3 points of exp8 (its three runs: 3,600 samples a point at 60 substeps, one
+    # batch; what servo sweep passes) took 1.5 s; the old per-step constant said "about 27 s".
+    # Within a factor of 4 of what was measured.
+    from servo_cli.spec.loading import read as read_spec
+
+    plan = make_plan(read_spec(spec_path("exp8")), "exp8", [], ["rig.dead_zone=0:0.05:3"], 1, 64)
+    samples, substeps = 3600, 60
+    assert 1.5 / 4 <= estimate_seconds(plan, samples, substeps, 1) <= 1.5 * 4
 
 
 def test_the_key_names_the_sweep_and_nothing_else():

@@ -28,7 +28,7 @@ exp4 at substeps = 1000, t_final = 40 s: 23.3 s for two simulations of 4,001 sam
 
 LANE_STEPS_PER_S = 5e6
 """RK4 steps per second and trajectory of a wide batch on one core (exp9: 1,604 trajectories of
-1,200 samples at 60 substeps in 23 s; ``servo_cli.record.sweeps.RK4_STEPS_PER_S``)."""
+1,200 samples at 60 substeps in 23 s; the sweeps' estimate uses it too)."""
 
 SLOW_S = 5.0
 """An experiment estimated to take longer says so before it starts (``servo run``)."""

@@ -33,7 +33,13 @@ import pandas as pd
 from servo_cli.defaults import MAX_SAMPLES
 from servo_cli.errors import SolverError, SpecError
 from servo_cli.numerics import portable
-from servo_cli.record.budget import check_size, samples_of
+from servo_cli.record.budget import (
+    LANE_STEPS_PER_S,
+    PER_SAMPLE_S,
+    PER_SUBSTEP_S,
+    check_size,
+    samples_of,
+)
 from servo_cli.record.runner import run as run_experiment
 from servo_cli.sim.batch import simulate_batch
 from servo_cli.sim.resolve import resolve_run
@@ -44,15 +50,6 @@ QUANTILES = (0.05, 0.5, 0.95)
 
 MAX_POINTS = 100_000
 """The most points (grid x seeds) a sweep may have: each is validated before anything runs."""
-
-SEPARATE_SIMULATION_S = 1.25e-4
-"""Seconds per RK4 step of a simulation of its own, whatever its width (numpy's overhead on
-small arrays; exp3's single runs: 0.5 s for 400 samples x 10 substeps)."""
-
-RK4_STEPS_PER_S = 5e6
-"""Plant RK4 steps per second of one core in a batched sweep (benchmarks/bench_simulate.py
-measures about 0.7 M samples/s at 10 substeps): the basis of the time estimate printed before a
-sweep starts."""
 
 
 @dataclass(frozen=True)
@@ -183,17 +180,22 @@ class SweepPlan:
 
 
 def estimate_seconds(plan: SweepPlan, samples: int, substeps: int, batches: int) -> float:
-    """Estimated time of ``batches`` batches on one core: per separate simulation, per lane.
+    """Estimated time of ``batches`` batches on one core, by the model of ``budget``: per
+    simulation ``PER_SAMPLE_S`` a sample and ``PER_SUBSTEP_S`` an RK4 step, per trajectory
+    ``1 / LANE_STEPS_PER_S`` an RK4 step.
 
     A field that changes the sampling grid, the run length, the substeps or the plant gives
-    every point its own simulation (``run_batch``); other fields share one per batch.
+    every point its own simulation (``run_batch``); other fields share one per batch. (A
+    constant of 1.25e-4 s per RK4 step of each simulation said "about 27 s" for an exp8 sweep
+    that took 1.5 s: the overhead is per sample, the compiled steps are cheap.)
     """
     separate = {"ts", "t_final", "substeps"}
     alone = any(v.path in separate or v.path.endswith((".t_final", ".plant")) for v in plan.varies)
     points = min(len(plan.points), batches * plan.batch_size)
     simulations = points if alone else batches
     steps = samples * substeps
-    return simulations * steps * SEPARATE_SIMULATION_S + points * steps / RK4_STEPS_PER_S
+    per_simulation = samples * PER_SAMPLE_S + steps * PER_SUBSTEP_S
+    return simulations * per_simulation + points * steps / LANE_STEPS_PER_S
 
 
 def make_plan(
