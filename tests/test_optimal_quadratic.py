@@ -5,12 +5,12 @@ import math
 
 import numpy as np
 import pytest
+from paper_a_models import INDEX, X1F, linear_model, nonlinear_model
 from scipy.linalg import solve_continuous_are
 
 from servo_cli.papers.gorczyca.analyses.cost_readings import readings_table, standard_readings
 from servo_cli.papers.gorczyca.mse import (
     AffineModel,
-    QuadraticIndex,
     cost,
     direct_quadratic,
     lq_gain,
@@ -20,37 +20,21 @@ from servo_cli.papers.gorczyca.mse import (
 )
 from servo_cli.papers.gorczyca.mse.direct import X2_BOUND
 from servo_cli.papers.gorczyca.mse.quadratic import _exp, _floored
-from servo_cli.papers.gorczyca.params import A_MINUS, A_PLUS, PAPER_A, linear_coefficients
-from servo_cli.papers.gorczyca.plants import LinearServo, NonlinearServo
-
-P = {k: v.value for k, v in PAPER_A.items()}
-X1F = P["x1f"]
-INDEX = QuadraticIndex(X1F, q1=P["q1"], q2=P["q2"], R=P["R"])  # Eq. (10), Sec. 3.5, paper A
-
-
-def _linear() -> LinearServo:
-    a, b = linear_coefficients(P["Ts"], P["n"], P["Ks"], P["vmax"])
-    return LinearServo(a=a, b=b)
-
-
-def _nonlinear(**changes: float) -> NonlinearServo:
-    kw = {"c": P["c"], "alpha": P["alpha"], "a_minus": A_MINUS, "a_plus": A_PLUS} | changes
-    return NonlinearServo(**kw)
 
 
 @pytest.fixture(scope="module")
 def quad_nl():
-    return solve_quadratic(_nonlinear(), INDEX)
+    return solve_quadratic(nonlinear_model(), INDEX)
 
 
 @pytest.fixture(scope="module")
 def lq_nl():
-    K, _ = lq_gain(_linear().a, _linear().b, INDEX)
-    return simulate_lq(_nonlinear(), K, INDEX, T=1500.0)
+    K, _ = lq_gain(linear_model().a, linear_model().b, INDEX)
+    return simulate_lq(nonlinear_model(), K, INDEX, T=1500.0)
 
 
 def test_lq_gain_against_the_riccati_equation_and_the_paper():
-    lin = _linear()
+    lin = linear_model()
     K, P_ = lq_gain(lin.a, lin.b, INDEX)
     A = np.array([[0.0, 1.0], [0.0, lin.a]])
     B = np.array([[0.0], [lin.b]])
@@ -69,11 +53,11 @@ def test_saturated_lq_cost_and_its_remainder(lq_nl):
     # (time constant ~140 s), so the part beyond 1500 s, estimated by the linearised tail, is tiny
     assert lq_nl.remainder < 1e-7
     assert lq_nl.S == pytest.approx(INDEX.S_of(lq_nl.integrals), abs=1e-6)
-    K = lq_gain(_linear().a, _linear().b, INDEX)[0]
+    K = lq_gain(linear_model().a, linear_model().b, INDEX)[0]
     # the linearised (Lyapunov) tail estimate improves as alpha x2 -> 0 along the creep: at 200 s
     # (alpha x2 = 0.1) it is within 0.2 % of the true rest, at 400 s (0.025) within 1e-4
     for T, rel in ((200.0, 2e-3), (400.0, 1e-4)):
-        short = simulate_lq(_nonlinear(), K, INDEX, T=T)
+        short = simulate_lq(nonlinear_model(), K, INDEX, T=T)
         rest = lq_nl.S - short.S
         assert short.remainder == pytest.approx(rest, rel=rel)
 
@@ -81,14 +65,14 @@ def test_saturated_lq_cost_and_its_remainder(lq_nl):
 def test_sampled_cost_matches_the_integrated_cost(lq_nl):
     t = np.linspace(0.0, 20.0, 20_001)
     x = np.column_stack([np.interp(t, lq_nl.t, lq_nl.x[:, i]) for i in range(2)])
-    K, _ = lq_gain(_linear().a, _linear().b, INDEX)
+    K, _ = lq_gain(linear_model().a, linear_model().b, INDEX)
     u = np.clip(-(K[0] * (x[:, 0] - X1F) + K[1] * x[:, 1]), -1, 1)
-    ref = simulate_lq(_nonlinear(), K, INDEX, T=20.0).S  # the ODE-integrated cost
+    ref = simulate_lq(nonlinear_model(), K, INDEX, T=20.0).S  # the ODE-integrated cost
     assert cost(t, x, u, INDEX, hold=False) == pytest.approx(ref, rel=1e-4)
 
 
 def test_quadratic_linear_model_structure_and_residuals():
-    lin = _linear()
+    lin = linear_model()
     res = solve_quadratic(lin, INDEX)
     assert res.structure == ("+1", "interior")
     for key in ("max_condition", "collocation", "hamiltonian", "junction_jump"):
@@ -130,7 +114,7 @@ def _tail_P(model, branch):
 
 def test_quadratic_horizon_does_not_matter(quad_nl):
     # splitting the infinite integral at T = 30 s or 60 s changes S + tail by < 1e-8 of S
-    nl = _nonlinear()
+    nl = nonlinear_model()
     sol = solve_structure(
         nl,
         INDEX,
@@ -150,11 +134,11 @@ def test_switching_time_gradient_against_finite_differences(problem, quad_nl):
     # dS/dt1 = H(t1+) - H(t1-) with the interior arcs re-optimised (t1 fixed, other junctions
     # free); away from the optimum it is (R/2) (u(t1+) - 1)^2 > 0
     if problem == "linear":
-        model = _linear()
+        model = linear_model()
         base = solve_quadratic(model, INDEX)
         P_T = lq_gain(model.a, model.b, INDEX)[1]
     else:
-        model, base, P_T = _nonlinear(), quad_nl, _tail_P(_nonlinear(), -1)
+        model, base, P_T = nonlinear_model(), quad_nl, _tail_P(nonlinear_model(), -1)
     t = np.array(base.switching_times)
     free = [False] + [True] * (t.size - 1)
     guess = _guess_from(base)
@@ -178,7 +162,7 @@ def test_direct_method_agrees_on_the_quadratic_cost(quad_nl):
     # its own error is O(h^2), 0.107 here (0.035 at 120 intervals, 0.013 at 230, see the
     # benchmark); the structural optimum lies below it by no more than that.
     grid = np.unique(np.concatenate((np.linspace(0, 5, 51), np.geomspace(5, 30, 11))))
-    d = direct_quadratic(_nonlinear(), INDEX, grid)
+    d = direct_quadratic(nonlinear_model(), INDEX, grid)
     assert 0.0 < d.S - quad_nl.S_total < 0.15
 
 
@@ -210,7 +194,7 @@ def test_direct_method_on_120_intervals_stays_in_the_model_and_converges(quad_nl
     # equations failed there (direct.X2_BOUND); bounded, the O(h^2) error is 0.035 (the comment
     # above), and the optimum stays far inside the bound.
     grid = np.unique(np.concatenate((np.linspace(0, 5, 101), np.geomspace(5, 30, 21))))
-    d = direct_quadratic(_nonlinear(), INDEX, grid)
+    d = direct_quadratic(nonlinear_model(), INDEX, grid)
     assert 0.0 < d.S - quad_nl.S_total < 0.05
     assert np.max(np.abs(d.x[:, 1])) < X2_BOUND / 2
 
