@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 # Exact versions of everything installed (pip constraints; `make lock` regenerates it).
 LOCK   := requirements.lock
 
-.PHONY: install test test-fast test-slow test-mutation reproduce tolerance sweeps check lint format bench lock clean
+.PHONY: install test test-fast test-slow test-mutation test-mutation-realistic reproduce tolerance sweeps check lint format bench lock clean
 
 $(STAMP): pyproject.toml $(LOCK)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -39,7 +39,14 @@ test-mutation: $(STAMP)
 	@status=0; $(BIN)/mutmut run --max-children $${MUTMUT_CHILDREN:-2} > mutants.log 2>&1 || status=$$?; \
 	  tr '\r' '\n' < mutants.log | grep -v '^[[:space:]]*$$' | tail -n 3; \
 	  echo "mutmut run: exit status $$status (its whole output: mutants.log)"
-	$(BIN)/python scripts/mutation_report.py
+	$(BIN)/python scripts/mutation_report.py; status=$$?; \
+	  $(MAKE) --no-print-directory test-mutation-realistic || status=1; exit $$status
+
+# The realistic tier: each hand-made bug of tests/realistic_mutants.toml planted in a worktree
+# of HEAD and the fast tier run on it (two at a time: MUTANT_JOBS); the kill rate, one line per
+# mutant, exit 1 below 95 %. About 15 minutes on 2 cores (a survivor runs the whole fast tier).
+test-mutation-realistic: $(STAMP)
+	$(BIN)/python scripts/realistic_mutants.py
 
 reproduce: $(STAMP)
 	$(BIN)/servo run --all --force --workers 2

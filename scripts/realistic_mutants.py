@@ -104,7 +104,8 @@ def patched(source: str, mutant: Mutant) -> str:
         )
     a, b = spans[0]
     line_start = source.rfind("\n", 0, a) + 1
-    indent = re.match(r"[ \t]*", source[line_start:]).group()
+    head = source[line_start:a]
+    indent = head[: len(head) - len(head.lstrip(" \t"))]
     lines = textwrap.dedent(mutant.new).strip("\n").splitlines()
     new = "\n".join([lines[0].lstrip(), *(indent + line if line else line for line in lines[1:])])
     return source[:a] + new + source[b:]
