@@ -3,9 +3,9 @@
 Each mutant is an ``old``/``new`` pair of code snippets in one file, the kind of bug a tired
 developer makes (a sign, a lost factor, a wrong signal, an off-by-one seed), not an operator
 swap. The script makes a detached git worktree of HEAD per worker (``--jobs``, two by default),
-replaces the one occurrence of ``old`` by ``new``, runs the fast tier there
-(``pytest -m "not reproduction and not fuzz and not slow" -x``, the mutant's ``tests`` first),
-restores the file and records killed or survived with the time. The snippets are matched with
+replaces the one occurrence of ``old`` by ``new``, runs the fast tier there (``pytest -m "not
+reproduction and not fuzz and not slow" -x``: the mutant's ``tests`` first, then the rest of the
+tier), restores the file and records killed or survived with the time. The snippets are matched with
 whitespace, a trailing comma before a closing bracket and ``# fmt: skip`` ignored, so a patch
 survives ``ruff format``; a snippet that does not match exactly once stops the script before any
 test runs. An entry with ``equivalent`` (its reason) is not run and not counted. Prints one line
@@ -18,6 +18,7 @@ import argparse
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -34,6 +35,10 @@ MUTANTS = ROOT / "tests" / "realistic_mutants.toml"
 FAST = "not reproduction and not fuzz and not slow"
 _SKIP = re.compile(r"#\s*fmt:\s*skip")
 _WORD = re.compile(r"\w")
+IGNORE = ("--ignore=tests/test_realistic_mutants.py",)
+"""Left out of a mutant's run: it checks that each ``old`` snippet is in its file, which a planted
+mutant removes. ``MUTANT_UNDER_TEST`` (as under mutmut) lifts the one other check that any edit
+fails, that the committed manifests name the sources' hash."""
 
 
 @dataclass(frozen=True)
@@ -134,11 +139,20 @@ def run_one(tree: Path, mutant: Mutant, python: str) -> tuple[str, float, str]:
     path.write_text(patched(original.decode(), mutant))
     cache = Path(tempfile.mkdtemp(prefix="numba-", dir=tree.parent))
     first = [t for t in mutant.tests if (tree / t.partition("::")[0]).exists()]
-    cmd = [python, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", "-m", FAST, *first]
-    env = os.environ | {"PYTHONPATH": str(tree), "MPLBACKEND": "Agg", "NUMBA_CACHE_DIR": str(cache)}
+    rest = [f"--deselect={t}" if "::" in t else f"--ignore={t}" for t in first]
+    base = [python, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", "-m", FAST, *IGNORE]
+    env = os.environ | {
+        "PYTHONPATH": str(tree),
+        "MPLBACKEND": "Agg",
+        "NUMBA_CACHE_DIR": str(cache),
+        "MUTANT_UNDER_TEST": mutant.id,
+    }
     start = time.monotonic()
     try:
-        done = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True, check=False)
+        for args in ([*base, *first], [*base, *rest]) if first else ([*base],):
+            done = subprocess.run(args, cwd=tree, env=env, capture_output=True, text=True)
+            if done.returncode != 0:
+                break
     finally:
         path.write_bytes(original)
         os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns))
@@ -150,7 +164,7 @@ def run_one(tree: Path, mutant: Mutant, python: str) -> tuple[str, float, str]:
     if done.returncode in (1, 2) and failed:
         return "killed", seconds, failed.group(1)
     tail = " ".join(done.stdout.strip().splitlines()[-1:])
-    return "killed", seconds, f"(pytest exit {done.returncode}: {tail[:80]})"
+    return "error", seconds, f"(pytest exit {done.returncode}: {tail[:100]})"
 
 
 def _worktree(base: Path) -> Path:
@@ -159,6 +173,11 @@ def _worktree(base: Path) -> Path:
         ["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(tree), "HEAD"], check=True
     )
     return tree
+
+
+def _stop(signum: int, frame: object) -> None:
+    """End on SIGTERM through the ``finally`` that removes the worktrees."""
+    raise SystemExit(128 + signum)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -199,6 +218,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {m.id}: {state} in {seconds:.0f} s {test}", flush=True)
 
     start = time.monotonic()
+    signal.signal(signal.SIGTERM, _stop)
     try:
         with ThreadPoolExecutor(len(trees)) as pool:
             list(pool.map(work, to_run))
@@ -219,7 +239,7 @@ def report(mutants: list[Mutant], outcomes: dict[str, tuple[str, float, str]], w
             print(f"  {m.id:24s} equivalent   {m.what} ({m.equivalent})")
             continue
         state, seconds, test = outcomes[m.id]
-        by = f"by {test}" if state == "killed" else "SURVIVED"
+        by = {"killed": f"by {test}", "survived": "SURVIVED"}.get(state, f"NOT RUN {test}")
         print(f"  {m.id:24s} {state:9s} {seconds:5.0f} s  {m.what}; {by}")
     counted = [outcomes[m.id][0] for m in mutants if not m.equivalent]
     killed = counted.count("killed")
