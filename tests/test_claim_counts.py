@@ -4,6 +4,7 @@ under load counted 142 wins where ``per_seed.csv`` has 139, 9 ties and 52 losses
 from pathlib import Path
 
 import pandas as pd
+import pytest
 
 from servo_cli.papers.mirsalim.analyses.claims import CLAIMS, CONDITIONS, claims_table
 from servo_cli.papers.mirsalim.kinds.analyses import PairedClaimsOptions
@@ -50,3 +51,21 @@ def test_exp9_counts_match_the_committed_per_seed_values():
     assert list(mv["seed"][equal]) == [16, 55, 82, 105, 129, 151, 159, 162, 171]
     assert (metrics["more_rapid.load.wins"], metrics["more_rapid.load.ties"],
             metrics["more_rapid.load.losses"]) == (139, 9, 52)  # fmt: skip
+
+
+def test_the_paired_statistics_of_a_claim_by_hand():
+    # d = MV - PP = (-1, 0, -2, -1): mean -1, sample SD sqrt(2 / 3) (n - 1 = 3 in the
+    # denominator), SE = SD / sqrt(4) = 0.408248..., t = -2.449490..., effect = 1 / mean(PP) =
+    # 1 / 3.5 (MV better by 28.57 % of PP's mean); one tie (d = 0), three wins
+    mv, pp = [1.0, 2.0, 3.0, 4.0], [2.0, 2.0, 5.0, 5.0]
+    m: dict[str, float] = {}
+    claims_table(_per_seed(mv, pp), PairedClaimsOptions(kind="paired_claims"), m)
+    se = (2.0 / 3.0) ** 0.5 / 2.0
+    for name in CLAIMS:
+        for cond in CONDITIONS:
+            got = {k: m[f"{name}.{cond}.{k}"] for k in ("mv", "pp", "diff", "se", "t", "effect")}
+            assert got == pytest.approx(
+                {"mv": 2.5, "pp": 3.5, "diff": -1.0, "se": se, "t": -1.0 / se, "effect": 1 / 3.5},
+                rel=1e-12,
+            )
+            assert (m[f"{name}.{cond}.wins"], m[f"{name}.{cond}.ties"]) == (3.0, 1.0)
