@@ -126,13 +126,42 @@ def load(path: Path) -> list[Mutant]:
     return mutants
 
 
-def run_one(tree: Path, mutant: Mutant, python: str) -> tuple[str, float, str]:
+def _env(tree: Path, cache: Path, name: str) -> dict[str, str]:
+    return os.environ | {
+        "PYTHONPATH": str(tree),
+        "MPLBACKEND": "Agg",
+        "NUMBA_CACHE_DIR": str(cache),
+        "MUTANT_UNDER_TEST": name,
+    }
+
+
+def baseline(tree: Path, python: str) -> list[str]:
+    """Run the whole fast tier on HEAD unmutated; return the tests that fail there.
+
+    They are left out of every mutant's run (a test failing without a mutant kills nothing).
+    """
+    cache = Path(tempfile.mkdtemp(prefix="numba-", dir=tree.parent))
+    args = [python, "-m", "pytest", "-q", "-rfE", "-p", "no:cacheprovider", "-m", FAST, *IGNORE]
+    try:
+        done = subprocess.run(
+            args, cwd=tree, env=_env(tree, cache, "baseline"), capture_output=True, text=True
+        )
+    finally:
+        shutil.rmtree(cache, ignore_errors=True)
+    if done.returncode not in (0, 1):
+        raise RuntimeError(f"the fast tier does not run on HEAD: {done.stdout[-500:]}")
+    return re.findall(r"^(?:FAILED|ERROR) (\S+)", done.stdout, re.MULTILINE)
+
+
+def run_one(
+    tree: Path, mutant: Mutant, python: str, broken: tuple[str, ...] = ()
+) -> tuple[str, float, str]:
     """Apply ``mutant`` in the worktree ``tree``, run the fast tier, restore the file.
 
-    Returns the outcome (``killed`` or ``survived``), the seconds and the first failing test.
-    numba's cache is named by the hash of the package's sources
-    (``servo_cli.numerics.compiled``), so a mutant compiles its kernels afresh; they go to a
-    temporary folder, removed afterwards.
+    ``broken`` are the tests that fail on HEAD (``baseline``), left out. Returns the outcome
+    (``killed``, ``survived`` or ``error``), the seconds and the first failing test. numba's
+    cache is named by the hash of the package's sources (``servo_cli.numerics.compiled``), so a
+    mutant compiles its kernels afresh, into a temporary folder removed afterwards.
     """
     path = tree / mutant.file
     original, stat = path.read_bytes(), path.stat()
@@ -141,16 +170,13 @@ def run_one(tree: Path, mutant: Mutant, python: str) -> tuple[str, float, str]:
     first = [t for t in mutant.tests if (tree / t.partition("::")[0]).exists()]
     rest = [f"--deselect={t}" if "::" in t else f"--ignore={t}" for t in first]
     base = [python, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", "-m", FAST, *IGNORE]
-    env = os.environ | {
-        "PYTHONPATH": str(tree),
-        "MPLBACKEND": "Agg",
-        "NUMBA_CACHE_DIR": str(cache),
-        "MUTANT_UNDER_TEST": mutant.id,
-    }
+    base += [f"--deselect={t}" for t in broken]
     start = time.monotonic()
     try:
         for args in ([*base, *first], [*base, *rest]) if first else ([*base],):
-            done = subprocess.run(args, cwd=tree, env=env, capture_output=True, text=True)
+            done = subprocess.run(
+                args, cwd=tree, env=_env(tree, cache, mutant.id), capture_output=True, text=True
+            )
             if done.returncode != 0:
                 break
     finally:
@@ -186,6 +212,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("ids", nargs="*", help="run only these mutants")
     parser.add_argument("--jobs", type=int, default=int(os.environ.get("MUTANT_JOBS", "2")))
     parser.add_argument("--check", action="store_true", help="only check the snippets match")
+    parser.add_argument(
+        "--broken",
+        nargs="*",
+        help="the tests that fail on HEAD, named: no baseline run of the fast tier first",
+    )
     args = parser.parse_args(argv)
     mutants = load(MUTANTS)
     bad = []
@@ -207,11 +238,12 @@ def main(argv: list[str] | None = None) -> int:
     trees = [_worktree(base) for _ in range(max(1, min(args.jobs, len(to_run))))]
     free = list(trees)
     outcomes: dict[str, tuple[str, float, str]] = {}
+    broken: tuple[str, ...] = ()
 
     def work(m: Mutant) -> None:
         tree = free.pop()
         try:
-            outcomes[m.id] = run_one(tree, m, sys.executable)
+            outcomes[m.id] = run_one(tree, m, sys.executable, broken)
         finally:
             free.append(tree)
         state, seconds, test = outcomes[m.id]
@@ -220,6 +252,10 @@ def main(argv: list[str] | None = None) -> int:
     start = time.monotonic()
     signal.signal(signal.SIGTERM, _stop)
     try:
+        broken = tuple(baseline(trees[0], sys.executable) if args.broken is None else args.broken)
+        if broken:
+            print(f"realistic mutants: {len(broken)} fast tests FAIL ON HEAD itself, left out:")
+            print("\n".join(f"  {t}" for t in broken), flush=True)
         with ThreadPoolExecutor(len(trees)) as pool:
             list(pool.map(work, to_run))
     finally:
