@@ -172,11 +172,13 @@ def run_one(
     base = [python, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", "-m", FAST, *IGNORE]
     base += [f"--deselect={t}" for t in broken]
     start = time.monotonic()
+    passed = 0
     try:
         for args in ([*base, *first], [*base, *rest]) if first else ([*base],):
             done = subprocess.run(
                 args, cwd=tree, env=_env(tree, cache, mutant.id), capture_output=True, text=True
             )
+            passed += sum(int(n) for n in re.findall(r"(\d+) passed", done.stdout[-300:]))
             if done.returncode != 0:
                 break
     finally:
@@ -186,7 +188,7 @@ def run_one(
     seconds = time.monotonic() - start
     failed = re.search(r"^(?:FAILED|ERROR) (\S+)", done.stdout, re.MULTILINE)
     if done.returncode == 0:
-        return "survived", seconds, ""
+        return "survived", seconds, f"({passed} tests passed)"
     if done.returncode in (1, 2) and failed:
         return "killed", seconds, failed.group(1)
     tail = " ".join(done.stdout.strip().splitlines()[-1:])
@@ -275,7 +277,7 @@ def report(mutants: list[Mutant], outcomes: dict[str, tuple[str, float, str]], w
             print(f"  {m.id:24s} equivalent   {m.what} ({m.equivalent})")
             continue
         state, seconds, test = outcomes[m.id]
-        by = {"killed": f"by {test}", "survived": "SURVIVED"}.get(state, f"NOT RUN {test}")
+        by = {"killed": f"by {test}", "survived": f"SURVIVED {test}"}.get(state, f"NOT RUN {test}")
         print(f"  {m.id:24s} {state:9s} {seconds:5.0f} s  {m.what}; {by}")
     counted = [outcomes[m.id][0] for m in mutants if not m.equivalent]
     killed = counted.count("killed")
