@@ -1,6 +1,7 @@
 """exp5's costs on the rig integrate the control that reaches the motor (after the saturation
 and the dead zone), Eq. (10) of paper A with its Q = diag(50, 1) and R = 240: the fast tier's
-one run of exp5 (3 s once its kernels are compiled)."""
+one run of exp5 (3 s with its kernels compiled, 15 s compiling them; the reproduction tier
+shares it)."""
 
 import numpy as np
 import pytest
