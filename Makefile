@@ -44,7 +44,8 @@ test-mutation: $(STAMP)
 
 # The realistic tier: each hand-made bug of tests/realistic_mutants.toml planted in a worktree
 # of HEAD and the fast tier run on it (two at a time: MUTANT_JOBS); the kill rate, one line per
-# mutant, exit 1 below 95 %. About 15 minutes on 2 cores (a survivor runs the whole fast tier).
+# mutant, exit 1 below 95 %. One unmutated fast tier first (its failures are left out), then
+# about 5 minutes on 2 cores (a survivor would run the whole fast tier).
 test-mutation-realistic: $(STAMP)
 	$(BIN)/python scripts/realistic_mutants.py
 
