@@ -170,8 +170,13 @@ def extreme_numbers(draw, path: Path):
 
 def _sections(lines: list[str]) -> list[tuple[int, int]]:
     """The line spans of the file's tables (``[x]``, ``[[x]]``): header to the next header."""
-    starts = [i for i, line in enumerate(lines) if line.lstrip().startswith("[")
-              and not line.lstrip().startswith("[ ") and "=" not in line.split("]")[0]]  # fmt: skip
+    starts = [
+        i
+        for i, line in enumerate(lines)
+        if line.lstrip().startswith("[")
+        and not line.lstrip().startswith("[ ")
+        and "=" not in line.split("]")[0]
+    ]
     return list(zip(starts, [*starts[1:], len(lines)], strict=True))
 
 

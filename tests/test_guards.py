@@ -70,21 +70,36 @@ def test_a_sweep_batch_shrinks_to_fit_the_limit():
     # exp9's mv_noise: 200 replicates x 1,200 samples = 240,000 samples per point; 30 points in
     # one batch would hold 7.2e6 > 5e6: batches of 5e6 // 240,000 = 20 points
     path = EXP / "exp9.toml"
-    plan = make_plan(read(path), str(path), [], ["rig.angle_noise=0:0.002:30"], 1, 1000,
-                     ["mv_noise"])  # fmt: skip
+    plan = make_plan(
+        read(path), str(path), [], ["rig.angle_noise=0:0.002:30"], 1, 1000, ["mv_noise"]
+    )
     assert (plan.batch_size, plan.n_batches) == (20, 2)
     assert "batches of 20 points fit the limit" in plan.note and "\n" not in plan.note
-    asked = make_plan(read(path), str(path), [], ["rig.angle_noise=0:0.002:3"], 1, 1000,
-                      ["mv_noise"])  # fmt: skip
+    asked = make_plan(
+        read(path), str(path), [], ["rig.angle_noise=0:0.002:3"], 1, 1000, ["mv_noise"]
+    )
     assert (asked.batch_size, asked.note) == (1000, "")  # 3 points fit: nothing to say
 
 
 def test_a_shrunk_sweep_says_so_in_one_line_and_runs(tmp_path):
     # 3 x 4 points of exp4's optimal run (601 samples each) with at most 2,000 samples held:
     # batches of 3 points, 4 of them
-    args = ["sweep", "exp4", "--vary", "rig.dead_zone=0:0.05:3", "--seeds", "4", "--run",
-            "optimal", "--batch-size", "100", "--max-samples", "2000", "--out",
-            str(tmp_path / "s")]  # fmt: skip
+    args = [
+        "sweep",
+        "exp4",
+        "--vary",
+        "rig.dead_zone=0:0.05:3",
+        "--seeds",
+        "4",
+        "--run",
+        "optimal",
+        "--batch-size",
+        "100",
+        "--max-samples",
+        "2000",
+        "--out",
+        str(tmp_path / "s"),
+    ]
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     notes = [line for line in result.output.splitlines() if "fit the limit" in line]
@@ -107,8 +122,12 @@ def test_an_undefined_value_reads_as_undefined():
 def test_exp9_without_noise_reports_the_undefined_effect():
     # was: ZeroDivisionError in claims_table: without noise PP's response moves 0 rad from its
     # noise-free run, and an effect relative to a zero mean has no value
-    few = [f"runs.{r}.replicates=3" for c in ("mv", "pp") for k in ("noise", "load")
-           for r in (f"{c}_{k}", f"{c}_{k}_fast")]  # fmt: skip
+    few = [
+        f"runs.{r}.replicates=3"
+        for c in ("mv", "pp")
+        for k in ("noise", "load")
+        for r in (f"{c}_{k}", f"{c}_{k}_fast")
+    ]
     result = runner.run(load(EXP / "exp9.toml", ["rig.angle_noise=0", *few]))
     assert result.metrics["less_sensitive_dev.noise.pp"] == 0.0
     assert math.isnan(result.metrics["less_sensitive_dev.noise.effect"])

@@ -216,9 +216,10 @@ def test_the_branch_free_sin_has_the_bits_of_msuns_branches():
     assert np.array_equal(got.view(np.int64), expected.view(np.int64))
 
 
-@pytest.mark.parametrize(("start", "stop", "num", "bound"),
-                         [(10.0, 1500.0, 200, 8.0), (10.0, 30.0, 200, 4.0), (1e-3, 1e3, 57, 16.0),
-                          (2.0, 1.5, 11, 1.0)])  # fmt: skip
+@pytest.mark.parametrize(
+    ("start", "stop", "num", "bound"),
+    [(10.0, 1500.0, 200, 8.0), (10.0, 30.0, 200, 4.0), (1e-3, 1e3, 57, 16.0), (2.0, 1.5, 11, 1.0)],
+)
 def test_geomspace_against_the_exact_powers(start, stop, num, bound):
     # start (stop / start)^(k / (num - 1)) at 120 bits; the ends exact, as numpy's; the error
     # grows with |log| of the values as numpy's own does (10 ulp on the first case)

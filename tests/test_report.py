@@ -63,8 +63,10 @@ def test_summary_counts_every_status(tmp_path):
     ) in text
     rows = [line for line in text.splitlines() if line.startswith("| exp1 | ")]
     assert [r.split(" | ")[1] for r in rows[1:4]] == [
-        "t1", "T", "↳ T_regulator (another reading of T)"
-    ]  # fmt: skip
+        "t1",
+        "T",
+        "↳ T_regulator (another reading of T)",
+    ]
     assert "-0.0372 (-1.6 %)" in rows[2]  # reproduced - paper, and in percent of |paper|
     assert "| exp3 | A |" in text and "not run" in text
     assert "![Fig. 3" in text and "exp1/phase_plane.png" in text
