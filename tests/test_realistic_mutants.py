@@ -24,7 +24,7 @@ FORMATTED = """def f(a, b):
     return max(
         a.allowed.get(name, b),
         b,
-    )
+    )  # fmt: skip
 """
 """The same line split by ``ruff format`` (magic trailing comma) with a ``# fmt: skip``."""
 

@@ -1,12 +1,12 @@
 """A spec's ``[rig]`` in the units of the simulation (``servo_cli.sim.resolve.rig_of``), and the
-sample of a bang-bang horizon (``servo_cli.papers.gorczyca.metrics.run_metrics``)."""
+sample of a bang-bang horizon (``servo_cli.papers.gorczyca.metrics.rest_to_rest_metrics``)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from servo_cli.papers.gorczyca.metrics import run_metrics
+from servo_cli.papers.gorczyca.metrics import rest_to_rest_metrics
 from servo_cli.sim.resolve import rig_of
 from servo_cli.spec.schema import RigSpec
 
@@ -26,5 +26,5 @@ def test_the_horizon_is_the_sample_nearest_T(T):
     ts = 0.01
     t = np.arange(301) * ts
     y = np.column_stack((t, np.zeros_like(t)))
-    out = run_metrics(t, y, np.zeros_like(t), 3.0, 0.0, 0.01, 0.01, 0.01, T)
+    out = rest_to_rest_metrics(t, y, np.zeros_like(t), 3.0, 0.0, 0.01, 0.01, 0.01, T)
     assert out["x1_T"] == t[round(T / ts)] == pytest.approx(T, abs=1e-12)
