@@ -159,17 +159,17 @@ def test_the_columns_stated_are_the_headers_of_real_results():
     assert names == header.split(",") == COMPARISON_COLUMNS
 
 
-@pytest.mark.parametrize("path", TEXTS, ids=[p.name for p in TEXTS])
-def test_the_code_named_in_the_guide_exists(path):
-    text = path.read_text()
+def missing_names(text: str) -> list[str]:
+    """The ``servo_cli`` paths (``servo_cli/x/y.py``) and dotted names (``servo_cli.x.y``, the
+    longest importable module, then attributes) a text names that do not exist."""
     missing = [
         n
         for n in set(re.findall(r"servo_cli(?:/\w+)+(?:\.py)?", text))
-        if n != "servo_cli/experiments" and not (ROOT / n).exists()
+        if n != "servo_cli/experiments" and not (ROOT / n).exists()  # experiments/: the wheel's
     ]
     for dotted in set(re.findall(r"servo_cli(?:\.\w+)+", text)):
         parts = dotted.split(".")
-        for cut in range(len(parts), 0, -1):  # the longest importable module, then attributes
+        for cut in range(len(parts), 0, -1):
             try:
                 obj = importlib.import_module(".".join(parts[:cut]))
             except ImportError:
@@ -179,7 +179,12 @@ def test_the_code_named_in_the_guide_exists(path):
             if obj is None:
                 missing.append(dotted)
             break
-    assert not missing, f"{path.name}: {sorted(missing)}"
+    return sorted(missing)
+
+
+@pytest.mark.parametrize("path", TEXTS, ids=[p.name for p in TEXTS])
+def test_the_code_named_in_the_guide_exists(path):
+    assert missing_names(path.read_text()) == [], path.name
 
 
 def test_code_named_in_specs_and_readme_exists():
@@ -191,24 +196,5 @@ def test_code_named_in_specs_and_readme_exists():
         *sorted((ROOT / "experiments").rglob("*.toml")),
         *sorted((ROOT / "servo_cli").rglob("*.py")),
     ]
-    missing = []
-    for path in texts:
-        text = path.read_text()
-        for name in set(re.findall(r"servo_cli(?:/\w+)+(?:\.py)?", text)):
-            if name == "servo_cli/experiments":  # the wheel's copy of experiments/ (pyproject)
-                continue
-            if not (ROOT / name).exists():
-                missing.append(f"{path.name}: {name}")
-        for dotted in set(re.findall(r"servo_cli(?:\.\w+)+", text)):
-            parts = dotted.split(".")
-            for cut in range(len(parts), 0, -1):  # the longest importable module, then attributes
-                try:
-                    obj = importlib.import_module(".".join(parts[:cut]))
-                except ImportError:
-                    continue
-                for attr in parts[cut:]:
-                    obj = getattr(obj, attr, None)
-                if obj is None:
-                    missing.append(f"{path.name}: {dotted}")
-                break
-    assert not missing, "named but not there:\n" + "\n".join(sorted(missing))
+    missing = [f"{path.name}: {n}" for path in texts for n in missing_names(path.read_text())]
+    assert not missing, "named but not there:\n" + "\n".join(missing)
